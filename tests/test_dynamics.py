@@ -1,0 +1,89 @@
+"""Pinocchio model (controller) against MuJoCo (simulator): same physics to 1e-8."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from biped_gym import robot
+from biped_gym.controllers.dynamics import RobotDynamics, mj_to_pin
+
+
+@pytest.fixture(scope="module")
+def models():
+    m = robot.load_model()
+    return m, mujoco.MjData(m), RobotDynamics()
+
+
+def _random_state(m, rng):
+    qpos = robot.nominal_qpos(m)
+    qpos[:3] += rng.normal(0, 0.3, 3)
+    quat = rng.normal(size=4)
+    qpos[3:7] = quat / np.linalg.norm(quat)
+    lo, hi = m.jnt_range[1:, 0], m.jnt_range[1:, 1]
+    qpos[7:] = rng.uniform(lo, hi)
+    qvel = rng.normal(0, 1.0, m.nv)
+    return qpos, qvel
+
+
+def test_total_mass_matches(models):
+    m, _, dyn = models
+    assert dyn.total_mass == pytest.approx(40.58, abs=1e-9)
+    assert dyn.total_mass == pytest.approx(m.body_mass.sum(), abs=1e-12)
+
+
+def test_dynamics_agree_with_mujoco(models):
+    m, d, dyn = models
+    rng = np.random.default_rng(0)
+    site_ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, s) for s in robot.SOLE_SITES]
+    worst = {}
+    for _ in range(25):
+        qpos, qvel = _random_state(m, rng)
+        d.qpos[:], d.qvel[:] = qpos, qvel
+        d.ctrl[:] = 0
+        mujoco.mj_forward(m, d)
+        q, v = mj_to_pin(qpos, qvel)
+        dyn.update(q, v)
+        rot = d.xmat[1].reshape(3, 3)
+        # MuJoCo's velocity coordinates differ in the base linear part: qvel_lin = R v_lin.
+        T = np.eye(m.nv)
+        T[:3, :3] = rot  # qvel = T v
+        Mmj = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, Mmj)
+        Mpin = T.T @ Mmj @ T
+        worst["M"] = max(worst.get("M", 0), np.abs(Mpin - dyn.M).max())
+        # bias: Pinocchio h(v) vs MuJoCo; use the smooth acceleration relation
+        # M qacc_smooth = qfrc_smooth - qfrc_bias; compare generalized forces at zero torque:
+        # h_pin = T^T (qfrc_bias - qfrc_passive) + correction for the base frame acceleration.
+        a_smooth_pin = np.linalg.solve(dyn.M, -dyn.h)
+        acc_mj = d.qacc_smooth.copy()
+        # Pinocchio a -> MuJoCo qacc: base linear acc in world = R a_lin + ω_world × (R v_lin)
+        omega_w = rot @ v[3:6]
+        acc_from_pin = T @ a_smooth_pin
+        acc_from_pin[:3] += np.cross(omega_w, rot @ v[:3])
+        worst["acc"] = max(worst.get("acc", 0), np.abs(acc_from_pin - acc_mj).max())
+        worst["com"] = max(worst.get("com", 0), np.abs(dyn.com - d.subtree_com[1]).max())
+        for i, sid in enumerate(site_ids):
+            jp = np.zeros((3, m.nv))
+            jr = np.zeros((3, m.nv))
+            mujoco.mj_jacSite(m, d, jp, jr, sid)
+            jmj = np.vstack([jp, jr]) @ T
+            worst["J"] = max(worst.get("J", 0), np.abs(jmj - dyn.J_sole[i]).max())
+            worst["pos"] = max(worst.get("pos", 0), np.abs(d.site_xpos[sid] - dyn.sole_pos[i]).max())
+            # J̇v: MuJoCo's jacDot applied to qvel, versus Pinocchio's drift.
+            jdp = np.zeros((3, m.nv))
+            jdr = np.zeros((3, m.nv))
+            mujoco.mj_jacDot(m, d, jdp, jdr, d.site_xpos[sid], m.site_bodyid[sid])
+            djv_mj = np.concatenate([jdp @ qvel, jdr @ qvel])
+            # Pinocchio drift is w.r.t. (q̈ in pin coordinates); convert: J_mj qacc = J_pin a + ...
+            # J_pin a = J_mj T a and qacc = T a + [ω×(R v_lin), 0] → drift_pin = drift_mj + J_mj[:, :3] (ω×R v)
+            djv_pin_expected = djv_mj + np.vstack([jp, jr])[:, :3] @ np.cross(omega_w, rot @ v[:3])
+            worst["dJv"] = max(worst.get("dJv", 0), np.abs(djv_pin_expected - dyn.dJv_sole[i]).max())
+        jc = np.zeros((3, m.nv))
+        mujoco.mj_jacSubtreeCom(m, d, jc, 1)
+        worst["Jcom"] = max(worst.get("Jcom", 0), np.abs(jc @ T - dyn.J_com).max())
+    print("max abs disagreement over 25 random states:", {k: f"{x:.1e}" for k, x in worst.items()})
+    for key, val in worst.items():
+        assert val < 1e-8, (key, val)

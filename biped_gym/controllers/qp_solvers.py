@@ -1,0 +1,164 @@
+"""Dense QP solvers behind one small interface.
+
+Every solver solves
+
+    minimize    ½ xᵀ H x + gᵀ x
+    subject to  A x = b
+                h_l ≤ G x ≤ h_u
+                x_l ≤ x ≤ x_u
+
+and returns a :class:`QpResult`; none of them raises on a failed solve (the
+caller decides the fallback from ``result.ok``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+INF = 1e30
+
+
+@dataclass(kw_only=True)
+class QpResult:
+    """Outcome of one QP solve.
+
+    Attributes:
+        x: Primal solution (a copy), or NaNs when no solution was found.
+        ok: True if the solver reported an optimal solution.
+        status: Solver-specific status text.
+        iterations: Solver iterations.
+        solve_time_s: Wall time of the solve call [s].
+    """
+
+    x: np.ndarray
+    ok: bool
+    status: str
+    iterations: int
+    solve_time_s: float
+
+
+class QpSolver:
+    """Base class: a dense QP solver for problems of fixed size."""
+
+    name: str = "base"
+
+    def __init__(self, n: int, n_eq: int, n_ineq: int) -> None:
+        self.n, self.n_eq, self.n_ineq = n, n_eq, n_ineq
+
+    def solve(
+        self,
+        H: np.ndarray,
+        g: np.ndarray,
+        A: np.ndarray,
+        b: np.ndarray,
+        G: np.ndarray,
+        h_l: np.ndarray,
+        h_u: np.ndarray,
+        x_l: np.ndarray,
+        x_u: np.ndarray,
+    ) -> QpResult:
+        """Solve the QP; see the module docstring for the form."""
+        raise NotImplementedError
+
+
+class PiqpSolver(QpSolver):
+    """PIQP's dense interior-point solver.
+
+    PIQP 0.7 has no warm start and ``update`` costs the same as ``setup``, so
+    each call sets the problem up afresh. Iterative refinement is always on
+    and the solver runs single-threaded: with the default settings PIQP
+    occasionally stalled to ``max_iter`` during pushes (DESIGN.md §4).
+    """
+
+    name = "piqp"
+
+    def __init__(self, n: int, n_eq: int, n_ineq: int, *, max_iter: int = 100) -> None:
+        super().__init__(n, n_eq, n_ineq)
+        import piqp
+
+        self._piqp = piqp
+        self._max_iter = max_iter
+        self._solver = self._new_solver()
+
+    def _new_solver(self):
+        s = self._piqp.DenseSolver()
+        s.settings.iterative_refinement_always_enabled = True
+        s.settings.max_iter = self._max_iter
+        s.settings.num_threads = 1
+        s.settings.verbose = False
+        return s
+
+    def solve(self, H, g, A, b, G, h_l, h_u, x_l, x_u) -> QpResult:
+        t0 = time.perf_counter()
+        s = self._solver
+        hl = np.where(h_l <= -INF, -np.inf, h_l)
+        hu = np.where(h_u >= INF, np.inf, h_u)
+        s.setup(
+            np.asfortranarray(H), g, np.asfortranarray(A), b, np.asfortranarray(G), hl, hu, x_l, x_u
+        )
+        status = s.solve()
+        dt = time.perf_counter() - t0
+        ok = status == self._piqp.PIQP_SOLVED
+        x = s.result.x.copy() if ok else np.full(self.n, np.nan)
+        return QpResult(
+            x=x, ok=ok, status=str(status), iterations=int(s.result.info.iter), solve_time_s=dt
+        )
+
+
+class DaqpSolver(QpSolver):
+    """DAQP's dual active-set solver (dense).
+
+    Bounds are passed as DAQP's simple bounds, equalities with ``sense = 5``.
+    """
+
+    name = "daqp"
+
+    def __init__(self, n: int, n_eq: int, n_ineq: int, *, iter_limit: int = 1000) -> None:
+        super().__init__(n, n_eq, n_ineq)
+        import daqp
+
+        self._daqp = daqp
+        self._iter_limit = iter_limit
+        m = n_eq + n_ineq
+        self._C = np.zeros((m, n))
+        self._bu = np.zeros(n + m)
+        self._bl = np.zeros(n + m)
+        self._sense = np.zeros(n + m, dtype=np.int32)
+        self._sense[n : n + n_eq] = 5
+
+    def solve(self, H, g, A, b, G, h_l, h_u, x_l, x_u) -> QpResult:
+        t0 = time.perf_counter()
+        n, ne = self.n, self.n_eq
+        self._C[:ne] = A
+        self._C[ne:] = G
+        self._bu[:n] = x_u
+        self._bl[:n] = x_l
+        self._bu[n : n + ne] = b
+        self._bl[n : n + ne] = b
+        self._bu[n + ne :] = h_u
+        self._bl[n + ne :] = h_l
+        x, _fval, flag, info = self._daqp.solve(
+            H, g, self._C, self._bu, self._bl, self._sense, iter_limit=self._iter_limit
+        )
+        dt = time.perf_counter() - t0
+        ok = flag == 1
+        return QpResult(
+            x=np.array(x, dtype=float) if ok else np.full(n, np.nan),
+            ok=ok,
+            status=f"exitflag {flag}",
+            iterations=int(info["iterations"]),
+            solve_time_s=dt,
+        )
+
+
+SOLVERS: dict[str, type[QpSolver]] = {"piqp": PiqpSolver, "daqp": DaqpSolver}
+
+
+def make_solver(name: str, n: int, n_eq: int, n_ineq: int) -> QpSolver:
+    """Create a solver by name (``"piqp"`` or ``"daqp"``)."""
+    if name not in SOLVERS:
+        raise ValueError(f"unknown QP solver {name!r}; allowed: {sorted(SOLVERS)}")
+    return SOLVERS[name](n, n_eq, n_ineq)

@@ -1,0 +1,350 @@
+"""Whole-body dynamics QP of the paper (§3, eq. 10–24).
+
+Decision variables ``x = [q̈ (18), w_R (6), w_L (6)]`` (30): joint-space
+accelerations and one 6-D ground-reaction wrench per foot, expressed in the
+sole frame at the sole centre (``[Fx, Fy, Fz, Mx, My, Mz]``).
+
+The actuated torques are eliminated exactly: with the dynamics (eq. 10)
+``M q̈ + h = Sᵀτ + Σ J_iᵀ w_i`` the six floating-base rows are the equality
+constraint and the twelve actuated rows *define* ``τ = M_a q̈ + h_a − Σ J_{a,i}ᵀ w_i``;
+torque limits become the two-sided inequality rows ``−τ_max ≤ τ ≤ τ_max``.
+This is the paper's 48-variable problem with τ substituted (same optimum,
+DESIGN.md §4), 30 variables instead of 42.
+
+Cost (eq. 22): ``½ Σ_k w_k² ‖A_k x − b_k‖²`` over the tasks
+* COM→foot relative position, both feet (eq. 13/14, Table 2 gains),
+* base orientation (roll, pitch, yaw),
+* swing-foot orientation,
+* stance-foot zero acceleration as a *soft* task (eq. 15),
+* arm joints,
+* ZMP per stance foot (eq. 19): ``p*_x F_z + M_y`` and ``p*_y F_z − M_x``,
+* force reference ``w − w_ref`` with ``w_ref = [0, 0, F_z^ref, 0, 0, 0]`` (eq. 5),
+plus a small regularisation on q̈ and the wrenches.
+
+Constraints (eq. 20–22): friction pyramid ``|Fx|, |Fy| ≤ μ Fz``; CoP inside
+the sole rectangle; ``|Mz| ≤ M_max``; torque limits; acceleration bounds.
+The problem size never changes: a swing foot's wrench is switched off by its
+bounds (scaled by a contact ramp in [0, 1]), a task by a zero weight. The
+stacked task matrix is preallocated; each tick only numbers are written.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from biped_gym import robot
+from biped_gym.controllers.dynamics import NA, NV, RobotDynamics
+from biped_gym.controllers.qp_solvers import INF, QpResult, make_solver
+
+NX = NV + 12  # q̈, two wrenches
+N_EQ = 6
+N_FOOT_INEQ = 10
+N_INEQ = NA + 2 * N_FOOT_INEQ
+
+
+def _vec(values) -> np.ndarray:
+    return np.asarray(values, dtype=float)
+
+
+@dataclass(kw_only=True)
+class WbcGains:
+    """Task weights and PD gains (paper Table 2 unless marked).
+
+    Table 2 lists two "Kp" columns; the second is the derivative gain Kd
+    (eq. 14 as printed repeats k_p).
+    """
+
+    w_com_foot: float = 1.0  #: weight of each COM→foot task
+    kp_com_foot: np.ndarray = field(default_factory=lambda: _vec([1000, 1000, 700]))  # 1/s^2
+    kd_com_foot: np.ndarray = field(default_factory=lambda: _vec([40, 40, 65]))  # 1/s
+    w_base: float = 0.6
+    kp_base: np.ndarray = field(default_factory=lambda: _vec([10, 50, 50]))  # roll, pitch, yaw
+    kd_base: np.ndarray = field(default_factory=lambda: _vec([3.2, 5.5, 5.5]))
+    w_foot_rot: float = 1.0
+    kp_foot_rot: np.ndarray = field(default_factory=lambda: _vec([150, 150, 90]))
+    kd_foot_rot: np.ndarray = field(default_factory=lambda: _vec([33.9, 33.9, 24]))
+    w_arm: float = 0.5
+    kp_arm: np.ndarray = field(default_factory=lambda: _vec([50, 50]))
+    kd_arm: np.ndarray = field(default_factory=lambda: _vec([5.5, 5.5]))
+    w_zmp: float = 0.003
+    w_force: float = 0.001
+    #: Not in Table 2: weight of the soft stance-foot zero-acceleration task (eq. 15).
+    w_contact: float = 10.0
+    #: Not in Table 2: regularisation weights (squared into the Hessian).
+    reg_qdd: float = 1e-2
+    reg_wrench: float = 1e-4
+
+
+@dataclass(kw_only=True)
+class WbcLimits:
+    """Constraint parameters (eq. 20–21)."""
+
+    mu: float = 0.7  #: friction coefficient assumed by the controller [-]
+    mz_max: float = 10.0  #: |Mz| limit per foot [N*m] (paper: yaw torque kept ≤ 10 N*m)
+    fz_max: float = 2000.0  #: normal force bound per foot [N]
+    m_max: float = 200.0  #: |Mx|, |My| bounds [N*m] (the CoP rows are the real limit)
+    f_xy_max: float = 1000.0  #: |Fx|, |Fy| bounds [N] (the pyramid rows are the real limit)
+    qdd_max: float = 500.0  #: |q̈| bound [m/s^2, rad/s^2]
+    cop_margin: float = 0.01  #: CoP kept this far inside the sole rectangle [m]
+
+
+@dataclass(kw_only=True)
+class WbcReference:
+    """Per-tick references for the QP (world frame, SI units). Preallocated; fill in place."""
+
+    com_pos: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    com_vel: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    com_acc: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    foot_pos: np.ndarray = field(default_factory=lambda: np.zeros((2, 3)))
+    foot_vel: np.ndarray = field(default_factory=lambda: np.zeros((2, 3)))
+    foot_acc: np.ndarray = field(default_factory=lambda: np.zeros((2, 3)))
+    foot_rot: np.ndarray = field(default_factory=lambda: np.tile(np.eye(3), (2, 1, 1)))
+    base_rot: np.ndarray = field(default_factory=lambda: np.eye(3))
+    arm_pos: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    #: Contact ramp per foot in [0, 1]: scales the wrench bounds and the stance tasks.
+    contact: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    #: Desired CoP in each sole frame [m] (x, y).
+    cop: np.ndarray = field(default_factory=lambda: np.zeros((2, 2)))
+    force_z: np.ndarray = field(default_factory=lambda: np.zeros(2))
+
+
+class WholeBodyQP:
+    """Builds and solves the paper's whole-body QP once per tick.
+
+    Args:
+        dynamics: The robot model; :meth:`RobotDynamics.update` must have been
+            called for the current state before :meth:`solve`.
+        gains: Task weights and gains.
+        limits: Constraint parameters.
+        solver: ``"daqp"`` (default, measured fastest) or ``"piqp"``.
+    """
+
+    def __init__(
+        self,
+        dynamics: RobotDynamics,
+        *,
+        gains: WbcGains | None = None,
+        limits: WbcLimits | None = None,
+        solver: str = "daqp",
+        tau_max: np.ndarray | None = None,
+    ) -> None:
+        self.dyn = dynamics
+        self.gains = gains or WbcGains()
+        self.limits = limits or WbcLimits()
+        self.solver_name = solver
+        self.solver = make_solver(solver, NX, N_EQ, N_INEQ)
+        self.tau_max = (
+            np.asarray(tau_max, float)
+            if tau_max is not None
+            else robot.torque_limits(robot.load_model())
+        )
+        # Task rows: com->foot 6, contact 12, base 3, foot rot 6, arms 2, zmp 4, force 12.
+        self._rows = {
+            "com_foot": slice(0, 6),
+            "contact": slice(6, 18),
+            "base": slice(18, 21),
+            "foot_rot": slice(21, 27),
+            "arm": slice(27, 29),
+            "zmp": slice(29, 33),
+            "force": slice(33, 45),
+        }
+        n_rows = 45
+        self.A_task = np.zeros((n_rows, NX))
+        self.b_task = np.zeros(n_rows)
+        self.w_task = np.zeros(n_rows)
+        self._Aw = np.zeros((n_rows, NX))
+        self._bw = np.zeros(n_rows)
+        self.H = np.zeros((NX, NX))
+        self.g = np.zeros(NX)
+        self.A_eq = np.zeros((N_EQ, NX))
+        self.b_eq = np.zeros(N_EQ)
+        self.G = np.zeros((N_INEQ, NX))
+        self.h_l = np.full(N_INEQ, -INF)
+        self.h_u = np.zeros(N_INEQ)
+        self.x_l = np.zeros(NX)
+        self.x_u = np.zeros(NX)
+        self._reg = np.zeros(NX)
+        self._reg[:NV] = self.gains.reg_qdd
+        self._reg[NV:] = self.gains.reg_wrench
+        self._build_constant_rows()
+        self.x = np.zeros(NX)
+        self.tau = np.zeros(NA)
+        self.last: QpResult | None = None
+        self.n_failures = 0
+
+    # ---------------------------------------------------------------- structure
+    def _build_constant_rows(self) -> None:
+        lim = self.limits
+        mu = lim.mu
+        xmin = robot.SOLE_X_MIN + lim.cop_margin
+        xmax = robot.SOLE_X_MAX - lim.cop_margin
+        ymax = robot.SOLE_Y_HALF - lim.cop_margin
+        ymin = -ymax
+        base = NA
+        for i in range(2):
+            c = NV + 6 * i  # Fx Fy Fz Mx My Mz
+            r = base + N_FOOT_INEQ * i
+            G = self.G
+            G[r + 0, [c, c + 2]] = [1.0, -mu]  # Fx - mu Fz <= 0
+            G[r + 1, [c, c + 2]] = [-1.0, -mu]
+            G[r + 2, [c + 1, c + 2]] = [1.0, -mu]
+            G[r + 3, [c + 1, c + 2]] = [-1.0, -mu]
+            G[r + 4, [c + 4, c + 2]] = [-1.0, -xmax]  # -My - xmax Fz <= 0  (cop_x <= xmax)
+            G[r + 5, [c + 4, c + 2]] = [1.0, xmin]  # My + xmin Fz <= 0   (cop_x >= xmin)
+            G[r + 6, [c + 3, c + 2]] = [1.0, -ymax]  # Mx - ymax Fz <= 0   (cop_y <= ymax)
+            G[r + 7, [c + 3, c + 2]] = [-1.0, ymin]  # -Mx + ymin Fz <= 0  (cop_y >= ymin)
+            # |Mz| <= mu * r_yaw * Fz: yaw friction of the four corner contacts (r_yaw = half width)
+            r_yaw = robot.SOLE_Y_HALF
+            G[r + 8, [c + 5, c + 2]] = [1.0, -mu * r_yaw]
+            G[r + 9, [c + 5, c + 2]] = [-1.0, -mu * r_yaw]
+        self.h_u[base:] = 0.0
+        self.h_l[base:] = -INF
+        # force-reference rows: identity on the wrenches
+        rows = self._rows["force"]
+        self.A_task[rows, NV:] = np.eye(12)
+
+    def set_friction(self, mu: float) -> None:
+        """Change the friction coefficient the constraints assume [-]."""
+        if not (0.0 < mu <= 2.0):
+            raise ValueError(f"mu must be in (0, 2], got {mu}")
+        self.limits.mu = float(mu)
+        self._build_constant_rows()
+
+    # ---------------------------------------------------------------- per tick
+    def _fill(self, ref: WbcReference, q_arm: np.ndarray, v_arm: np.ndarray) -> None:
+        dyn, gn, lim = self.dyn, self.gains, self.limits
+        A, b, w = self.A_task, self.b_task, self.w_task
+        v = dyn.v
+        # Dynamics: floating-base rows as equality, actuated rows define tau.
+        self.A_eq[:, :NV] = dyn.M[:6]
+        ga = self.G
+        ga[:NA, :NV] = dyn.M[6:]
+        for i in range(2):
+            c = NV + 6 * i
+            jl = dyn.J_sole_local[i]
+            self.A_eq[:, c : c + 6] = -jl[:, :6].T
+            ga[:NA, c : c + 6] = -jl[:, 6:].T
+        self.b_eq[:] = -dyn.h[:6]
+        self.h_u[:NA] = self.tau_max - dyn.h[6:]
+        self.h_l[:NA] = -self.tau_max - dyn.h[6:]
+
+        # COM -> foot relative position tasks (both feet).
+        com_vel = dyn.com_vel
+        for i in range(2):
+            r = slice(3 * i, 3 * i + 3)
+            A[r, :NV] = dyn.J_sole[i][:3] - dyn.J_com
+            p = dyn.sole_pos[i] - dyn.com
+            pd = dyn.J_sole[i][:3] @ v - com_vel
+            p_ref = ref.foot_pos[i] - ref.com_pos
+            v_ref = ref.foot_vel[i] - ref.com_vel
+            a_ref = ref.foot_acc[i] - ref.com_acc
+            acc = gn.kp_com_foot * (p_ref - p) + gn.kd_com_foot * (v_ref - pd) + a_ref
+            b[r] = acc - (dyn.dJv_sole[i][:3] - dyn.dJv_com)
+            w[r] = gn.w_com_foot
+        # Stance-foot zero acceleration (soft, eq. 15).
+        for i in range(2):
+            r = slice(6 + 6 * i, 12 + 6 * i)
+            A[r, :NV] = dyn.J_sole[i]
+            b[r] = -dyn.dJv_sole[i]
+            w[r] = gn.w_contact * ref.contact[i]
+        # Base orientation.
+        r = self._rows["base"]
+        A[r, :NV] = dyn.J_base_ang
+        err = pin.log3(ref.base_rot @ dyn.base_rot.T)
+        omega = dyn.J_base_ang @ v
+        b[r] = gn.kp_base * err - gn.kd_base * omega - dyn.dJv_base_ang
+        w[r] = gn.w_base
+        # Swing-foot orientation (stance feet are held by the contact task).
+        for i in range(2):
+            r = slice(21 + 3 * i, 24 + 3 * i)
+            A[r, :NV] = dyn.J_sole[i][3:]
+            err = pin.log3(ref.foot_rot[i] @ dyn.sole_rot[i].T)
+            omega = dyn.J_sole[i][3:] @ v
+            b[r] = gn.kp_foot_rot * err - gn.kd_foot_rot * omega - dyn.dJv_sole[i][3:]
+            w[r] = gn.w_foot_rot * (1.0 - ref.contact[i])
+        # Arms: joint-space PD.
+        r = self._rows["arm"]
+        A[r, NV - 2 : NV] = np.eye(2)
+        b[r] = gn.kp_arm * (ref.arm_pos - q_arm) - gn.kd_arm * v_arm
+        w[r] = gn.w_arm
+        # ZMP per stance foot (eq. 19), in the sole frame.
+        for i in range(2):
+            c = NV + 6 * i
+            r0 = 29 + 2 * i
+            A[r0, c + 2] = ref.cop[i, 0]
+            A[r0, c + 4] = 1.0
+            A[r0 + 1, c + 2] = ref.cop[i, 1]
+            A[r0 + 1, c + 3] = -1.0
+            w[r0 : r0 + 2] = gn.w_zmp * ref.contact[i]
+        # Force reference (eq. 5).
+        r = self._rows["force"]
+        b[r] = 0.0
+        b[r.start + 2] = ref.force_z[0]
+        b[r.start + 8] = ref.force_z[1]
+        w[r] = gn.w_force
+        # Bounds: accelerations, and wrenches scaled by the contact ramp.
+        self.x_l[:NV] = -lim.qdd_max
+        self.x_u[:NV] = lim.qdd_max
+        for i in range(2):
+            c = NV + 6 * i
+            s = ref.contact[i]
+            ub = np.array([lim.f_xy_max, lim.f_xy_max, lim.fz_max, lim.m_max, lim.m_max, lim.mz_max])
+            self.x_u[c : c + 6] = s * ub
+            self.x_l[c : c + 6] = -s * ub
+            self.x_l[c + 2] = 0.0
+
+    def solve(
+        self, ref: WbcReference, q_arm: np.ndarray, v_arm: np.ndarray
+    ) -> tuple[np.ndarray, QpResult]:
+        """Build and solve the QP for the current dynamics state.
+
+        Args:
+            ref: References for this tick.
+            q_arm: Shoulder joint angles [rad] (right, left).
+            v_arm: Shoulder joint velocities [rad/s].
+
+        Returns:
+            Joint torques (12,) [N*m] in :data:`biped_gym.robot.JOINT_NAMES` order,
+            and the solver result. On a solver failure the previous solution's
+            torques are returned (clipped to the limits) and ``n_failures`` grows.
+        """
+        self._fill(ref, q_arm, v_arm)
+        np.multiply(self.A_task, self.w_task[:, None], out=self._Aw)
+        np.multiply(self.b_task, self.w_task, out=self._bw)
+        np.dot(self._Aw.T, self._Aw, out=self.H)
+        self.H[np.diag_indices(NX)] += self._reg
+        np.dot(self._Aw.T, self._bw, out=self.g)
+        np.negative(self.g, out=self.g)
+        res = self.solver.solve(
+            self.H, self.g, self.A_eq, self.b_eq, self.G, self.h_l, self.h_u, self.x_l, self.x_u
+        )
+        self.last = res
+        if res.ok and np.all(np.isfinite(res.x)):
+            self.x[:] = res.x
+            dyn = self.dyn
+            tau = dyn.M[6:] @ self.x[:NV] + dyn.h[6:]
+            for i in range(2):
+                c = NV + 6 * i
+                tau -= dyn.J_sole_local[i][:, 6:].T @ self.x[c : c + 6]
+            self.tau[:] = tau
+        else:
+            self.n_failures += 1
+        np.clip(self.tau, -self.tau_max, self.tau_max, out=self.tau)
+        return self.tau, res
+
+    def snapshot(self) -> dict[str, np.ndarray]:
+        """Copy of the last QP's numbers (H, g, A, b, G, h_l, h_u, x_l, x_u)."""
+        return {
+            "H": self.H.copy(),
+            "g": self.g.copy(),
+            "A": self.A_eq.copy(),
+            "b": self.b_eq.copy(),
+            "G": self.G.copy(),
+            "h_l": self.h_l.copy(),
+            "h_u": self.h_u.copy(),
+            "x_l": self.x_l.copy(),
+            "x_u": self.x_u.copy(),
+        }

@@ -1,0 +1,270 @@
+"""The paper's two-level controller for one robot: plan → ZMP MPC → whole-body QP.
+
+Data flows one way each 1 ms tick: observation → :class:`StateEstimator` →
+:class:`~biped_gym.controllers.gait.WalkPlan` lookup + :class:`ZmpMpc` →
+:class:`WholeBodyQP` → normalised torques. The plan is computed once per
+episode (Kajita preview control, offline as in the paper) from the command in
+the observation and the measured initial state; it assumes flat ground.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from biped_gym import robot
+from biped_gym.controllers.dynamics import NV, RobotDynamics
+from biped_gym.controllers.estimator import EstimatorConfig, StateEstimator
+from biped_gym.controllers.gait import GaitParams, WalkPlan, plan_walk
+from biped_gym.controllers.wbc import WbcGains, WbcLimits, WbcReference, WholeBodyQP
+
+TIMING_KEYS = ("estimation", "planner", "mpc", "qp_build", "qp_solve")
+
+
+@dataclass(kw_only=True)
+class ControllerConfig:
+    """Configuration of :class:`WBCController` (units in the field comments)."""
+
+    dt: float = 0.001  #: control period [s]
+    qp_solver: str = "daqp"  #: "daqp" or "piqp"
+    mpc_enabled: bool = True
+    mpc_R: float = 1e-6  #: MPC input weight R (paper tests 1e-2 … 1e-8)
+    mpc_horizon: int = 12  #: N knots
+    mpc_knot_dt: float = 0.004  #: h [s]
+    mpc_acc_bound: float = 5.0  #: bound on the MPC's extra COM acceleration [m/s^2]
+    sensor_lag_s: float = 0.05  #: F/T lag assumed by the MPC [s] (paper: 50 ms)
+    preview_time_s: float = 1.6  #: preview window [s] (N_L = 1600 at 1 ms, see preview.py)
+    swing_height_m: float = 0.07  #: swing apex [m] (clears unknown 4 cm stairs)
+    step_width_m: float = 0.16  #: lateral distance between the feet [m] (W_hip)
+    contact_ramp_s: float = 0.01  #: wrench bounds ramp at lift-off / touch-down [s]
+    touchdown_force_n: float = 60.0  #: F/T normal force that confirms a touch-down [N]
+    early_touchdown_swing_s: float = 0.5  #: early contact accepted after this swing fraction
+    late_touchdown_speed: float = 0.3  #: descent speed of a foot that has not touched down [m/s]
+    mu: float = 0.7  #: friction coefficient assumed by the QP (paper: 0.7)
+    gains: WbcGains = field(default_factory=WbcGains)
+    limits: WbcLimits = field(default_factory=WbcLimits)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+
+
+class WBCController:
+    """Stateful controller for one robot (one environment index)."""
+
+    def __init__(self, config: ControllerConfig | None = None) -> None:
+        self.cfg = config or ControllerConfig()
+        cfg = self.cfg
+        self.dyn = RobotDynamics()
+        self.est = StateEstimator(self.dyn, cfg.estimator)
+        limits = cfg.limits
+        limits.mu = cfg.mu
+        self.qp = WholeBodyQP(self.dyn, gains=cfg.gains, limits=limits, solver=cfg.qp_solver)
+        self.tau_max = self.qp.tau_max
+        self.ref = WbcReference()
+        self.plan: WalkPlan | None = None
+        self.mpc = None
+        self._zmp_ref_lag = np.zeros(2)
+        self._early = np.zeros(2, dtype=bool)
+        self._hold = np.zeros((2, 3))
+        self._td_time = np.zeros(2)
+        self._command: tuple[float, ...] | None = None
+        self.action = np.zeros(robot.N_JOINTS, dtype=np.float32)
+        self.n_ticks = 0
+        self.n_qp_failures = 0
+        self.n_mpc_failures = 0
+        self.timing = {k: 0.0 for k in TIMING_KEYS}
+        self.diag: dict[str, np.ndarray] = {}
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, obs: dict[str, np.ndarray]) -> None:
+        """Start a new episode from its first observation."""
+        cfg = self.cfg
+        self.est.reset(obs)
+        est = self.est
+        self.dyn.update(est.q, est.v)
+        speed, period, ds, n_steps = (float(x) for x in obs["command"])
+        params = GaitParams(
+            speed_mps=speed,
+            step_period_s=period if period > 0 else 0.5,
+            double_support_ratio=ds,
+            n_steps=int(round(n_steps)) if speed > 0 else 0,
+            step_width_m=cfg.step_width_m,
+            swing_height_m=cfg.swing_height_m,
+        )
+        feet_xy = est.sole_pos[:, :2].copy()
+        ground = est.sole_pos[:, 2].mean()
+        com = self.dyn.com
+        self.plan = plan_walk(
+            params,
+            init_feet_xy=feet_xy,
+            com_height_m=float(com[2] - ground),
+            total_mass_kg=self.dyn.total_mass,
+            dt=cfg.dt,
+            preview_time_s=cfg.preview_time_s,
+            init_com_xy=com[:2].copy(),
+        )
+        self._ground = ground
+        self._contact_ramp = self._ramps(self.plan.contact)
+        if cfg.mpc_enabled:
+            from biped_gym.controllers.zmp_mpc import ZmpMpc
+        self.mpc = (
+            ZmpMpc(
+                dt=cfg.dt,
+                horizon=cfg.mpc_horizon,
+                knot_dt=cfg.mpc_knot_dt,
+                sensor_lag_s=cfg.sensor_lag_s,
+                com_height_m=self.plan.com_height_m,
+                R=cfg.mpc_R,
+                acc_bound=cfg.mpc_acc_bound,
+            )
+            if cfg.mpc_enabled
+            else None
+        )
+        ref = self.ref
+        ref.base_rot[:] = np.eye(3)
+        ref.arm_pos[:] = obs["joint_pos"][10:12]
+        for i in range(2):
+            ref.foot_rot[i] = np.eye(3)
+        self._zmp_ref_lag[:] = self.plan.zmp_ref[0]
+        self._early[:] = False
+        self._late_start = np.full(2, np.nan)
+        self.n_ticks = 0
+        self.n_qp_failures = 0
+        self.n_mpc_failures = 0
+        self.timing = {k: 0.0 for k in TIMING_KEYS}
+        n = self.plan.n
+        self.diag = {
+            "t": np.zeros(n),
+            "qp_ok": np.zeros(n, dtype=bool),
+            "qp_iter": np.zeros(n, dtype=np.int32),
+            "qp_time_s": np.zeros(n),
+            "com_ref": np.zeros((n, 3)),
+            "com_est": np.zeros((n, 3)),
+            "zmp_ref": np.zeros((n, 2)),
+            "zmp_meas": np.zeros((n, 2)),
+            "mpc_dx": np.zeros((n, 2)),
+            "contact": np.zeros((n, 2)),
+        }
+
+    def _ramps(self, contact: np.ndarray) -> np.ndarray:
+        """Contact ramp in [0, 1]: rises over ``contact_ramp_s`` after touch-down, falls after lift-off."""
+        n_r = max(1, int(round(self.cfg.contact_ramp_s / self.cfg.dt)))
+        out = np.zeros(contact.shape)
+        for i in range(2):
+            c = contact[:, i].astype(float)
+            # time since last change, forward pass
+            r = np.zeros(len(c))
+            level = c[0]
+            cnt = n_r
+            for k in range(len(c)):
+                if c[k] != level:
+                    level = c[k]
+                    cnt = 0
+                cnt = min(cnt + 1, n_r)
+                frac = cnt / n_r
+                r[k] = frac if level > 0 else 1.0 - frac
+            out[:, i] = r
+        return out
+
+    # ------------------------------------------------------------------- step
+    def step(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """One control tick: returns normalised torques (12,) in [-1, 1]."""
+        cfg, plan, ref, est = self.cfg, self.plan, self.ref, self.est
+        assert plan is not None
+        t0 = time.perf_counter()
+        est.update(obs)
+        self.dyn.update(est.q, est.v)
+        t1 = time.perf_counter()
+        t = float(obs["clock"][0])
+        k = plan.index(t)
+        ref.com_pos[:] = plan.com_pos[k]
+        ref.com_pos[2] += self._ground
+        ref.com_vel[:] = plan.com_vel[k]
+        ref.com_acc[:] = plan.com_acc[k]
+        ref.foot_pos[:] = plan.foot_pos[k]
+        ref.foot_pos[:, 2] += self._ground
+        ref.foot_vel[:] = plan.foot_vel[k]
+        ref.foot_acc[:] = plan.foot_acc[k]
+        contact = self._contact_ramp[k].copy()
+        fz = est.wrench[:, 2]
+        for i in range(2):
+            planned = plan.contact[k, i]
+            if not planned:
+                s = plan.swing_s[k]
+                if self._early[i] or (s > cfg.early_touchdown_swing_s and fz[i] > cfg.touchdown_force_n):
+                    # early touch-down (e.g. a step up): hold the foot where it landed
+                    if not self._early[i]:
+                        self._early[i] = True
+                        self._hold[i] = est.sole_pos[i]
+                        self._td_time[i] = t
+                    ref.foot_pos[i] = self._hold[i]
+                    ref.foot_vel[i] = 0.0
+                    ref.foot_acc[i] = 0.0
+                    contact[i] = min(1.0, (t - self._td_time[i]) / cfg.contact_ramp_s)
+                continue
+            if self._early[i]:
+                # planned touch-down reached after an early one: keep the hold until lift-off
+                ref.foot_pos[i] = self._hold[i]
+                contact[i] = max(contact[i], 1.0)
+                if contact[i] >= 1.0 and self._contact_ramp[k, i] >= 1.0:
+                    self._early[i] = False
+                continue
+            if contact[i] < 1.0 and fz[i] < 0.3 * cfg.touchdown_force_n and plan.swing_s[max(k - 1, 0)] >= 0:
+                # late touch-down (e.g. a step down): keep descending until the F/T sees the ground
+                if np.isnan(self._late_start[i]):
+                    self._late_start[i] = t
+                dt_late = t - self._late_start[i]
+                ref.foot_pos[i, 2] -= cfg.late_touchdown_speed * dt_late
+                ref.foot_vel[i, 2] = -cfg.late_touchdown_speed
+                contact[i] = 0.0
+                if dt_late > 0.3:
+                    self._late_start[i] = np.nan  # give up waiting: accept the plan
+                continue
+            self._late_start[i] = np.nan
+        ref.contact[:] = contact
+        ref.force_z[:] = plan.force_ref_z[k] * contact
+        t2 = time.perf_counter()
+        # ZMP MPC: measured (lagged) ZMP against the reference passed through the same lag.
+        zr = plan.zmp_ref[k]
+        a = cfg.dt / (cfg.dt + cfg.sensor_lag_s) if cfg.sensor_lag_s > 0 else 1.0
+        self._zmp_ref_lag += a * (zr - self._zmp_ref_lag)
+        if self.mpc is not None and np.all(np.isfinite(est.zmp)):
+            err = est.zmp - self._zmp_ref_lag
+            dx, dv, da = self.mpc.step(err, zr, plan.support_lo[k], plan.support_hi[k])
+            if self.mpc.last_status != "ok":
+                self.n_mpc_failures += 1
+            ref.com_pos[:2] += dx
+            ref.com_vel[:2] += dv
+            ref.com_acc[:2] += da
+            self.diag["mpc_dx"][min(k, plan.n - 1)] = dx
+        # Desired CoP per foot: the reference ZMP seen from each sole, clamped to the sole.
+        for i in range(2):
+            d = est.sole_rot[i].T @ np.array([zr[0] - est.sole_pos[i, 0], zr[1] - est.sole_pos[i, 1], 0.0])
+            ref.cop[i, 0] = np.clip(d[0], robot.SOLE_X_MIN + 0.02, robot.SOLE_X_MAX - 0.02)
+            ref.cop[i, 1] = np.clip(d[1], -robot.SOLE_Y_HALF + 0.02, robot.SOLE_Y_HALF - 0.02)
+        t3 = time.perf_counter()
+        tau, res = self.qp.solve(ref, est.q[-2:], est.v[-2:])
+        t4 = time.perf_counter()
+        if not res.ok:
+            self.n_qp_failures += 1
+        np.divide(tau, self.tau_max, out=self.action, casting="unsafe")
+        np.clip(self.action, -1.0, 1.0, out=self.action)
+        tm = self.timing
+        tm["estimation"] += t1 - t0
+        tm["planner"] += t2 - t1
+        tm["mpc"] += t3 - t2
+        tm["qp_solve"] += res.solve_time_s
+        tm["qp_build"] += (t4 - t3) - res.solve_time_s
+        dg = self.diag
+        j = min(k, plan.n - 1)
+        dg["t"][j] = t
+        dg["qp_ok"][j] = res.ok
+        dg["qp_iter"][j] = res.iterations
+        dg["qp_time_s"][j] = res.solve_time_s
+        dg["com_ref"][j] = ref.com_pos
+        dg["com_est"][j] = self.dyn.com
+        dg["zmp_ref"][j] = zr
+        dg["zmp_meas"][j] = est.zmp
+        dg["contact"][j] = contact
+        self.n_ticks += 1
+        return self.action

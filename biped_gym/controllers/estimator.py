@@ -1,0 +1,158 @@
+"""State estimation from the observation only (IMU, encoders, ankle F/T).
+
+No simulator state is read. The floating base is estimated as on a real robot:
+
+* orientation from the IMU quaternion, angular velocity from the gyro
+  (the IMU frame is the base frame);
+* joint angles from the encoders, joint velocities from the encoders through
+  a first-order low-pass filter (paper §4: low-pass on joint velocity);
+* base position and linear velocity by leg odometry: a sole in contact
+  (weighted by its measured normal force) is assumed not to move, so
+  ``p_base = anchor_i − r_i(q)`` and ``v_base = −u_i(q, q̇, ω)`` where ``r_i`` and
+  ``u_i`` are the sole's position and velocity relative to the base; a sole
+  out of contact carries its anchor along, so the anchor is re-set wherever
+  it lands. The odometry frame is the robot's own: at reset the feet's
+  midpoint is at x = y = 0 on the ground plane z = 0;
+* contact weights and the measured ZMP from the F/T wrenches (eq. 18).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from biped_gym.controllers.dynamics import NV, RobotDynamics
+
+
+@dataclass(kw_only=True)
+class EstimatorConfig:
+    """Estimator parameters."""
+
+    dt: float = 0.001  #: control period [s]
+    joint_vel_cutoff_hz: float = 150.0  #: low-pass cut-off on encoder velocities [Hz] (<= 0: none)
+    base_vel_cutoff_hz: float = 100.0  #: low-pass cut-off on the odometry velocity [Hz]
+    contact_force_lo: float = 15.0  #: F/T normal force at which contact weight starts [N]
+    contact_force_hi: float = 60.0  #: F/T normal force of full contact weight [N]
+    zmp_min_force: float = 20.0  #: below this total normal force there is no ZMP [N]
+
+
+def _alpha(cutoff_hz: float, dt: float) -> float:
+    if cutoff_hz <= 0:
+        return 1.0
+    tau = 1.0 / (2 * np.pi * cutoff_hz)
+    return dt / (dt + tau)
+
+
+class StateEstimator:
+    """Floating-base state from IMU, encoders and F/T (see module docstring)."""
+
+    def __init__(self, dynamics: RobotDynamics, config: EstimatorConfig | None = None) -> None:
+        self.dyn = dynamics
+        self.cfg = config or EstimatorConfig()
+        self._model = dynamics.model
+        self._data = self._model.createData()
+        self._a_jv = _alpha(self.cfg.joint_vel_cutoff_hz, self.cfg.dt)
+        self._a_bv = _alpha(self.cfg.base_vel_cutoff_hz, self.cfg.dt)
+        self.q = pin.neutral(self._model)
+        self.v = np.zeros(NV)
+        self.joint_vel = np.zeros(NV - 6)
+        self.base_pos = np.zeros(3)
+        self.base_vel = np.zeros(3)  # world frame
+        self.base_rot = np.eye(3)
+        self.anchor = np.zeros((2, 3))
+        self.contact = np.zeros(2)
+        self.wrench = np.zeros((2, 6))
+        self.sole_pos = np.zeros((2, 3))
+        self.sole_rot = np.zeros((2, 3, 3))
+        self.zmp = np.full(2, np.nan)
+        self._r = np.zeros((2, 3))
+        self._u = np.zeros((2, 3))
+        self._qk = pin.neutral(self._model)
+        self._vk = np.zeros(NV)
+
+    def _kinematics(self, quat_wxyz: np.ndarray, qj: np.ndarray, gyro: np.ndarray) -> None:
+        """Sole positions/velocities relative to the base, with world-aligned axes."""
+        qk, vk = self._qk, self._vk
+        qk[:3] = 0.0
+        qk[3:6] = quat_wxyz[1:4]
+        qk[6] = quat_wxyz[0]
+        qk[7:] = qj
+        vk[:3] = 0.0
+        vk[3:6] = gyro
+        vk[6:] = self.joint_vel
+        model, data = self._model, self._data
+        pin.forwardKinematics(model, data, qk, vk)
+        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        for i, fid in enumerate(self.dyn.sole_frames):
+            oMf = pin.updateFramePlacement(model, data, fid)
+            self._r[i] = oMf.translation
+            self.sole_rot[i] = oMf.rotation
+            self._u[i] = pin.getFrameVelocity(model, data, fid, lwa).linear
+        self.base_rot[:] = data.oMi[1].rotation
+
+    def _contact_weights(self) -> None:
+        c = self.cfg
+        fz = self.wrench[:, 2]
+        self.contact[:] = np.clip((fz - c.contact_force_lo) / (c.contact_force_hi - c.contact_force_lo), 0, 1)
+
+    def reset(self, obs: dict[str, np.ndarray]) -> None:
+        """Initialise from the first observation: feet on the ground z = 0, midpoint at x = y = 0."""
+        quat = obs["imu_quat"] / np.linalg.norm(obs["imu_quat"])
+        self.joint_vel[:] = obs["joint_vel"]
+        self._kinematics(quat, obs["joint_pos"], obs["imu_gyro"])
+        mid = self._r.mean(axis=0)
+        lowest = self._r[:, 2].min()
+        self.base_pos[:] = [-mid[0], -mid[1], -lowest]
+        self.base_vel[:] = 0.0
+        self.anchor[:] = self.base_pos + self._r
+        self.update(obs)
+
+    def update(self, obs: dict[str, np.ndarray]) -> None:
+        """Estimate the state for this tick; results in ``q``, ``v`` (Pinocchio) and attributes."""
+        quat = obs["imu_quat"] / np.linalg.norm(obs["imu_quat"])
+        a = self._a_jv
+        self.joint_vel += a * (obs["joint_vel"] - self.joint_vel)
+        self._kinematics(quat, obs["joint_pos"], obs["imu_gyro"])
+        self.wrench[0] = obs["ft_right"]
+        self.wrench[1] = obs["ft_left"]
+        self._contact_weights()
+        cs = self.contact.sum()
+        dt = self.cfg.dt
+        if cs > 1e-6:
+            w = self.contact / cs
+            pos = w @ (self.anchor - self._r)
+            vel = -(w @ self._u)
+            self.base_pos[:] = pos
+            self.base_vel += self._a_bv * (vel - self.base_vel)
+        else:  # ballistic: no foot on the ground
+            self.base_vel[2] -= 9.81 * dt
+            self.base_pos += self.base_vel * dt
+        for i in range(2):
+            if self.contact[i] < 0.5:
+                self.anchor[i] = self.base_pos + self._r[i]
+        self.sole_pos[:] = self.base_pos + self._r
+        # Pinocchio state
+        q, v = self.q, self.v
+        q[:3] = self.base_pos
+        q[3:6] = quat[1:4]
+        q[6] = quat[0]
+        q[7:] = obs["joint_pos"]
+        v[:3] = self.base_rot.T @ self.base_vel
+        v[3:6] = obs["imu_gyro"]
+        v[6:] = self.joint_vel
+        # Measured ZMP (eq. 18 per foot, combined by normal force), world frame.
+        fz = self.wrench[:, 2]
+        tot = 0.0
+        acc = np.zeros(2)
+        for i in range(2):
+            if fz[i] > 1.0:
+                cop = np.array([-self.wrench[i, 4] / fz[i], self.wrench[i, 3] / fz[i], 0.0])
+                pw = self.sole_pos[i] + self.sole_rot[i] @ cop
+                acc += fz[i] * pw[:2]
+                tot += fz[i]
+        if tot > self.cfg.zmp_min_force:
+            self.zmp[:] = acc / tot
+        else:
+            self.zmp[:] = np.nan

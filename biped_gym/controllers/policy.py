@@ -1,0 +1,97 @@
+"""``WBCPolicy``: the paper's controller behind Stable-Baselines3's ``predict`` API."""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import numpy as np
+
+from biped_gym.controllers.controller import ControllerConfig, WBCController
+from biped_gym.envs.observation import OBS_DIM, split_obs
+
+
+class WBCPolicy:
+    """Deterministic model-based policy (preview control → ZMP MPC → whole-body QP).
+
+    Acts from observations only (IMU, encoders, ankle F/T, gait clock and
+    command): it never reads the simulator. It keeps one :class:`WBCController`
+    per batch index; an index's controller is reset when ``episode_start`` is
+    true for it, or when its gait clock reads t = 0.
+
+    Args:
+        config: Controller configuration; ``None`` takes the paper's values.
+            A ``dict`` is applied as keyword overrides of :class:`ControllerConfig`.
+
+    Example:
+        >>> policy = WBCPolicy()
+        >>> action, _ = policy.predict(obs, deterministic=True)
+    """
+
+    def __init__(self, config: ControllerConfig | dict[str, Any] | None = None) -> None:
+        if isinstance(config, dict):
+            unknown = set(config) - set(ControllerConfig.__dataclass_fields__)
+            if unknown:
+                raise ValueError(
+                    f"unknown WBCPolicy config keys {sorted(unknown)}; allowed: "
+                    f"{sorted(ControllerConfig.__dataclass_fields__)}"
+                )
+            config = ControllerConfig(**config)
+        self.config = config or ControllerConfig()
+        self.controllers: list[WBCController] = []
+
+    def _controller(self, i: int) -> WBCController:
+        while len(self.controllers) <= i:
+            self.controllers.append(WBCController(copy.deepcopy(self.config)))
+        return self.controllers[i]
+
+    def reset(self) -> None:
+        """Forget every index's controller state (they restart at the next observation)."""
+        for c in self.controllers:
+            c.plan = None
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        """Compute normalised joint torques.
+
+        Args:
+            observation: One observation (56,) or a batch (n, 56).
+            state: Unused (the controllers keep their own state); returned as is.
+            episode_start: (n,) bools, true where a new episode begins.
+            deterministic: Ignored; the policy is deterministic.
+
+        Returns:
+            Actions in [-1, 1], shape (12,) or (n, 12) (float32), and ``state``.
+        """
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        if obs.shape[-1] != OBS_DIM:
+            raise ValueError(f"observation must have shape (..., {OBS_DIM}), got {obs.shape}")
+        batch = obs.reshape(-1, OBS_DIM)
+        n = batch.shape[0]
+        starts = np.zeros(n, dtype=bool) if episode_start is None else np.asarray(episode_start, bool).reshape(n)
+        out = np.zeros((n, 12), dtype=np.float32)
+        for i in range(n):
+            ctrl = self._controller(i)
+            parts = split_obs(batch[i])
+            if ctrl.plan is None or starts[i] or parts["clock"][0] <= 0.0:
+                ctrl.reset(parts)
+            out[i] = ctrl.step(parts)
+        return (out[0] if single else out), state
+
+    def diagnostics(self, index: int = 0) -> dict[str, Any]:
+        """Per-tick diagnostics and counters of one batch index's current episode."""
+        c = self._controller(index)
+        n = c.n_ticks
+        return {
+            "n_ticks": n,
+            "n_qp_failures": c.n_qp_failures,
+            "n_mpc_failures": c.n_mpc_failures,
+            "timing_s_per_tick": {k: v / max(n, 1) for k, v in c.timing.items()},
+            **{k: v for k, v in c.diag.items()},
+        }

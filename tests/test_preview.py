@@ -1,0 +1,121 @@
+"""Tests for :mod:`biped_gym.controllers.preview`."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from biped_gym.controllers.gait import GaitParams, plan_walk
+from biped_gym.controllers.preview import PreviewController, preview_gains, solve_dare
+
+ZC = 0.685
+FEET = np.array([[-0.0218, -0.08], [-0.0218, 0.08]])
+PAPER_GAIT = GaitParams(speed_mps=0.4, step_period_s=0.5, double_support_ratio=0.05, n_steps=10)
+
+
+def _augmented(dt: float = 0.001) -> tuple[np.ndarray, np.ndarray]:
+    gn = preview_gains(dt, ZC, 9.81, 10, 1.0, 0.0, 1e-8)
+    at = np.zeros((4, 4))
+    at[0, 0] = 1.0
+    at[0, 1:] = gn.c @ gn.a
+    at[1:, 1:] = gn.a
+    bt = np.concatenate(([gn.c @ gn.b], gn.b))[:, None]
+    return at, bt
+
+
+def test_dare_solution_satisfies_riccati_equation() -> None:
+    at, bt = _augmented()
+    q = np.diag([1.0, 0.0, 0.0, 0.0])
+    r = np.array([[1e-8]])
+    p = solve_dare(at, bt, q, r)
+    rhs = at.T @ p @ at - at.T @ p @ bt @ np.linalg.solve(r + bt.T @ p @ bt, bt.T @ p @ at) + q
+    assert np.allclose(p, rhs, rtol=1e-8, atol=1e-10 * np.abs(p).max())
+    # Closed loop is stable.
+    k = np.linalg.solve(r + bt.T @ p @ bt, bt.T @ p @ at)
+    assert np.abs(np.linalg.eigvals(at - bt @ k)).max() < 1.0
+
+
+def test_dare_matches_scipy() -> None:
+    scipy_linalg = pytest.importorskip("scipy.linalg")
+    at, bt = _augmented()
+    q = np.diag([1.0, 0.0, 0.0, 0.0])
+    r = np.array([[1e-8]])
+    ref = scipy_linalg.solve_discrete_are(at, bt, q, r)
+    assert np.allclose(solve_dare(at, bt, q, r), ref, rtol=1e-7, atol=1e-9 * np.abs(ref).max())
+
+
+def test_gains_are_cached_and_read_only() -> None:
+    a = PreviewController(0.001, ZC)
+    b = PreviewController(0.001, ZC)
+    assert a.gains is b.gains
+    assert a.n_preview == 1600
+    with pytest.raises(ValueError):
+        a.gains.gp[0] = 1.0
+
+
+def test_constant_reference_keeps_com_still_anywhere() -> None:
+    pc = PreviewController(0.001, ZC)
+    ref = np.full((500, 2), [0.3, -0.2])
+    pos, vel, acc, zmp = pc.run(ref)
+    assert np.allclose(pos, ref, atol=1e-12)
+    assert np.allclose(vel, 0.0, atol=1e-9) and np.allclose(acc, 0.0, atol=1e-9)
+    assert np.allclose(zmp, ref, atol=1e-12)
+
+
+def test_outputs_are_consistent_with_cart_table() -> None:
+    pc = PreviewController(0.001, ZC)
+    ref = np.zeros(3000)
+    ref[1000:] = 0.1
+    pos, vel, acc, zmp = pc.run(ref)
+    assert np.allclose(zmp, pos - ZC / 9.81 * acc)
+    dt = 0.001
+    jerk = np.diff(acc) / dt  # piecewise-constant input between samples
+    pred = pos[:-1] + vel[:-1] * dt + acc[:-1] * dt**2 / 2 + jerk * dt**3 / 6
+    assert np.allclose(pos[1:], pred, atol=1e-12)
+    assert np.allclose(vel[1:], vel[:-1] + acc[:-1] * dt + jerk * dt**2 / 2, atol=1e-12)
+    assert abs(pos[-1] - 0.1) < 1e-4  # settles on the final reference
+
+
+def test_preview_time_controls_tracking_error() -> None:
+    """Paper gait (1.44 km/h): 1.6 s preview ~1 mm, 0.5 s (paper's N_L = 500) several cm."""
+    errs = {}
+    for pt in (0.5, 1.6):
+        plan = plan_walk(
+            PAPER_GAIT, init_feet_xy=FEET, com_height_m=ZC, total_mass_kg=40.58, preview_time_s=pt
+        )
+        errs[pt] = np.abs(plan.zmp_com - plan.zmp_ref).max(axis=0)
+    print(
+        f"\npreview ZMP error max [x, y] mm: 0.5 s: {np.round(errs[0.5] * 1e3, 2)}, "
+        f"1.6 s: {np.round(errs[1.6] * 1e3, 2)}"
+    )
+    assert errs[1.6].max() < 5e-3
+    assert errs[0.5].max() > 1e-2
+    assert errs[0.5].max() > 10 * errs[1.6].max()
+
+
+def test_run_is_fast_for_a_ten_second_plan() -> None:
+    pc = PreviewController(0.001, ZC)
+    ref = np.zeros((10_000, 2))
+    ref[2000:, 0] = np.linspace(0, 3.0, 8000)
+    ref[2000:, 1] = 0.08 * np.sign(np.sin(np.arange(8000) * 0.001 * np.pi / 0.5))
+    t = time.perf_counter()
+    pc.run(ref)
+    assert time.perf_counter() - t < 1.0
+
+
+@pytest.mark.parametrize(
+    ("kw", "key"),
+    [
+        ({"dt": 0.0}, "dt"),
+        ({"com_height_m": -1.0}, "com_height_m"),
+        ({"R": 0.0}, "R"),
+        ({"Qe": -1.0}, "Qe"),
+        ({"preview_time_s": 0.0}, "preview_time_s"),
+    ],
+)
+def test_invalid_arguments_raise(kw: dict, key: str) -> None:
+    args = {"dt": 0.001, "com_height_m": ZC} | kw
+    with pytest.raises(ValueError, match=key):
+        PreviewController(**args)

@@ -41,9 +41,9 @@ SOLE_Y_HALF: float = 0.05
 BASE_BODY: str = "waist"
 
 #: Nominal standing crouch [rad]: hip pitch, knee, ankle pitch (feet flat, torso upright).
-NOMINAL_HIP_PITCH: float = -0.4
-NOMINAL_KNEE: float = 0.8
-NOMINAL_ANKLE_PITCH: float = -0.4
+NOMINAL_HIP_PITCH: float = -0.55
+NOMINAL_KNEE: float = 1.1
+NOMINAL_ANKLE_PITCH: float = -0.55
 
 
 def load_model() -> mujoco.MjModel:

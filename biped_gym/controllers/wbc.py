@@ -89,6 +89,9 @@ class WbcLimits:
     f_xy_max: float = 1000.0  #: |Fx|, |Fy| bounds [N] (the pyramid rows are the real limit)
     qdd_max: float = 500.0  #: |q̈| bound [m/s^2, rad/s^2]
     cop_margin: float = 0.01  #: CoP kept this far inside the sole rectangle [m]
+    #: Lever of the torsional friction |Mz| <= mu * r * Fz [m]; the corner spheres sit
+    #: 0.12-0.16 m from the sole centre, 0.1 is a conservative effective radius.
+    yaw_friction_radius: float = 0.1
 
 
 @dataclass(kw_only=True)
@@ -196,8 +199,8 @@ class WholeBodyQP:
             G[r + 5, [c + 4, c + 2]] = [1.0, xmin]  # My + xmin Fz <= 0   (cop_x >= xmin)
             G[r + 6, [c + 3, c + 2]] = [1.0, -ymax]  # Mx - ymax Fz <= 0   (cop_y <= ymax)
             G[r + 7, [c + 3, c + 2]] = [-1.0, ymin]  # -Mx + ymin Fz <= 0  (cop_y >= ymin)
-            # |Mz| <= mu * r_yaw * Fz: yaw friction of the four corner contacts (r_yaw = half width)
-            r_yaw = robot.SOLE_Y_HALF
+            # |Mz| <= mu * r_yaw * Fz: torsional friction of the corner contacts
+            r_yaw = lim.yaw_friction_radius
             G[r + 8, [c + 5, c + 2]] = [1.0, -mu * r_yaw]
             G[r + 9, [c + 5, c + 2]] = [-1.0, -mu * r_yaw]
         self.h_u[base:] = 0.0

@@ -1,1 +1,15 @@
-"""biped_gym: Gymnasium environment and whole-body MPC/QP baseline for biped push recovery."""
+"""biped_gym: Gymnasium environment and whole-body MPC/QP baseline for biped push recovery.
+
+Importing the package registers ``BipedWBC-v0`` (also reachable as
+``gymnasium.make("biped_gym:BipedWBC-v0")``).
+"""
+
+from gymnasium.envs.registration import register, registry
+
+__version__ = "0.1.0"
+
+ENV_ID = "BipedWBC-v0"
+
+if ENV_ID not in registry:
+    # No max_episode_steps: the env truncates itself at the scenario's duration_s.
+    register(id=ENV_ID, entry_point="biped_gym.envs.biped_env:BipedWBCEnv")

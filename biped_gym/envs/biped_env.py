@@ -1,0 +1,891 @@
+"""``BipedWBC-v0``: the torque-controlled biped of Sun et al. (Sensors 2020) in MuJoCo."""
+
+from __future__ import annotations
+
+import math
+import os
+from collections import OrderedDict
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from biped_gym import robot
+from biped_gym.envs import terrain as terrain_mod
+from biped_gym.envs.metrics import (
+    convex_hull,
+    cop_in_sole,
+    rpy_from_matrix,
+    support_margin,
+    zmp_world,
+)
+from biped_gym.envs.observation import OBS_DIM, obs_slice
+from biped_gym.envs.scenario import Scenario, ScenarioInstance, load_scenario
+from biped_gym.envs.sensors import SensorModel
+
+#: Sensors read into the observation, in observation order: (sensor name, sign).
+#: The MuJoCo force/torque sensors at the sole sites measure the wrench the sole
+#: receives from the foot, i.e. minus the ground reaction: they are negated.
+_RAW_SENSORS: tuple[tuple[str, float], ...] = (
+    ("imu_quat", 1.0),
+    ("imu_gyro", 1.0),
+    ("imu_acc", 1.0),
+    ("imu_vel", 1.0),
+    *((f"{j}_pos", 1.0) for j in robot.JOINT_NAMES),
+    *((f"{j}_vel", 1.0) for j in robot.JOINT_NAMES),
+    ("r_ft_force", -1.0),
+    ("r_ft_torque", -1.0),
+    ("l_ft_force", -1.0),
+    ("l_ft_torque", -1.0),
+)
+_N_RAW = 4 + 3 + 3 + 3 + 12 + 12 + 12  # sensor part of the observation
+_CLOCK = obs_slice("clock")
+_COMMAND = obs_slice("command")
+_FT_R = obs_slice("ft_right")
+_FT_L = obs_slice("ft_left")
+_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+)
+#: Time constant [s] of the low-pass on the forward CoM speed used for ``peak_speed_mps``.
+PEAK_SPEED_FILTER_S: float = 0.05
+#: Joint/base speeds above this [rad/s or m/s] count as a simulator blow-up.
+MAX_SANE_VELOCITY: float = 1.0e3
+
+
+def build_model(terrain: terrain_mod.Terrain, sim_timestep: float = 0.001) -> mujoco.MjModel:
+    """Compile the robot (``biped.xml``) plus ``terrain`` into one ``MjModel``."""
+    spec = mujoco.MjSpec.from_file(str(robot.MODEL_PATH))
+    terrain_mod.add_visuals(spec)
+    terrain.add_to_spec(spec)
+    spec.visual.global_.offwidth = 1920
+    spec.visual.global_.offheight = 1080
+    model = spec.compile()
+    model.opt.timestep = sim_timestep
+    return model
+
+
+class BipedWBCEnv(gym.Env):
+    r"""The 12-DoF torque-controlled biped of the paper walking through disturbance scenarios.
+
+    ## Description
+    The robot of Sun et al., "Simulation of Disturbance Recovery Based on MPC and
+    Whole-Body Dynamics Control of Biped Walking" (Sensors 2020), Table 1: a 40.58 kg
+    biped with 5 joints per leg (hip roll/pitch, knee, ankle pitch/roll) and one
+    shoulder-pitch joint per arm, four contact spheres per sole and an ankle
+    force/torque sensor per foot (``biped_gym/assets/biped.xml``). A *scenario*
+    (see :mod:`biped_gym.envs.scenario`) sets the walking command, pushes, terrain
+    (flat, stairs, slope, rocking platform), friction, model error and sensor
+    noise; distributions in it are drawn at every reset. The terrain never appears
+    in the observation.
+
+    ## Action Space
+    ``Box(-1, 1, (12,), float32)``: normalized joint torques in ``robot.JOINT_NAMES``
+    order; ``tau = clip(a, -1, 1) * tau_max`` with ``tau_max = robot.torque_limits``
+    (hip roll 150, hip pitch 200, knee 250, ankle pitch 150, ankle roll 80,
+    shoulder 60 N*m). Applied for ``frame_skip`` physics steps (the control
+    period ``dt``, 1 ms by default). Non-finite actions raise ``ValueError``.
+
+    ## Observation Space
+    ``Box(-inf, inf, (56,), float64)``, sensor readings only, layout
+    :data:`biped_gym.envs.observation.OBS_FIELDS` (use ``split_obs``):
+    IMU quaternion (4), gyro (3), accelerometer (3), base velocity estimate (3),
+    joint positions (12) and velocities (12), right and left sole wrenches (6 + 6,
+    ground reaction in the sole frame), clock ``[t, sin, cos]`` of phase
+    ``2*pi*t/(2*T_step)`` (3) and command ``[v, T_step, ds_ratio, n_steps]`` (4).
+    Position/velocity sensors read the state after the step; the F/T and
+    accelerometer readings are those of the step just simulated (the forces
+    under the torque just applied). Scenario ``sensors`` add Gaussian noise
+    and first-order low-pass lags.
+
+    ## Rewards
+    Per control step, every term is in ``info`` as ``reward_<name>`` and the
+    reward is their sum:
+
+    * ``tracking``: ``forward_reward_weight * exp(-((v - v_cmd(t)) / tracking_sigma_mps)^2)``,
+      ``v`` the true forward CoM speed, ``v_cmd`` the commanded speed while stepping, else 0;
+    * ``alive``: ``healthy_reward`` unless the robot fell on this step;
+    * ``ctrl``: ``-ctrl_cost_weight * mean(a^2)``;
+    * ``tilt``: ``-tilt_cost_weight * (roll^2 + pitch^2)`` of the base.
+
+    ## Starting State
+    ``robot.nominal_qpos``: upright, feet flat on the terrain at ``x = y = 0``,
+    zero velocity. With ``reset_noise_scale = s > 0`` the joint positions get
+    ``U(-s, s)`` rad and all velocities ``U(-s, s)`` noise. Only ``mj_forward``
+    runs at reset; the controller acts from the first step.
+
+    ## Episode End
+    *Termination* (a fall or a blow-up): base height above the terrain under it
+    below ``min_base_height_m``; base tilt (angle of its z axis from vertical)
+    above ``max_tilt_rad``; any robot geom other than the feet (contact spheres
+    and foot plates of ``r_foot``/``l_foot``) touching the terrain; or an unstable
+    simulation (MuJoCo bad-qacc/qpos/qvel warning, non-finite state or
+    speeds above 1e3), reported as ``fall_reason = "sim_unstable"``, never raised.
+    *Truncation*: when the simulated time reaches the scenario's ``duration_s``
+    (the environment keeps its own time limit; register without
+    ``max_episode_steps``). The last step carries ``info["episode_metrics"]``.
+
+    ## Arguments
+    | Parameter | Default | Description |
+    |---|---|---|
+    | ``scenario`` | ``None`` | name, YAML path, mapping or ``Scenario``; ``None`` = defaults |
+    | ``render_mode`` | ``None`` | ``"rgb_array"`` or ``"human"`` |
+    | ``record_trace`` | ``False`` | keep a per-step trace in ``env.unwrapped.trace`` |
+    | ``sim_timestep`` | ``0.001`` | physics step [s] |
+    | ``frame_skip`` | ``1`` | physics steps per control step; ``dt = sim_timestep*frame_skip`` |
+    | ``reset_noise_scale`` | ``0.0`` | uniform noise on joints/velocities at reset |
+    | ``forward_reward_weight`` | ``1.0`` | weight of the speed-tracking term |
+    | ``tracking_sigma_mps`` | ``0.25`` | width of the speed-tracking kernel [m/s] |
+    | ``healthy_reward`` | ``1.0`` | alive bonus per step |
+    | ``ctrl_cost_weight`` | ``0.1`` | weight of the mean squared normalized torque |
+    | ``tilt_cost_weight`` | ``1.0`` | weight of roll^2 + pitch^2 [1/rad^2] |
+    | ``min_base_height_m`` | ``0.45`` | fall if the base is lower above the terrain [m] |
+    | ``max_tilt_rad`` | ``pi/4`` | fall if the base tilts more [rad] |
+    | ``width``, ``height`` | ``640, 480`` | rendered frame size [px] |
+    | ``camera_distance_m`` | ``2.5`` | tracking camera distance [m] |
+    | ``model_cache_size`` | ``8`` | compiled terrain models kept |
+
+    ## Version History
+    * v0: initial version.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 1000}
+
+    def __init__(
+        self,
+        scenario: str | os.PathLike | Mapping[str, Any] | Scenario | None = None,
+        render_mode: str | None = None,
+        record_trace: bool = False,
+        sim_timestep: float = 0.001,
+        frame_skip: int = 1,
+        reset_noise_scale: float = 0.0,
+        forward_reward_weight: float = 1.0,
+        tracking_sigma_mps: float = 0.25,
+        healthy_reward: float = 1.0,
+        ctrl_cost_weight: float = 0.1,
+        tilt_cost_weight: float = 1.0,
+        min_base_height_m: float = 0.45,
+        max_tilt_rad: float = math.pi / 4,
+        width: int = 640,
+        height: int = 480,
+        camera_distance_m: float = 2.5,
+        model_cache_size: int = 8,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode: {render_mode!r} is not supported; allowed: None, "
+                + ", ".join(repr(m) for m in self.metadata["render_modes"])
+            )
+        if not (sim_timestep > 0.0 and math.isfinite(sim_timestep)):
+            raise ValueError(f"sim_timestep: must be a positive time [s], got {sim_timestep}")
+        if int(frame_skip) != frame_skip or frame_skip < 1:
+            raise ValueError(f"frame_skip: must be a positive integer, got {frame_skip}")
+        self.render_mode = render_mode
+        self.record_trace = bool(record_trace)
+        self.sim_timestep = float(sim_timestep)
+        self.frame_skip = int(frame_skip)
+        self.reset_noise_scale = float(reset_noise_scale)
+        self.forward_reward_weight = float(forward_reward_weight)
+        self.tracking_sigma_mps = float(tracking_sigma_mps)
+        self.healthy_reward = float(healthy_reward)
+        self.ctrl_cost_weight = float(ctrl_cost_weight)
+        self.tilt_cost_weight = float(tilt_cost_weight)
+        self.min_base_height_m = float(min_base_height_m)
+        self.max_tilt_rad = float(max_tilt_rad)
+        self.width = int(width)
+        self.height = int(height)
+        self.camera_distance_m = float(camera_distance_m)
+        self.model_cache_size = int(model_cache_size)
+        self.metadata = {**type(self).metadata, "render_fps": int(round(1.0 / self.dt))}
+
+        self._base_scenario: Scenario = load_scenario(scenario)
+        self._models: OrderedDict[Any, mujoco.MjModel] = OrderedDict()
+        self._renderer: mujoco.Renderer | None = None
+        self._viewer: Any = None
+        self.trace: dict[str, list] = {}
+
+        self.action_space = spaces.Box(-1.0, 1.0, (robot.N_JOINTS,), np.float32)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float64)
+
+        # A first model so that model/data exist before reset (terrain of a
+        # deterministic sample of the scenario).
+        first = self._base_scenario.sample(np.random.default_rng(0))
+        self.scenario: ScenarioInstance = first
+        self._set_model(first.terrain)
+        self._episode_started = False
+
+    # ------------------------------------------------------------------ properties
+
+    @property
+    def dt(self) -> float:
+        """Control period [s] (``sim_timestep * frame_skip``)."""
+        return self.sim_timestep * self.frame_skip
+
+    @property
+    def scenario_spec(self) -> Scenario:
+        """The scenario (possibly random) used when ``reset`` gets no ``scenario`` option."""
+        return self._base_scenario
+
+    @property
+    def robot_mass(self) -> float:
+        """Total simulated robot mass [kg] (with the episode's model error)."""
+        return float(self.model.body_subtreemass[self._waist])
+
+    # ------------------------------------------------------------------ model binding
+
+    def _get_model(self, terrain: terrain_mod.Terrain) -> mujoco.MjModel:
+        key = (terrain, self.sim_timestep)
+        if key in self._models:
+            self._models.move_to_end(key)
+            return self._models[key]
+        model = build_model(terrain, self.sim_timestep)
+        self._models[key] = model
+        while len(self._models) > max(1, self.model_cache_size):
+            self._models.popitem(last=False)
+        return model
+
+    def _set_model(self, terrain: terrain_mod.Terrain) -> None:
+        model = self._get_model(terrain)
+        if getattr(self, "model", None) is model:
+            return
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self._terrain = terrain
+        self._bind()
+        self._close_renderer()
+
+    def _bind(self) -> None:
+        """Precompute ids and index arrays for the current model."""
+        m = self.model
+        name2id = mujoco.mj_name2id
+        obj = mujoco.mjtObj
+        idx: list[int] = []
+        sign: list[float] = []
+        for name, sg in _RAW_SENSORS:
+            sid = name2id(m, obj.mjOBJ_SENSOR, name)
+            if sid < 0:
+                raise RuntimeError(f"robot model lacks sensor {name!r}")
+            adr, dim = int(m.sensor_adr[sid]), int(m.sensor_dim[sid])
+            idx.extend(range(adr, adr + dim))
+            sign.extend([sg] * dim)
+        self._raw_idx = np.array(idx, dtype=np.intp)
+        self._raw_sign = np.array(sign)
+        assert self._raw_idx.size == _N_RAW
+        # actuators -> joint order
+        self._tau_max = robot.torque_limits(m)
+        self._act_to_joint = np.zeros(m.nu, dtype=np.intp)
+        for a in range(m.nu):
+            j = int(m.actuator_trnid[a, 0])
+            self._act_to_joint[a] = robot.JOINT_NAMES.index(
+                mujoco.mj_id2name(m, obj.mjOBJ_JOINT, j)
+            )
+        self._ctrl_scale = self._tau_max[self._act_to_joint]
+        jids = [name2id(m, obj.mjOBJ_JOINT, j) for j in robot.JOINT_NAMES]
+        self._joint_dof = np.array([m.jnt_dofadr[j] for j in jids], dtype=np.intp)
+        self._waist = name2id(m, obj.mjOBJ_BODY, robot.BASE_BODY)
+        self._sole_sites = [name2id(m, obj.mjOBJ_SITE, s) for s in robot.SOLE_SITES]
+        # robot bodies: subtree of the waist
+        self._robot_bodies = np.array(
+            [b for b in range(m.nbody) if self._in_subtree(b, self._waist)], dtype=np.intp
+        )
+        self._nominal_mass = m.body_mass.copy()
+        self._nominal_inertia = m.body_inertia.copy()
+        # geoms
+        self._terrain_geoms = terrain_mod.terrain_geom_ids(m)
+        is_terrain = np.zeros(m.ngeom, dtype=bool)
+        is_terrain[self._terrain_geoms] = True
+        self._geom_is_terrain = is_terrain
+        self._geom_sphere = np.full(m.ngeom, -1, dtype=np.intp)
+        self._sphere_geoms = []
+        for side, names in enumerate(robot.FOOT_GEOMS):
+            for k, gname in enumerate(names):
+                g = name2id(m, obj.mjOBJ_GEOM, gname)
+                self._geom_sphere[g] = side * 4 + k
+                self._sphere_geoms.append(g)
+        foot_bodies = {
+            name2id(m, obj.mjOBJ_BODY, b) for b in ("r_foot", "l_foot", *robot.SOLE_BODIES)
+        }
+        robot_set = set(self._robot_bodies.tolist())
+        self._geom_nonfoot = np.array(
+            [
+                (int(m.geom_bodyid[g]) in robot_set) and (int(m.geom_bodyid[g]) not in foot_bodies)
+                for g in range(m.ngeom)
+            ]
+        )
+        pj = name2id(m, obj.mjOBJ_JOINT, terrain_mod.PLATFORM_JOINT)
+        self._platform_qadr = int(m.jnt_qposadr[pj]) if pj >= 0 else -1
+        self._platform_dadr = int(m.jnt_dofadr[pj]) if pj >= 0 else -1
+        self._nominal_qpos_cache: dict[float, np.ndarray] = {}
+        # buffers
+        self._raw = np.zeros(OBS_DIM)
+        self._obs = np.zeros(OBS_DIM)
+        self._ctrl = np.zeros(m.nu)
+
+    def _in_subtree(self, body: int, root: int) -> bool:
+        while body > 0:
+            if body == root:
+                return True
+            body = int(self.model.body_parentid[body])
+        return root == 0
+
+    # ------------------------------------------------------------------ reset
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset to the nominal stance; ``options={"scenario": ...}`` replaces the scenario.
+
+        Args:
+            seed: Seed of ``self.np_random`` (all randomness of the env).
+            options: ``{"scenario": name | path | mapping | Scenario}`` for this episode.
+
+        Returns:
+            ``(observation, info)``.
+        """
+        super().reset(seed=seed)
+        options = dict(options or {})
+        scen = self._base_scenario
+        if options.get("scenario") is not None:
+            scen = load_scenario(options.pop("scenario"))
+        else:
+            options.pop("scenario", None)
+        if options:
+            raise ValueError(f"options: unknown keys {sorted(options)}; allowed: scenario")
+        rng = self.np_random
+        inst = scen.sample(rng)
+        self.scenario = inst
+        self._set_model(inst.terrain)
+        m, d = self.model, self.data
+
+        # friction and model error (the controller keeps the nominal model)
+        terrain_mod.set_friction(m, inst.friction)
+        m.body_mass[:] = self._nominal_mass
+        m.body_inertia[:] = self._nominal_inertia
+        me = inst.model_error
+        self._mass_factors = np.ones(m.nbody)
+        self._inertia_factors = np.ones(m.nbody)
+        for b in self._robot_bodies:
+            # one factor per link ~ U(1 - pct/100, 1 + pct/100), mass then inertia
+            fm = 1.0 + rng.uniform(-1.0, 1.0) * me.mass_pct / 100.0 if me.mass_pct else 1.0
+            fi = 1.0 + rng.uniform(-1.0, 1.0) * me.inertia_pct / 100.0 if me.inertia_pct else 1.0
+            self._mass_factors[b] = fm
+            self._inertia_factors[b] = fi
+        m.body_mass[:] = self._nominal_mass * self._mass_factors
+        m.body_inertia[:] = self._nominal_inertia * self._inertia_factors[:, None]
+        mujoco.mj_resetData(m, d)
+        mujoco.mj_setConst(m, d)
+        mujoco.mj_resetData(m, d)
+
+        # initial state
+        ground = float(inst.terrain.height_at(0.0, 0.0, 0.0))
+        if ground not in self._nominal_qpos_cache:
+            self._nominal_qpos_cache[ground] = robot.nominal_qpos(m, ground)
+        d.qpos[:] = self._nominal_qpos_cache[ground]
+        s = self.reset_noise_scale
+        if s > 0.0:
+            d.qpos[7 : 7 + robot.N_JOINTS] += rng.uniform(-s, s, robot.N_JOINTS)
+            d.qvel[: 6 + robot.N_JOINTS] += rng.uniform(-s, s, 6 + robot.N_JOINTS)
+        self._set_platform(0.0)
+        mujoco.mj_forward(m, d)
+
+        # pushes: integer step windows so that the applied impulse is exact
+        ts = self.sim_timestep
+        self._pushes = []
+        for p in inst.pushes:
+            bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, p.body)
+            k0 = int(round(p.t_s / ts))
+            k1 = k0 + max(1, int(round(p.duration_s / ts)))
+            self._pushes.append((bid, k0, k1, np.array(p.force_n, dtype=float), p))
+        self._push_bodies = sorted({b for b, *_ in self._pushes})
+        self._push_steps = [0] * len(self._pushes)
+        self._push_force = np.zeros(3)
+
+        self._sim_step = 0
+        self._n_sim_steps = max(1, int(round(inst.duration_s / ts)))
+        self._warn_idx = np.array([int(w) for w in _WARNINGS], dtype=np.intp)
+        self._warn0 = d.warning.number[self._warn_idx].copy()
+        self._sensors = SensorModel(inst.sensors, self.dt)
+        self._read_raw()
+        self._sensors.reset(self._raw)
+        self._episode_started = True
+        self._done = False
+        self._init_metrics()
+        if self.record_trace:
+            self.trace = {k: [] for k in _TRACE_KEYS}
+        obs = self._observe()
+        info = self._step_info(obs, np.zeros(robot.N_JOINTS), {}, reset=True)
+        if self.render_mode == "human":
+            self.render()
+        return obs, info
+
+    def _set_platform(self, t: float) -> None:
+        if self._platform_qadr >= 0:
+            ter = self._terrain
+            self.data.qpos[self._platform_qadr] = ter.angle_at(t)
+            self.data.qvel[self._platform_dadr] = ter.rate_at(t)
+
+    # ------------------------------------------------------------------ step
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Apply normalized torques for one control period ``dt``.
+
+        Args:
+            action: 12 normalized torques in ``robot.JOINT_NAMES`` order (clipped to [-1, 1]).
+
+        Returns:
+            ``(observation, reward, terminated, truncated, info)``.
+
+        Raises:
+            ValueError: The action has the wrong shape or a non-finite entry.
+        """
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (robot.N_JOINTS,):
+            a = a.reshape(-1)
+            if a.shape != (robot.N_JOINTS,):
+                raise ValueError(
+                    f"action: expected shape ({robot.N_JOINTS},), got {np.shape(action)}"
+                )
+        if not np.all(np.isfinite(a)):
+            bad = np.flatnonzero(~np.isfinite(a)).tolist()
+            raise ValueError(f"action: non-finite entries at indices {bad}; actions must be finite")
+        if not self._episode_started:
+            raise RuntimeError("call reset() before step()")
+        a = np.clip(a, -1.0, 1.0)
+        m, d = self.model, self.data
+        np.multiply(a[self._act_to_joint], self._ctrl_scale, out=self._ctrl)
+        d.ctrl[:] = self._ctrl
+
+        unstable = False
+        for _ in range(self.frame_skip):
+            self._apply_pushes()
+            mujoco.mj_step2(m, d)
+            self._sim_step += 1
+            self._set_platform(self._sim_step * self.sim_timestep)
+            mujoco.mj_step1(m, d)
+            if self._is_unstable():
+                unstable = True
+                break
+
+        if unstable:
+            obs = np.nan_to_num(self._observe_safe(), nan=0.0, posinf=0.0, neginf=0.0)
+        else:
+            self._read_raw()
+            obs = self._observe()
+        events: dict[str, Any] = {"unstable": unstable}
+        info = self._step_info(obs, a, events)
+        fell = events["fall_reason"] is not None
+        terminated = bool(fell)
+        truncated = (not terminated) and self._sim_step >= self._n_sim_steps
+        reward = info["_reward"]
+        del info["_reward"]
+        if terminated or truncated:
+            info["episode_metrics"] = self._episode_metrics(events["fall_reason"])
+            self._done = True
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, terminated, truncated, info
+
+    def _apply_pushes(self) -> None:
+        """Set ``xfrc_applied`` for the physics step starting at ``self._sim_step``."""
+        if not self._pushes:
+            return
+        d = self.data
+        k = self._sim_step
+        d.xfrc_applied[self._push_bodies, :3] = 0.0
+        self._push_force[:] = 0.0
+        for i, (bid, k0, k1, f, _p) in enumerate(self._pushes):
+            if k0 <= k < k1:
+                d.xfrc_applied[bid, :3] += f
+                self._push_force += f
+                self._push_steps[i] += 1
+
+    def _is_unstable(self) -> bool:
+        d = self.data
+        if not np.array_equal(d.warning.number[self._warn_idx], self._warn0):
+            return True
+        vmax = float(np.max(np.abs(d.qvel)))
+        return not (math.isfinite(float(np.sum(d.qpos))) and vmax < MAX_SANE_VELOCITY)
+
+    # ------------------------------------------------------------------ observation
+
+    def _read_raw(self) -> None:
+        """True sensor readings (observation layout) into ``self._raw``."""
+        raw = self._raw
+        np.take(self.data.sensordata, self._raw_idx, out=raw[:_N_RAW])
+        raw[:_N_RAW] *= self._raw_sign
+
+    def _observe(self) -> np.ndarray:
+        obs = self._obs
+        self._sensors.apply(self._raw, self.np_random, obs)
+        self._fill_clock(obs)
+        return obs.copy()
+
+    def _observe_safe(self) -> np.ndarray:
+        obs = self._obs.copy()
+        self._fill_clock(obs)
+        return obs
+
+    def _fill_clock(self, obs: np.ndarray) -> None:
+        t = self._sim_step * self.sim_timestep
+        c = self.scenario.command
+        ph = 2.0 * math.pi * t / (2.0 * c.step_period_s)
+        obs[_CLOCK] = (t, math.sin(ph), math.cos(ph))
+        obs[_COMMAND] = (c.speed_mps, c.step_period_s, c.double_support_ratio, float(c.n_steps))
+
+    # ------------------------------------------------------------------ info, reward, metrics
+
+    def _contacts(self) -> tuple[np.ndarray, list[tuple[int, int]], int]:
+        """Foot-sphere contact mask (8,), (sphere, terrain geom) pairs, first bad geom or -1."""
+        d = self.data
+        mask = np.zeros(8, dtype=bool)
+        pairs: list[tuple[int, int]] = []
+        bad = -1
+        if d.ncon == 0:
+            return mask, pairs, bad
+        for g1, g2 in d.contact.geom.tolist():
+            if self._geom_is_terrain[g1]:
+                ter, other = g1, g2
+            elif self._geom_is_terrain[g2]:
+                ter, other = g2, g1
+            else:
+                continue
+            s = self._geom_sphere[other]
+            if s >= 0:
+                if not mask[s]:
+                    mask[s] = True
+                    pairs.append((int(s), int(ter)))
+            elif self._geom_nonfoot[other] and bad < 0:
+                bad = int(other)
+        return mask, pairs, bad
+
+    def _step_info(
+        self, obs: np.ndarray, a: np.ndarray, events: dict[str, Any], reset: bool = False
+    ) -> dict[str, Any]:
+        m, d = self.model, self.data
+        t = self._sim_step * self.sim_timestep
+        xmat = d.xmat[self._waist].reshape(3, 3)
+        rpy = rpy_from_matrix(xmat)
+        tilt = math.acos(max(-1.0, min(1.0, float(xmat[2, 2]))))
+        com = d.subtree_com[self._waist].copy()
+        mujoco.mj_subtreeVel(m, d)
+        com_vel = d.subtree_linvel[self._waist].copy()
+        pos = tuple(d.site_xpos[s] for s in self._sole_sites)
+        rot = tuple(d.site_xmat[s].reshape(3, 3) for s in self._sole_sites)
+        w_meas = (obs[_FT_R].copy(), obs[_FT_L].copy())
+        w_true = (self._raw[_FT_R].copy(), self._raw[_FT_L].copy())
+        zmp, fz = zmp_world(w_meas, pos, rot)
+        zmp_true, _ = zmp_world(w_true, pos, rot)
+        mask, pairs, bad = self._contacts()
+        c = self.scenario.command
+        v_cmd = c.speed_at(t)
+
+        # falls
+        fall: str | None = None
+        if events.get("unstable"):
+            fall = "sim_unstable"
+        elif not reset:
+            bx, by, bz = d.xpos[self._waist]
+            if bz - self._terrain.height_at(float(bx), float(by), t) < self.min_base_height_m:
+                fall = "base_height"
+            elif tilt > self.max_tilt_rad:
+                fall = "tilt"
+            elif bad >= 0:
+                fall = "non_foot_contact:" + (
+                    mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, bad) or str(bad)
+                )
+        events["fall_reason"] = fall
+
+        # reward
+        r_track = self.forward_reward_weight * math.exp(
+            -(((com_vel[0] - v_cmd) / self.tracking_sigma_mps) ** 2)
+        )
+        r_alive = self.healthy_reward if fall is None else 0.0
+        r_ctrl = -self.ctrl_cost_weight * float(np.mean(a * a))
+        r_tilt = -self.tilt_cost_weight * float(rpy[0] ** 2 + rpy[1] ** 2)
+        reward = r_track + r_alive + r_ctrl + r_tilt
+
+        contact = (bool(mask[:4].any()), bool(mask[4:].any()))
+        info: dict[str, Any] = {
+            "sim_time": t,
+            "zmp": zmp,
+            "zmp_true": zmp_true,
+            "cop_right": cop_in_sole(w_meas[0]),
+            "cop_left": cop_in_sole(w_meas[1]),
+            "foot_wrench_right": w_meas[0],
+            "foot_wrench_left": w_meas[1],
+            "foot_wrench_right_true": w_true[0],
+            "foot_wrench_left_true": w_true[1],
+            "foot_contact": np.array(contact),
+            "base_rpy": rpy,
+            "com": com,
+            "com_vel": com_vel,
+            "push_force": self._push_force.copy() if not reset else np.zeros(3),
+            "command_speed_mps": v_cmd,
+            "reward_tracking": r_track,
+            "reward_alive": r_alive,
+            "reward_ctrl": r_ctrl,
+            "reward_tilt": r_tilt,
+        }
+        if not reset:
+            info["_reward"] = reward
+            self._update_metrics(info, a, mask, pairs, tilt, fz, zmp, zmp_true, reward)
+        if self.record_trace:
+            tr = self.trace
+            tr["time"].append(t)
+            tr["com"].append(com)
+            tr["com_vel"].append(com_vel)
+            tr["zmp"].append(zmp)
+            tr["zmp_true"].append(zmp_true)
+            tr["base_pos"].append(d.xpos[self._waist].copy())
+            tr["base_rpy"].append(rpy)
+            tr["foot_pos_right"].append(pos[0].copy())
+            tr["foot_pos_left"].append(pos[1].copy())
+            tr["contact_right"].append(contact[0])
+            tr["contact_left"].append(contact[1])
+            tr["ft_right"].append(w_meas[0])
+            tr["ft_left"].append(w_meas[1])
+            tr["push_force"].append(info["push_force"])
+            tr["command_speed"].append(v_cmd)
+            tr["reward"].append(0.0 if reset else reward)
+        return info
+
+    def _init_metrics(self) -> None:
+        d = self.data
+        self._com_x0 = float(d.subtree_com[self._waist][0])
+        self._v_filt = 0.0
+        self._alpha_v = self.dt / (PEAK_SPEED_FILTER_S + self.dt)
+        self._mt: dict[str, float] = {
+            "peak_speed_mps": -math.inf,
+            "peak_speed_raw_mps": -math.inf,
+            "max_tilt_rad": 0.0,
+            "max_abs_roll_rad": 0.0,
+            "max_abs_pitch_rad": 0.0,
+            "min_zmp_margin_m": math.inf,
+            "min_zmp_margin_true_m": math.inf,
+            "energy_j": 0.0,
+            "max_abs_foot_yaw_torque_nm": 0.0,
+            "return": 0.0,
+        }
+        self._slip = [0.0, 0.0]
+        self._prev_contact_local: dict[int, tuple[int, float, float]] = {}
+
+    def _update_metrics(
+        self,
+        info: dict[str, Any],
+        a: np.ndarray,
+        mask: np.ndarray,
+        pairs: list[tuple[int, int]],
+        tilt: float,
+        fz: float,
+        zmp: np.ndarray,
+        zmp_true: np.ndarray,
+        reward: float,
+    ) -> None:
+        d = self.data
+        mt = self._mt
+        v = float(info["com_vel"][0])
+        self._v_filt += self._alpha_v * (v - self._v_filt)
+        mt["peak_speed_mps"] = max(mt["peak_speed_mps"], self._v_filt)
+        mt["peak_speed_raw_mps"] = max(mt["peak_speed_raw_mps"], v)
+        rpy = info["base_rpy"]
+        mt["max_tilt_rad"] = max(mt["max_tilt_rad"], tilt)
+        mt["max_abs_roll_rad"] = max(mt["max_abs_roll_rad"], abs(float(rpy[0])))
+        mt["max_abs_pitch_rad"] = max(mt["max_abs_pitch_rad"], abs(float(rpy[1])))
+        qd = d.qvel[self._joint_dof]
+        tau = a * self._tau_max  # applied joint torques [N*m], joint order
+        mt["energy_j"] += float(np.sum(np.abs(tau * qd))) * self.dt
+        mt["max_abs_foot_yaw_torque_nm"] = max(
+            mt["max_abs_foot_yaw_torque_nm"],
+            abs(float(info["foot_wrench_right_true"][5])),
+            abs(float(info["foot_wrench_left_true"][5])),
+        )
+        mt["return"] += reward
+        # support polygon of the contact spheres (centres, horizontal projection)
+        if pairs:
+            pts = d.geom_xpos[[self._sphere_geoms[s] for s, _ in pairs], :2]
+            hull = convex_hull(pts)
+            if math.isfinite(zmp[0]):
+                mt["min_zmp_margin_m"] = min(mt["min_zmp_margin_m"], support_margin(zmp, hull))
+            if math.isfinite(zmp_true[0]):
+                mt["min_zmp_margin_true_m"] = min(
+                    mt["min_zmp_margin_true_m"], support_margin(zmp_true, hull)
+                )
+        # foot slip: tangential travel of contact spheres in the contacted body's frame
+        cur: dict[int, tuple[int, float, float]] = {}
+        moved = [0.0, 0.0]
+        count = [0, 0]
+        body_of = self.model.geom_bodyid
+        for s, g in pairs:
+            b = int(body_of[g])
+            p = d.geom_xpos[self._sphere_geoms[s]]
+            if b == 0:
+                lx, ly = float(p[0]), float(p[1])
+            else:
+                r = d.xmat[b]
+                dx = p - d.xpos[b]
+                lx = float(r[0] * dx[0] + r[3] * dx[1] + r[6] * dx[2])
+                ly = float(r[1] * dx[0] + r[4] * dx[1] + r[7] * dx[2])
+            cur[s] = (b, lx, ly)
+            prev = self._prev_contact_local.get(s)
+            if prev is not None and prev[0] == b:
+                moved[s // 4] += math.hypot(lx - prev[1], ly - prev[2])
+                count[s // 4] += 1
+        for side in (0, 1):
+            if count[side]:
+                self._slip[side] += moved[side] / count[side]
+        self._prev_contact_local = cur
+
+    def _episode_metrics(self, fall_reason: str | None) -> dict[str, Any]:
+        d = self.data
+        mt = self._mt
+        t = self._sim_step * self.sim_timestep
+        com_x = float(d.subtree_com[self._waist][0])
+        dist = com_x - self._com_x0
+        mass = self.robot_mass
+        pushes = []
+        for (_b, _k0, _k1, f, p), n in zip(self._pushes, self._push_steps, strict=True):
+            dur = n * self.sim_timestep
+            imp = [float(x) * dur for x in f]
+            pushes.append(
+                {
+                    "t_s": p.t_s,
+                    "body": p.body,
+                    "force_n": [float(x) for x in f],
+                    "duration_s": dur,
+                    "impulse_ns": imp,
+                    "delta_v_mps": [x / mass for x in imp],
+                }
+            )
+
+        def fin(x: float) -> float:
+            return float(x) if math.isfinite(x) else math.nan
+
+        return {
+            "scenario": self.scenario.name,
+            "terrain": self.scenario.terrain.kind,
+            "friction": self.scenario.friction,
+            "survived": fall_reason is None,
+            "fall_reason": fall_reason,
+            "sim_unstable": fall_reason == "sim_unstable",
+            "sim_time_s": t,
+            "steps": self._sim_step // self.frame_skip,
+            "distance_m": dist,
+            "mean_speed_mps": dist / t if t > 0 else 0.0,
+            "peak_speed_mps": fin(mt["peak_speed_mps"]),
+            "peak_speed_raw_mps": fin(mt["peak_speed_raw_mps"]),
+            "max_tilt_rad": mt["max_tilt_rad"],
+            "max_abs_roll_rad": mt["max_abs_roll_rad"],
+            "max_abs_pitch_rad": mt["max_abs_pitch_rad"],
+            "min_zmp_margin_m": fin(mt["min_zmp_margin_m"]),
+            "min_zmp_margin_true_m": fin(mt["min_zmp_margin_true_m"]),
+            "foot_slip_m": {"right": self._slip[0], "left": self._slip[1]},
+            "energy_j": mt["energy_j"],
+            "max_abs_foot_yaw_torque_nm": mt["max_abs_foot_yaw_torque_nm"],
+            "pushes": pushes,
+            "robot_mass_kg": mass,
+            "return": mt["return"],
+        }
+
+    def trace_arrays(self) -> dict[str, np.ndarray]:
+        """The per-step trace as numpy arrays (``record_trace=True``), first row = reset."""
+        return {k: np.asarray(v) for k, v in self.trace.items()}
+
+    # ------------------------------------------------------------------ rendering
+
+    def render(self) -> np.ndarray | None:
+        """``rgb_array``: an (height, width, 3) uint8 frame; ``human``: sync the viewer."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode=...")
+            return None
+        if self.render_mode == "rgb_array":
+            if self._renderer is None:
+                self._renderer = mujoco.Renderer(self.model, self.height, self.width)
+                cam = mujoco.MjvCamera()
+                cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+                cam.trackbodyid = self._waist
+                cam.distance = self.camera_distance_m
+                cam.azimuth = 120.0
+                cam.elevation = -15.0
+                self._camera = cam
+            r = self._renderer
+            r.update_scene(self.data, camera=self._camera)
+            self._draw_push(r.scene)
+            return r.render()
+        # human
+        if self._viewer is None:
+            if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+                raise RuntimeError(
+                    "render_mode='human' needs a display (DISPLAY/WAYLAND_DISPLAY unset); "
+                    "use render_mode='rgb_array' on a headless machine"
+                )
+            from mujoco import viewer as mj_viewer
+
+            self._viewer = mj_viewer.launch_passive(self.model, self.data)
+        if self._viewer.is_running():
+            self._viewer.sync()
+        return None
+
+    def _draw_push(self, scene: mujoco.MjvScene) -> None:
+        f = self._push_force
+        if not np.any(f) or scene.ngeom >= scene.maxgeom or not self._push_bodies:
+            return
+        to = self.data.xipos[self._push_bodies[0]]
+        frm = to - f * 0.002  # 2 mm per N
+        g = scene.geoms[scene.ngeom]
+        mujoco.mjv_initGeom(
+            g,
+            mujoco.mjtGeom.mjGEOM_ARROW,
+            np.zeros(3),
+            np.zeros(3),
+            np.eye(3).flatten(),
+            np.array([1.0, 0.1, 0.1, 1.0], dtype=np.float32),
+        )
+        mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_ARROW, 0.02, frm, to)
+        scene.ngeom += 1
+
+    def _close_renderer(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
+
+    def close(self) -> None:
+        """Release the renderer and the viewer."""
+        self._close_renderer()
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        state["_viewer"] = None
+        state["_models"] = OrderedDict()
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._models[(self._terrain, self.sim_timestep)] = self.model
+
+
+_TRACE_KEYS: tuple[str, ...] = (
+    "time",
+    "com",
+    "com_vel",
+    "zmp",
+    "zmp_true",
+    "base_pos",
+    "base_rpy",
+    "foot_pos_right",
+    "foot_pos_left",
+    "contact_right",
+    "contact_left",
+    "ft_right",
+    "ft_left",
+    "push_force",
+    "command_speed",
+    "reward",
+)

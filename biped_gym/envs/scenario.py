@@ -1,0 +1,641 @@
+"""Scenarios of ``BipedWBC-v0``: schema, validation, loading and sampling.
+
+A scenario is a mapping (usually a YAML file in ``configs/scenarios/``); every
+key is optional::
+
+    duration_s: 8.0                 # episode length [s]; default 0.4 + n_steps*step_period + 1.5
+    command:                        # the gait the controller is asked to walk
+      speed_kmh: 1.44               # forward speed [km/h]
+      step_period_s: 0.5            # duration of one step [s]
+      double_support_ratio: 0.05    # double-support share of a step [-]
+      n_steps: 10                   # number of steps [-]
+    push:                           # forces on a body's CoM, world frame (x fwd, y left, z up)
+      - {t_s: 1.4, duration_s: 0.1, force_n: [400, -20, 300], body: waist}
+    terrain: {kind: flat}           # or stairs / slope / rocking, see below
+    friction: 0.7                   # ground friction coefficient mu [-]
+    model_error: {mass_pct: 15, inertia_pct: 15}   # per-link factors drawn in +-pct
+    sensors: paper                  # preset name, or a mapping of noise/lag keys
+
+Terrain kinds and keys (defaults in brackets):
+
+* ``flat``
+* ``stairs``: ``step_height_m`` [0.04], ``tread_m`` [0.4], ``n_up`` [2],
+  ``n_down`` [2] (<= n_up), ``start_x_m`` [0.47]
+* ``slope``: ``angle_deg`` [10] (negative = downhill), ``start_x_m`` [0.5], ``length_m`` [3]
+* ``rocking``: ``amplitude_deg`` [5], ``period_s`` [2.5], ``axis`` pitch|roll [pitch],
+  ``center_x_m`` [0] (x of the hinge axis)
+
+Any value may instead be ``{uniform: [lo, hi]}`` (numbers; integers for integer
+keys, drawn inclusive) or ``{choice: [a, b, ...]}`` (any value valid for that key,
+including whole mappings or lists), drawn at each reset from the env's
+``np_random`` in a fixed order. Invalid scenarios raise ``ValueError`` naming the
+dotted key (e.g. ``push[0].force_n``) and what is allowed.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from biped_gym.envs.sensors import SENSOR_KEYS, SENSOR_PRESETS, SensorConfig
+from biped_gym.envs.terrain import (
+    TERRAIN_KINDS,
+    FlatTerrain,
+    RockingTerrain,
+    SlopeTerrain,
+    StairsTerrain,
+    Terrain,
+)
+
+#: Time [s] the gait plan stands in double support before the first step.
+INITIAL_STAND_S: float = 0.4
+#: Time [s] added after the last step in the default episode duration.
+FINAL_STAND_S: float = 1.5
+
+
+# --------------------------------------------------------------------------- concrete values
+
+
+@dataclass(frozen=True, kw_only=True)
+class Command:
+    """Walking command. The plan stands 0.4 s, then step k occupies
+    ``[0.4 + k*T, 0.4 + (k+1)*T]``; the right foot swings first."""
+
+    speed_kmh: float = 1.44  #: forward speed [km/h]
+    step_period_s: float = 0.5  #: step duration T [s]
+    double_support_ratio: float = 0.05  #: double-support share of a step [-]
+    n_steps: int = 10  #: number of steps [-]
+
+    @property
+    def speed_mps(self) -> float:
+        """Forward speed [m/s]."""
+        return self.speed_kmh / 3.6
+
+    @property
+    def step_length_m(self) -> float:
+        """Distance between successive footholds [m]."""
+        return self.speed_mps * self.step_period_s
+
+    @property
+    def walk_start_s(self) -> float:
+        """Start of the first step [s]."""
+        return INITIAL_STAND_S
+
+    @property
+    def walk_end_s(self) -> float:
+        """End of the last step [s]."""
+        return INITIAL_STAND_S + self.n_steps * self.step_period_s
+
+    def speed_at(self, t: float) -> float:
+        """Commanded forward speed [m/s] at time ``t`` [s] (0 outside the steps)."""
+        if self.n_steps > 0 and self.walk_start_s <= t < self.walk_end_s:
+            return self.speed_mps
+        return 0.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class Push:
+    """A constant world-frame force on a body's CoM during ``[t_s, t_s + duration_s)``."""
+
+    t_s: float  #: start time [s]
+    duration_s: float  #: duration [s]
+    force_n: tuple[float, float, float]  #: force (x fwd, y left, z up) [N]
+    body: str = "waist"  #: robot body it acts on
+
+    @property
+    def impulse_ns(self) -> tuple[float, float, float]:
+        """Nominal impulse F*T [N*s]."""
+        return tuple(f * self.duration_s for f in self.force_n)  # type: ignore[return-value]
+
+
+@dataclass(frozen=True, kw_only=True)
+class ModelError:
+    """Per-link mass and inertia factors are drawn uniformly in ``1 +- pct/100``."""
+
+    mass_pct: float = 0.0  #: mass error bound [%]
+    inertia_pct: float = 0.0  #: inertia error bound [%]
+
+
+@dataclass(frozen=True, kw_only=True)
+class ScenarioInstance:
+    """A concrete scenario (every distribution drawn), as used for one episode."""
+
+    name: str = "custom"
+    duration_s: float = 7.9  #: episode length [s] (truncation)
+    command: Command = field(default_factory=Command)
+    pushes: tuple[Push, ...] = ()
+    terrain: Terrain = field(default_factory=FlatTerrain)
+    friction: float = 0.7  #: ground friction coefficient [-]
+    model_error: ModelError = field(default_factory=ModelError)
+    sensors: SensorConfig = field(default_factory=SensorConfig)
+
+
+# --------------------------------------------------------------------------- distributions
+
+
+@dataclass(frozen=True)
+class Uniform:
+    """``{uniform: [lo, hi]}``; integer keys draw integers in ``[lo, hi]`` inclusive."""
+
+    lo: float
+    hi: float
+    integer: bool = False
+
+    def draw(self, rng: np.random.Generator) -> float | int:
+        if self.integer:
+            return int(rng.integers(int(self.lo), int(self.hi) + 1))
+        return float(rng.uniform(self.lo, self.hi))
+
+
+@dataclass(frozen=True)
+class Choice:
+    """``{choice: [...]}``; each option is already validated."""
+
+    options: tuple[Any, ...]
+
+    def draw(self, rng: np.random.Generator) -> Any:
+        return self.options[int(rng.integers(len(self.options)))]
+
+
+# --------------------------------------------------------------------------- schema nodes
+
+
+class _Node:
+    """A schema node: validates a value and returns its normalized form."""
+
+    allows_uniform = False
+
+    def check(self, value: Any, path: str) -> Any:
+        raise NotImplementedError
+
+    def describe(self) -> str:
+        raise NotImplementedError
+
+
+@dataclass
+class _Num(_Node):
+    lo: float
+    hi: float
+    integer: bool = False
+    lo_open: bool = False
+    nullable: bool = False
+    allows_uniform = True
+
+    def describe(self) -> str:
+        kind = "an integer" if self.integer else "a number"
+        left = "(" if self.lo_open else "["
+        return f"{kind} in {left}{self.lo:g}, {self.hi:g}]"
+
+    def check(self, value: Any, path: str) -> Any:
+        if value is None and self.nullable:
+            return None
+        ok_type = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+            value, bool
+        )
+        if self.integer and ok_type and float(value) != int(value):
+            ok_type = False
+        if not ok_type:
+            raise ValueError(f"{path}: expected {self.describe()}, got {value!r}")
+        v = int(value) if self.integer else float(value)
+        if not math.isfinite(v) or v > self.hi or v < self.lo or (self.lo_open and v == self.lo):
+            raise ValueError(f"{path}: {v!r} is out of range; allowed: {self.describe()}")
+        return v
+
+
+@dataclass
+class _Str(_Node):
+    choices: tuple[str, ...] | None = None
+
+    def describe(self) -> str:
+        if self.choices is None:
+            return "a string"
+        return "one of " + ", ".join(repr(c) for c in self.choices)
+
+    def check(self, value: Any, path: str) -> Any:
+        if not isinstance(value, str):
+            raise ValueError(f"{path}: expected {self.describe()}, got {value!r}")
+        if self.choices is not None and value not in self.choices:
+            raise ValueError(f"{path}: {value!r} is not allowed; allowed: {self.describe()}")
+        return value
+
+
+@dataclass
+class _Vec(_Node):
+    item: _Node
+    length: int
+
+    def describe(self) -> str:
+        return f"a list of {self.length} values, each {self.item.describe()}"
+
+    def check(self, value: Any, path: str) -> Any:
+        if isinstance(value, (str, Mapping)) or not isinstance(value, Sequence):
+            raise ValueError(f"{path}: expected {self.describe()}, got {value!r}")
+        if len(value) != self.length:
+            raise ValueError(f"{path}: expected {self.describe()}, got {len(value)} values")
+        return [_check(self.item, v, f"{path}[{i}]") for i, v in enumerate(value)]
+
+
+@dataclass
+class _List(_Node):
+    item: _Node
+    max_len: int = 100
+
+    def describe(self) -> str:
+        return f"a list (at most {self.max_len}) of {self.item.describe()}"
+
+    def check(self, value: Any, path: str) -> Any:
+        if isinstance(value, Mapping):
+            value = [value]  # a single push may be written without the list
+        if isinstance(value, str) or not isinstance(value, Sequence):
+            raise ValueError(f"{path}: expected {self.describe()}, got {value!r}")
+        if len(value) > self.max_len:
+            raise ValueError(f"{path}: at most {self.max_len} entries allowed, got {len(value)}")
+        return [_check(self.item, v, f"{path}[{i}]") for i, v in enumerate(value)]
+
+
+@dataclass
+class _Map(_Node):
+    fields: dict[str, _Node]
+    required: tuple[str, ...] = ()
+
+    def describe(self) -> str:
+        return "a mapping with keys " + ", ".join(self.fields)
+
+    def check(self, value: Any, path: str) -> Any:
+        if not isinstance(value, Mapping):
+            raise ValueError(f"{path}: expected {self.describe()}, got {value!r}")
+        for k in value:
+            if k not in self.fields:
+                raise ValueError(
+                    f"{_join(path, str(k))}: unknown key; allowed keys: {', '.join(self.fields)}"
+                )
+        for k in self.required:
+            if k not in value:
+                raise ValueError(f"{_join(path, k)}: required key is missing")
+        return {
+            k: _check(n, value[k], _join(path, k)) for k, n in self.fields.items() if k in value
+        }
+
+
+class _Terrain(_Node):
+    def __init__(self) -> None:
+        self.kinds: dict[str, _Map] = {
+            "flat": _Map({}),
+            "stairs": _Map(
+                {
+                    "step_height_m": _Num(0.0, 0.3),
+                    "tread_m": _Num(0.1, 5.0),
+                    "n_up": _Num(0, 20, integer=True),
+                    "n_down": _Num(0, 20, integer=True),
+                    "start_x_m": _Num(0.2, 50.0),
+                }
+            ),
+            "slope": _Map(
+                {
+                    "angle_deg": _Num(-25.0, 25.0),
+                    "start_x_m": _Num(0.2, 50.0),
+                    "length_m": _Num(0.0, 50.0, lo_open=True),
+                }
+            ),
+            "rocking": _Map(
+                {
+                    "amplitude_deg": _Num(0.0, 15.0),
+                    "period_s": _Num(0.2, 60.0),
+                    "axis": _Str(("pitch", "roll")),
+                    "center_x_m": _Num(-3.0, 6.0),
+                }
+            ),
+        }
+
+    def describe(self) -> str:
+        return "a mapping with 'kind' one of " + ", ".join(self.kinds)
+
+    def check(self, value: Any, path: str) -> Any:
+        if not isinstance(value, Mapping):
+            raise ValueError(f"{path}: expected {self.describe()}, got {value!r}")
+        kind = value.get("kind", "flat")
+        if not isinstance(kind, str) or kind not in self.kinds:
+            raise ValueError(
+                f"{_join(path, 'kind')}: {kind!r} is not allowed; allowed: "
+                f"{', '.join(self.kinds)} (to randomize the kind, use "
+                "terrain: {choice: [{kind: ...}, ...]})"
+            )
+        rest = {k: v for k, v in value.items() if k != "kind"}
+        schema = self.kinds[kind]
+        for k in rest:
+            if k not in schema.fields:
+                allowed = ", ".join(["kind", *schema.fields])
+                raise ValueError(
+                    f"{_join(path, str(k))}: unknown key for terrain kind {kind!r}; "
+                    f"allowed keys: {allowed}"
+                )
+        return {"kind": kind, **schema.check(rest, path)}
+
+
+class _Sensors(_Node):
+    def __init__(self) -> None:
+        fields_ = {"preset": _Str(tuple(SENSOR_PRESETS))}
+        for k in SENSOR_KEYS:
+            fields_[k] = _Num(0.0, 10.0 if k.endswith("_s") else 1000.0)
+        self.map = _Map(fields_)
+
+    def describe(self) -> str:
+        return f"a preset name ({', '.join(SENSOR_PRESETS)}) or {self.map.describe()}"
+
+    def check(self, value: Any, path: str) -> Any:
+        if isinstance(value, str):
+            return {"preset": _Str(tuple(SENSOR_PRESETS)).check(value, path)}
+        if value is None:
+            return {}
+        return self.map.check(value, path)
+
+
+def _robot_bodies() -> tuple[str, ...]:
+    import mujoco
+
+    from biped_gym import robot
+
+    m = robot.load_model()
+    return tuple(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in range(1, m.nbody))
+
+
+_SCHEMA_CACHE: dict[str, _Map] = {}
+
+
+def _schema() -> _Map:
+    if "root" not in _SCHEMA_CACHE:
+        push = _Map(
+            {
+                "t_s": _Num(0.0, 3600.0),
+                "duration_s": _Num(0.0, 60.0, lo_open=True),
+                "force_n": _Vec(_Num(-5000.0, 5000.0), 3),
+                "body": _Str(_robot_bodies()),
+            },
+            required=("t_s", "duration_s", "force_n"),
+        )
+        _SCHEMA_CACHE["root"] = _Map(
+            {
+                "name": _Str(),
+                "description": _Str(),
+                "duration_s": _Num(0.0, 3600.0, lo_open=True, nullable=True),
+                "command": _Map(
+                    {
+                        "speed_kmh": _Num(-5.0, 15.0),
+                        "step_period_s": _Num(0.05, 5.0),
+                        "double_support_ratio": _Num(0.0, 0.9),
+                        "n_steps": _Num(0, 1000, integer=True),
+                    }
+                ),
+                "push": _List(push),
+                "terrain": _Terrain(),
+                "friction": _Num(0.05, 3.0),
+                "model_error": _Map({"mass_pct": _Num(0.0, 50.0), "inertia_pct": _Num(0.0, 50.0)}),
+                "sensors": _Sensors(),
+            }
+        )
+    return _SCHEMA_CACHE["root"]
+
+
+def _join(path: str, key: str) -> str:
+    return f"{path}.{key}" if path else key
+
+
+def _check(node: _Node, value: Any, path: str) -> Any:
+    """Validate ``value`` against ``node``, allowing ``uniform``/``choice`` distributions."""
+    if isinstance(value, Mapping) and len(value) == 1:
+        (key,) = value.keys()
+        if key == "uniform":
+            if not node.allows_uniform:
+                raise ValueError(
+                    f"{path}: 'uniform' is only allowed for numbers; expected {node.describe()}"
+                )
+            bounds = value["uniform"]
+            if (
+                isinstance(bounds, (str, Mapping))
+                or not isinstance(bounds, Sequence)
+                or len(bounds) != 2
+            ):
+                raise ValueError(f"{path}.uniform: expected [lo, hi], got {bounds!r}")
+            lo = node.check(bounds[0], f"{path}.uniform[0]")
+            hi = node.check(bounds[1], f"{path}.uniform[1]")
+            if lo is None or hi is None or lo > hi:
+                raise ValueError(f"{path}.uniform: expected lo <= hi, got {bounds!r}")
+            return Uniform(lo, hi, integer=isinstance(node, _Num) and node.integer)
+        if key == "choice":
+            opts = value["choice"]
+            if isinstance(opts, (str, Mapping)) or not isinstance(opts, Sequence) or not opts:
+                raise ValueError(f"{path}.choice: expected a non-empty list, got {opts!r}")
+            return Choice(tuple(_check(node, o, f"{path}.choice[{i}]") for i, o in enumerate(opts)))
+    return node.check(value, path)
+
+
+def _resolve(value: Any, rng: np.random.Generator | None) -> Any:
+    """Draw every distribution in a normalized tree (depth first, in schema order)."""
+    if isinstance(value, (Uniform, Choice)):
+        if rng is None:
+            raise ValueError("a random scenario needs a random generator to be sampled")
+        return _resolve(value.draw(rng), rng)
+    if isinstance(value, dict):
+        return {k: _resolve(v, rng) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_resolve(v, rng) for v in value]
+    return value
+
+
+def _is_random(value: Any) -> bool:
+    if isinstance(value, (Uniform, Choice)):
+        return True
+    if isinstance(value, dict):
+        return any(_is_random(v) for v in value.values())
+    if isinstance(value, list):
+        return any(_is_random(v) for v in value)
+    return False
+
+
+def _sensor_config(d: Mapping[str, Any]) -> SensorConfig:
+    values = dict(SENSOR_PRESETS[d.get("preset", "ideal")])
+    values.update({k: v for k, v in d.items() if k != "preset"})
+    return SensorConfig(**values)
+
+
+def _instance(name: str, d: Mapping[str, Any]) -> ScenarioInstance:
+    """Build a :class:`ScenarioInstance` from a resolved, validated mapping."""
+    cmd = Command(**d.get("command", {}))
+    pushes = tuple(
+        Push(
+            t_s=p["t_s"],
+            duration_s=p["duration_s"],
+            force_n=tuple(p["force_n"]),
+            body=p.get("body", "waist"),
+        )
+        for p in d.get("push", [])
+    )
+    t = dict(d.get("terrain", {"kind": "flat"}))
+    terrain = TERRAIN_KINDS[t.pop("kind")](**t)
+    if isinstance(terrain, StairsTerrain) and terrain.n_down > terrain.n_up:
+        raise ValueError(
+            f"terrain.n_down: {terrain.n_down} steps down exceed terrain.n_up = {terrain.n_up}; "
+            "allowed: n_down <= n_up"
+        )
+    duration = d.get("duration_s")
+    if duration is None:
+        duration = cmd.walk_end_s + FINAL_STAND_S
+    return ScenarioInstance(
+        name=d.get("name", name),
+        duration_s=float(duration),
+        command=cmd,
+        pushes=pushes,
+        terrain=terrain,
+        friction=d.get("friction", 0.7),
+        model_error=ModelError(**d.get("model_error", {})),
+        sensors=_sensor_config(d.get("sensors", {})),
+    )
+
+
+# --------------------------------------------------------------------------- public API
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario, possibly with distributions.
+
+    Attributes:
+        name: Scenario name (file stem, the ``name`` key, or ``"custom"``).
+        spec: Normalized tree with :class:`Uniform`/:class:`Choice` leaves.
+        source: Where it came from (file path or ``"<mapping>"``).
+    """
+
+    name: str
+    spec: dict[str, Any]
+    source: str = "<mapping>"
+
+    @property
+    def is_random(self) -> bool:
+        """True when at least one value is drawn at reset."""
+        return _is_random(self.spec)
+
+    def sample(self, rng: np.random.Generator | None = None) -> ScenarioInstance:
+        """Draw every distribution from ``rng`` and return the concrete scenario."""
+        return _instance(self.name, _resolve(self.spec, rng))
+
+    def with_overrides(self, **kw: Any) -> ScenarioInstance:
+        """Sample (deterministically) and replace fields of the instance (tests/tools)."""
+        return replace(self.sample(np.random.default_rng(0)), **kw)
+
+
+def scenario_dir() -> Path:
+    """Folder of the named scenario files.
+
+    ``$BIPED_GYM_SCENARIO_DIR`` if set, else ``configs/scenarios`` of the source
+    checkout (editable install: ``Path(biped_gym.__file__).parents[1]``), else
+    ``./configs/scenarios``.
+    """
+    env = os.environ.get("BIPED_GYM_SCENARIO_DIR")
+    if env:
+        return Path(env)
+    import biped_gym
+
+    repo = Path(biped_gym.__file__).resolve().parents[1] / "configs" / "scenarios"
+    if repo.is_dir():
+        return repo
+    return Path.cwd() / "configs" / "scenarios"
+
+
+def list_scenarios() -> list[str]:
+    """Names of the scenario files in :func:`scenario_dir`, sorted."""
+    d = scenario_dir()
+    if not d.is_dir():
+        return []
+    return sorted(p.stem for p in d.glob("*.yaml"))
+
+
+def validate_scenario(mapping: Mapping[str, Any], name: str = "custom") -> Scenario:
+    """Validate a scenario mapping; raises ``ValueError`` naming the bad key."""
+    if not isinstance(mapping, Mapping):
+        raise ValueError(f"a scenario must be a mapping, got {type(mapping).__name__}")
+    spec = _schema().check(mapping, "")
+    scen = Scenario(name=str(spec.get("name", name)), spec=spec)
+    if not scen.is_random:
+        scen.sample(None)  # cross-field checks (e.g. stairs n_down <= n_up) at load time
+    return scen
+
+
+def load_scenario(scenario: str | os.PathLike | Mapping[str, Any] | Scenario | None) -> Scenario:
+    """Load and validate a scenario.
+
+    Args:
+        scenario: A name of a file in :func:`scenario_dir` (``"push_walk"``), a path
+            to a YAML file, a mapping, an already loaded :class:`Scenario`, or
+            ``None`` (the defaults: flat ground, 1.44 km/h walk, no disturbance).
+
+    Returns:
+        The validated :class:`Scenario`; call ``.sample(rng)`` for an episode's values.
+
+    Raises:
+        ValueError: Unknown name (the message lists valid names), unreadable
+            file, unknown key, wrong type or out-of-range value.
+    """
+    if scenario is None:
+        return validate_scenario({}, "default")
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, Mapping):
+        return validate_scenario(scenario)
+    if not isinstance(scenario, (str, os.PathLike)):
+        raise ValueError(
+            "scenario must be a name, a path to a YAML file or a mapping, "
+            f"got {type(scenario).__name__}"
+        )
+    text = os.fspath(scenario)
+    path = Path(text)
+    is_path = text.endswith((".yaml", ".yml")) or os.sep in text or "/" in text
+    if not is_path:
+        path = scenario_dir() / f"{text}.yaml"
+        if not path.is_file():
+            valid = ", ".join(list_scenarios()) or "(none found)"
+            raise ValueError(
+                f"unknown scenario {text!r}; valid names: {valid} "
+                f"(looked in {scenario_dir()}); or pass a YAML path or a mapping"
+            )
+    if not path.is_file():
+        raise ValueError(f"scenario file {str(path)!r} does not exist")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ValueError(f"scenario file {str(path)!r} is not valid YAML: {exc}") from None
+    if data is None:
+        data = {}
+    if not isinstance(data, Mapping):
+        raise ValueError(f"scenario file {str(path)!r} must hold a mapping at the top level")
+    try:
+        scen = validate_scenario(data, name=path.stem)
+    except ValueError as exc:
+        raise ValueError(f"{path.name}: {exc}") from None
+    return Scenario(name=scen.name, spec=scen.spec, source=str(path))
+
+
+__all__ = [
+    "Choice",
+    "Command",
+    "FlatTerrain",
+    "ModelError",
+    "Push",
+    "RockingTerrain",
+    "Scenario",
+    "ScenarioInstance",
+    "SensorConfig",
+    "SlopeTerrain",
+    "StairsTerrain",
+    "Uniform",
+    "list_scenarios",
+    "load_scenario",
+    "scenario_dir",
+    "validate_scenario",
+]

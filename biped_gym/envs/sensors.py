@@ -1,0 +1,157 @@
+"""Sensor model of ``BipedWBC-v0``: Gaussian noise and first-order low-pass lags.
+
+The paper (§4) adds Gaussian noise and a low-pass filter to joint velocity,
+IMU and contact force, and the F/T signal lags by about 50 ms. Here every
+reading is ``y_k = y_{k-1} + alpha * (x_k + n_k - y_{k-1})`` with
+``n_k ~ N(0, std^2)`` and ``alpha = dt / (lag + dt)`` (a first-order low-pass
+of time constant ``lag`` [s]; ``lag = 0`` means no filtering). The orientation
+quaternion gets a small random rotation of ``quat_std_rad`` per axis and is
+not filtered. The filter state starts at the true reading at reset.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+
+import numpy as np
+
+from biped_gym.envs.observation import OBS_DIM, obs_slice
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorConfig:
+    """Noise standard deviations and low-pass time constants (all default 0 = ideal)."""
+
+    joint_pos_std_rad: float = 0.0  #: encoder noise [rad]
+    joint_vel_std_rad_s: float = 0.0  #: joint velocity noise [rad/s]
+    quat_std_rad: float = 0.0  #: IMU orientation noise per axis [rad]
+    gyro_std_rad_s: float = 0.0  #: gyro noise [rad/s]
+    acc_std_m_s2: float = 0.0  #: accelerometer noise [m/s^2]
+    base_vel_std_m_s: float = 0.0  #: base velocity estimate noise [m/s]
+    ft_force_std_n: float = 0.0  #: F/T force noise [N]
+    ft_torque_std_nm: float = 0.0  #: F/T torque noise [N*m]
+    joint_vel_lag_s: float = 0.0  #: joint velocity low-pass time constant [s]
+    imu_lag_s: float = 0.0  #: gyro and accelerometer low-pass time constant [s]
+    base_vel_lag_s: float = 0.0  #: base velocity low-pass time constant [s]
+    ft_lag_s: float = 0.0  #: F/T low-pass (lag) time constant [s]
+
+    @property
+    def is_ideal(self) -> bool:
+        """True when no noise and no filtering is configured."""
+        return all(v == 0.0 for v in asdict(self).values())
+
+
+#: Names of the configurable sensor keys.
+SENSOR_KEYS: tuple[str, ...] = tuple(f.name for f in fields(SensorConfig))
+
+#: The paper's sensor model with small, realistic levels (used by the paper scenarios
+#: through ``sensors: paper``). Change the numbers here to change them everywhere.
+PAPER_SENSORS: dict[str, float] = {
+    "joint_pos_std_rad": 1.0e-4,
+    "joint_vel_std_rad_s": 0.01,
+    "quat_std_rad": 1.0e-3,
+    "gyro_std_rad_s": 0.005,
+    "acc_std_m_s2": 0.05,
+    "base_vel_std_m_s": 0.01,
+    "ft_force_std_n": 1.0,
+    "ft_torque_std_nm": 0.1,
+    "joint_vel_lag_s": 0.002,
+    "imu_lag_s": 0.002,
+    "base_vel_lag_s": 0.005,
+    "ft_lag_s": 0.05,
+}
+
+#: Named presets usable as ``sensors: <name>`` or ``sensors: {preset: <name>, ...}``.
+SENSOR_PRESETS: dict[str, dict[str, float]] = {"ideal": {}, "paper": PAPER_SENSORS}
+
+
+class SensorModel:
+    """Applies a :class:`SensorConfig` to raw readings in the observation layout.
+
+    Args:
+        config: Noise and lag settings.
+        dt: Sampling period [s] (the control period).
+    """
+
+    def __init__(self, config: SensorConfig, dt: float) -> None:
+        self.config = config
+        std = np.zeros(OBS_DIM)
+        lag = np.zeros(OBS_DIM)
+        c = config
+        for name, s, tau in (
+            ("imu_gyro", c.gyro_std_rad_s, c.imu_lag_s),
+            ("imu_acc", c.acc_std_m_s2, c.imu_lag_s),
+            ("base_lin_vel", c.base_vel_std_m_s, c.base_vel_lag_s),
+            ("joint_pos", c.joint_pos_std_rad, 0.0),
+            ("joint_vel", c.joint_vel_std_rad_s, c.joint_vel_lag_s),
+        ):
+            std[obs_slice(name)] = s
+            lag[obs_slice(name)] = tau
+        for side in ("ft_right", "ft_left"):
+            sl = obs_slice(side)
+            std[sl.start : sl.start + 3] = c.ft_force_std_n
+            std[sl.start + 3 : sl.stop] = c.ft_torque_std_nm
+            lag[sl] = c.ft_lag_s
+        self._std = std
+        self._alpha = dt / (lag + dt)
+        self._quat = obs_slice("imu_quat")
+        self._noisy = bool(np.any(std > 0.0)) or c.quat_std_rad > 0.0
+        self._fidx = np.flatnonzero(self._alpha < 1.0)
+        self._falpha = self._alpha[self._fidx]
+        self._filtered = self._fidx.size > 0
+        self._state = np.zeros(OBS_DIM)
+        self._noise = np.zeros(OBS_DIM)
+        self._dq = np.zeros(3)
+
+    def reset(self, raw: np.ndarray) -> None:
+        """Start the filters at the true readings ``raw`` (observation layout)."""
+        self._state[:] = raw
+
+    def apply(self, raw: np.ndarray, rng: np.random.Generator, out: np.ndarray) -> None:
+        """Write the measured readings for the true readings ``raw`` into ``out``.
+
+        Only the sensor fields are touched; draws come from ``rng`` in a fixed order.
+        """
+        if not self._noisy and not self._filtered:
+            out[:] = raw
+            return
+        x = out
+        x[:] = raw
+        if self._noisy:
+            rng.standard_normal(out=self._noise)
+            self._noise *= self._std
+            x += self._noise
+        if self._filtered:
+            i = self._fidx
+            st = self._state[i]
+            st += self._falpha * (x[i] - st)
+            self._state[i] = st
+            x[i] = st
+        if self.config.quat_std_rad > 0.0:
+            rng.standard_normal(out=self._dq)
+            self._dq *= self.config.quat_std_rad
+            q = raw[self._quat]
+            x[self._quat] = _quat_mul(q, _quat_exp(self._dq))
+
+
+def _quat_exp(v: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of the rotation vector ``v`` [rad]."""
+    a = float(np.linalg.norm(v))
+    if a < 1e-12:
+        return np.array([1.0, v[0] / 2, v[1] / 2, v[2] / 2])
+    s = np.sin(a / 2) / a
+    return np.array([np.cos(a / 2), v[0] * s, v[1] * s, v[2] * s])
+
+
+def _quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Hamilton product of two (w, x, y, z) quaternions."""
+    pw, px, py, pz = p
+    qw, qx, qy, qz = q
+    return np.array(
+        [
+            pw * qw - px * qx - py * qy - pz * qz,
+            pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx,
+            pw * qz + px * qy - py * qx + pz * qw,
+        ]
+    )

@@ -72,24 +72,25 @@ def test_plan_arguments_validated() -> None:
 
 def test_footsteps_acceleration_and_deceleration(paper_plan: WalkPlan) -> None:
     steps = paper_plan.footsteps
-    assert steps.shape == (10, 2)
-    assert list(paper_plan.footstep_side) == [RIGHT, LEFT] * 5
+    assert steps.shape == (11, 2)  # 10 footholds + the closing step
+    assert list(paper_plan.footstep_side) == [RIGHT, LEFT] * 5 + [RIGHT]
     x0 = FEET[:, 0].mean()
-    assert steps[0, 0] == pytest.approx(x0 + 0.1)  # half-length acceleration step
-    assert np.allclose(np.diff(steps[:9, 0]), 0.2)  # L = v T = 0.2 m
-    assert steps[9, 0] == pytest.approx(steps[8, 0])  # feet side by side at the end
+    assert steps[0, 0] == pytest.approx(x0 + 0.2)  # acceleration step: the foot moves L, not 2L
+    assert np.allclose(np.diff(steps[:10, 0]), 0.2)  # L = v T = 0.2 m
+    assert steps[9, 0] == pytest.approx(x0 + 2.0)  # 10 steps of 0.2 m cover 2.0 m
+    assert steps[10, 0] == pytest.approx(steps[9, 0])  # closing step: feet side by side
     assert np.allclose(steps[paper_plan.footstep_side == RIGHT, 1], -0.08)
     assert np.allclose(steps[paper_plan.footstep_side == LEFT, 1], 0.08)
     # Final foot positions are the last footholds.
-    assert np.allclose(paper_plan.foot_pos[-1, :, :2], steps[[8, 9]][[0, 1]])
+    assert np.allclose(paper_plan.foot_pos[-1, :, :2], steps[[10, 9]])
 
 
 def test_timing_and_paper_push_window(paper_plan: WalkPlan) -> None:
     p = paper_plan
-    assert p.duration_s == pytest.approx(0.4 + 10 * 0.5 + 1.0)
-    assert p.t.shape == (6401,)
-    assert np.allclose(p.step_times[:, 0], 0.4 + 0.5 * np.arange(10))
-    assert np.allclose(p.step_times[:, 1], 0.4 + 0.5 * np.arange(10) + 0.475)
+    assert p.duration_s == pytest.approx(0.4 + 11 * 0.5 + 1.0)
+    assert p.t.shape == (6901,)
+    assert np.allclose(p.step_times[:, 0], 0.4 + 0.5 * np.arange(11))
+    assert np.allclose(p.step_times[:, 1], 0.4 + 0.5 * np.arange(11) + 0.475)
     # The paper's push (t = 1.4-1.5 s): single support on the left, right foot swinging.
     window = slice(p.index(1.4), p.index(1.5) + 1)
     assert np.all(p.support[window] == LEFT)
@@ -98,7 +99,7 @@ def test_timing_and_paper_push_window(paper_plan: WalkPlan) -> None:
     assert np.all(p.foot_pos[p.index(1.401) : p.index(1.5), RIGHT, 2] > 0.0)
     # Stands.
     assert np.all(p.phase[: p.index(0.4)] == -1) and np.all(p.support[: p.index(0.4)] == DOUBLE)
-    assert np.all(p.contact[p.index(5.4) :])
+    assert np.all(p.contact[p.index(5.9) :])
     # Never both feet in the air.
     assert np.all(p.contact.any(axis=1))
 
@@ -206,8 +207,8 @@ def test_reference_forces_eq5(paper_plan: WalkPlan) -> None:
 
 def test_fast_gait_without_double_support(fast_plan: WalkPlan) -> None:
     p = fast_plan
-    assert np.allclose(np.diff(p.footsteps[:9, 0]), 0.5)
-    assert p.footsteps[0, 0] == pytest.approx(FEET[:, 0].mean() + 0.25)
+    assert np.allclose(np.diff(p.footsteps[:10, 0]), 0.5)
+    assert p.footsteps[0, 0] == pytest.approx(FEET[:, 0].mean() + 0.5)
     assert np.all(p.contact.any(axis=1))
     # Instantaneous transfer: one support foot per tick while walking.
     walking = (p.t >= 0.4) & (p.t < 0.4 + 9 * 0.3)

@@ -194,9 +194,14 @@ class GaitParams:
         return self.n_steps == 0 or self.speed_mps == 0.0
 
     @property
+    def n_swings(self) -> int:
+        """Number of swing phases: ``n_steps`` footholds plus the closing step (0 standing)."""
+        return 0 if self.is_standing else self.n_steps + 1
+
+    @property
     def duration_s(self) -> float:
         """Total plan duration [s] (stands included)."""
-        n = 0 if self.is_standing else self.n_steps
+        n = self.n_swings
         return self.initial_stand_s + n * self.step_period_s + self.final_stand_s
 
 
@@ -353,8 +358,16 @@ class WalkPlan:
 
 
 def _schedule(params: GaitParams, feet_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Footholds (k, 2) and swing sides (k,) of a walk."""
-    n = params.n_steps
+    """Footholds (k, 2) and swing sides (k,) of a walk.
+
+    ``n_steps`` footholds ``L, 2L, ..., nL`` ahead of the start (each one step
+    length L ahead of the previous foothold), then a closing step that puts the
+    trailing foot beside the last one, so the CoM travels ``n L`` (the paper's
+    10 steps of 0.2 m cover 2.0 m). The first swing moves its foot by L, half
+    the 2L of a regular swing (acceleration step), and so does the closing
+    swing (deceleration step).
+    """
+    n = params.n_swings
     length = params.step_length_m
     centre = feet_xy.mean(axis=0)
     lat = np.array([centre[1] - params.step_width_m / 2, centre[1] + params.step_width_m / 2])
@@ -365,12 +378,7 @@ def _schedule(params: GaitParams, feet_xy: np.ndarray) -> tuple[np.ndarray, np.n
     for k in range(n):
         sw = sides[k]
         sup = 1 - sw
-        if k == n - 1:
-            x = cur[sup, 0]  # deceleration step: land beside the support foot
-        elif k == 0:
-            x = centre[0] + 0.5 * length  # acceleration step: half length
-        else:
-            x = cur[sup, 0] + length
+        x = cur[sup, 0] if k == n - 1 else centre[0] + (k + 1) * length
         steps[k] = (x, lat[sw])
         cur[sw] = steps[k]
     return steps, sides
@@ -461,7 +469,7 @@ def plan_walk(
         raise ValueError(f"plan_walk: init_com_xy must be finite, got {init_com_xy!r}")
 
     standing = params.is_standing
-    n_steps = 0 if standing else params.n_steps
+    n_steps = params.n_swings
     T = params.step_period_s
     ratio = params.double_support_ratio
     t0 = params.initial_stand_s
@@ -494,7 +502,7 @@ def plan_walk(
     # mid-feet when standing).
     i_t0 = tick(t0)
     if standing:
-        target0 = mid
+        target0 = com0  # a stand keeps the measured CoM (no drift to mid-feet)
     else:
         target0 = feet0[1 - sides[0]] + off
     s = t[: i_t0 + 1] / (i_t0 * dt) if i_t0 > 0 else np.ones(1)

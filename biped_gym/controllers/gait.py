@@ -5,11 +5,14 @@ about stairs, slopes or rocking ground) and sampled every ``dt``:
 
 Footsteps.
     The command gives a step length :math:`L = v T` (distance between
-    consecutive footholds along x; the CoM advances L per step period). The
-    first step (the right foot by default) is an acceleration step landing
-    L/2 ahead of the other foot, the following steps land L ahead of the
-    support foot, and the last step is a deceleration step that brings the
-    swing foot beside the support foot. Footholds are at
+    consecutive footholds along x; the CoM advances L per step period).
+    ``n_steps`` footholds are placed at ``L, 2L, ..., n L`` ahead of the start,
+    alternating feet (the right foot first by default), followed by a closing
+    step that brings the trailing foot beside the last foothold, so the plan has
+    ``n_steps + 1`` swings (``GaitParams.n_swings``) and the CoM travels
+    ``n L`` (the paper's 10 steps of 0.2 m cover 2.0 m). The first swing moves
+    its foot by L, half the 2L of a regular swing (acceleration step), and so
+    does the closing swing (deceleration step). Footholds are at
     ``centre_y -/+ step_width_m/2`` (right/left), where ``centre`` is the mean of
     the initial foot centres. Walking is straight along +x.
 
@@ -101,7 +104,7 @@ class GaitParams:
         speed_mps: Walking speed [m/s], >= 0 (0: stand).
         step_period_s: Duration T of one step [s], in (0, 10].
         double_support_ratio: Fraction of T in double support, in [0, 0.9].
-        n_steps: Number of steps, >= 0 (0: stand).
+        n_steps: Number of footholds, >= 0 (0: stand); a closing step is added.
         step_width_m: Lateral distance between the foot centres [m], in (0, 1].
         swing_height_m: Swing-foot apex height above the take-off level [m],
             in [0, 0.5] (0.07 clears the unknown 4 cm stairs).

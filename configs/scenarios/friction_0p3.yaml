@@ -1,0 +1,6 @@
+# Paper §4.2 friction sweep: the 6 km/h walk with ground friction mu = 0.3.
+description: 6 km/h walk on flat ground with friction mu = 0.3.
+command: {speed_kmh: 6.0, step_period_s: 0.3, double_support_ratio: 0.0, n_steps: 10}
+terrain: {kind: flat}
+friction: 0.3
+sensors: paper

@@ -13,3 +13,5 @@ ENV_ID = "BipedWBC-v0"
 if ENV_ID not in registry:
     # No max_episode_steps: the env truncates itself at the scenario's duration_s.
     register(id=ENV_ID, entry_point="biped_gym.envs.biped_env:BipedWBCEnv")
+
+from biped_gym.evaluate import evaluate as evaluate  # noqa: E402

@@ -1,0 +1,413 @@
+"""Console script ``biped-gym``: ``evaluate``, ``train``, ``bench`` and ``render``.
+
+Examples::
+
+    biped-gym evaluate                          # every experiment of the paper, WBCPolicy
+    biped-gym evaluate push_walk --episodes 3   # one scenario, 3 seeds
+    biped-gym evaluate --policy models/residual_ppo.zip --out reports/rl
+    biped-gym train --timesteps 2048 --out models/residual_ppo.zip
+    biped-gym bench --steps 2000
+    biped-gym render push_walk --out reports/render/push_walk.mp4
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must precede `import mujoco`
+
+#: QP solvers timed by ``biped-gym bench``.
+BENCH_SOLVERS: tuple[str, ...] = ("daqp", "piqp")
+#: Timing keys of ``WBCPolicy.diagnostics()["timing_s_per_tick"]``.
+BENCH_KEYS: tuple[str, ...] = ("estimation", "planner", "mpc", "qp_build", "qp_solve")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return v
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return v
+
+
+def _policy_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--policy",
+        default="wbc",
+        help="'wbc' (the paper's controller, default), 'zero', or a path to an SB3 PPO .zip",
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``biped-gym`` (exposed for tests and docs)."""
+    parser = argparse.ArgumentParser(
+        prog="biped-gym", description="BipedWBC-v0: evaluate, train, bench and render."
+    )
+    sub = parser.add_subparsers(dest="command", metavar="{evaluate,train,bench,render}")
+
+    ev = sub.add_parser(
+        "evaluate",
+        help="run the paper's experiments (default) or given scenarios; print the table",
+        description="With no scenario: run every experiment of the paper and print "
+        "experiment | paper's claim | our measured figure | pass/fail.",
+    )
+    ev.add_argument("scenarios", nargs="*", help="scenario names or YAML files (default: all)")
+    ev.add_argument("--episodes", type=_positive_int, default=1, help="episodes per scenario")
+    ev.add_argument("--seed", type=_nonneg_int, default=0, help="seed of the first episode")
+    ev.add_argument("--out", default="reports/baseline", help="report folder")
+    _policy_arg(ev)
+    ev.add_argument(
+        "--experiments", nargs="+", default=None, help="only these experiments (name prefixes)"
+    )
+    ev.add_argument("--workers", type=_positive_int, default=2, help="parallel processes")
+    ev.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    ev.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    tr = sub.add_parser("train", help="train a residual PPO agent on top of WBCPolicy")
+    tr.add_argument("--scenario", default="flat_walk", help="training scenario")
+    tr.add_argument("--timesteps", type=_positive_int, default=2048, help="PPO timesteps")
+    tr.add_argument("--residual-scale", type=float, default=0.1, help="scale of the RL action")
+    tr.add_argument("--seed", type=_nonneg_int, default=0)
+    tr.add_argument("--out", default="models/residual_ppo.zip", help="output .zip")
+    tr.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    be = sub.add_parser("bench", help="per-tick timing of WBCPolicy for each QP solver")
+    be.add_argument("--scenario", default="flat_walk")
+    be.add_argument("--steps", type=_positive_int, default=2000, help="control ticks per solver")
+    be.add_argument(
+        "--solvers", nargs="+", default=list(BENCH_SOLVERS), choices=list(BENCH_SOLVERS)
+    )
+    be.add_argument("--json", default=None, help="also write the numbers to this JSON file")
+
+    re_ = sub.add_parser("render", help="MP4 + GIF + PNG strip of an episode (headless)")
+    re_.add_argument("scenario", nargs="?", default="push_walk")
+    _policy_arg(re_)
+    re_.add_argument("--out", default=None, help="output .mp4 (default reports/render/<s>.mp4)")
+    re_.add_argument("--strip", default=None, help="PNG strip path ('' to skip)")
+    re_.add_argument("--gif", default=None, help="GIF path ('' to skip)")
+    re_.add_argument("--seed", type=_nonneg_int, default=0)
+    re_.add_argument("--fps", type=_positive_int, default=30)
+    re_.add_argument("--width", type=_positive_int, default=640)
+    re_.add_argument("--height", type=_positive_int, default=480)
+    re_.add_argument("--max-steps", type=_positive_int, default=None)
+    return parser
+
+
+# --------------------------------------------------------------------------- evaluate
+
+
+def _scenario_rows(
+    rows: dict[str, list[dict[str, Any]]], covered: set[str]
+) -> list[tuple[Any, Any]]:
+    """Generic table rows for scenarios that no selected experiment fully covers."""
+    from biped_gym.experiments import Experiment, Outcome, default_experiments
+
+    claims: dict[str, str] = {}
+    for e in default_experiments():
+        for r in e.runs:
+            from biped_gym.evaluate import scenario_label
+
+            claims.setdefault(scenario_label(r.scenario), e.claim)
+    out = []
+    for label, rs in rows.items():
+        if label in covered:
+            continue
+        surv = sum(bool(r.get("survived")) for r in rs)
+        dist = [float(r.get("distance_m", float("nan"))) for r in rs]
+        planned = float(rs[0].get("planned_distance_m", 0.0) or 0.0)
+        walks = [
+            bool(r.get("survived")) and (planned <= 0 or d >= 0.9 * planned)
+            for r, d in zip(rs, dist, strict=True)
+        ]
+        tilt = max(float(r.get("max_tilt_rad", float("nan"))) for r in rs)
+        measured = (
+            f"{surv}/{len(rs)} survived; distance "
+            + "/".join(f"{d:.2f}" for d in dist)
+            + f" of {planned:.2f} m; max tilt {tilt:.3f} rad"
+        )
+        exp = Experiment(label, claims.get(label, "-"), "survived, ≥ 90 % of planned", (), None)  # type: ignore[arg-type]
+        out.append((exp, Outcome(measured, all(walks), {"survived": surv, "distance_m": dist})))
+    return out
+
+
+def run_evaluate(
+    scenarios: Sequence[str] = (),
+    *,
+    episodes: int = 1,
+    seed: int = 0,
+    out: str | os.PathLike = "reports/baseline",
+    policy: Any = "wbc",
+    experiments: Sequence[str] | None = None,
+    workers: int = 2,
+    plots: bool = True,
+    progress: bool = True,
+    stream: Any = None,
+) -> dict[str, Any]:
+    """The main job: run experiments/scenarios, print the table, write the report folder.
+
+    Args:
+        scenarios: Scenario names/files; empty = every experiment of the paper.
+        episodes: Episodes per scenario (seeds ``seed .. seed+episodes-1``; an
+            experiment that needs more seeds keeps them).
+        seed: First seed.
+        out: Report folder (results.json/csv, experiments.json, table.md/txt, PNGs).
+        policy: ``"wbc"``, ``"zero"``, an SB3 ``.zip`` path, or an object with ``predict``.
+        experiments: Names (prefixes) of experiments to run; default all.
+        workers: Parallel worker processes (a policy object runs in this process).
+        plots: Write the PNG figures.
+        progress: Show a progress bar.
+        stream: Where to print the table (default stdout).
+
+    Returns:
+        ``{"table": str, "outcomes": [...], "rows": {...}, "files": [...], "wall_s": float}``.
+    """
+    from biped_gym.evaluate import _jsonable, make_policy, scenario_label, write_results
+    from biped_gym.experiments import (
+        fig3_simulation,
+        format_table,
+        jobs_for,
+        measure_all,
+        run_jobs,
+        select_experiments,
+        verdict,
+    )
+
+    t0 = time.perf_counter()
+    stream = stream or sys.stdout
+    if not isinstance(policy, (str, os.PathLike)) or os.fspath(policy) not in ("wbc", "zero"):
+        make_policy(policy)  # validate early, with a clear message
+    if scenarios:
+        from biped_gym.envs.scenario import load_scenario
+
+        for s in scenarios:
+            load_scenario(s)  # raises ValueError naming the valid scenarios
+        jobs = [(s, seed + i) for s in scenarios for i in range(episodes)]
+        labels = {scenario_label(s) for s in scenarios}
+        chosen = [
+            e
+            for e in select_experiments(experiments)
+            if e.runs and all(scenario_label(r.scenario) in labels for r in e.runs)
+        ]
+    else:
+        chosen = select_experiments(experiments)
+        jobs = []
+        for s, sd in jobs_for(chosen):
+            n = max(1, episodes)
+            for i in range(n):
+                if (s, seed + sd + i) not in jobs:
+                    jobs.append((s, seed + sd + i))
+    rows = run_jobs(jobs, policy, workers=workers, progress=progress) if jobs else {}
+    results = measure_all(chosen, rows)
+    covered = {scenario_label(r.scenario) for e in chosen for r in e.runs}
+    results += _scenario_rows(rows, covered)
+    table = format_table(results)
+    print(table, file=stream)
+    outp = Path(out)
+    outp.mkdir(parents=True, exist_ok=True)
+    all_rows = [r for rs in rows.values() for r in rs]
+    files = list(write_results(all_rows, outp).values()) if all_rows else []
+    exp_json = [
+        {
+            "experiment": e.name,
+            "claim": e.claim,
+            "criterion": e.criterion,
+            "measured": o.measured,
+            "verdict": verdict(o.passed),
+            "values": o.values,
+        }
+        for e, o in results
+    ]
+    (outp / "experiments.json").write_text(json.dumps(_jsonable(exp_json), indent=2))
+    (outp / "table.md").write_text(format_table(results, markdown=True) + "\n")
+    (outp / "table.txt").write_text(table + "\n")
+    files += [outp / "experiments.json", outp / "table.md", outp / "table.txt"]
+    if plots:
+        from biped_gym.plots import plot_report
+
+        fig3 = fig3_simulation() if any(e.figure == "fig3" for e in chosen) else None
+        files += plot_report(rows, outp, fig3=fig3)
+    wall = time.perf_counter() - t0
+    print(f"report written to {outp}/ ({len(files)} files) in {wall:.0f} s", file=stream)
+    return {"table": table, "outcomes": results, "rows": rows, "files": files, "wall_s": wall}
+
+
+# --------------------------------------------------------------------------- train
+
+
+def run_train(
+    scenario: Any = "flat_walk",
+    *,
+    timesteps: int = 2048,
+    residual_scale: float = 0.1,
+    seed: int = 0,
+    out: str | os.PathLike = "models/residual_ppo.zip",
+    progress: bool = True,
+) -> Path:
+    """Train a residual PPO agent (``ResidualWBCWrapper`` around ``WBCPolicy``) and save it.
+
+    Returns:
+        Path of the saved ``.zip`` (load with ``PPO.load``; evaluate the combination
+        with ``biped_gym.wrappers.ResidualPolicy``).
+    """
+    from stable_baselines3 import PPO
+
+    from biped_gym.evaluate import make_env
+    from biped_gym.wrappers import ResidualWBCWrapper
+
+    env = ResidualWBCWrapper(make_env(scenario), residual_scale=residual_scale)
+    n_steps = int(min(2048, max(64, timesteps)))
+    model = PPO(
+        "MlpPolicy",
+        env,
+        n_steps=n_steps,
+        batch_size=min(64, n_steps),
+        seed=seed,
+        device="cpu",
+        verbose=0,
+        policy_kwargs={"log_std_init": -2.0},
+    )
+    use_bar = progress
+    if use_bar:
+        try:
+            import rich  # noqa: F401
+            import tqdm  # noqa: F401
+        except ImportError:
+            use_bar = False
+    model.learn(total_timesteps=int(timesteps), progress_bar=use_bar)
+    outp = Path(out)
+    if outp.suffix != ".zip":
+        outp = outp.with_suffix(".zip")
+    outp.parent.mkdir(parents=True, exist_ok=True)
+    model.save(outp)
+    env.close()
+    print(f"saved residual PPO agent ({timesteps} timesteps on {scenario}) to {outp}")
+    return outp
+
+
+# --------------------------------------------------------------------------- bench
+
+
+def run_bench(
+    scenario: Any = "flat_walk",
+    *,
+    steps: int = 2000,
+    solvers: Sequence[str] = BENCH_SOLVERS,
+    stream: Any = None,
+) -> dict[str, dict[str, float]]:
+    """Per-tick timing split [µs] of ``WBCPolicy`` for each QP solver.
+
+    Returns:
+        ``{solver: {estimation, planner, mpc, qp_build, qp_solve, total, n_qp_failures}}``.
+    """
+    from biped_gym.controllers.policy import WBCPolicy
+    from biped_gym.evaluate import evaluate
+
+    stream = stream or sys.stdout
+    bad = [s for s in solvers if s not in BENCH_SOLVERS]
+    if bad:
+        raise ValueError(f"unknown QP solver(s) {bad}; allowed: {list(BENCH_SOLVERS)}")
+    out: dict[str, dict[str, float]] = {}
+    for s in solvers:
+        pol = WBCPolicy({"qp_solver": s})
+        row = evaluate(pol, scenario, max_steps=steps)[0]
+        t = dict(row.get("timing_us_per_tick", {}))
+        t = {k: float(t.get(k, float("nan"))) for k in BENCH_KEYS}
+        t["total"] = sum(t.values())
+        t["n_ticks"] = float(row["n_steps"])
+        t["n_qp_failures"] = float(row.get("n_qp_failures", float("nan")))
+        out[s] = t
+    head = f"{'solver':8s}" + "".join(f"{k:>12s}" for k in (*BENCH_KEYS, "total")) + "  ticks"
+    print(f"WBCPolicy per-tick timing [µs], scenario {scenario}", file=stream)
+    print(head, file=stream)
+    for s, t in out.items():
+        cells = "".join(f"{t[k]:12.1f}" for k in (*BENCH_KEYS, "total"))
+        print(f"{s:8s}{cells}  {int(t['n_ticks'])}", file=stream)
+    return out
+
+
+# --------------------------------------------------------------------------- main
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``biped-gym``; returns the process exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        if args.command == "evaluate":
+            run_evaluate(
+                args.scenarios,
+                episodes=args.episodes,
+                seed=args.seed,
+                out=args.out,
+                policy=args.policy,
+                experiments=args.experiments,
+                workers=args.workers,
+                plots=not args.no_plots,
+                progress=not args.no_progress,
+            )
+        elif args.command == "train":
+            run_train(
+                args.scenario,
+                timesteps=args.timesteps,
+                residual_scale=args.residual_scale,
+                seed=args.seed,
+                out=args.out,
+                progress=not args.no_progress,
+            )
+        elif args.command == "bench":
+            res = run_bench(args.scenario, steps=args.steps, solvers=args.solvers)
+            if args.json:
+                Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+                Path(args.json).write_text(json.dumps(res, indent=2))
+        elif args.command == "render":
+            from biped_gym.evaluate import scenario_label
+            from biped_gym.video import render_episode
+
+            out = args.out or f"reports/render/{scenario_label(args.scenario)}.mp4"
+            res = render_episode(
+                args.policy,
+                args.scenario,
+                out,
+                seed=args.seed,
+                fps=args.fps,
+                width=args.width,
+                height=args.height,
+                strip=args.strip,
+                gif=args.gif,
+                max_steps=args.max_steps,
+            )
+            print(
+                f"wrote {res['video']} ({res['n_frames']} frames)"
+                + (f", {res['gif']}" if res["gif"] else "")
+                + (f", {res['strip']}" if res["strip"] else "")
+            )
+    except ValueError as exc:
+        print(f"biped-gym {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

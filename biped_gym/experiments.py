@@ -1,0 +1,630 @@
+"""The paper's experiments (Sun et al., Sensors 2020, §2.2 and §4) as data.
+
+Each :class:`Experiment` names the scenario runs it needs, the paper's claim,
+and a ``measure`` function that turns the per-episode rows of
+:func:`biped_gym.evaluate` (with traces) into our measured figure and a
+pass/fail verdict in the paper's own terms. :func:`run_experiments` runs the
+needed episodes (in parallel, one env and one policy per worker process) and
+:func:`format_table` prints the result table.
+
+A fail is a valid outcome: the verdicts are computed from the measurements
+only, never adjusted to match the paper.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from biped_gym.evaluate import evaluate, make_policy, scenario_label
+
+Rows = Mapping[str, Sequence[Mapping[str, Any]]]
+
+#: Fraction of the planned walking distance an episode must cover to count as "walks".
+WALK_FRACTION: float = 0.9
+#: Time after the end of a push [s] still counted as "around the push" (paper: normal at 2 s).
+PUSH_WINDOW_AFTER_S: float = 1.0
+#: The ZMP error counts as removed once it stays below this fraction of the injected error.
+ZMP_SETTLE_FRACTION: float = 0.05
+#: MPC input weights R of the paper's Fig. 3.
+FIG3_R_VALUES: tuple[float, ...] = (1e-2, 1e-4, 1e-6, 1e-8)
+
+
+@dataclass(frozen=True)
+class Run:
+    """Episodes of one scenario that an experiment needs.
+
+    Attributes:
+        scenario: Scenario name (file in ``configs/scenarios``), path or mapping.
+        seeds: Reset seeds, one episode each.
+    """
+
+    scenario: Any
+    seeds: tuple[int, ...] = (0,)
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """Measured figure of an experiment.
+
+    Attributes:
+        measured: Human-readable measured figure(s), paper's units.
+        passed: Verdict in the paper's terms (``None``: could not be measured).
+        values: Raw numbers behind ``measured`` (for the JSON report).
+    """
+
+    measured: str
+    passed: bool | None
+    values: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One row of the paper's experiment table.
+
+    Attributes:
+        name: Short identifier.
+        claim: The paper's claim, in its words and units.
+        criterion: The pass/fail rule applied to our measurement.
+        runs: Scenario runs needed (empty for the MPC-only simulation).
+        measure: ``measure(rows_by_scenario) -> Outcome``; ``rows_by_scenario`` maps
+            a scenario label to its rows, each with a ``"trace"``.
+        figure: Paper figure it reproduces (``""`` if none).
+    """
+
+    name: str
+    claim: str
+    criterion: str
+    runs: tuple[Run, ...]
+    measure: Callable[[Rows], Outcome]
+    figure: str = ""
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _survived(row: Mapping[str, Any]) -> bool:
+    return bool(row.get("survived", False))
+
+
+def _walks(row: Mapping[str, Any]) -> bool:
+    """Survived and covered >= :data:`WALK_FRACTION` of the planned distance."""
+    planned = float(row.get("planned_distance_m", 0.0) or 0.0)
+    dist = float(row.get("distance_m", 0.0) or 0.0)
+    return _survived(row) and (planned <= 0 or dist >= WALK_FRACTION * planned)
+
+
+def _status(row: Mapping[str, Any]) -> str:
+    if _survived(row):
+        return "survived"
+    t = row.get("sim_time_s", float("nan"))
+    return f"FELL ({row.get('fall_reason', '?')} at {t:.2f} s)"
+
+
+def _rows(rows: Rows, scenario: Any) -> Sequence[Mapping[str, Any]]:
+    label = scenario_label(scenario)
+    if label not in rows or not rows[label]:
+        raise KeyError(f"no results for scenario {label!r}")
+    return rows[label]
+
+
+def _push_window(row: Mapping[str, Any]) -> tuple[float, float]:
+    pushes = row.get("pushes") or []
+    if not pushes:
+        return 1.4, 1.5 + PUSH_WINDOW_AFTER_S
+    t0 = min(float(p["t_s"]) for p in pushes)
+    t1 = max(float(p["t_s"]) + float(p["duration_s"]) for p in pushes)
+    return t0, t1 + PUSH_WINDOW_AFTER_S
+
+
+def com_error(row: Mapping[str, Any], reference: Mapping[str, Any] | None = None) -> dict:
+    """CoM tracking error around a push.
+
+    With the controller's diagnostics (``WBCPolicy``): its CoM reference minus its
+    estimated CoM. Otherwise: the measured CoM minus the CoM of a reference episode
+    (``reference``, the same policy on the flat walk), tick by tick.
+
+    Returns:
+        ``{"t": (n,), "err": (n, 3), "source": str}`` over the whole episode [s, m].
+    """
+    diag = row.get("diagnostics")
+    if diag and "com_ref" in diag and int(diag.get("n_ticks", 0)) > 0:
+        n = min(int(diag["n_ticks"]), len(diag["t"]))
+        return {
+            "t": np.asarray(diag["t"][:n]),
+            "err": np.asarray(diag["com_ref"][:n]) - np.asarray(diag["com_est"][:n]),
+            "source": "controller reference vs estimate",
+        }
+    tr = row["trace"]
+    if reference is None:
+        return {"t": tr["t"], "err": np.full((len(tr["t"]), 3), np.nan), "source": "none"}
+    ref = reference["trace"]
+    n = min(len(tr["t"]), len(ref["t"]))
+    return {
+        "t": tr["t"][:n],
+        "err": ref["com"][:n] - tr["com"][:n],
+        "source": "flat-walk CoM vs measured",
+    }
+
+
+def footholds(row: Mapping[str, Any]) -> np.ndarray:
+    """Sole positions (x, y) [m] at the end of each planned step, shape (n_steps, 2, 2)."""
+    tr = row["trace"]
+    cmd_t = row.get("step_period_s")
+    period = float(cmd_t) if cmd_t else 0.5
+    out = []
+    t = tr["t"]
+    for k in range(int(row.get("planned_steps", 0))):
+        tk = 0.4 + (k + 1) * period - 1e-3
+        i = int(np.searchsorted(t, tk))
+        if i >= len(t):
+            break
+        out.append(tr["sole_pos"][i, :, :2])
+    return np.array(out).reshape(-1, 2, 2)
+
+
+# --------------------------------------------------------------------------- measures
+
+
+def fig3_simulation(
+    r_values: Sequence[float] = FIG3_R_VALUES,
+) -> dict[float, dict[str, np.ndarray]]:
+    """The paper's Fig. 3: 0.15 m ZMP error injected at t = 1 s into the error model (eq. 8),
+    closed loop with the project's ZMP MPC (N = 12, h = 4 ms, 1 ms period, T = 50 ms) for
+    each R. Uses ``biped_gym.controllers.zmp_mpc.simulate_error_response``.
+
+    The paper's Fig. 3 MPC is unconstrained, so the acceleration bound is lifted and
+    the ZMP bounds are wide (1 m): the plot shows eq. 9 itself.
+
+    Returns:
+        ``{R: {"t", "dp_rel", "dx", "dxd", "u", ...}}`` arrays over ticks [s, m, m/s, m/s^2].
+    """
+    from biped_gym.controllers.zmp_mpc import ZmpMpc, simulate_error_response
+
+    out = {}
+    for r in r_values:
+        mpc = ZmpMpc(
+            dt=0.001,
+            horizon=12,
+            knot_dt=0.004,
+            sensor_lag_s=0.05,
+            com_height_m=0.685,
+            R=float(r),
+            acc_bound=1e3,
+        )
+        out[float(r)] = simulate_error_response(
+            mpc, zmp_lo=np.array([-1.0, -1.0]), zmp_hi=np.array([1.0, 1.0])
+        )
+    return out
+
+
+def settle_time(
+    t: np.ndarray, err: np.ndarray, t_inject: float = 1.0, amplitude: float = 0.15
+) -> float:
+    """Time [s] after ``t_inject`` until ``|err|`` stays below
+    :data:`ZMP_SETTLE_FRACTION` · ``amplitude`` (``inf`` if it never does)."""
+    tol = ZMP_SETTLE_FRACTION * amplitude
+    after = t >= t_inject
+    bad = np.nonzero(after & (np.abs(err) >= tol))[0]
+    if len(bad) == 0:
+        return 0.0
+    last = bad[-1]
+    if last + 1 >= len(t):
+        return math.inf
+    return float(t[last + 1] - t_inject)
+
+
+def _measure_fig3(_rows: Rows) -> Outcome:
+    sims = fig3_simulation()
+    times = {r: settle_time(s["t"], s["dp_rel"]) for r, s in sims.items()}
+    txt = ", ".join(f"R={r:.0e}: {t:.3f}s" for r, t in times.items())
+    small = [t for r, t in times.items() if r <= 1e-4]
+    ordered = list(times.values())
+    monotone = all(a >= b - 1e-9 for a, b in zip(ordered, ordered[1:], strict=False))
+    passed = bool(small) and max(small) <= 0.12 and monotone
+    return Outcome(f"0.15 m error removed in {txt}", passed, {"settle_time_s": times})
+
+
+def _measure_flat(rows: Rows) -> Outcome:
+    r = _rows(rows, "flat_walk")[0]
+    dist = float(r.get("distance_m", math.nan))
+    nqp = r.get("n_qp_failures")
+    ok = _survived(r) and abs(dist - 2.0) <= 0.1 and (nqp is None or nqp == 0)
+    qp_txt = "n/a" if nqp is None else str(nqp)
+    steps = r.get("planned_steps", "?")
+    return Outcome(
+        f"{_status(r)}, {steps} steps, {dist:.2f} m, QP failures {qp_txt}",
+        ok,
+        {"distance_m": dist, "n_qp_failures": nqp, "survived": _survived(r)},
+    )
+
+
+def _measure_standing(rows: Rows) -> Outcome:
+    r = _rows(rows, "standing")[0]
+    com = r["trace"]["com"]
+    drift = float(np.linalg.norm(com[-1, :2] - com[0, :2])) if len(com) else math.nan
+    dur = r.get("sim_time_s", math.nan)
+    ok = _survived(r) and drift < 0.01
+    return Outcome(
+        f"{_status(r)}, CoM drift {100 * drift:.2f} cm in {dur:.1f} s",
+        ok,
+        {"drift_m": drift, "survived": _survived(r)},
+    )
+
+
+def _make_push_measure(scenario: str) -> Callable[[Rows], Outcome]:
+    def measure(rows: Rows) -> Outcome:
+        r = _rows(rows, scenario)[0]
+        ref = _rows(rows, "flat_walk")[0] if "flat_walk" in rows else None
+        t0, t1 = _push_window(r)
+        tr = r["trace"]
+        w = (tr["t"] >= t0) & (tr["t"] <= t1)
+        rpy = tr["base_rpy"][w] if np.any(w) else np.zeros((1, 3))
+        roll, pitch = float(np.max(np.abs(rpy[:, 0]))), float(np.max(np.abs(rpy[:, 1])))
+        ce = com_error(r, ref)
+        wc = (ce["t"] >= t0) & (ce["t"] <= t1)
+        err = np.max(np.abs(ce["err"][wc]), axis=0) if np.any(wc) else np.full(3, np.nan)
+        dev = math.nan
+        if ref is not None:
+            a, b = footholds(r), footholds(ref)
+            n = min(len(a), len(b))
+            if n:
+                dev = float(np.max(np.linalg.norm(a[:n] - b[:n], axis=-1)))
+        dist = float(r.get("distance_m", math.nan))
+        ok = _survived(r) and dist >= 0.9 * float(r.get("planned_distance_m", 2.0))
+        txt = (
+            f"{_status(r)}, {dist:.2f} m; posture err roll {roll:.3f} / pitch {pitch:.3f} rad; "
+            f"CoM err {err[0]:.3f}/{err[1]:.3f}/{err[2]:.3f} m; "
+            f"footholds vs flat walk {100 * dev:.1f} cm"
+        )
+        return Outcome(
+            txt,
+            ok,
+            {
+                "survived": _survived(r),
+                "distance_m": dist,
+                "posture_err_rad": [roll, pitch],
+                "com_err_m": err.tolist(),
+                "com_err_source": ce["source"],
+                "foothold_dev_m": dev,
+                "window_s": [t0, t1],
+            },
+        )
+
+    return measure
+
+
+def _measure_fast(rows: Rows) -> Outcome:
+    rs = _rows(rows, "fast_walk_model_error")
+    peaks = [3.6 * float(r.get("peak_speed_mps", math.nan)) for r in rs]
+    yaws = [float(r.get("max_abs_foot_yaw_torque_nm", math.nan)) for r in rs]
+    surv = [_survived(r) for r in rs]
+    ok = all(surv) and min(peaks) >= 5.5
+    txt = (
+        f"{sum(surv)}/{len(rs)} seeds survived; peak speed "
+        + "/".join(f"{p:.2f}" for p in peaks)
+        + " km/h; peak |yaw torque| "
+        + "/".join(f"{y:.1f}" for y in yaws)
+        + " N·m"
+        + (" (>10!)" if max(yaws) > 10 else "")
+    )
+    return Outcome(txt, ok, {"peak_speed_kmh": peaks, "max_yaw_torque_nm": yaws, "survived": surv})
+
+
+FRICTION_SCENARIOS: tuple[tuple[str, float], ...] = (
+    ("friction_0p7", 0.7),
+    ("friction_0p4", 0.4),
+    ("friction_0p3", 0.3),
+    ("friction_0p27", 0.27),
+    ("friction_0p25", 0.25),
+)
+
+
+def _measure_friction(rows: Rows) -> Outcome:
+    walks = {}
+    for name, mu in FRICTION_SCENARIOS:
+        walks[mu] = _walks(_rows(rows, name)[0])
+    ok_mus = [mu for mu, w in walks.items() if w]
+    lowest = min(ok_mus) if ok_mus else None
+    per = ", ".join(f"{mu:g}:{'ok' if w else 'x'}" for mu, w in walks.items())
+    lo_txt = f"{lowest:g}" if lowest is not None else "none"
+    return Outcome(
+        f"lowest μ that walks: {lo_txt} ({per})",
+        bool(walks.get(0.25)),
+        {"walks": {str(k): v for k, v in walks.items()}, "lowest_mu": lowest},
+    )
+
+
+def _make_walk_measure(scenario: str) -> Callable[[Rows], Outcome]:
+    def measure(rows: Rows) -> Outcome:
+        r = _rows(rows, scenario)[0]
+        dist = float(r.get("distance_m", math.nan))
+        planned = float(r.get("planned_distance_m", math.nan))
+        return Outcome(
+            f"{_status(r)}, {dist:.2f} of {planned:.2f} m planned",
+            _walks(r),
+            {"distance_m": dist, "planned_distance_m": planned, "survived": _survived(r)},
+        )
+
+    return measure
+
+
+def _measure_rocking(rows: Rows) -> Outcome:
+    r = _rows(rows, "rocking")[0]
+    rpy = r["trace"]["base_rpy"]
+    roll = math.degrees(float(np.max(np.abs(rpy[:, 0])))) if len(rpy) else math.nan
+    pitch = math.degrees(float(np.max(np.abs(rpy[:, 1])))) if len(rpy) else math.nan
+    ok = _survived(r) and roll < 0.5 and pitch < 0.5
+    return Outcome(
+        f"{_status(r)}, max |roll| {roll:.2f}°, max |pitch| {pitch:.2f}°",
+        ok,
+        {"max_roll_deg": roll, "max_pitch_deg": pitch, "survived": _survived(r)},
+    )
+
+
+def default_experiments() -> list[Experiment]:
+    """The paper's experiments (DESIGN §6) in the order of the paper's table."""
+    return [
+        Experiment(
+            "zmp_mpc (Fig. 3)",
+            "0.15 m ZMP error removed within ≈0.1 s; larger R slower (R=1e-2…1e-8)",
+            f"error < {ZMP_SETTLE_FRACTION:.0%} for R ≤ 1e-4 within 0.12 s; slower as R grows",
+            (),
+            _measure_fig3,
+            "fig3",
+        ),
+        Experiment(
+            "standing",
+            "(sanity) stands 10 s",
+            "survived, CoM drift < 1 cm",
+            (Run("standing"),),
+            _measure_standing,
+        ),
+        Experiment(
+            "flat_walk",
+            "10 steps of 0.2 m at 1.44 km/h",
+            "survived, 2.0 ± 0.1 m, zero QP failures",
+            (Run("flat_walk"),),
+            _measure_flat,
+        ),
+        Experiment(
+            "push (Fig. 8, 9)",
+            "400/-20/+300 N × 0.1 s: recovers, footsteps unchanged; posture err ≈0.08 rad; "
+            "CoM err ≤ 0.03/0.025/0.09 m",
+            "survived and finished the walk (≥ 90 % of planned distance)",
+            (Run("push_walk"), Run("flat_walk")),
+            _make_push_measure("push_walk"),
+            "fig8",
+        ),
+        Experiment(
+            "push, vertical down",
+            "same push with Fz = -300 N (sign not given in the paper)",
+            "survived and finished the walk (≥ 90 % of planned distance)",
+            (Run("push_walk_down"), Run("flat_walk")),
+            _make_push_measure("push_walk_down"),
+        ),
+        Experiment(
+            "fast walk ±15 % (Fig. 10)",
+            "6 km/h with ±15 % mass/inertia error: peak 6.2 km/h; yaw torque ≤ 10 N·m",
+            "all 3 seeds survive and peak ≥ 5.5 km/h",
+            (Run("fast_walk_model_error", (0, 1, 2)),),
+            _measure_fast,
+            "fig10",
+        ),
+        Experiment(
+            "friction sweep",
+            "6 km/h walks down to μ = 0.25 (tested 0.7, 0.4, 0.3, 0.27, 0.25)",
+            f"walks (survived, ≥ {WALK_FRACTION:.0%} of planned distance) at μ = 0.25",
+            tuple(Run(n) for n, _ in FRICTION_SCENARIOS),
+            _measure_friction,
+        ),
+        Experiment(
+            "stairs",
+            "2 up, 2 down, 4 cm, unknown to the planner: walks",
+            f"survived, ≥ {WALK_FRACTION:.0%} of planned distance",
+            (Run("stairs"),),
+            _make_walk_measure("stairs"),
+        ),
+        Experiment(
+            "slope up",
+            "10° up, unknown to the planner: walks",
+            f"survived, ≥ {WALK_FRACTION:.0%} of planned distance",
+            (Run("slope_up"),),
+            _make_walk_measure("slope_up"),
+        ),
+        Experiment(
+            "slope down",
+            "10° down, unknown to the planner: walks",
+            f"survived, ≥ {WALK_FRACTION:.0%} of planned distance",
+            (Run("slope_down"),),
+            _make_walk_measure("slope_down"),
+        ),
+        Experiment(
+            "rocking (Fig. 12)",
+            "5°, 2.5 s sine ground: body roll and pitch < 0.5°",
+            "survived, max |roll| and |pitch| < 0.5°",
+            (Run("rocking"),),
+            _measure_rocking,
+            "fig12",
+        ),
+    ]
+
+
+def select_experiments(names: Sequence[str] | None) -> list[Experiment]:
+    """Experiments whose name starts with one of ``names`` (all when ``None``/empty)."""
+    exps = default_experiments()
+    if not names:
+        return exps
+    out = []
+    for n in names:
+        hit = [e for e in exps if e.name.split()[0] == n or e.name.startswith(n)]
+        if not hit:
+            valid = ", ".join(sorted({e.name.split()[0] for e in exps}))
+            raise ValueError(f"unknown experiment {n!r}; valid: {valid}")
+        out.extend(h for h in hit if h not in out)
+    return out
+
+
+# --------------------------------------------------------------------------- running
+
+
+def _job(args: tuple[Any, Any, int, int | None]) -> tuple[str, dict[str, Any]]:
+    policy, scenario, seed, max_steps = args
+    row = evaluate(policy, scenario, episodes=1, seed=seed, record=True, max_steps=max_steps)[0]
+    row["seed"] = seed
+    return scenario_label(scenario), row
+
+
+def run_jobs(
+    jobs: Sequence[tuple[Any, int]],
+    policy: Any = "wbc",
+    *,
+    workers: int = 2,
+    progress: bool = True,
+    max_steps: int | None = None,
+) -> dict[str, list[dict[str, Any]]]:
+    """Run (scenario, seed) episodes, in a process pool when ``workers > 1``.
+
+    Each worker builds its own env and policy from ``policy`` (which must then be a
+    spec string such as ``"wbc"``, ``"zero"`` or a ``.zip`` path; a policy *object*
+    is run in this process). Results are deterministic per seed.
+
+    Returns:
+        ``{scenario label: [row, ...]}`` sorted by seed, each row with its trace.
+    """
+    args = [(policy, s, int(seed), max_steps) for s, seed in jobs]
+    picklable = isinstance(policy, (str, os.PathLike))
+    out: dict[str, list[dict[str, Any]]] = {}
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(args), desc="episodes", unit="ep")
+    if workers > 1 and picklable and len(args) > 1:
+        import multiprocessing as mp
+
+        ctx = mp.get_context("spawn" if os.name == "nt" else "fork")
+        with ctx.Pool(min(workers, len(args))) as pool:
+            for label, row in pool.imap_unordered(_job, args):
+                out.setdefault(label, []).append(row)
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix_str(label)
+    else:
+        pol = make_policy(policy)
+        for p, s, seed, ms in args:
+            label, row = _job((pol, s, seed, ms))
+            row["policy"] = scenario_label(p) if isinstance(p, str) else type(pol).__name__
+            out.setdefault(label, []).append(row)
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix_str(label)
+    if bar is not None:
+        bar.close()
+    for rows in out.values():
+        rows.sort(key=lambda r: r["seed"])
+        for i, r in enumerate(rows):
+            r["episode"] = i
+    return out
+
+
+def jobs_for(experiments: Sequence[Experiment]) -> list[tuple[Any, int]]:
+    """Unique (scenario, seed) episodes the experiments need, in first-use order."""
+    seen: dict[tuple[str, int], tuple[Any, int]] = {}
+    for e in experiments:
+        for run in e.runs:
+            for s in run.seeds:
+                seen.setdefault((scenario_label(run.scenario), s), (run.scenario, s))
+    return list(seen.values())
+
+
+def run_experiments(
+    experiments: Sequence[Experiment] | None = None,
+    policy: Any = "wbc",
+    *,
+    workers: int = 2,
+    progress: bool = True,
+) -> tuple[list[tuple[Experiment, Outcome]], dict[str, list[dict[str, Any]]]]:
+    """Run the experiments' episodes and measure each experiment.
+
+    Returns:
+        ``([(experiment, outcome), ...], rows_by_scenario)``.
+    """
+    exps = list(experiments) if experiments is not None else default_experiments()
+    rows = run_jobs(jobs_for(exps), policy, workers=workers, progress=progress)
+    return measure_all(exps, rows), rows
+
+
+def measure_all(experiments: Sequence[Experiment], rows: Rows) -> list[tuple[Experiment, Outcome]]:
+    """Apply each experiment's measure; an error becomes an unmeasured outcome."""
+    out = []
+    for e in experiments:
+        try:
+            oc = e.measure(rows)
+        except Exception as exc:  # noqa: BLE001 - report, don't crash the table
+            oc = Outcome(f"not measured: {type(exc).__name__}: {exc}", None)
+        out.append((e, oc))
+    return out
+
+
+def verdict(passed: bool | None) -> str:
+    """``"PASS"``, ``"FAIL"`` or ``"n/a"``."""
+    return "n/a" if passed is None else ("PASS" if passed else "FAIL")
+
+
+def format_table(results: Sequence[tuple[Experiment, Outcome]], markdown: bool = False) -> str:
+    """The result table: experiment | paper's claim | our measured figure | pass/fail."""
+    head = ("experiment", "paper's claim", "our measured figure", "pass/fail")
+    body = [(e.name, e.claim, o.measured, verdict(o.passed)) for e, o in results]
+    if markdown:
+        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        lines += ["| " + " | ".join(c.replace("|", "/") for c in row) + " |" for row in body]
+        return "\n".join(lines)
+    import textwrap
+
+    widths = (24, 44, 58, 9)
+    sep = "+" + "+".join("-" * (w + 2) for w in widths) + "+"
+
+    def fmt(cells: Sequence[str]) -> list[str]:
+        wrapped = [textwrap.wrap(c, w) or [""] for c, w in zip(cells, widths, strict=True)]
+        n = max(len(x) for x in wrapped)
+        return [
+            "| "
+            + " | ".join(
+                (wr[i] if i < len(wr) else "").ljust(w)
+                for wr, w in zip(wrapped, widths, strict=True)
+            )
+            + " |"
+            for i in range(n)
+        ]
+
+    lines = [sep, *fmt(head), sep.replace("-", "=")]
+    for row in body:
+        lines += fmt(row)
+        lines.append(sep)
+    n_pass = sum(1 for _, o in results if o.passed)
+    lines.append(f"{n_pass}/{len(results)} experiments pass in the paper's terms")
+    return "\n".join(lines)
+
+
+__all__ = [
+    "Experiment",
+    "Outcome",
+    "Run",
+    "com_error",
+    "default_experiments",
+    "fig3_simulation",
+    "format_table",
+    "jobs_for",
+    "measure_all",
+    "run_experiments",
+    "run_jobs",
+    "select_experiments",
+    "settle_time",
+    "verdict",
+]

@@ -60,7 +60,9 @@
 -->
 <mujoco model="biped_wbc">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.001" integrator="implicitfast"/>
+  <!-- Elliptic friction cones with impratio 50: MuJoCo's soft friction otherwise lets loaded
+       stance feet creep (measured: 6 cm per foot over the 10-step walk; 1.3-1.5 cm with this). -->
+  <option timestep="0.001" integrator="implicitfast" cone="elliptic" impratio="50"/>
 
   <default>
     <joint damping="0.1" armature="0.01" frictionloss="0"/>

@@ -115,6 +115,10 @@ class GaitParams:
         zmp_offset_x_m: Forward offset of the single-support ZMP target from the
             sole-frame origin [m]; must stay inside the sole
             (``SOLE_X_MIN < offset < SOLE_X_MAX``).
+        swing_xy_window: Normalised swing-time window ``(a, b)``, 0 <= a < b <= 1,
+            inside which the foot moves horizontally; outside it the foot only
+            rises (after lift-off) or descends (before touch-down), so it neither
+            scuffs nor slides on the ground.
 
     Raises:
         ValueError: Naming the field and its allowed range.
@@ -130,6 +134,7 @@ class GaitParams:
     final_stand_s: float = 1.0
     first_swing: str = "right"
     zmp_offset_x_m: float = 0.0
+    swing_xy_window: tuple[float, float] = (0.1, 0.9)
 
     def __post_init__(self) -> None:
         def _check(name: str, ok: bool, allowed: str) -> None:
@@ -180,6 +185,12 @@ class GaitParams:
             "[0, 60] s",
         )
         _check("first_swing", self.first_swing in ("right", "left"), "'right' or 'left'")
+        win = self.swing_xy_window
+        _check(
+            "swing_xy_window",
+            len(win) == 2 and all(np.isfinite(win)) and 0.0 <= win[0] < win[1] <= 1.0,
+            "(a, b) with 0 <= a < b <= 1",
+        )
         _check(
             "zmp_offset_x_m",
             _finite("zmp_offset_x_m") and SOLE_X_MIN < self.zmp_offset_x_m < SOLE_X_MAX,
@@ -531,7 +542,15 @@ def plan_walk(
         sn = (idx - i_a) * dt / ts
         sw_swing_s = sn[:-1]
         swing_s[i_a:i_l] = sw_swing_s
-        sig, dsig, ddsig, z, dz, ddz = swing_profile(sn, params.swing_height_m)
+        _, _, _, z, dz, ddz = swing_profile(sn, params.swing_height_m)
+        # Horizontal motion inside [a, b] of the swing: the foot leaves the ground
+        # before it moves forward and stops moving before it lands (no scuffing).
+        a_xy, b_xy = params.swing_xy_window
+        w_xy = b_xy - a_xy
+        sig, dsig, ddsig, _, _, _ = swing_profile((sn - a_xy) / w_xy, params.swing_height_m)
+        inside = (sn >= a_xy) & (sn <= b_xy)
+        dsig = dsig * inside / w_xy
+        ddsig = ddsig * inside / w_xy**2
         delta = steps[k] - cur[sw]
         foot_pos[idx, sw, :2] = cur[sw] + sig[:, None] * delta
         foot_vel[idx, sw, :2] = (dsig / ts)[:, None] * delta

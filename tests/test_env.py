@@ -214,8 +214,8 @@ def test_bad_inputs():
 
 
 def test_info_and_reward_terms(hold_pd):
-    env = BipedWBCEnv(scenario={"duration_s": 0.3, "push": [{"t_s": 0.1, "duration_s": 0.05,
-                                                               "force_n": [30, 0, 0]}]})  # fmt: skip
+    push = {"t_s": 0.1, "duration_s": 0.05, "force_n": [30, 0, 0]}
+    env = BipedWBCEnv(scenario={"duration_s": 0.3, "push": [push]})
     obs, info = env.reset(seed=0)
     assert STEP_INFO_KEYS <= set(info)
     hold = hold_pd(env)

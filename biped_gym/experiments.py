@@ -246,14 +246,17 @@ def _measure_flat(rows: Rows) -> Outcome:
 
 def _measure_standing(rows: Rows) -> Outcome:
     r = _rows(rows, "standing")[0]
-    com = r["trace"]["com"]
+    com, t = r["trace"]["com"], r["trace"]["t"]
     drift = float(np.linalg.norm(com[-1, :2] - com[0, :2])) if len(com) else math.nan
+    i2 = int(np.searchsorted(t, 2.0))
+    late = float(np.linalg.norm(com[-1, :2] - com[i2, :2])) if i2 < len(com) else math.nan
     dur = r.get("sim_time_s", math.nan)
     ok = _survived(r) and drift < 0.01
     return Outcome(
-        f"{_status(r)}, CoM drift {100 * drift:.2f} cm in {dur:.1f} s",
+        f"{_status(r)}, CoM drift {100 * drift:.2f} cm in {dur:.1f} s "
+        f"({100 * late:.2f} cm after t = 2 s)",
         ok,
-        {"drift_m": drift, "survived": _survived(r)},
+        {"drift_m": drift, "drift_after_2s_m": late, "survived": _survived(r)},
     )
 
 

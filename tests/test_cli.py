@@ -1,0 +1,172 @@
+"""Tests of the ``biped-gym`` console script (biped_gym/cli.py)."""
+
+from __future__ import annotations
+
+import io
+import json
+
+import pytest
+import yaml
+
+from biped_gym.cli import build_parser, main, run_bench, run_evaluate
+
+
+def test_parser_defaults_and_subcommands():
+    p = build_parser()
+    a = p.parse_args(["evaluate"])
+    assert a.scenarios == [] and a.episodes == 1 and a.seed == 0 and a.policy == "wbc"
+    assert a.out == "reports/baseline" and a.workers == 2
+    a = p.parse_args(
+        [
+            "evaluate",
+            "push_walk",
+            "x.yaml",
+            "--episodes",
+            "3",
+            "--seed",
+            "7",
+            "--policy",
+            "zero",
+            "--out",
+            "o",
+        ]
+    )
+    assert a.scenarios == ["push_walk", "x.yaml"] and a.episodes == 3 and a.seed == 7
+    assert p.parse_args(["train"]).timesteps == 2048
+    assert p.parse_args(["bench"]).solvers == ["daqp", "piqp"]
+    assert p.parse_args(["render"]).scenario == "push_walk"
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["evaluate", "--episodes", "0"],
+        ["evaluate", "--seed", "-2"],
+        ["bench", "--solvers", "x"],
+        ["frobnicate"],
+    ],
+)
+def test_bad_arguments_exit_2(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+
+
+def test_no_command_prints_help(capsys):
+    assert main([]) == 2
+    assert "evaluate" in capsys.readouterr().out
+
+
+def test_unknown_scenario_and_policy_are_clear_errors(tmp_path, capsys):
+    assert main(["evaluate", "no_such_scenario", "--out", str(tmp_path)]) == 2
+    assert "unknown scenario" in capsys.readouterr().err
+    assert main(["evaluate", "standing", "--policy", "bogus", "--out", str(tmp_path)]) == 2
+    assert "unknown policy" in capsys.readouterr().err
+
+
+def test_evaluate_yaml_scenario_writes_report(tmp_path):
+    scen = tmp_path / "tiny.yaml"
+    scen.write_text(
+        yaml.safe_dump({"duration_s": 0.05, "command": {"n_steps": 0, "speed_kmh": 0.0}})
+    )
+    out = tmp_path / "rep"
+    buf = io.StringIO()
+    res = run_evaluate(
+        [str(scen)],
+        episodes=2,
+        out=out,
+        policy="zero",
+        workers=1,
+        plots=False,
+        progress=False,
+        stream=buf,
+    )
+    assert "our measured figure" in buf.getvalue() and "tiny" in buf.getvalue()
+    for f in ("results.json", "results.csv", "experiments.json", "table.md", "table.txt"):
+        assert (out / f).is_file(), f
+    data = json.loads((out / "results.json").read_text())
+    assert [d["seed"] for d in data] == [0, 1]
+    exp = json.loads((out / "experiments.json").read_text())
+    assert exp[0]["verdict"] in ("PASS", "FAIL")
+    assert res["rows"]["tiny"][0]["policy"] == "zero"
+
+
+def test_bench_prints_split():
+    buf = io.StringIO()
+    res = run_bench(
+        {"duration_s": 0.2, "command": {"n_steps": 0, "speed_kmh": 0.0}},
+        steps=30,
+        solvers=["daqp"],
+        stream=buf,
+    )
+    assert set(res["daqp"]) >= {"estimation", "planner", "mpc", "qp_build", "qp_solve", "total"}
+    assert "qp_solve" in buf.getvalue()
+    with pytest.raises(ValueError, match="allowed"):
+        run_bench(steps=1, solvers=["cplex"])
+
+
+def test_render_writes_video_and_strip(tmp_path):
+    pytest.importorskip("imageio_ffmpeg")
+    out = tmp_path / "v.mp4"
+    scen = tmp_path / "p.yaml"
+    scen.write_text(
+        yaml.safe_dump(
+            {
+                "duration_s": 0.15,
+                "command": {"n_steps": 0, "speed_kmh": 0.0},
+                "push": [{"t_s": 0.05, "duration_s": 0.05, "force_n": [100.0, 0.0, 0.0]}],
+            }
+        )
+    )
+    rc = main(
+        [
+            "render",
+            str(scen),
+            "--policy",
+            "zero",
+            "--out",
+            str(out),
+            "--fps",
+            "60",
+            "--width",
+            "160",
+            "--height",
+            "120",
+        ]
+    )
+    assert rc == 0
+    assert out.stat().st_size > 0
+    assert out.with_suffix(".gif").is_file()
+    assert (tmp_path / "v_strip.png").is_file()
+
+
+def test_train_saves_zip(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    out = tmp_path / "agent.zip"
+    scen = tmp_path / "t.yaml"
+    scen.write_text(
+        yaml.safe_dump({"duration_s": 0.05, "command": {"n_steps": 0, "speed_kmh": 0.0}})
+    )
+    assert (
+        main(
+            [
+                "train",
+                "--scenario",
+                str(scen),
+                "--timesteps",
+                "64",
+                "--out",
+                str(out),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    assert out.is_file()
+    from stable_baselines3 import PPO
+
+    from biped_gym.evaluate import evaluate, make_policy
+
+    assert isinstance(make_policy(str(out)), PPO)
+    rows = evaluate(str(out), str(scen))
+    assert rows[0]["n_steps"] > 0

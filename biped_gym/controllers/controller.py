@@ -19,6 +19,7 @@ from biped_gym.controllers.dynamics import NV, RobotDynamics
 from biped_gym.controllers.estimator import EstimatorConfig, StateEstimator
 from biped_gym.controllers.gait import GaitParams, WalkPlan, plan_walk
 from biped_gym.controllers.wbc import WbcGains, WbcLimits, WbcReference, WholeBodyQP
+from biped_gym.controllers.zmp_mpc import ZmpMpc
 
 TIMING_KEYS = ("estimation", "planner", "mpc", "qp_build", "qp_solve")
 
@@ -30,17 +31,20 @@ class ControllerConfig:
     dt: float = 0.001  #: control period [s]
     qp_solver: str = "daqp"  #: "daqp" or "piqp"
     mpc_enabled: bool = True
-    mpc_R: float = 1e-6  #: MPC input weight R (paper tests 1e-2 … 1e-8)
+    #: MPC input weight R (paper tests 1e-2 … 1e-8). 1e-2 and a 1 m/s^2 bound: with
+    #: R = 1e-6 and 5 m/s^2 the MPC's extra COM acceleration chattered between its
+    #: bounds while standing (CoP swinging ±0.15 m, 1.2 cm CoM drift in 10 s).
+    mpc_R: float = 1e-2
     mpc_horizon: int = 12  #: N knots
     mpc_knot_dt: float = 0.004  #: h [s]
-    mpc_acc_bound: float = 5.0  #: bound on the MPC's extra COM acceleration [m/s^2]
+    mpc_acc_bound: float = 1.0  #: bound on the MPC's extra COM acceleration [m/s^2]
     sensor_lag_s: float = 0.05  #: F/T lag assumed by the MPC [s] (paper: 50 ms)
     preview_time_s: float = 1.6  #: preview window [s] (N_L = 1600 at 1 ms, see preview.py)
     swing_height_m: float = 0.07  #: swing apex [m] (clears unknown 4 cm stairs)
     step_width_m: float = 0.16  #: lateral distance between the feet [m] (W_hip)
     contact_ramp_s: float = 0.01  #: wrench bounds ramp at lift-off / touch-down [s]
     touchdown_force_n: float = 60.0  #: F/T normal force that confirms a touch-down [N]
-    early_touchdown_swing_s: float = 0.5  #: early contact accepted after this swing fraction
+    early_touchdown_swing_s: float = 0.7  #: early contact accepted after this swing fraction
     late_touchdown_speed: float = 0.3  #: descent speed of a foot that has not touched down [m/s]
     mu: float = 0.7  #: friction coefficient assumed by the QP (paper: 0.7)
     gains: WbcGains = field(default_factory=WbcGains)
@@ -62,7 +66,7 @@ class WBCController:
         self.tau_max = self.qp.tau_max
         self.ref = WbcReference()
         self.plan: WalkPlan | None = None
-        self.mpc = None
+        self.mpc: ZmpMpc | None = None
         self._zmp_ref_lag = np.zeros(2)
         self._early = np.zeros(2, dtype=bool)
         self._hold = np.zeros((2, 3))
@@ -105,8 +109,6 @@ class WBCController:
         )
         self._ground = ground
         self._contact_ramp = self._ramps(self.plan.contact)
-        if cfg.mpc_enabled:
-            from biped_gym.controllers.zmp_mpc import ZmpMpc
         self.mpc = (
             ZmpMpc(
                 dt=cfg.dt,

@@ -1,0 +1,56 @@
+"""WBCPolicy's SB3 contract: batching, episode_start, determinism, evaluate_policy."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+import biped_gym  # noqa: F401
+from biped_gym.controllers import WBCPolicy
+
+STAND = {"duration_s": 0.3, "command": {"speed_kmh": 0.0, "n_steps": 0}}
+
+
+def test_bad_config_key_is_rejected():
+    with pytest.raises(ValueError, match="unknown WBCPolicy config keys"):
+        WBCPolicy({"qp_solvr": "daqp"})
+
+
+def test_bad_observation_shape_is_rejected():
+    with pytest.raises(ValueError, match="shape"):
+        WBCPolicy().predict(np.zeros(10))
+
+
+def test_deterministic_and_batched():
+    env = gym.make("BipedWBC-v0", scenario=STAND)
+    obs, _ = env.reset(seed=3)
+    p1, p2 = WBCPolicy(), WBCPolicy()
+    a1, _ = p1.predict(obs)
+    a2, _ = p2.predict(np.stack([obs, obs]), episode_start=np.array([True, True]))
+    assert a1.shape == (12,) and a2.shape == (2, 12) and a2.dtype == np.float32
+    np.testing.assert_array_equal(a1, a2[0])
+    np.testing.assert_array_equal(a2[0], a2[1])
+    assert np.all(np.abs(a1) <= 1.0)
+
+
+def test_evaluate_policy_dummy_vec_env():
+    venv = make_vec_env("BipedWBC-v0", n_envs=1, env_kwargs={"scenario": STAND}, vec_env_cls=DummyVecEnv)
+    mean, std = evaluate_policy(WBCPolicy(), venv, n_eval_episodes=2, deterministic=True)
+    venv.close()
+    print(f"\nevaluate_policy (DummyVecEnv, 0.3 s stand): mean return {mean:.1f} +- {std:.1f}")
+    assert np.isfinite(mean) and std < 1e-6  # same start, same deterministic episode
+
+
+def test_evaluate_policy_subproc_vec_env():
+    venv = make_vec_env(
+        "biped_gym:BipedWBC-v0", n_envs=2, env_kwargs={"scenario": STAND}, vec_env_cls=SubprocVecEnv
+    )
+    rewards, lengths = evaluate_policy(
+        WBCPolicy(), venv, n_eval_episodes=2, deterministic=True, return_episode_rewards=True
+    )
+    venv.close()
+    assert len(rewards) == 2 and all(n == 300 for n in lengths)  # nobody fell in 0.3 s

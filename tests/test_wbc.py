@@ -1,0 +1,78 @@
+"""Whole-body QP: solver agreement on recorded QPs, KKT quality, failure fallback."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import biped_gym  # noqa: F401
+from biped_gym.controllers import WBCPolicy
+from biped_gym.controllers.qp_solvers import QpResult, make_solver
+from biped_gym.controllers.wbc import N_EQ, N_INEQ, NX
+
+SHORT_WALK = {
+    "duration_s": 1.2,
+    "command": {"speed_kmh": 1.44, "step_period_s": 0.5, "double_support_ratio": 0.05, "n_steps": 2},
+}
+
+
+@pytest.fixture(scope="module")
+def recorded_qps():
+    env = gym.make("BipedWBC-v0", scenario=SHORT_WALK)
+    policy = WBCPolicy()
+    obs, _ = env.reset(seed=0)
+    qps = []
+    for k in range(1200):
+        act, _ = policy.predict(obs[None], episode_start=np.array([k == 0]))
+        if k % 40 == 0:
+            qps.append(policy.controllers[0].qp.snapshot())
+        obs, _, term, trunc, _ = env.step(act[0])
+        if term or trunc:
+            break
+    return qps
+
+
+def test_piqp_and_daqp_agree_on_recorded_walk_qps(recorded_qps):
+    piqp = make_solver("piqp", NX, N_EQ, N_INEQ)
+    daqp = make_solver("daqp", NX, N_EQ, N_INEQ)
+    worst = 0.0
+    for qp in recorded_qps:
+        args = (qp["H"], qp["g"], qp["A"], qp["b"], qp["G"], qp["h_l"], qp["h_u"], qp["x_l"], qp["x_u"])
+        a, b = piqp.solve(*args), daqp.solve(*args)
+        assert a.ok and b.ok
+        scale = max(1.0, np.abs(b.x).max())
+        worst = max(worst, np.abs(a.x - b.x).max() / scale)
+        for r in (a, b):
+            # primal feasibility (KKT): equalities, inequalities, bounds
+            assert np.abs(qp["A"] @ r.x - qp["b"]).max() < 1e-6
+            gx = qp["G"] @ r.x
+            assert np.all(gx <= qp["h_u"] + 1e-6) and np.all(gx >= qp["h_l"] - 1e-6)
+            assert np.all(r.x <= qp["x_u"] + 1e-6) and np.all(r.x >= qp["x_l"] - 1e-6)
+    print(f"\n{len(recorded_qps)} recorded QPs: max relative PIQP-DAQP difference {worst:.1e}")
+    assert worst < 1e-6
+
+
+def test_solver_failure_falls_back_and_is_counted():
+    env = gym.make("BipedWBC-v0", scenario={"duration_s": 0.2, "command": {"speed_kmh": 0.0, "n_steps": 0}})
+    policy = WBCPolicy()
+    obs, _ = env.reset(seed=0)
+    act, _ = policy.predict(obs[None], episode_start=np.array([True]))
+    ctrl = policy.controllers[0]
+
+    class Failing:
+        def solve(self, *args):
+            return QpResult(x=np.full(NX, np.nan), ok=False, status="forced", iterations=0, solve_time_s=0.0)
+
+    before = ctrl.qp.tau.copy()
+    ctrl.qp.solver = Failing()
+    obs, *_ = env.step(act[0])
+    act2, _ = policy.predict(obs[None])
+    assert np.all(np.isfinite(act2))
+    assert ctrl.n_qp_failures == 1 and policy.diagnostics(0)["n_qp_failures"] == 1
+    np.testing.assert_allclose(ctrl.qp.tau, np.clip(before, -ctrl.tau_max, ctrl.tau_max))
+
+
+def test_unknown_solver_is_rejected():
+    with pytest.raises(ValueError, match="allowed"):
+        make_solver("cvxopt", NX, N_EQ, N_INEQ)

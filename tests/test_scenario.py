@@ -177,3 +177,21 @@ def test_observation_layout():
     assert split_obs(batch[0])["clock"].shape == (3,)
     with pytest.raises(ValueError):
         split_obs(np.zeros(55))
+
+
+def test_readme_custom_scenario_example_is_valid(tmp_path):
+    """The custom-scenario example of README.md loads and samples."""
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    block = "#" + readme.split("```yaml\n#", 1)[1].split("```", 1)[0]
+    assert block.startswith("# my_scenario.yaml")
+    f = tmp_path / "my_scenario.yaml"
+    f.write_text(block)
+    s = load_scenario(str(f))
+    assert s.is_random
+    inst = s.sample(np.random.default_rng(0))
+    assert inst.terrain.kind == "slope" and inst.friction == 0.4
+    assert inst.pushes[0].force_n[1] in (-150.0, 150.0)
+    mapping = {"friction": 0.3, "terrain": {"kind": "stairs", "n_up": 3, "n_down": 1}}
+    assert load_scenario(mapping).sample().terrain.n_up == 3

@@ -265,8 +265,8 @@ def run_train(
     """Train a residual PPO agent (``ResidualWBCWrapper`` around ``WBCPolicy``) and save it.
 
     Returns:
-        Path of the saved ``.zip`` (load with ``PPO.load``; evaluate the combination
-        with ``biped_gym.wrappers.ResidualPolicy``).
+        Path of the saved ``.zip`` (plus ``<name>.residual.json``, so that
+        ``biped-gym evaluate --policy <zip>`` evaluates WBCPolicy + residual).
     """
     from stable_baselines3 import PPO
 
@@ -298,6 +298,11 @@ def run_train(
         outp = outp.with_suffix(".zip")
     outp.parent.mkdir(parents=True, exist_ok=True)
     model.save(outp)
+    from biped_gym.evaluate import residual_meta_path
+
+    meta = {"base_policy": "wbc", "residual_scale": residual_scale, "scenario": str(scenario)}
+    meta["timesteps"] = int(timesteps)
+    residual_meta_path(outp).write_text(json.dumps(meta, indent=2))
     env.close()
     print(f"saved residual PPO agent ({timesteps} timesteps on {scenario}) to {outp}")
     return outp

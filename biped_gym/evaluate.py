@@ -95,7 +95,8 @@ def make_policy(spec: str | os.PathLike | SupportsPredict | None = "wbc") -> Sup
     Args:
         spec: ``"wbc"`` (the paper's controller, :class:`WBCPolicy`), ``"zero"``
             (:class:`ZeroPolicy`), a path to a Stable-Baselines3 ``.zip`` (loaded with
-            ``PPO.load``), or an object with ``predict`` (returned as is).
+            ``PPO.load``; wrapped as ``ResidualPolicy`` when the sidecar of
+            :func:`residual_meta_path` exists), or an object with ``predict``.
 
     Raises:
         ValueError: Anything else, naming what is allowed.
@@ -124,10 +125,28 @@ def make_policy(spec: str | os.PathLike | SupportsPredict | None = "wbc") -> Sup
             raise ValueError(f"policy file {str(zpath)!r} does not exist")
         from stable_baselines3 import PPO
 
-        return PPO.load(str(zpath), device="cpu")
+        agent = PPO.load(str(zpath), device="cpu")
+        meta = residual_meta_path(zpath)
+        if meta.is_file():
+            # trained by `biped-gym train`: the agent is a residual on top of WBCPolicy
+            from biped_gym.wrappers import ResidualPolicy
+
+            info = json.loads(meta.read_text())
+            return ResidualPolicy(agent, residual_scale=float(info["residual_scale"]))
+        return agent
     raise ValueError(
         f"unknown policy {text!r}; allowed: {', '.join(POLICY_NAMES)} or a path to an SB3 .zip"
     )
+
+
+def residual_meta_path(zip_path: str | os.PathLike) -> Path:
+    """Sidecar JSON (``<name>.residual.json``) that marks an SB3 zip as a residual agent.
+
+    ``biped-gym train`` writes it; :func:`make_policy` then evaluates
+    ``WBCPolicy + residual_scale * agent`` instead of the bare agent.
+    """
+    p = Path(zip_path)
+    return p.with_name(p.stem + ".residual.json")
 
 
 def policy_label(spec: Any) -> str:
@@ -460,6 +479,7 @@ __all__ = [
     "evaluate",
     "make_env",
     "make_policy",
+    "residual_meta_path",
     "rows_for_json",
     "run_episode",
     "write_results",

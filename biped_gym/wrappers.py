@@ -114,5 +114,9 @@ class ResidualPolicy:
         out = np.clip(np.asarray(base) + self.residual_scale * np.asarray(res), -1.0, 1.0)
         return out.astype(np.float32), state
 
+    def diagnostics(self, index: int = 0) -> dict[str, Any]:
+        """The base policy's diagnostics (``WBCPolicy``); ``AttributeError`` if it has none."""
+        return self.base_policy.diagnostics(index)
+
 
 __all__ = ["ResidualPolicy", "ResidualWBCWrapper"]

@@ -166,7 +166,10 @@ def test_train_saves_zip(tmp_path):
     from stable_baselines3 import PPO
 
     from biped_gym.evaluate import evaluate, make_policy
+    from biped_gym.wrappers import ResidualPolicy
 
-    assert isinstance(make_policy(str(out)), PPO)
+    pol = make_policy(str(out))
+    assert isinstance(pol, ResidualPolicy) and isinstance(pol.agent, PPO)
+    assert (tmp_path / "agent.residual.json").is_file()
     rows = evaluate(str(out), str(scen))
     assert rows[0]["n_steps"] > 0

@@ -135,6 +135,12 @@ def test_model_error_scales_masses_by_drawn_factors(hold_pd):
     assert not np.array_equal(env._mass_factors[bodies], fm)
     env.reset(seed=3, options={"scenario": "fast_walk"})
     assert env.robot_mass == pytest.approx(40.58, abs=1e-9)
+    # ... also after the perturbed model was swapped out for another terrain and back
+    env.reset(seed=4)
+    env.reset(seed=4, options={"scenario": "stairs"})
+    env.reset(seed=4, options={"scenario": "fast_walk"})
+    assert env.robot_mass == pytest.approx(40.58, abs=1e-9)
+    assert set(env.model_error_factors.values()) == {(1.0, 1.0)}
 
 
 def test_ft_lag_is_first_order_low_pass(hold_pd):

@@ -204,6 +204,8 @@ class BipedWBCEnv(gym.Env):
 
         self._base_scenario: Scenario = load_scenario(scenario)
         self._models: OrderedDict[Any, mujoco.MjModel] = OrderedDict()
+        #: per cached model: nominal (body_mass, body_inertia), before any model error
+        self._nominals: dict[Any, tuple[np.ndarray, np.ndarray]] = {}
         self._renderer: mujoco.Renderer | None = None
         self._viewer: Any = None
         self.trace: dict[str, list] = {}
@@ -231,6 +233,18 @@ class BipedWBCEnv(gym.Env):
         return self._base_scenario
 
     @property
+    def model_error_factors(self) -> dict[str, tuple[float, float]]:
+        """This episode's ``{body: (mass factor, inertia factor)}`` of the robot links."""
+        m = self.model
+        return {
+            mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, int(b)): (
+                float(self._mass_factors[b]),
+                float(self._inertia_factors[b]),
+            )
+            for b in self._robot_bodies
+        }
+
+    @property
     def robot_mass(self) -> float:
         """Total simulated robot mass [kg] (with the episode's model error)."""
         return float(self.model.body_subtreemass[self._waist])
@@ -244,8 +258,10 @@ class BipedWBCEnv(gym.Env):
             return self._models[key]
         model = build_model(terrain, self.sim_timestep)
         self._models[key] = model
+        self._nominals[key] = (model.body_mass.copy(), model.body_inertia.copy())
         while len(self._models) > max(1, self.model_cache_size):
-            self._models.popitem(last=False)
+            old, _ = self._models.popitem(last=False)
+            self._nominals.pop(old, None)
         return model
 
     def _set_model(self, terrain: terrain_mod.Terrain) -> None:
@@ -292,8 +308,12 @@ class BipedWBCEnv(gym.Env):
         self._robot_bodies = np.array(
             [b for b in range(m.nbody) if self._in_subtree(b, self._waist)], dtype=np.intp
         )
-        self._nominal_mass = m.body_mass.copy()
-        self._nominal_inertia = m.body_inertia.copy()
+        self._mass_factors = np.ones(m.nbody)
+        self._inertia_factors = np.ones(m.nbody)
+        # a cached model may still carry the previous episode's model error
+        self._nominal_mass, self._nominal_inertia = self._nominals[
+            (self._terrain, self.sim_timestep)
+        ]
         # geoms
         self._terrain_geoms = terrain_mod.terrain_geom_ids(m)
         is_terrain = np.zeros(m.ngeom, dtype=bool)
@@ -864,11 +884,14 @@ class BipedWBCEnv(gym.Env):
         state["_renderer"] = None
         state["_viewer"] = None
         state["_models"] = OrderedDict()
+        state["_nominals"] = {}
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        self._models[(self._terrain, self.sim_timestep)] = self.model
+        key = (self._terrain, self.sim_timestep)
+        self._models[key] = self.model
+        self._nominals[key] = (self._nominal_mass, self._nominal_inertia)
 
 
 _TRACE_KEYS: tuple[str, ...] = (

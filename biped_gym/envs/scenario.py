@@ -37,7 +37,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -524,10 +524,6 @@ class Scenario:
     def sample(self, rng: np.random.Generator | None = None) -> ScenarioInstance:
         """Draw every distribution from ``rng`` and return the concrete scenario."""
         return _instance(self.name, _resolve(self.spec, rng))
-
-    def with_overrides(self, **kw: Any) -> ScenarioInstance:
-        """Sample (deterministically) and replace fields of the instance (tests/tools)."""
-        return replace(self.sample(np.random.default_rng(0)), **kw)
 
 
 def scenario_dir() -> Path:

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from biped_gym.envs.scenario import INITIAL_STAND_S
 from biped_gym.evaluate import evaluate, make_policy, scenario_label
 
 Rows = Mapping[str, Sequence[Mapping[str, Any]]]
@@ -160,7 +161,7 @@ def footholds(row: Mapping[str, Any]) -> np.ndarray:
     out = []
     t = tr["t"]
     for k in range(int(row.get("planned_steps", 0))):
-        tk = 0.4 + (k + 1) * period - 1e-3
+        tk = INITIAL_STAND_S + (k + 1) * period - 1e-3
         i = int(np.searchsorted(t, tk))
         if i >= len(t):
             break

@@ -119,7 +119,13 @@ def plot_fig9(row: Row, path: str | os.PathLike) -> Path:
     for i, (ax, name) in enumerate(zip(axes, "xy", strict=True)):
         if d is not None:
             n = int(d["n_ticks"])
-            ax.plot(d["t"][:n], d["zmp_ref"][:n, i], "k--", lw=1.2, label="reference ZMP (controller frame)")
+            ax.plot(
+                d["t"][:n],
+                d["zmp_ref"][:n, i],
+                "k--",
+                lw=1.2,
+                label="reference ZMP (controller frame)",
+            )
         ax.plot(tr["t"], tr["zmp"][:, i], lw=0.9, label="measured ZMP (F/T, world frame)")
         ax.set_ylabel(f"ZMP {name} [m]")
         _shade_pushes(ax, row)

@@ -41,8 +41,10 @@ def test_stands_10_s():
     m, diag, env = _run("standing")
     com = np.asarray(env.trace["com"])
     drift = float(np.linalg.norm(com[-1, :2] - com[0, :2]))
-    print(f"\nstanding 10 s: CoM drift {drift * 100:.2f} cm, max tilt "
-          f"{np.degrees(m['max_tilt_rad']):.2f} deg, QP failures {diag['n_qp_failures']}")
+    print(
+        f"\nstanding 10 s: CoM drift {drift * 100:.2f} cm, max tilt "
+        f"{np.degrees(m['max_tilt_rad']):.2f} deg, QP failures {diag['n_qp_failures']}"
+    )
     assert m["survived"]
     assert drift < 0.01
     assert np.degrees(m["max_tilt_rad"]) < 1.0
@@ -82,7 +84,9 @@ def test_flat_walk_foot_slip_below_1cm(flat_walk):
     assert max(m["foot_slip_m"].values()) < 0.01
 
 
-@pytest.mark.xfail(strict=True, reason="the 6 km/h gait falls after 2-4 steps (yaw from the swing leg)")
+@pytest.mark.xfail(
+    strict=True, reason="the 6 km/h gait falls after 2-4 steps (yaw from the swing leg)"
+)
 def test_fast_walk_reaches_5p5_kmh():
     m, _, _ = _run("fast_walk")
     print(f"\nfast walk: survived {m['survived']}, peak {m['peak_speed_mps'] * 3.6:.2f} km/h")

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
-import pinocchio as pin
 import pytest
 
 from biped_gym import robot
@@ -71,16 +70,21 @@ def test_dynamics_agree_with_mujoco(models):
             mujoco.mj_jacSite(m, d, jp, jr, sid)
             jmj = np.vstack([jp, jr]) @ T
             worst["J"] = max(worst.get("J", 0), np.abs(jmj - dyn.J_sole[i]).max())
-            worst["pos"] = max(worst.get("pos", 0), np.abs(d.site_xpos[sid] - dyn.sole_pos[i]).max())
+            worst["pos"] = max(
+                worst.get("pos", 0), np.abs(d.site_xpos[sid] - dyn.sole_pos[i]).max()
+            )
             # J̇v: MuJoCo's jacDot applied to qvel, versus Pinocchio's drift.
             jdp = np.zeros((3, m.nv))
             jdr = np.zeros((3, m.nv))
             mujoco.mj_jacDot(m, d, jdp, jdr, d.site_xpos[sid], m.site_bodyid[sid])
             djv_mj = np.concatenate([jdp @ qvel, jdr @ qvel])
             # Pinocchio drift is w.r.t. (q̈ in pin coordinates); convert: J_mj qacc = J_pin a + ...
-            # J_pin a = J_mj T a and qacc = T a + [ω×(R v_lin), 0] → drift_pin = drift_mj + J_mj[:, :3] (ω×R v)
+            # J_pin a = J_mj T a and qacc = T a + [ω×(R v_lin), 0]
+            # → drift_pin = drift_mj + J_mj[:, :3] (ω×R v)
             djv_pin_expected = djv_mj + np.vstack([jp, jr])[:, :3] @ np.cross(omega_w, rot @ v[:3])
-            worst["dJv"] = max(worst.get("dJv", 0), np.abs(djv_pin_expected - dyn.dJv_sole[i]).max())
+            worst["dJv"] = max(
+                worst.get("dJv", 0), np.abs(djv_pin_expected - dyn.dJv_sole[i]).max()
+            )
         jc = np.zeros((3, m.nv))
         mujoco.mj_jacSubtreeCom(m, d, jc, 1)
         worst["Jcom"] = max(worst.get("Jcom", 0), np.abs(jc @ T - dyn.J_com).max())

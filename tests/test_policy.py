@@ -38,7 +38,9 @@ def test_deterministic_and_batched():
 
 
 def test_evaluate_policy_dummy_vec_env():
-    venv = make_vec_env("BipedWBC-v0", n_envs=1, env_kwargs={"scenario": STAND}, vec_env_cls=DummyVecEnv)
+    venv = make_vec_env(
+        "BipedWBC-v0", n_envs=1, env_kwargs={"scenario": STAND}, vec_env_cls=DummyVecEnv
+    )
     mean, std = evaluate_policy(WBCPolicy(), venv, n_eval_episodes=2, deterministic=True)
     venv.close()
     print(f"\nevaluate_policy (DummyVecEnv, 0.3 s stand): mean return {mean:.1f} +- {std:.1f}")

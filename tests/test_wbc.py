@@ -13,7 +13,12 @@ from biped_gym.controllers.wbc import N_EQ, N_INEQ, NX
 
 SHORT_WALK = {
     "duration_s": 1.2,
-    "command": {"speed_kmh": 1.44, "step_period_s": 0.5, "double_support_ratio": 0.05, "n_steps": 2},
+    "command": {
+        "speed_kmh": 1.44,
+        "step_period_s": 0.5,
+        "double_support_ratio": 0.05,
+        "n_steps": 2,
+    },
 }
 
 
@@ -38,7 +43,17 @@ def test_piqp_and_daqp_agree_on_recorded_walk_qps(recorded_qps):
     daqp = make_solver("daqp", NX, N_EQ, N_INEQ)
     worst = 0.0
     for qp in recorded_qps:
-        args = (qp["H"], qp["g"], qp["A"], qp["b"], qp["G"], qp["h_l"], qp["h_u"], qp["x_l"], qp["x_u"])
+        args = (
+            qp["H"],
+            qp["g"],
+            qp["A"],
+            qp["b"],
+            qp["G"],
+            qp["h_l"],
+            qp["h_u"],
+            qp["x_l"],
+            qp["x_u"],
+        )
         a, b = piqp.solve(*args), daqp.solve(*args)
         assert a.ok and b.ok
         scale = max(1.0, np.abs(b.x).max())
@@ -54,7 +69,9 @@ def test_piqp_and_daqp_agree_on_recorded_walk_qps(recorded_qps):
 
 
 def test_solver_failure_falls_back_and_is_counted():
-    env = gym.make("BipedWBC-v0", scenario={"duration_s": 0.2, "command": {"speed_kmh": 0.0, "n_steps": 0}})
+    env = gym.make(
+        "BipedWBC-v0", scenario={"duration_s": 0.2, "command": {"speed_kmh": 0.0, "n_steps": 0}}
+    )
     policy = WBCPolicy()
     obs, _ = env.reset(seed=0)
     act, _ = policy.predict(obs[None], episode_start=np.array([True]))
@@ -62,7 +79,9 @@ def test_solver_failure_falls_back_and_is_counted():
 
     class Failing:
         def solve(self, *args):
-            return QpResult(x=np.full(NX, np.nan), ok=False, status="forced", iterations=0, solve_time_s=0.0)
+            return QpResult(
+                x=np.full(NX, np.nan), ok=False, status="forced", iterations=0, solve_time_s=0.0
+            )
 
     before = ctrl.qp.tau.copy()
     ctrl.qp.solver = Failing()

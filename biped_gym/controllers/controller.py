@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from biped_gym import robot
-from biped_gym.controllers.dynamics import NV, RobotDynamics
+from biped_gym.controllers.dynamics import RobotDynamics
 from biped_gym.controllers.estimator import EstimatorConfig, StateEstimator
 from biped_gym.controllers.gait import GaitParams, WalkPlan, plan_walk
 from biped_gym.controllers.wbc import WbcGains, WbcLimits, WbcReference, WholeBodyQP
@@ -149,7 +149,10 @@ class WBCController:
         }
 
     def _ramps(self, contact: np.ndarray) -> np.ndarray:
-        """Contact ramp in [0, 1]: rises over ``contact_ramp_s`` after touch-down, falls after lift-off."""
+        """Contact ramp in [0, 1] per foot.
+
+        Rises over ``contact_ramp_s`` after a planned touch-down, falls over it after lift-off.
+        """
         n_r = max(1, int(round(self.cfg.contact_ramp_s / self.cfg.dt)))
         out = np.zeros(contact.shape)
         for i in range(2):
@@ -193,7 +196,9 @@ class WBCController:
             planned = plan.contact[k, i]
             if not planned:
                 s = plan.swing_s[k]
-                if self._early[i] or (s > cfg.early_touchdown_swing_s and fz[i] > cfg.touchdown_force_n):
+                if self._early[i] or (
+                    s > cfg.early_touchdown_swing_s and fz[i] > cfg.touchdown_force_n
+                ):
                     # early touch-down (e.g. a step up): hold the foot where it landed
                     if not self._early[i]:
                         self._early[i] = True
@@ -211,7 +216,11 @@ class WBCController:
                 if contact[i] >= 1.0 and self._contact_ramp[k, i] >= 1.0:
                     self._early[i] = False
                 continue
-            if contact[i] < 1.0 and fz[i] < 0.3 * cfg.touchdown_force_n and plan.swing_s[max(k - 1, 0)] >= 0:
+            if (
+                contact[i] < 1.0
+                and fz[i] < 0.3 * cfg.touchdown_force_n
+                and plan.swing_s[max(k - 1, 0)] >= 0
+            ):
                 # late touch-down (e.g. a step down): keep descending until the F/T sees the ground
                 if np.isnan(self._late_start[i]):
                     self._late_start[i] = t
@@ -241,7 +250,9 @@ class WBCController:
             self.diag["mpc_dx"][min(k, plan.n - 1)] = dx
         # Desired CoP per foot: the reference ZMP seen from each sole, clamped to the sole.
         for i in range(2):
-            d = est.sole_rot[i].T @ np.array([zr[0] - est.sole_pos[i, 0], zr[1] - est.sole_pos[i, 1], 0.0])
+            d = est.sole_rot[i].T @ np.array(
+                [zr[0] - est.sole_pos[i, 0], zr[1] - est.sole_pos[i, 1], 0.0]
+            )
             ref.cop[i, 0] = np.clip(d[0], robot.SOLE_X_MIN + 0.02, robot.SOLE_X_MAX - 0.02)
             ref.cop[i, 1] = np.clip(d[1], -robot.SOLE_Y_HALF + 0.02, robot.SOLE_Y_HALF - 0.02)
         t3 = time.perf_counter()

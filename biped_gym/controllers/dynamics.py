@@ -69,7 +69,9 @@ class RobotDynamics:
         self.model.jointPlacements[1] = pin.SE3.Identity()
         self.data: pin.Data = self.model.createData()
         if self.model.nq != NQ or self.model.nv != NV:
-            raise ValueError(f"expected nq={NQ}, nv={NV}; the MJCF gives {self.model.nq}, {self.model.nv}")
+            raise ValueError(
+                f"expected nq={NQ}, nv={NV}; the MJCF gives {self.model.nq}, {self.model.nv}"
+            )
         self.damping = np.asarray(self.model.damping, dtype=float).copy()
         self.total_mass = float(pin.computeTotalMass(self.model))
         self.sole_frames = tuple(self.model.getFrameId(s) for s in robot.SOLE_SITES)

@@ -95,10 +95,15 @@ class StateEstimator:
     def _contact_weights(self) -> None:
         c = self.cfg
         fz = self.wrench[:, 2]
-        self.contact[:] = np.clip((fz - c.contact_force_lo) / (c.contact_force_hi - c.contact_force_lo), 0, 1)
+        self.contact[:] = np.clip(
+            (fz - c.contact_force_lo) / (c.contact_force_hi - c.contact_force_lo), 0, 1
+        )
 
     def reset(self, obs: dict[str, np.ndarray]) -> None:
-        """Initialise from the first observation: feet on the ground z = 0, midpoint at x = y = 0."""
+        """Initialise from the first observation.
+
+        The odometry frame puts the feet on the ground z = 0 with their midpoint at x = y = 0.
+        """
         quat = obs["imu_quat"] / np.linalg.norm(obs["imu_quat"])
         self.joint_vel[:] = obs["joint_vel"]
         self._kinematics(quat, obs["joint_pos"], obs["imu_gyro"])

@@ -74,7 +74,11 @@ class WBCPolicy:
             raise ValueError(f"observation must have shape (..., {OBS_DIM}), got {obs.shape}")
         batch = obs.reshape(-1, OBS_DIM)
         n = batch.shape[0]
-        starts = np.zeros(n, dtype=bool) if episode_start is None else np.asarray(episode_start, bool).reshape(n)
+        starts = (
+            np.zeros(n, dtype=bool)
+            if episode_start is None
+            else np.asarray(episode_start, bool).reshape(n)
+        )
         out = np.zeros((n, 12), dtype=np.float32)
         for i in range(n):
             ctrl = self._controller(i)

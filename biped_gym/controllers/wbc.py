@@ -294,7 +294,9 @@ class WholeBodyQP:
         for i in range(2):
             c = NV + 6 * i
             s = ref.contact[i]
-            ub = np.array([lim.f_xy_max, lim.f_xy_max, lim.fz_max, lim.m_max, lim.m_max, lim.mz_max])
+            ub = np.array(
+                [lim.f_xy_max, lim.f_xy_max, lim.fz_max, lim.m_max, lim.m_max, lim.mz_max]
+            )
             self.x_u[c : c + 6] = s * ub
             self.x_l[c : c + 6] = -s * ub
             self.x_l[c + 2] = 0.0

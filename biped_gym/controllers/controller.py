@@ -68,6 +68,8 @@ class WBCController:
         self.plan: WalkPlan | None = None
         self.mpc: ZmpMpc | None = None
         self._zmp_ref_lag = np.zeros(2)
+        self._contact = np.zeros(2)
+        self._rel = np.zeros(3)  # z stays 0
         self._early = np.zeros(2, dtype=bool)
         self._hold = np.zeros((2, 3))
         self._td_time = np.zeros(2)
@@ -190,7 +192,8 @@ class WBCController:
         ref.foot_pos[:, 2] += self._ground
         ref.foot_vel[:] = plan.foot_vel[k]
         ref.foot_acc[:] = plan.foot_acc[k]
-        contact = self._contact_ramp[k].copy()
+        contact = self._contact
+        contact[:] = self._contact_ramp[k]
         fz = est.wrench[:, 2]
         for i in range(2):
             planned = plan.contact[k, i]
@@ -250,9 +253,10 @@ class WBCController:
             self.diag["mpc_dx"][min(k, plan.n - 1)] = dx
         # Desired CoP per foot: the reference ZMP seen from each sole, clamped to the sole.
         for i in range(2):
-            d = est.sole_rot[i].T @ np.array(
-                [zr[0] - est.sole_pos[i, 0], zr[1] - est.sole_pos[i, 1], 0.0]
-            )
+            rel = self._rel
+            rel[0] = zr[0] - est.sole_pos[i, 0]
+            rel[1] = zr[1] - est.sole_pos[i, 1]
+            d = est.sole_rot[i].T @ rel
             ref.cop[i, 0] = np.clip(d[0], robot.SOLE_X_MIN + 0.02, robot.SOLE_X_MAX - 0.02)
             ref.cop[i, 1] = np.clip(d[1], -robot.SOLE_Y_HALF + 0.02, robot.SOLE_Y_HALF - 0.02)
         t3 = time.perf_counter()

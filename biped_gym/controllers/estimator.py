@@ -70,6 +70,8 @@ class StateEstimator:
         self._r = np.zeros((2, 3))
         self._u = np.zeros((2, 3))
         self._qk = pin.neutral(self._model)
+        self._zmp_acc = np.zeros(2)
+        self._cop = np.zeros(3)
         self._vk = np.zeros(NV)
 
     def _kinematics(self, quat_wxyz: np.ndarray, qj: np.ndarray, gyro: np.ndarray) -> None:
@@ -150,10 +152,13 @@ class StateEstimator:
         # Measured ZMP (eq. 18 per foot, combined by normal force), world frame.
         fz = self.wrench[:, 2]
         tot = 0.0
-        acc = np.zeros(2)
+        acc = self._zmp_acc
+        acc[:] = 0.0
         for i in range(2):
             if fz[i] > 1.0:
-                cop = np.array([-self.wrench[i, 4] / fz[i], self.wrench[i, 3] / fz[i], 0.0])
+                cop = self._cop
+                cop[0] = -self.wrench[i, 4] / fz[i]
+                cop[1] = self.wrench[i, 3] / fz[i]
                 pw = self.sole_pos[i] + self.sole_rot[i] @ cop
                 acc += fz[i] * pw[:2]
                 tot += fz[i]

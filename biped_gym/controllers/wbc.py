@@ -205,9 +205,13 @@ class WholeBodyQP:
             G[r + 9, [c + 5, c + 2]] = [-1.0, -mu * r_yaw]
         self.h_u[base:] = 0.0
         self.h_l[base:] = -INF
-        # force-reference rows: identity on the wrenches
+        # force-reference rows: identity on the wrenches; arm rows: identity on q̈_arm
         rows = self._rows["force"]
         self.A_task[rows, NV:] = np.eye(12)
+        self.A_task[self._rows["arm"], NV - 2 : NV] = np.eye(2)
+        self._wrench_ub = np.array(
+            [lim.f_xy_max, lim.f_xy_max, lim.fz_max, lim.m_max, lim.m_max, lim.mz_max]
+        )
 
     def set_friction(self, mu: float) -> None:
         """Change the friction coefficient the constraints assume [-]."""
@@ -270,7 +274,6 @@ class WholeBodyQP:
             w[r] = gn.w_foot_rot * (1.0 - ref.contact[i])
         # Arms: joint-space PD.
         r = self._rows["arm"]
-        A[r, NV - 2 : NV] = np.eye(2)
         b[r] = gn.kp_arm * (ref.arm_pos - q_arm) - gn.kd_arm * v_arm
         w[r] = gn.w_arm
         # ZMP per stance foot (eq. 19), in the sole frame.
@@ -294,11 +297,8 @@ class WholeBodyQP:
         for i in range(2):
             c = NV + 6 * i
             s = ref.contact[i]
-            ub = np.array(
-                [lim.f_xy_max, lim.f_xy_max, lim.fz_max, lim.m_max, lim.m_max, lim.mz_max]
-            )
-            self.x_u[c : c + 6] = s * ub
-            self.x_l[c : c + 6] = -s * ub
+            np.multiply(self._wrench_ub, s, out=self.x_u[c : c + 6])
+            np.multiply(self._wrench_ub, -s, out=self.x_l[c : c + 6])
             self.x_l[c + 2] = 0.0
 
     def solve(

@@ -148,6 +148,8 @@ class WBCController:
             "zmp_meas": np.zeros((n, 2)),
             "mpc_dx": np.zeros((n, 2)),
             "contact": np.zeros((n, 2)),
+            #: per-tick wall time [s] of each stage, columns in TIMING_KEYS order
+            "tick_time_s": np.zeros((n, len(TIMING_KEYS))),
         }
 
     def _ramps(self, contact: np.ndarray) -> np.ndarray:
@@ -267,13 +269,19 @@ class WBCController:
         np.divide(tau, self.tau_max, out=self.action, casting="unsafe")
         np.clip(self.action, -1.0, 1.0, out=self.action)
         tm = self.timing
-        tm["estimation"] += t1 - t0
-        tm["planner"] += t2 - t1
-        tm["mpc"] += t3 - t2
-        tm["qp_solve"] += res.solve_time_s
-        tm["qp_build"] += (t4 - t3) - res.solve_time_s
         dg = self.diag
         j = min(k, plan.n - 1)
+        tt = dg["tick_time_s"][j]
+        tt[0] = t1 - t0
+        tt[1] = t2 - t1
+        tt[2] = t3 - t2
+        tt[3] = (t4 - t3) - res.solve_time_s
+        tt[4] = res.solve_time_s
+        tm["estimation"] += tt[0]
+        tm["planner"] += tt[1]
+        tm["mpc"] += tt[2]
+        tm["qp_build"] += tt[3]
+        tm["qp_solve"] += tt[4]
         dg["t"][j] = t
         dg["qp_ok"][j] = res.ok
         dg["qp_iter"][j] = res.iterations

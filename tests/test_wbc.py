@@ -22,6 +22,26 @@ SHORT_WALK = {
 }
 
 
+#: Worst relative difference between the compiled and the NumPy reference QP build,
+#: filled by the ``recorded_qps`` fixture (one entry per QP array).
+BUILD_DIFF: dict[str, float] = {}
+
+
+def _compare_builds(ctrl) -> None:
+    """Rebuild this tick's QP with the plain NumPy reference and compare."""
+    qp = ctrl.qp
+    fast = qp.snapshot()
+    qp.build_reference(ctrl.ref, ctrl.est.q[-2:], ctrl.est.v[-2:])
+    ref = qp.snapshot()
+    for key, r in ref.items():
+        finite = np.abs(r) < 1e29  # INF bounds compare exactly below
+        assert np.array_equal(fast[key][~finite], r[~finite]), key
+        scale = max(1.0, float(np.abs(r[finite]).max(initial=0.0)))
+        diff = float(np.abs(fast[key][finite] - r[finite]).max(initial=0.0)) / scale
+        BUILD_DIFF[key] = max(BUILD_DIFF.get(key, 0.0), diff)
+    qp.build(ctrl.ref, ctrl.est.q[-2:], ctrl.est.v[-2:])
+
+
 @pytest.fixture(scope="module")
 def recorded_qps():
     env = gym.make("BipedWBC-v0", scenario=SHORT_WALK)
@@ -32,6 +52,8 @@ def recorded_qps():
         act, _ = policy.predict(obs[None], episode_start=np.array([k == 0]))
         if k % 40 == 0:
             qps.append(policy.controllers[0].qp.snapshot())
+        if k % 20 == 0:
+            _compare_builds(policy.controllers[0])
         obs, _, term, trunc, _ = env.step(act[0])
         if term or trunc:
             break
@@ -95,3 +117,28 @@ def test_solver_failure_falls_back_and_is_counted():
 def test_unknown_solver_is_rejected():
     with pytest.raises(ValueError, match="allowed"):
         make_solver("cvxopt", NX, N_EQ, N_INEQ)
+
+
+def test_compiled_qp_build_equals_numpy_reference(recorded_qps):
+    """The compiled build (``WholeBodyQP.build``) equals the plain NumPy build to 1e-10."""
+    assert len(recorded_qps) >= 20 and len(BUILD_DIFF) == 9
+    print("compiled vs reference build, worst relative difference:", BUILD_DIFF)
+    assert max(BUILD_DIFF.values()) <= 1e-10, BUILD_DIFF
+
+
+def test_log3_kernel_matches_pinocchio():
+    import pinocchio as pin
+
+    from biped_gym.controllers._kernels import log3
+
+    rng = np.random.default_rng(0)
+    out = np.zeros(3)
+    worst = 0.0
+    for k in range(300):
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        angle = [1e-9, 1e-5, 0.3, 2.0, 3.0, np.pi - 1e-3, np.pi - 1e-6][k % 7]
+        rot = pin.exp3(axis * angle)
+        log3(rot, out)
+        worst = max(worst, np.abs(out - pin.log3(rot)).max())
+    assert worst < 1e-9, worst

@@ -21,6 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from biped_gym import robot
+from biped_gym.controllers._kernels import symmetrize_upper
 
 NQ = 19
 NV = 18
@@ -55,10 +56,11 @@ class RobotDynamics:
     * ``M`` (18, 18) joint-space inertia [kg, kg*m, kg*m^2] including armature,
     * ``h`` (18,) bias forces C v + g + D v [N, N*m],
     * ``com`` (3,), ``com_vel`` (3,) [m, m/s], ``J_com`` (3, 18), ``dJv_com`` (3,) [m/s^2],
-    * ``sole_pos[i]`` (3,), ``sole_rot[i]`` (3, 3) of sole frame i (0 right, 1 left),
-    * ``J_sole[i]`` (6, 18) LOCAL_WORLD_ALIGNED Jacobian (linear; angular),
-    * ``dJv_sole[i]`` (6,) classical acceleration drift J̇v [m/s^2, rad/s^2],
-    * ``J_sole_local[i]`` (6, 18) Jacobian in the sole frame (for wrench mapping),
+    * ``sole_pos`` (2, 3), ``sole_rot`` (2, 3, 3) of sole frame i (0 right, 1 left),
+    * ``sole_vel`` (2, 6) LOCAL_WORLD_ALIGNED sole velocities [m/s, rad/s],
+    * ``J_sole`` (2, 6, 18) LOCAL_WORLD_ALIGNED Jacobians (linear; angular),
+    * ``dJv_sole`` (2, 6) classical acceleration drift J̇v [m/s^2, rad/s^2],
+    * ``J_sole_local`` (2, 6, 18) Jacobians in the sole frame (for wrench mapping),
     * ``base_rot`` (3, 3), ``J_base_ang`` (3, 18), ``dJv_base_ang`` (3,).
     """
 
@@ -83,12 +85,12 @@ class RobotDynamics:
         self.com_vel = np.zeros(3)
         self.J_com = np.zeros((3, NV))
         self.dJv_com = np.zeros(3)
-        self.sole_pos = [np.zeros(3), np.zeros(3)]
-        self.sole_rot = [np.eye(3), np.eye(3)]
-        self.sole_vel = [np.zeros(6), np.zeros(6)]
-        self.J_sole = [np.zeros((6, NV)), np.zeros((6, NV))]
-        self.J_sole_local = [np.zeros((6, NV)), np.zeros((6, NV))]
-        self.dJv_sole = [np.zeros(6), np.zeros(6)]
+        self.sole_pos = np.zeros((2, 3))
+        self.sole_rot = np.tile(np.eye(3), (2, 1, 1))
+        self.sole_vel = np.zeros((2, 6))
+        self.J_sole = np.zeros((2, 6, NV))
+        self.J_sole_local = np.zeros((2, 6, NV))
+        self.dJv_sole = np.zeros((2, 6))
         self.base_rot = np.eye(3)
         self.J_base_ang = np.zeros((3, NV))
         self.dJv_base_ang = np.zeros(3)
@@ -102,9 +104,9 @@ class RobotDynamics:
         self.v[:] = v
         pin.computeAllTerms(model, data, q, v)  # M (upper), nle, J, com, Jcom, kinematics
         self.M[:] = data.M
-        self.M[np.tril_indices(NV, -1)] = self.M.T[np.tril_indices(NV, -1)]
-        self.h[:] = data.nle
-        self.h += self.damping * v
+        symmetrize_upper(self.M)
+        np.multiply(self.damping, v, out=self.h)
+        self.h += data.nle
         self.J_com[:] = data.Jcom
         # Second pass with zero acceleration gives the drift terms J̇v.
         pin.forwardKinematics(model, data, q, v, self._a0)
@@ -116,21 +118,22 @@ class RobotDynamics:
         lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         for i, fid in enumerate(self.sole_frames):
             oMf = data.oMf[fid]
-            self.sole_pos[i][:] = oMf.translation
-            self.sole_rot[i][:] = oMf.rotation
-            self.J_sole[i][:] = pin.getFrameJacobian(model, data, fid, lwa)
+            self.sole_pos[i] = oMf.translation
+            rot = self.sole_rot[i]
+            rot[:] = oMf.rotation
+            jac = self.J_sole[i]
+            jac[:] = pin.getFrameJacobian(model, data, fid, lwa)
             acc = pin.getFrameClassicalAcceleration(model, data, fid, lwa)
-            self.dJv_sole[i][:3] = acc.linear
-            self.dJv_sole[i][3:] = acc.angular
+            self.dJv_sole[i, :3] = acc.linear
+            self.dJv_sole[i, 3:] = acc.angular
             vel = pin.getFrameVelocity(model, data, fid, lwa)
-            self.sole_vel[i][:3] = vel.linear
-            self.sole_vel[i][3:] = vel.angular
-            rt = oMf.rotation.T
-            self.J_sole_local[i][:3] = rt @ self.J_sole[i][:3]
-            self.J_sole_local[i][3:] = rt @ self.J_sole[i][3:]
+            self.sole_vel[i, :3] = vel.linear
+            self.sole_vel[i, 3:] = vel.angular
+            jl = self.J_sole_local[i]
+            np.matmul(rot.T, jac[:3], out=jl[:3])
+            np.matmul(rot.T, jac[3:], out=jl[3:])
         self.base_rot[:] = data.oMi[1].rotation
-        jb = pin.getJointJacobian(model, data, 1, lwa)
-        self.J_base_ang[:] = jb[3:]
+        self.J_base_ang[:] = pin.getJointJacobian(model, data, 1, lwa)[3:]
         self.dJv_base_ang[:] = pin.getFrameClassicalAcceleration(
             model, data, self.base_frame, lwa
         ).angular

@@ -36,6 +36,7 @@ import numpy as np
 import pinocchio as pin
 
 from biped_gym import robot
+from biped_gym.controllers._kernels import build_wbc_qp, wbc_torques
 from biped_gym.controllers.dynamics import NA, NV, RobotDynamics
 from biped_gym.controllers.qp_solvers import INF, QpResult, make_solver
 
@@ -173,6 +174,13 @@ class WholeBodyQP:
         self._reg[:NV] = self.gains.reg_qdd
         self._reg[NV:] = self.gains.reg_wrench
         self._build_constant_rows()
+        # Scratch of the compiled build (27 dense task rows on q̈).
+        self._A_dense = np.zeros((27, NV))
+        self._b_dense = np.zeros(27)
+        self._w_dense = np.zeros(27)
+        self._err = np.zeros(3)
+        self._rot = np.zeros((3, 3))
+        self._gains = self._pack_gains()
         self.x = np.zeros(NX)
         self.tau = np.zeros(NA)
         self.last: QpResult | None = None
@@ -212,6 +220,29 @@ class WholeBodyQP:
         self._wrench_ub = np.array(
             [lim.f_xy_max, lim.f_xy_max, lim.fz_max, lim.m_max, lim.m_max, lim.mz_max]
         )
+
+    def _pack_gains(self) -> np.ndarray:
+        """Gains as one flat array, in the order the compiled build reads them."""
+        gn = self.gains
+        return np.concatenate(
+            [
+                [gn.w_com_foot], gn.kp_com_foot, gn.kd_com_foot,
+                [gn.w_base], gn.kp_base, gn.kd_base,
+                [gn.w_foot_rot], gn.kp_foot_rot, gn.kd_foot_rot,
+                [gn.w_arm], gn.kp_arm, gn.kd_arm,
+                [gn.w_zmp, gn.w_force, gn.w_contact],
+            ]
+        ).astype(float)  # fmt: skip
+
+    def refresh(self) -> None:
+        """Re-read ``gains`` and ``limits`` after changing them in place.
+
+        The compiled build reads packed copies taken at construction (and here).
+        """
+        self._gains = self._pack_gains()
+        self._reg[:NV] = self.gains.reg_qdd
+        self._reg[NV:] = self.gains.reg_wrench
+        self._build_constant_rows()
 
     def set_friction(self, mu: float) -> None:
         """Change the friction coefficient the constraints assume [-]."""
@@ -316,6 +347,41 @@ class WholeBodyQP:
             and the solver result. On a solver failure the previous solution's
             torques are returned (clipped to the limits) and ``n_failures`` grows.
         """
+        self.build(ref, q_arm, v_arm)
+        res = self.solver.solve(
+            self.H, self.g, self.A_eq, self.b_eq, self.G, self.h_l, self.h_u, self.x_l, self.x_u
+        )
+        self.last = res
+        if res.ok and np.isfinite(res.x).all():
+            self.x[:] = res.x
+            dyn = self.dyn
+            wbc_torques(dyn.M, dyn.h, dyn.J_sole_local, self.x, self.tau_max, self.tau)
+        else:
+            # Fallback: the previous tick's torques (clipped), counted in n_failures.
+            self.n_failures += 1
+            np.clip(self.tau, -self.tau_max, self.tau_max, out=self.tau)
+        return self.tau, res
+
+    def build(self, ref: WbcReference, q_arm: np.ndarray, v_arm: np.ndarray) -> None:
+        """Write this tick's QP (H, g, A_eq, b_eq, G, h_l, h_u, x_l, x_u) in place.
+
+        Compiled (:func:`biped_gym.controllers._kernels.build_wbc_qp`); equal to
+        :meth:`build_reference` to rounding (checked to 1e-10 in the tests).
+        """
+        d = self.dyn
+        build_wbc_qp(
+            d.M, d.h, d.v, d.J_sole, d.J_sole_local, d.dJv_sole, d.sole_pos, d.sole_rot,
+            d.J_com, d.dJv_com, d.com, d.com_vel, d.J_base_ang, d.dJv_base_ang, d.base_rot,
+            ref.com_pos, ref.com_vel, ref.com_acc, ref.foot_pos, ref.foot_vel, ref.foot_acc,
+            ref.foot_rot, ref.base_rot, ref.arm_pos, ref.contact, ref.cop, ref.force_z,
+            q_arm, v_arm, self._gains, self._reg, self.tau_max, self._wrench_ub,
+            self.limits.qdd_max, self._A_dense, self._b_dense, self._w_dense, self._err,
+            self._rot, self.H, self.g, self.A_eq, self.b_eq, self.G, self.h_l, self.h_u,
+            self.x_l, self.x_u,
+        )  # fmt: skip
+
+    def build_reference(self, ref: WbcReference, q_arm: np.ndarray, v_arm: np.ndarray) -> None:
+        """Plain NumPy build of the same QP as :meth:`build` (the reference for tests)."""
         self._fill(ref, q_arm, v_arm)
         np.multiply(self.A_task, self.w_task[:, None], out=self._Aw)
         np.multiply(self.b_task, self.w_task, out=self._bw)
@@ -323,22 +389,6 @@ class WholeBodyQP:
         self.H[np.diag_indices(NX)] += self._reg
         np.dot(self._Aw.T, self._bw, out=self.g)
         np.negative(self.g, out=self.g)
-        res = self.solver.solve(
-            self.H, self.g, self.A_eq, self.b_eq, self.G, self.h_l, self.h_u, self.x_l, self.x_u
-        )
-        self.last = res
-        if res.ok and np.all(np.isfinite(res.x)):
-            self.x[:] = res.x
-            dyn = self.dyn
-            tau = dyn.M[6:] @ self.x[:NV] + dyn.h[6:]
-            for i in range(2):
-                c = NV + 6 * i
-                tau -= dyn.J_sole_local[i][:, 6:].T @ self.x[c : c + 6]
-            self.tau[:] = tau
-        else:
-            self.n_failures += 1
-        np.clip(self.tau, -self.tau_max, self.tau_max, out=self.tau)
-        return self.tau, res
 
     def snapshot(self) -> dict[str, np.ndarray]:
         """Copy of the last QP's numbers (H, g, A, b, G, h_l, h_u, x_l, x_u)."""

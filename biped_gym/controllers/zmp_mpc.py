@@ -265,9 +265,28 @@ class ZmpMpc:
         self._F = f1  # (n, 3), per axis
         self._S = s1  # (n, 3), per axis
         # Unconstrained first-input gain (fallback): u0 = -K x0.
-        self._K0 = np.linalg.solve(h1, f1)[0].copy()
-        for arr in (self._H, self._G, self._F, self._S, self._K0, self.A_knot, self.B_knot):
+        # Unconstrained minimiser of one axis: U* = -K x0 (K = H1^-1 F1, (n, 3)).
+        self._K = np.linalg.solve(h1, f1)
+        self._K0 = self._K[0].copy()
+        self._KT = np.ascontiguousarray(-self._K.T)  # (3, n): U*(2, n) = x0 (2, 3) @ _KT
+        self._M1T = np.ascontiguousarray(m1.T)  # (n, n): computed ZMP rows, G1 U = U @ M1^T
+        for arr in (
+            self._H,
+            self._G,
+            self._F,
+            self._S,
+            self._K,
+            self._K0,
+            self._KT,
+            self._M1T,
+            self.A_knot,
+            self.B_knot,
+        ):
             arr.setflags(write=False)
+        self._uu = np.zeros((2, n))  # unconstrained minimiser, per axis
+        self._gu = np.zeros((2, n))
+        #: Ticks whose unconstrained minimiser was feasible (so no solver call was needed).
+        self.n_unconstrained = 0
 
         # Per-tick buffers (written in place).
         self._x0 = np.zeros((2, 3))
@@ -334,6 +353,7 @@ class ZmpMpc:
         self.last_iterations = 0
         self.last_solve_time_s = 0.0
         self.n_failures = 0
+        self.n_unconstrained = 0
 
     @property
     def offsets(self) -> tuple[np.ndarray, np.ndarray]:
@@ -393,8 +413,27 @@ class ZmpMpc:
             self._hu[bad] = mid[bad]
         solved = False
         status = "failed"
+        # Fast exact path: when the unconstrained minimiser U* = -K x0 satisfies every
+        # constraint it is the QP's optimum (a convex QP whose unconstrained minimiser
+        # is feasible), so the solver is called only when a constraint would be active.
+        uu, gu = self._uu, self._gu
+        np.dot(x0, self._KT, out=uu)
+        np.dot(uu, self._M1T, out=gu)
+        if (
+            ok_in
+            and np.abs(uu).max() <= self.acc_bound
+            and (gu >= self._hl2).all()
+            and (gu <= self._hu2).all()
+        ):
+            sol = uu
+            solved = True
+            status = _STATUS_OK
+            self.last_iterations = 0
+            self.n_unconstrained += 1
         try:
-            if self.solver == "piqp":
+            if solved:
+                pass
+            elif self.solver == "piqp":
                 self._qp.update(c=self._c, h_l=self._hl, h_u=self._hu)
                 st = self._qp.solve()
                 res = self._qp.result

@@ -1,0 +1,311 @@
+"""Compiled (Numba) kernels of the 1 kHz hot loop.
+
+Each kernel writes into preallocated arrays and allocates nothing. The plain
+NumPy code they replace stays in the package as the reference
+(:meth:`biped_gym.controllers.wbc.WholeBodyQP.build_reference`), and
+``tests/test_wbc.py`` checks that both builds agree to 1e-10 on recorded
+states, so speed work cannot change behaviour.
+
+Kernels are compiled on first use and cached on disk (``cache=True``), so a
+new process pays the compile time (a few seconds) only once per installation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+NV = 18
+NA = 12
+
+
+@njit(cache=True, nogil=True)
+def log3(R: np.ndarray, out: np.ndarray) -> None:  # noqa: N803 (rotation matrix)
+    """Rotation vector ``log(R)`` [rad] of a 3x3 rotation matrix, written to ``out`` (3,).
+
+    A series near the identity, ``theta / sin(theta) * vee(R - R^T) / 2`` in between,
+    and near pi the axis from the symmetric part (matches ``pinocchio.log3`` to 1e-9
+    in the tests, angles up to pi - 1e-6).
+    """
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    cos_t = 0.5 * (tr - 1.0)
+    wx = 0.5 * (R[2, 1] - R[1, 2])
+    wy = 0.5 * (R[0, 2] - R[2, 0])
+    wz = 0.5 * (R[1, 0] - R[0, 1])
+    if cos_t >= 1.0 - 1e-12:
+        # theta ~ 0: log = (1 + theta^2/6) * vee(R - R^T)/2 with sin(theta) ~ |w|
+        s2 = wx * wx + wy * wy + wz * wz
+        f = 1.0 + s2 / 6.0
+        out[0] = f * wx
+        out[1] = f * wy
+        out[2] = f * wz
+        return
+    theta = math.acos(max(-1.0, min(1.0, cos_t)))
+    if math.sin(theta) < 1e-4:
+        # theta ~ pi: the axis from the symmetric part, R + R^T = 2 cos I + 2 (1 - cos) a a^T
+        d = 1.0 - cos_t
+        ax = math.sqrt(max(0.0, (R[0, 0] - cos_t) / d))
+        ay = math.sqrt(max(0.0, (R[1, 1] - cos_t) / d))
+        az = math.sqrt(max(0.0, (R[2, 2] - cos_t) / d))
+        if ax >= ay and ax >= az:
+            if wx < 0.0:
+                ax = -ax
+            ay = (R[0, 1] + R[1, 0]) / (2.0 * d * ax)
+            az = (R[0, 2] + R[2, 0]) / (2.0 * d * ax)
+        elif ay >= az:
+            if wy < 0.0:
+                ay = -ay
+            ax = (R[0, 1] + R[1, 0]) / (2.0 * d * ay)
+            az = (R[1, 2] + R[2, 1]) / (2.0 * d * ay)
+        else:
+            if wz < 0.0:
+                az = -az
+            ax = (R[0, 2] + R[2, 0]) / (2.0 * d * az)
+            ay = (R[1, 2] + R[2, 1]) / (2.0 * d * az)
+        out[0] = theta * ax
+        out[1] = theta * ay
+        out[2] = theta * az
+        return
+    f = theta / math.sin(theta)
+    out[0] = f * wx
+    out[1] = f * wy
+    out[2] = f * wz
+
+
+@njit(cache=True, nogil=True)
+def symmetrize_upper(M: np.ndarray) -> None:  # noqa: N803
+    """Copy the upper triangle of a square matrix into its lower triangle, in place."""
+    n = M.shape[0]
+    for i in range(n):
+        for j in range(i):
+            M[i, j] = M[j, i]
+
+
+@njit(cache=True, nogil=True)
+def _mat_t_vec3(R: np.ndarray, a: np.ndarray, out: np.ndarray) -> None:  # noqa: N803
+    """out = R^T a for 3x3 R."""
+    for i in range(3):
+        out[i] = R[0, i] * a[0] + R[1, i] * a[1] + R[2, i] * a[2]
+
+
+@njit(cache=True, nogil=True)
+def build_wbc_qp(
+    M: np.ndarray,  # noqa: N803 (18, 18) full
+    h: np.ndarray,  # (18,)
+    v: np.ndarray,  # (18,)
+    J_sole: np.ndarray,  # noqa: N803 (2, 6, 18) LOCAL_WORLD_ALIGNED
+    J_local: np.ndarray,  # noqa: N803 (2, 6, 18) sole frame
+    dJv_sole: np.ndarray,  # noqa: N803 (2, 6)
+    sole_pos: np.ndarray,  # (2, 3)
+    sole_rot: np.ndarray,  # (2, 3, 3)
+    J_com: np.ndarray,  # noqa: N803 (3, 18)
+    dJv_com: np.ndarray,  # noqa: N803 (3,)
+    com: np.ndarray,
+    com_vel: np.ndarray,
+    J_base: np.ndarray,  # noqa: N803 (3, 18) base angular
+    dJv_base: np.ndarray,  # noqa: N803 (3,)
+    base_rot: np.ndarray,  # (3, 3)
+    r_com_pos: np.ndarray,  # reference (3,)
+    r_com_vel: np.ndarray,
+    r_com_acc: np.ndarray,
+    r_foot_pos: np.ndarray,  # (2, 3)
+    r_foot_vel: np.ndarray,
+    r_foot_acc: np.ndarray,
+    r_foot_rot: np.ndarray,  # (2, 3, 3)
+    r_base_rot: np.ndarray,  # (3, 3)
+    r_arm_pos: np.ndarray,  # (2,)
+    r_contact: np.ndarray,  # (2,)
+    r_cop: np.ndarray,  # (2, 2)
+    r_force_z: np.ndarray,  # (2,)
+    q_arm: np.ndarray,
+    v_arm: np.ndarray,
+    gains: np.ndarray,  # packed, see WholeBodyQP._pack_gains
+    reg: np.ndarray,  # (30,)
+    tau_max: np.ndarray,  # (12,)
+    wrench_ub: np.ndarray,  # (6,)
+    qdd_max: float,
+    A_dense: np.ndarray,  # noqa: N803 scratch (27, 18)
+    b_dense: np.ndarray,  # scratch (27,)
+    w_dense: np.ndarray,  # scratch (27,)
+    err: np.ndarray,  # scratch (3,)
+    rot: np.ndarray,  # scratch (3, 3)
+    H: np.ndarray,  # noqa: N803 out (30, 30)
+    g: np.ndarray,  # out (30,)
+    A_eq: np.ndarray,  # noqa: N803 out (6, 30)
+    b_eq: np.ndarray,  # out (6,)
+    G: np.ndarray,  # noqa: N803 out (32, 30): rows 0..11 written, the rest constant
+    h_l: np.ndarray,  # out (32,): entries 0..11 written
+    h_u: np.ndarray,
+    x_l: np.ndarray,  # out (30,)
+    x_u: np.ndarray,
+) -> None:
+    """Write the whole-body QP of :class:`~biped_gym.controllers.wbc.WholeBodyQP` in place.
+
+    Same numbers as ``WholeBodyQP.build_reference`` (the NumPy build), with the
+    cost assembled row by row: ``H = sum w^2 a^T a + diag(reg)``, ``g = -sum w^2 a b``.
+    """
+    # ---- packed gains
+    w_cf = gains[0]
+    w_base = gains[7]
+    w_fr = gains[14]
+    w_arm = gains[21]
+    w_zmp = gains[26]
+    w_force = gains[27]
+    w_contact = gains[28]
+    # ---- dynamics rows: equality (floating base) and torque rows
+    for r in range(6):
+        for c in range(NV):
+            A_eq[r, c] = M[r, c]
+        b_eq[r] = -h[r]
+    for r in range(NA):
+        for c in range(NV):
+            G[r, c] = M[6 + r, c]
+        h_u[r] = tau_max[r] - h[6 + r]
+        h_l[r] = -tau_max[r] - h[6 + r]
+    for i in range(2):
+        c0 = NV + 6 * i
+        for k in range(6):
+            for r in range(6):
+                A_eq[r, c0 + k] = -J_local[i, k, r]
+            for r in range(NA):
+                G[r, c0 + k] = -J_local[i, k, 6 + r]
+    # ---- dense task rows on qdd (27 x 18)
+    row = 0
+    # COM -> foot (3 rows per foot)
+    for i in range(2):
+        for a in range(3):
+            s = 0.0
+            for c in range(NV):
+                A_dense[row + a, c] = J_sole[i, a, c] - J_com[a, c]
+                s += J_sole[i, a, c] * v[c]
+            pd = s - com_vel[a]
+            pp = sole_pos[i, a] - com[a]
+            p_ref = r_foot_pos[i, a] - r_com_pos[a]
+            v_ref = r_foot_vel[i, a] - r_com_vel[a]
+            a_ref = r_foot_acc[i, a] - r_com_acc[a]
+            acc = gains[1 + a] * (p_ref - pp) + gains[4 + a] * (v_ref - pd) + a_ref
+            b_dense[row + a] = acc - (dJv_sole[i, a] - dJv_com[a])
+            w_dense[row + a] = w_cf
+        row += 3
+    # stance-foot zero acceleration (6 rows per foot)
+    for i in range(2):
+        for a in range(6):
+            for c in range(NV):
+                A_dense[row + a, c] = J_sole[i, a, c]
+            b_dense[row + a] = -dJv_sole[i, a]
+            w_dense[row + a] = w_contact * r_contact[i]
+        row += 6
+    # base orientation: err = log3(R_ref R^T)
+    for a in range(3):
+        for b in range(3):
+            s = 0.0
+            for k in range(3):
+                s += r_base_rot[a, k] * base_rot[b, k]
+            rot[a, b] = s
+    log3(rot, err)
+    for a in range(3):
+        s = 0.0
+        for c in range(NV):
+            A_dense[row + a, c] = J_base[a, c]
+            s += J_base[a, c] * v[c]
+        b_dense[row + a] = gains[8 + a] * err[a] - gains[11 + a] * s - dJv_base[a]
+        w_dense[row + a] = w_base
+    row += 3
+    # swing-foot orientation
+    for i in range(2):
+        for a in range(3):
+            for b in range(3):
+                s = 0.0
+                for k in range(3):
+                    s += r_foot_rot[i, a, k] * sole_rot[i, b, k]
+                rot[a, b] = s
+        log3(rot, err)
+        for a in range(3):
+            s = 0.0
+            for c in range(NV):
+                A_dense[row + a, c] = J_sole[i, 3 + a, c]
+                s += J_sole[i, 3 + a, c] * v[c]
+            b_dense[row + a] = gains[15 + a] * err[a] - gains[18 + a] * s - dJv_sole[i, 3 + a]
+            w_dense[row + a] = w_fr * (1.0 - r_contact[i])
+        row += 3
+    # ---- cost: H = sum w^2 a^T a + diag(reg), g = -sum w^2 a b
+    nx = H.shape[0]
+    for a in range(nx):
+        for b in range(nx):
+            H[a, b] = 0.0
+        g[a] = 0.0
+    n_dense = row
+    for r in range(n_dense):
+        w2 = w_dense[r] * w_dense[r]
+        if w2 == 0.0:
+            continue
+        for a in range(NV):
+            ar = A_dense[r, a]
+            if ar == 0.0:
+                continue
+            wa = w2 * ar
+            g[a] -= wa * b_dense[r]
+            for b in range(a, NV):
+                H[a, b] += wa * A_dense[r, b]
+    # arms: rows on qdd[16], qdd[17]
+    w2 = w_arm * w_arm
+    for k in range(2):
+        b_arm = gains[22 + k] * (r_arm_pos[k] - q_arm[k]) - gains[24 + k] * v_arm[k]
+        H[NV - 2 + k, NV - 2 + k] += w2
+        g[NV - 2 + k] -= w2 * b_arm
+    # ZMP rows (b = 0): p*_x Fz + My and p*_y Fz - Mx, per foot
+    for i in range(2):
+        c0 = NV + 6 * i
+        w2 = (w_zmp * r_contact[i]) ** 2
+        px = r_cop[i, 0]
+        py = r_cop[i, 1]
+        # row 0: a[c0+2] = px, a[c0+4] = 1 ; row 1: a[c0+2] = py, a[c0+3] = -1
+        H[c0 + 2, c0 + 2] += w2 * (px * px + py * py)
+        H[c0 + 2, c0 + 4] += w2 * px
+        H[c0 + 4, c0 + 4] += w2
+        H[c0 + 2, c0 + 3] += -w2 * py
+        H[c0 + 3, c0 + 3] += w2
+    # force reference rows: identity on the wrenches, b = [0 0 Fz_ref 0 0 0]
+    w2 = w_force * w_force
+    for k in range(12):
+        H[NV + k, NV + k] += w2
+    g[NV + 2] -= w2 * r_force_z[0]
+    g[NV + 8] -= w2 * r_force_z[1]
+    for a in range(nx):
+        H[a, a] += reg[a]
+        for b in range(a + 1, nx):
+            H[b, a] = H[a, b]
+    # ---- bounds
+    for c in range(NV):
+        x_l[c] = -qdd_max
+        x_u[c] = qdd_max
+    for i in range(2):
+        c0 = NV + 6 * i
+        s = r_contact[i]
+        for k in range(6):
+            x_u[c0 + k] = wrench_ub[k] * s
+            x_l[c0 + k] = wrench_ub[k] * (-s)
+        x_l[c0 + 2] = 0.0
+
+
+@njit(cache=True, nogil=True)
+def wbc_torques(
+    M: np.ndarray,  # noqa: N803
+    h: np.ndarray,
+    J_local: np.ndarray,  # noqa: N803
+    x: np.ndarray,
+    tau_max: np.ndarray,
+    tau: np.ndarray,
+) -> None:
+    """tau = M_a qdd + h_a - sum_i J_{a,i}^T w_i, clipped to +-tau_max [N*m], in place."""
+    for r in range(NA):
+        s = h[6 + r]
+        for c in range(NV):
+            s += M[6 + r, c] * x[c]
+        for i in range(2):
+            c0 = NV + 6 * i
+            for k in range(6):
+                s -= J_local[i, k, 6 + r] * x[c0 + k]
+        tau[r] = min(max(s, -tau_max[r]), tau_max[r])

@@ -5,7 +5,7 @@ Examples::
     biped-gym evaluate                          # every experiment of the paper, WBCPolicy
     biped-gym evaluate push_walk --episodes 3   # one scenario, 3 seeds
     biped-gym evaluate --policy models/residual_ppo.zip --out reports/rl
-    biped-gym train --timesteps 2048 --out models/residual_ppo.zip
+    biped-gym train --config ppo_residual --timesteps 2048 --out models/residual_ppo.zip
     biped-gym bench --steps 2000
     biped-gym render push_walk --out reports/render/push_walk.mp4
 """
@@ -53,7 +53,9 @@ def _policy_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--policy",
         default="wbc",
-        help="'wbc' (the paper's controller, default), 'zero', or a path to an SB3 PPO .zip",
+        help="'wbc' (the paper's controller, default), 'zero', or a path to an SB3 .zip; "
+        "with evaluate, an agent saved by 'train' gives the head-to-head table "
+        "(WBC alone vs the agent, on the agent's eval scenario unless scenarios are given)",
     )
 
 
@@ -80,14 +82,39 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ev.add_argument("--workers", type=_positive_int, default=2, help="parallel processes")
     ev.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    ev.add_argument(
+        "--compare",
+        nargs="+",
+        default=None,
+        metavar="ZIP",
+        help="head-to-head: more trained agents (e.g. a pure-RL one) beside --policy and WBC",
+    )
     ev.add_argument("--no-progress", action="store_true", help="no progress bar")
 
-    tr = sub.add_parser("train", help="train a residual PPO agent on top of WBCPolicy")
-    tr.add_argument("--scenario", default="flat_walk", help="training scenario")
-    tr.add_argument("--timesteps", type=_positive_int, default=2048, help="PPO timesteps")
-    tr.add_argument("--residual-scale", type=float, default=0.1, help="scale of the RL action")
+    tr = sub.add_parser(
+        "train",
+        help="train a residual (or pure) RL agent with SB3 PPO/SAC (configs/rl/*.yaml)",
+        description="Train through biped_gym.wrappers.ResidualWBC with the hyperparameters "
+        "of an RL-Zoo-style YAML in configs/rl/ (ppo_residual, sac_residual, ppo_pure).",
+    )
+    tr.add_argument(
+        "--config", default="ppo_residual", help="RL config name in configs/rl/ or YAML path"
+    )
+    tr.add_argument("--scenario", default=None, help="override the training scenario")
+    tr.add_argument(
+        "--timesteps",
+        type=_positive_int,
+        default=None,
+        help="agent steps; overrides the config's n_timesteps (with --resume: the total)",
+    )
+    tr.add_argument(
+        "--residual-scale", type=float, default=None, help="override the scale of the RL action"
+    )
+    tr.add_argument("--n-envs", type=_positive_int, default=None, help="override n_envs")
     tr.add_argument("--seed", type=_nonneg_int, default=0)
     tr.add_argument("--out", default="models/residual_ppo.zip", help="output .zip")
+    tr.add_argument("--resume", default=None, help="continue from this agent/checkpoint .zip")
+    tr.add_argument("--no-tensorboard", action="store_true", help="no tensorboard logs")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     be = sub.add_parser("bench", help="per-tick timing of WBCPolicy for each QP solver")
@@ -250,62 +277,154 @@ def run_evaluate(
     return {"table": table, "outcomes": results, "rows": rows, "files": files, "wall_s": wall}
 
 
+# --------------------------------------------------------------------------- head-to-head
+
+
+def is_agent_zip(spec: Any) -> bool:
+    """True for a path to an agent ``.zip`` saved by ``biped-gym train`` (with its sidecar)."""
+    from biped_gym.evaluate import residual_meta_path
+
+    if not isinstance(spec, (str, os.PathLike)) or not os.fspath(spec).endswith(".zip"):
+        return False
+    return residual_meta_path(spec).is_file()
+
+
+def run_head_to_head(
+    agents: Sequence[str | os.PathLike],
+    scenarios: Sequence[Any] = (),
+    *,
+    episodes: int = 50,
+    seed: int = 0,
+    out: str | os.PathLike = "reports/rl",
+    workers: int = 1,
+    progress: bool = True,
+    stream: Any = None,
+) -> dict[str, Any]:
+    """WBC alone vs trained agents (residual / pure RL) on the same scenarios and seeds.
+
+    Prints and writes (``<out>/head_to_head.md`` / ``.json``, per-episode
+    ``results.json``/``.csv``) one line per scenario and policy: success rate
+    (no fall and >= 90 % of the planned distance), survival, mean distance [m],
+    mean max tilt [rad] and mean energy [J] (``episode_metrics["energy_j"]``,
+    sum of ``|tau * qdot| * dt``).
+
+    Args:
+        agents: Agent ``.zip`` files written by ``biped-gym train``.
+        scenarios: Scenarios; empty = the first agent's held-out ``eval_scenario``.
+        episodes: Episodes per scenario and policy (seeds ``seed ..``).
+        seed: First seed (training never resets with seeds < 10000).
+        out: Report folder.
+        workers: Processes.
+        progress: Progress bar.
+        stream: Where to print (default stdout).
+    """
+    from biped_gym.evaluate import (
+        _jsonable,
+        format_head_to_head,
+        head_to_head,
+        read_agent_meta,
+        write_results,
+    )
+
+    stream = stream or sys.stdout
+    t0 = time.perf_counter()
+    for a in agents:
+        if not is_agent_zip(a):
+            raise ValueError(
+                f"policy {os.fspath(a)!r}: not an agent saved by 'biped-gym train' "
+                "(a .zip with its .residual.json beside it)"
+            )
+    scen = list(scenarios)
+    if not scen:
+        ev = (read_agent_meta(agents[0]) or {}).get("eval_scenario")
+        if ev is None:
+            raise ValueError("no scenario given and the agent's meta names no eval_scenario")
+        scen = [ev]
+    from biped_gym.envs.scenario import load_scenario
+
+    for s in scen:
+        load_scenario(s)
+    res = head_to_head(
+        ["wbc", *[os.fspath(a) for a in agents]],
+        scen,
+        episodes=episodes,
+        seed=seed,
+        workers=workers,
+        progress=progress,
+    )
+    table = format_head_to_head(res)
+    wall = time.perf_counter() - t0
+    print(table, file=stream)
+    outp = Path(out)
+    outp.mkdir(parents=True, exist_ok=True)
+    rows = [r for per in res.values() for s in per.values() for r in s["rows"]]
+    files = list(write_results(rows, outp).values())
+    summary = {
+        sl: {lab: {k: v for k, v in s.items() if k != "rows"} for lab, s in per.items()}
+        for sl, per in res.items()
+    }
+    meta = {
+        "agents": [os.fspath(a) for a in agents],
+        "seed": seed,
+        "episodes": episodes,
+        "wall_s": wall,
+        "summary": summary,
+    }
+    (outp / "head_to_head.json").write_text(json.dumps(_jsonable(meta), indent=2))
+    (outp / "head_to_head.md").write_text(table + "\n")
+    files += [outp / "head_to_head.json", outp / "head_to_head.md"]
+    print(f"report written to {outp}/ ({len(files)} files) in {wall:.0f} s", file=stream)
+    return {"table": table, "results": res, "files": files, "wall_s": wall}
+
+
 # --------------------------------------------------------------------------- train
 
 
 def run_train(
-    scenario: Any = "flat_walk",
+    scenario: Any = None,
     *,
-    timesteps: int = 2048,
-    residual_scale: float = 0.1,
+    config: Any = "ppo_residual",
+    timesteps: int | None = None,
+    residual_scale: float | None = None,
     seed: int = 0,
+    n_envs: int | None = None,
     out: str | os.PathLike = "models/residual_ppo.zip",
+    resume: str | os.PathLike | None = None,
+    tensorboard: bool = True,
     progress: bool = True,
 ) -> Path:
-    """Train a residual PPO agent (``ResidualWBCWrapper`` around ``WBCPolicy``) and save it.
+    """Train an SB3 agent through ``ResidualWBC`` (see :func:`biped_gym.train.train`).
+
+    Args:
+        scenario: Override of the config's training scenario (``None``: the config's).
+        config: RL config name in ``configs/rl/``, YAML path or mapping.
+        timesteps: Agent steps (``None``: the config's ``n_timesteps``).
+        residual_scale: Override of the config's ``residual_scale``.
+        seed: Seed.
+        n_envs: Override of ``n_envs``.
+        out: Output ``.zip``; ``<name>.vecnormalize.pkl``, ``<name>.residual.json``
+            and ``<name>_run/`` (checkpoints, best model, eval log, tensorboard) beside it.
+        resume: Continue from this ``.zip``.
+        tensorboard: Write tensorboard logs.
+        progress: Show the progress bar.
 
     Returns:
-        Path of the saved ``.zip`` (plus ``<name>.residual.json``, so that
-        ``biped-gym evaluate --policy <zip>`` evaluates WBCPolicy + residual).
+        Path of the saved ``.zip``; ``biped-gym evaluate --policy <zip>`` evaluates it.
     """
-    from stable_baselines3 import PPO
+    from biped_gym.train import train
 
-    from biped_gym.evaluate import make_env
-    from biped_gym.wrappers import ResidualWBCWrapper
-
-    env = ResidualWBCWrapper(make_env(scenario), residual_scale=residual_scale)
-    n_steps = int(min(2048, max(64, timesteps)))
-    model = PPO(
-        "MlpPolicy",
-        env,
-        n_steps=n_steps,
-        batch_size=min(64, n_steps),
+    return train(
+        config,
+        timesteps=timesteps,
+        out=out,
         seed=seed,
-        device="cpu",
-        verbose=0,
-        policy_kwargs={"log_std_init": -2.0},
+        n_envs=n_envs,
+        scenario=scenario,
+        residual_scale=residual_scale,
+        resume=resume,
+        tensorboard=tensorboard,
+        progress=progress,
     )
-    use_bar = progress
-    if use_bar:
-        try:
-            import rich  # noqa: F401
-            import tqdm  # noqa: F401
-        except ImportError:
-            use_bar = False
-    model.learn(total_timesteps=int(timesteps), progress_bar=use_bar)
-    outp = Path(out)
-    if outp.suffix != ".zip":
-        outp = outp.with_suffix(".zip")
-    outp.parent.mkdir(parents=True, exist_ok=True)
-    model.save(outp)
-    from biped_gym.evaluate import residual_meta_path
-
-    meta = {"base_policy": "wbc", "residual_scale": residual_scale, "scenario": str(scenario)}
-    meta["timesteps"] = int(timesteps)
-    residual_meta_path(outp).write_text(json.dumps(meta, indent=2))
-    env.close()
-    print(f"saved residual PPO agent ({timesteps} timesteps on {scenario}) to {outp}")
-    return outp
 
 
 # --------------------------------------------------------------------------- bench
@@ -360,7 +479,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        if args.command == "evaluate":
+        if args.command == "evaluate" and (is_agent_zip(args.policy) or args.compare):
+            agents = ([] if args.policy == "wbc" else [args.policy]) + list(args.compare or [])
+            run_head_to_head(
+                agents,
+                args.scenarios,
+                episodes=args.episodes,
+                seed=args.seed,
+                out=args.out if args.out != "reports/baseline" else "reports/rl",
+                workers=args.workers,
+                progress=not args.no_progress,
+            )
+        elif args.command == "evaluate":
             run_evaluate(
                 args.scenarios,
                 episodes=args.episodes,
@@ -375,10 +505,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         elif args.command == "train":
             run_train(
                 args.scenario,
+                config=args.config,
                 timesteps=args.timesteps,
                 residual_scale=args.residual_scale,
                 seed=args.seed,
+                n_envs=args.n_envs,
                 out=args.out,
+                resume=args.resume,
+                tensorboard=not args.no_tensorboard,
                 progress=not args.no_progress,
             )
         elif args.command == "bench":

@@ -95,7 +95,7 @@ def make_policy(spec: str | os.PathLike | SupportsPredict | None = "wbc") -> Sup
     Args:
         spec: ``"wbc"`` (the paper's controller, :class:`WBCPolicy`), ``"zero"``
             (:class:`ZeroPolicy`), a path to a Stable-Baselines3 ``.zip`` (loaded with
-            ``PPO.load``; wrapped as ``ResidualPolicy`` when the sidecar of
+            :func:`load_agent_policy`: wrapped as ``ResidualPolicy`` when the sidecar of
             :func:`residual_meta_path` exists), or an object with ``predict``.
 
     Raises:
@@ -123,27 +123,82 @@ def make_policy(spec: str | os.PathLike | SupportsPredict | None = "wbc") -> Sup
         zpath = path if path.suffix == ".zip" else path.with_suffix(".zip")
         if not zpath.is_file():
             raise ValueError(f"policy file {str(zpath)!r} does not exist")
-        from stable_baselines3 import PPO
-
-        agent = PPO.load(str(zpath), device="cpu")
-        meta = residual_meta_path(zpath)
-        if meta.is_file():
-            # trained by `biped-gym train`: the agent is a residual on top of WBCPolicy
-            from biped_gym.wrappers import ResidualPolicy
-
-            info = json.loads(meta.read_text())
-            return ResidualPolicy(agent, residual_scale=float(info["residual_scale"]))
-        return agent
+        return load_agent_policy(zpath)
     raise ValueError(
         f"unknown policy {text!r}; allowed: {', '.join(POLICY_NAMES)} or a path to an SB3 .zip"
     )
 
 
-def residual_meta_path(zip_path: str | os.PathLike) -> Path:
-    """Sidecar JSON (``<name>.residual.json``) that marks an SB3 zip as a residual agent.
+#: SB3 algorithms a trained agent's sidecar may name (``"algo"``).
+AGENT_ALGOS: tuple[str, ...] = ("ppo", "sac")
 
-    ``biped-gym train`` writes it; :func:`make_policy` then evaluates
-    ``WBCPolicy + residual_scale * agent`` instead of the bare agent.
+
+def read_agent_meta(zip_path: str | os.PathLike) -> dict[str, Any] | None:
+    """The sidecar metadata of a trained agent (:func:`residual_meta_path`), or ``None``."""
+    meta = residual_meta_path(zip_path)
+    if not meta.is_file():
+        return None
+    return json.loads(meta.read_text())
+
+
+def vecnormalize_path(zip_path: str | os.PathLike) -> Path:
+    """``VecNormalize`` statistics saved beside an agent: ``<name>.vecnormalize.pkl``."""
+    p = Path(zip_path)
+    return p.with_name(p.stem + ".vecnormalize.pkl")
+
+
+def load_agent_policy(zip_path: str | os.PathLike) -> SupportsPredict:
+    """Load an SB3 ``.zip`` as a 1 kHz policy for :func:`evaluate`.
+
+    With the sidecar written by ``biped-gym train`` (:func:`residual_meta_path`) the
+    agent is wrapped as :class:`~biped_gym.wrappers.ResidualPolicy` with the
+    training's base policy (``"wbc"`` or none: pure RL), ``residual_scale``,
+    ``decimation``, agent observation and ``VecNormalize`` statistics
+    (:func:`vecnormalize_path`). Without a sidecar it is a bare ``PPO`` agent acting
+    on the env's observation at every tick.
+    """
+    zpath = Path(zip_path)
+    info = read_agent_meta(zpath)
+    algo = str((info or {}).get("algo", "ppo")).lower()
+    if algo not in AGENT_ALGOS:
+        raise ValueError(f"{residual_meta_path(zpath)}: algo {algo!r}; allowed: {AGENT_ALGOS}")
+    if algo == "sac":
+        from stable_baselines3 import SAC as Algo
+    else:
+        from stable_baselines3 import PPO as Algo
+    agent = Algo.load(str(zpath), device="cpu")
+    if info is None:
+        return agent
+    from biped_gym.wrappers import ResidualPolicy
+
+    norm = None
+    vn_name = info.get("vecnormalize")
+    if vn_name:
+        import pickle
+
+        vn_path = zpath.with_name(str(vn_name))
+        if not vn_path.is_file():
+            raise ValueError(f"VecNormalize statistics {str(vn_path)!r} (named in meta) missing")
+        with vn_path.open("rb") as fh:
+            norm = pickle.load(fh)  # VecNormalize without its venv: normalize_obs() works
+        norm.training = False
+    return ResidualPolicy(
+        agent,
+        base_policy=info.get("base_policy", "wbc"),
+        residual_scale=float(info["residual_scale"]),
+        decimation=int(info.get("decimation", 1)),
+        include_base_action=bool(info.get("include_base_action", False)),
+        obs_normalizer=norm,
+    )
+
+
+def residual_meta_path(zip_path: str | os.PathLike) -> Path:
+    """Sidecar JSON (``<name>.residual.json``) that describes an agent trained by ``train``.
+
+    ``biped-gym train`` writes it (algorithm, base policy or ``null`` for pure RL,
+    ``residual_scale``, ``decimation``, ``include_base_action``, the ``VecNormalize``
+    file, training/evaluation scenarios, timesteps, wall time); :func:`make_policy`
+    then evaluates ``base + residual_scale * agent`` as the training wrapper did.
     """
     p = Path(zip_path)
     return p.with_name(p.stem + ".residual.json")
@@ -418,6 +473,166 @@ def evaluate(
     return rows
 
 
+# --------------------------------------------------------------------------- head-to-head
+
+#: Fraction of the planned walking distance a successful episode must cover.
+SUCCESS_DISTANCE_FRACTION: float = 0.9
+
+
+def episode_success(row: Mapping[str, Any]) -> bool:
+    """Success of one episode: no fall, and >= 90 % of the planned distance walked."""
+    planned = float(row.get("planned_distance_m", 0.0) or 0.0)
+    dist = float(row.get("distance_m", math.nan))
+    return bool(row.get("survived")) and (
+        planned <= 0.0 or dist >= SUCCESS_DISTANCE_FRACTION * planned
+    )
+
+
+def agent_kind(spec: Any) -> str:
+    """``"WBC alone"``, ``"residual"``, ``"pure RL"`` or ``"agent"`` for a policy spec."""
+    if isinstance(spec, (str, os.PathLike)):
+        text = os.fspath(spec)
+        if text == "wbc":
+            return "WBC alone"
+        if text.endswith(".zip"):
+            meta = read_agent_meta(text)
+            if meta is None:
+                return "agent"
+            return "pure RL" if meta.get("base_policy") is None else "residual"
+    return policy_label(spec)
+
+
+def summarize(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Success/survival counts and means of distance [m], max tilt [rad] and energy [J].
+
+    ``energy_j`` is the env's ``episode_metrics["energy_j"]``: sum over control ticks of
+    ``sum_j |tau_j * qdot_j| * dt`` (mechanical work of the 12 joint motors, no regeneration).
+    """
+
+    def mean(key: str) -> float:
+        v = [float(r.get(key, math.nan)) for r in rows]
+        v = [x for x in v if math.isfinite(x)]
+        return float(np.mean(v)) if v else math.nan
+
+    n = len(rows)
+    succ = sum(episode_success(r) for r in rows)
+    surv = sum(bool(r.get("survived")) for r in rows)
+    return {
+        "episodes": n,
+        "success": succ,
+        "success_rate": succ / n if n else math.nan,
+        "survived": surv,
+        "survival_rate": surv / n if n else math.nan,
+        "distance_m": mean("distance_m"),
+        "max_tilt_rad": mean("max_tilt_rad"),
+        "energy_j": mean("energy_j"),
+        "seeds": [int(r.get("seed", -1)) for r in rows],
+    }
+
+
+def _h2h_job(args: tuple[Any, Any, int]) -> dict[str, Any]:
+    spec, scenario, seed = args
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:
+        pass
+    return evaluate(spec, scenario, episodes=1, seed=seed)[0]
+
+
+def head_to_head(
+    policies: Sequence[Any],
+    scenarios: Sequence[Any],
+    episodes: int = 50,
+    seed: int = 0,
+    *,
+    workers: int = 1,
+    progress: bool = True,
+) -> dict[str, dict[str, dict[str, Any]]]:
+    """Evaluate several policies on the same scenarios and seeds.
+
+    Args:
+        policies: Policy specs (``"wbc"``, agent ``.zip`` paths, objects); each is
+            labelled by :func:`agent_kind` (a duplicate label gets its file name).
+        scenarios: Scenario names/files/mappings.
+        episodes: Episodes per scenario and policy; seeds ``seed .. seed+episodes-1``.
+        seed: First seed.
+        workers: Processes (string specs only; objects run in this process).
+        progress: tqdm bar over episodes.
+
+    Returns:
+        ``{scenario label: {policy label: summarize(rows) + {"rows": rows}}}``.
+    """
+    if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
+        raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
+    labels: list[str] = []
+    for p in policies:
+        lab = agent_kind(p)
+        if lab in labels or lab == "agent":
+            lab = f"{lab} ({Path(os.fspath(p)).stem})" if isinstance(p, (str, os.PathLike)) else lab
+        labels.append(lab)
+    jobs = [
+        (i, p, s, int(seed) + k)
+        for s in scenarios
+        for i, p in enumerate(policies)
+        for k in range(int(episodes))
+    ]
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(jobs), desc="head-to-head", unit="ep")
+    results: dict[tuple[str, int], list[dict[str, Any]]] = {}
+    picklable = all(isinstance(p, (str, os.PathLike)) for p in policies)
+    if workers > 1 and picklable and len(jobs) > 1:
+        import multiprocessing as mp
+
+        ctx = mp.get_context("fork" if os.name != "nt" else "spawn")
+        with ctx.Pool(min(workers, len(jobs))) as pool:
+            outs = pool.imap(_h2h_job, [(p, s, sd) for _, p, s, sd in jobs])
+            for (i, _, s, _), row in zip(jobs, outs, strict=True):
+                results.setdefault((scenario_label(s), i), []).append(row)
+                if bar is not None:
+                    bar.update(1)
+    else:
+        built = [make_policy(p) for p in policies]
+        for i, _, s, sd in jobs:
+            row = evaluate(built[i], s, episodes=1, seed=sd)[0]
+            results.setdefault((scenario_label(s), i), []).append(row)
+            if bar is not None:
+                bar.update(1)
+    if bar is not None:
+        bar.close()
+    out: dict[str, dict[str, dict[str, Any]]] = {}
+    for s in scenarios:
+        sl = scenario_label(s)
+        for i, lab in enumerate(labels):
+            rows = results.get((sl, i), [])
+            for r in rows:
+                r["policy"] = lab
+            out.setdefault(sl, {})[lab] = {**summarize(rows), "rows": rows}
+    return out
+
+
+def format_head_to_head(res: Mapping[str, Mapping[str, Mapping[str, Any]]]) -> str:
+    """Markdown table of :func:`head_to_head`: one line per scenario and policy."""
+    head = (
+        "| scenario | policy | episodes | success | survived | distance [m] "
+        "| max tilt [rad] | energy [J] |"
+    )
+    lines = [head, "|---|---|---:|---:|---:|---:|---:|---:|"]
+    for sl, per in res.items():
+        for lab, s in per.items():
+            n = s["episodes"]
+            lines.append(
+                f"| {sl} | {lab} | {n} | {s['success']}/{n} ({100 * s['success_rate']:.0f} %) "
+                f"| {s['survived']}/{n} | {s['distance_m']:.2f} | {s['max_tilt_rad']:.3f} "
+                f"| {s['energy_j']:.0f} |"
+            )
+    return "\n".join(lines)
+
+
 # --------------------------------------------------------------------------- result files
 
 
@@ -472,14 +687,24 @@ def write_results(rows: Sequence[Mapping[str, Any]], out_dir: str | os.PathLike)
 
 
 __all__ = [
+    "AGENT_ALGOS",
     "POLICY_NAMES",
+    "SUCCESS_DISTANCE_FRACTION",
+    "agent_kind",
+    "episode_success",
+    "format_head_to_head",
+    "head_to_head",
+    "summarize",
     "TRACE_KEYS",
     "SupportsPredict",
     "ZeroPolicy",
     "evaluate",
     "make_env",
+    "load_agent_policy",
     "make_policy",
+    "read_agent_meta",
     "residual_meta_path",
+    "vecnormalize_path",
     "rows_for_json",
     "run_episode",
     "write_results",

@@ -1,105 +1,350 @@
-"""Residual-RL wrapper: the RL agent corrects the paper's controller.
+"""Residual RL on top of the paper's controller, and the like-for-like pure-RL set-up.
 
-``ResidualWBCWrapper`` runs a base policy (``WBCPolicy`` by default) inside the
-env: each step the applied action is
+:class:`ResidualWBC` wraps a ``BipedWBC-v0`` env for an RL agent that acts at a
+lower rate than the 1 kHz control loop:
 
-.. math::  a = \\mathrm{clip}(a_{base}(o) + s \\cdot a_{RL}, -1, 1)
+* each **agent step** runs ``decimation`` control ticks (default 20: the agent acts
+  at 50 Hz while the base policy runs at 1 kHz);
+* at every tick the applied action is
 
-with ``s = residual_scale``. The base policy sees the same observation as the
-agent (observations only, never ``info``); the observation space is unchanged.
-With ``a_RL = 0`` the wrapped env behaves exactly like the base controller,
-which makes it a good starting point for PPO (the policy's initial mean is ~0).
+  .. math::  a = \\mathrm{clip}(a_{base}(o_t) + s \\cdot \\mathrm{clip}(a_{RL}, -1, 1), -1, 1)
+
+  with ``s = residual_scale`` and ``a_RL`` held over the agent step (zero-order
+  hold). ``a_base`` is the base policy's action for the *current* tick's
+  observation (``WBCPolicy`` by default); with ``base_policy=None`` it is zero,
+  which gives a pure-RL agent with exactly the same interface (action =
+  ``clip(s * a_RL)``);
+* the **reward** of an agent step is the sum of the env's per-tick rewards over
+  the ticks it ran; the step's ``info`` is the last tick's ``info`` (so the last
+  step of an episode carries ``info["episode_metrics"]``) plus ``n_ticks``,
+  ``residual_action`` and ``base_action`` (the last tick's);
+* an episode that ends inside the window (a fall, or the scenario's time limit)
+  ends the agent step at that tick: ``terminated``/``truncated`` are the env's.
+
+**Agent observation** (:data:`AGENT_OBS_FIELDS`, float64): the env's observation
+at the first tick of the agent step (:data:`biped_gym.envs.observation.OBS_FIELDS`:
+IMU quaternion, gyro, accelerometer, base velocity estimate, joint positions and
+velocities, both ankle F/T wrenches, gait clock ``[t, sin, cos]`` and command
+``[v, T_step, ds_ratio, n_steps]``) followed, when ``include_base_action`` is true
+and there is a base policy, by ``base_action`` (12, normalized torques in [-1, 1]):
+the base policy's action for that same tick. It is built from the observation
+only, never from simulator state or ``info``.
+
+The base policy is reset at every env reset (its first ``predict`` of an
+episode gets ``episode_start=True``). With the same seed, the same agent actions
+give the same trajectory (the env and ``WBCPolicy`` are deterministic).
+
+:class:`ResidualPolicy` runs a trained agent the other way round: as one 1 kHz
+SB3-style policy on the bare env (for :func:`biped_gym.evaluate`), holding the
+agent's action for ``decimation`` ticks exactly as :class:`ResidualWBC` does.
+
+Example:
+    >>> from biped_gym.evaluate import make_env
+    >>> env = ResidualWBC(make_env("push_walk"), decimation=20, residual_scale=0.2)
+    >>> obs, info = env.reset(seed=0)           # obs: (68,) = 56 env + 12 base action
+    >>> obs, r, term, trunc, info = env.step(env.action_space.sample())
+    >>> info["n_ticks"]                         # 20 control ticks ran
 """
 
 from __future__ import annotations
 
+import numbers
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
+from biped_gym.envs.observation import OBS_DIM, OBS_FIELDS
 
-class ResidualWBCWrapper(gym.Wrapper):
-    """Add a scaled RL action to a base policy's action.
+#: Layout of the agent observation with the base action (``include_base_action=True``).
+AGENT_OBS_FIELDS: tuple[tuple[str, int], ...] = (*OBS_FIELDS, ("base_action", 12))
+
+#: Number of actuated joints (length of every action).
+N_ACT: int = 12
+
+
+def _check_base_policy(base_policy: Any) -> Any:
+    """``"wbc"`` -> a new ``WBCPolicy``; ``None`` stays ``None``; else it needs ``predict``."""
+    if base_policy is None:
+        return None
+    if isinstance(base_policy, str):
+        if base_policy != "wbc":
+            raise ValueError(
+                f"base_policy: unknown name {base_policy!r}; allowed: 'wbc', None (pure RL) "
+                "or an object with predict(observation, state, episode_start, deterministic)"
+            )
+        from biped_gym.controllers.policy import WBCPolicy
+
+        return WBCPolicy()
+    if not callable(getattr(base_policy, "predict", None)):
+        raise ValueError(
+            f"base_policy: {type(base_policy).__name__} has no predict() method; allowed: "
+            "'wbc', None (pure RL) or an object with "
+            "predict(observation, state, episode_start, deterministic)"
+        )
+    return base_policy
+
+
+def _check_decimation(decimation: Any) -> int:
+    if (
+        isinstance(decimation, bool)
+        or not isinstance(decimation, numbers.Integral)
+        or int(decimation) < 1
+    ):
+        raise ValueError(
+            f"decimation: must be an integer >= 1 (control ticks per agent step), "
+            f"got {decimation!r}"
+        )
+    return int(decimation)
+
+
+def _check_scale(residual_scale: Any) -> float:
+    if (
+        isinstance(residual_scale, bool)
+        or not isinstance(residual_scale, numbers.Real)
+        or not (0.0 < float(residual_scale) <= 1.0)
+    ):
+        raise ValueError(
+            f"residual_scale: must be a number in (0, 1] (normalized torque units), "
+            f"got {residual_scale!r}"
+        )
+    return float(residual_scale)
+
+
+def default_residual_scale(base_policy: Any) -> float:
+    """Default ``residual_scale``: 0.2 on top of a base policy, 1.0 for pure RL."""
+    return 1.0 if base_policy is None else 0.2
+
+
+class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Decimated residual RL on top of a base policy (or pure RL with ``base_policy=None``).
+
+    See the module docstring for the action, reward, observation and episode-end rules.
 
     Args:
-        env: A ``BipedWBC-v0`` env.
-        base_policy: Object with SB3's ``predict`` (``None``: a new ``WBCPolicy``).
-        residual_scale: Scale ``s`` of the RL action, in (0, 1] (normalized torque units).
+        env: A ``BipedWBC-v0`` env (any wrapper stack; its observation must be the
+            56-D sensor observation).
+        base_policy: ``"wbc"`` (default: a new ``WBCPolicy``), an object with SB3's
+            ``predict``, or ``None`` for pure RL (zero base action).
+        decimation: Control ticks per agent step, integer >= 1 (20 -> 50 Hz at 1 kHz).
+        residual_scale: Scale ``s`` of the agent's action, in (0, 1] (normalized
+            torque units, i.e. fractions of each joint's torque limit); ``None``:
+            :func:`default_residual_scale` (0.2 residual, 1.0 pure RL).
+        include_base_action: Append the base action to the agent observation
+            (ignored, i.e. false, when ``base_policy`` is ``None``).
 
     Attributes:
-        last_base_action: The base policy's last action (12,).
+        last_base_action: The base action of the last tick run (12,), float32.
+        n_ticks: Control ticks run by the last ``step`` (``decimation`` unless the
+            episode ended inside the window).
+
+    Raises:
+        ValueError: A bad ``decimation``, ``residual_scale`` or ``base_policy``
+            (the message names the argument and what is allowed).
     """
 
-    def __init__(self, env: gym.Env, base_policy: Any = None, residual_scale: float = 0.1) -> None:
-        super().__init__(env)
-        if not (isinstance(residual_scale, (int, float)) and 0.0 < residual_scale <= 1.0):
-            raise ValueError(f"residual_scale must be a number in (0, 1], got {residual_scale!r}")
-        if base_policy is None:
-            from biped_gym.controllers.policy import WBCPolicy
-
-            base_policy = WBCPolicy()
-        if not callable(getattr(base_policy, "predict", None)):
+    def __init__(
+        self,
+        env: gym.Env,
+        base_policy: Any = "wbc",
+        decimation: int = 20,
+        residual_scale: float | None = None,
+        include_base_action: bool = True,
+    ) -> None:
+        gym.utils.RecordConstructorArgs.__init__(
+            self,
+            base_policy=base_policy,
+            decimation=decimation,
+            residual_scale=residual_scale,
+            include_base_action=include_base_action,
+        )
+        gym.Wrapper.__init__(self, env)
+        self.base_policy = _check_base_policy(base_policy)
+        self.decimation = _check_decimation(decimation)
+        if residual_scale is None:
+            residual_scale = default_residual_scale(self.base_policy)
+        self.residual_scale = _check_scale(residual_scale)
+        if not isinstance(include_base_action, (bool, np.bool_)):
             raise ValueError(
-                f"base_policy must have a predict() method, got {type(base_policy).__name__}"
+                f"include_base_action: must be True or False, got {include_base_action!r}"
             )
-        self.base_policy = base_policy
-        self.residual_scale = float(residual_scale)
-        self.action_space = gym.spaces.Box(-1.0, 1.0, env.action_space.shape, np.float32)
+        self.include_base_action = bool(include_base_action) and self.base_policy is not None
+        inner = env.observation_space
+        if not isinstance(inner, gym.spaces.Box) or inner.shape != (OBS_DIM,):
+            raise ValueError(
+                f"env: observation space must be a Box of shape ({OBS_DIM},), got {inner}"
+            )
+        if self.include_base_action:
+            low = np.concatenate([inner.low, -np.ones(N_ACT)]).astype(np.float64)
+            high = np.concatenate([inner.high, np.ones(N_ACT)]).astype(np.float64)
+            self.observation_space = gym.spaces.Box(low, high, dtype=np.float64)
+        else:
+            self.observation_space = inner
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (N_ACT,), np.float32)
         self._obs: np.ndarray | None = None
+        self._base: np.ndarray | None = None
         self._start = True
         self._state: Any = None
-        self.last_base_action = np.zeros(env.action_space.shape, dtype=np.float32)
+        self.last_base_action = np.zeros(N_ACT, dtype=np.float32)
+        self.n_ticks = 0
 
-    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
-        """Reset the env; the base policy restarts at the next step."""
-        obs, info = self.env.reset(**kwargs)
-        self._obs = np.asarray(obs)
-        self._start = True
-        self._state = None
-        return obs, info
+    # ------------------------------------------------------------------ internals
 
-    def base_action(self) -> np.ndarray:
-        """The base policy's action for the current observation (12,)."""
-        if self._obs is None:
-            raise RuntimeError("call reset() before step()")
+    def _predict_base(self, obs: np.ndarray) -> np.ndarray:
+        """Base action for ``obs`` (zeros in pure-RL mode); advances the base policy."""
+        if self.base_policy is None:
+            return np.zeros(N_ACT, dtype=np.float32)
         act, self._state = self.base_policy.predict(
-            self._obs[None], self._state, episode_start=np.array([self._start]), deterministic=True
+            obs[None], self._state, episode_start=np.array([self._start]), deterministic=True
         )
         self._start = False
-        return np.asarray(act, dtype=np.float32).reshape(-1)
+        act = np.asarray(act, dtype=np.float32).reshape(-1)
+        if act.shape != (N_ACT,) or not np.all(np.isfinite(act)):
+            raise ValueError(
+                f"base_policy returned {act!r}; expected {N_ACT} finite normalized torques"
+            )
+        return act
+
+    def _agent_obs(self) -> np.ndarray:
+        assert self._obs is not None and self._base is not None
+        if self.include_base_action:
+            return np.concatenate([self._obs, self._base.astype(np.float64)])
+        return self._obs.copy()
+
+    # ------------------------------------------------------------------ gymnasium API
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset the env and the base policy; returns the agent observation and the env's info."""
+        obs, info = self.env.reset(**kwargs)
+        self._obs = np.asarray(obs, dtype=np.float64)
+        self._start = True
+        self._state = None
+        self._base = self._predict_base(self._obs)
+        self.n_ticks = 0
+        return self._agent_obs(), info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        """Apply ``clip(base + scale * action)``; ``info["residual_action"]`` is the RL part."""
-        a_rl = np.asarray(action, dtype=np.float32).reshape(self.action_space.shape)
+        """Run up to ``decimation`` ticks with ``clip(base + s * clip(action))``.
+
+        Returns:
+            ``(agent observation, summed reward, terminated, truncated, info)``.
+
+        Raises:
+            ValueError: A non-finite action or one of the wrong size.
+            RuntimeError: ``step`` before ``reset`` or after the episode ended.
+        """
+        a_rl = np.asarray(action, dtype=np.float32)
+        if a_rl.size != N_ACT:
+            raise ValueError(f"action must have {N_ACT} elements, got shape {a_rl.shape}")
+        a_rl = a_rl.reshape(N_ACT)
         if not np.all(np.isfinite(a_rl)):
             raise ValueError("action must be finite")
-        base = self.base_action()
-        self.last_base_action = base
-        total = np.clip(base + self.residual_scale * np.clip(a_rl, -1.0, 1.0), -1.0, 1.0)
-        obs, reward, terminated, truncated, info = self.env.step(total.astype(np.float32))
-        self._obs = np.asarray(obs)
+        if self._obs is None or self._base is None:
+            raise RuntimeError("call reset() before step() (and after an episode ended)")
+        res = self.residual_scale * np.clip(a_rl, -1.0, 1.0)
+        total_reward = 0.0
+        terminated = truncated = False
+        info: dict[str, Any] = {}
+        k = 0
+        base = self._base
+        for k in range(1, self.decimation + 1):  # noqa: B007 - k is the tick count after the loop
+            applied = np.clip(base + res, -1.0, 1.0).astype(np.float32)
+            obs, reward, terminated, truncated, info = self.env.step(applied)
+            total_reward += float(reward)
+            self.last_base_action = base
+            self._obs = np.asarray(obs, dtype=np.float64)
+            if terminated or truncated:
+                break
+            base = self._predict_base(self._obs)
+        self.n_ticks = k
+        info = dict(info)
+        info["n_ticks"] = k
         info["residual_action"] = a_rl
-        return obs, reward, terminated, truncated, info
+        info["base_action"] = self.last_base_action
+        if terminated or truncated:
+            out = (
+                np.concatenate([self._obs, self.last_base_action.astype(np.float64)])
+                if self.include_base_action
+                else self._obs.copy()
+            )
+            self._base = None
+            return out, total_reward, bool(terminated), bool(truncated), info
+        self._base = base
+        return self._agent_obs(), total_reward, False, False, info
+
+
+class ResidualWBCWrapper(ResidualWBC):
+    """Backwards-compatible alias: one agent step per control tick, observation unchanged.
+
+    Same as ``ResidualWBC(env, base_policy, decimation=1, residual_scale=0.1,
+    include_base_action=False)``, except that ``base_policy=None`` means a new
+    ``WBCPolicy`` (as before ``ResidualWBC`` existed), not pure RL.
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        base_policy: Any = None,
+        residual_scale: float = 0.1,
+        decimation: int = 1,
+        include_base_action: bool = False,
+    ) -> None:
+        super().__init__(
+            env,
+            base_policy="wbc" if base_policy is None else base_policy,
+            decimation=decimation,
+            residual_scale=residual_scale,
+            include_base_action=include_base_action,
+        )
+
+    def base_action(self) -> np.ndarray:
+        """The base action the next tick will apply (12,)."""
+        if self._base is None:
+            raise RuntimeError("call reset() before step()")
+        return self._base.copy()
 
 
 class ResidualPolicy:
-    """Evaluate a trained residual agent as one SB3-style policy: base + scale * agent.
+    """A trained agent (residual or pure RL) as one 1 kHz SB3-style policy on the bare env.
+
+    At every tick: ``clip(base(obs) + s * agent_action, -1, 1)``, where the agent is
+    queried every ``decimation`` ticks (counted from each episode start) on the
+    agent observation of :class:`ResidualWBC` (``obs`` and, if
+    ``include_base_action``, the base action of that tick), normalized by
+    ``obs_normalizer`` when given, and its action is held in between. This
+    reproduces ``ResidualWBC`` + the agent exactly, so trained agents run through
+    :func:`biped_gym.evaluate` like ``WBCPolicy``.
 
     Args:
         agent: The trained SB3 model (or anything with ``predict``).
-        base_policy: The base policy (``None``: a new ``WBCPolicy``).
-        residual_scale: Scale used during training.
+        base_policy: ``"wbc"`` (default: a new ``WBCPolicy``), an object with
+            ``predict``, or ``None`` (pure RL: zero base action).
+        residual_scale: Scale used in training, in (0, 1].
+        decimation: Control ticks per agent step used in training, >= 1.
+        include_base_action: Whether the agent observation ends with the base action.
+        obs_normalizer: Object with ``normalize_obs(obs)`` (a loaded ``VecNormalize``)
+            or ``None``.
     """
 
-    def __init__(self, agent: Any, base_policy: Any = None, residual_scale: float = 0.1) -> None:
-        if base_policy is None:
-            from biped_gym.controllers.policy import WBCPolicy
-
-            base_policy = WBCPolicy()
+    def __init__(
+        self,
+        agent: Any,
+        base_policy: Any = "wbc",
+        residual_scale: float = 0.1,
+        decimation: int = 1,
+        include_base_action: bool = False,
+        obs_normalizer: Any = None,
+    ) -> None:
+        if not callable(getattr(agent, "predict", None)):
+            raise ValueError(f"agent: {type(agent).__name__} has no predict() method")
         self.agent = agent
-        self.base_policy = base_policy
-        self.residual_scale = float(residual_scale)
+        self.base_policy = _check_base_policy(base_policy)
+        self.residual_scale = _check_scale(residual_scale)
+        self.decimation = _check_decimation(decimation)
+        self.include_base_action = bool(include_base_action) and self.base_policy is not None
+        self.obs_normalizer = obs_normalizer
+        self._ticks = np.zeros(0, dtype=np.int64)
+        self._held = np.zeros((0, N_ACT), dtype=np.float32)
 
     def predict(
         self,
@@ -108,15 +353,49 @@ class ResidualPolicy:
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, Any]:
-        """``clip(base(obs) + scale * agent(obs), -1, 1)``, batched like SB3."""
-        base, _ = self.base_policy.predict(observation, None, episode_start, deterministic)
-        res, state = self.agent.predict(observation, state, episode_start, deterministic)
-        out = np.clip(np.asarray(base) + self.residual_scale * np.asarray(res), -1.0, 1.0)
-        return out.astype(np.float32), state
+        """Batched like SB3: observations (n, 56) or (56,) -> actions (n, 12) or (12,)."""
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        batch = obs.reshape(-1, obs.shape[-1])
+        n = batch.shape[0]
+        starts = (
+            np.zeros(n, dtype=bool)
+            if episode_start is None
+            else np.asarray(episode_start, bool).reshape(n)
+        )
+        if self._ticks.shape[0] != n:
+            self._ticks = np.zeros(n, dtype=np.int64)
+            self._held = np.zeros((n, N_ACT), dtype=np.float32)
+            starts = np.ones(n, dtype=bool)
+        self._ticks[starts] = 0
+        if self.base_policy is None:
+            base = np.zeros((n, N_ACT), dtype=np.float32)
+        else:
+            b, _ = self.base_policy.predict(batch, None, starts, True)
+            base = np.asarray(b, dtype=np.float32).reshape(n, N_ACT)
+        due = self._ticks % self.decimation == 0
+        if due.any():
+            a_obs = np.concatenate([batch, base], axis=1) if self.include_base_action else batch
+            if self.obs_normalizer is not None:
+                a_obs = self.obs_normalizer.normalize_obs(a_obs)
+            res, state = self.agent.predict(a_obs, state, starts, deterministic)
+            res = np.clip(np.asarray(res, dtype=np.float32).reshape(n, N_ACT), -1.0, 1.0)
+            self._held[due] = res[due]
+        self._ticks += 1
+        out = np.clip(base + self.residual_scale * self._held, -1.0, 1.0).astype(np.float32)
+        return (out[0] if single else out), state
 
     def diagnostics(self, index: int = 0) -> dict[str, Any]:
         """The base policy's diagnostics (``WBCPolicy``); ``AttributeError`` if it has none."""
+        if self.base_policy is None:
+            raise AttributeError("a pure-RL policy has no base-policy diagnostics")
         return self.base_policy.diagnostics(index)
 
 
-__all__ = ["ResidualPolicy", "ResidualWBCWrapper"]
+__all__ = [
+    "AGENT_OBS_FIELDS",
+    "ResidualPolicy",
+    "ResidualWBC",
+    "ResidualWBCWrapper",
+    "default_residual_scale",
+]

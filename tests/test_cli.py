@@ -32,7 +32,7 @@ def test_parser_defaults_and_subcommands():
         ]
     )
     assert a.scenarios == ["push_walk", "x.yaml"] and a.episodes == 3 and a.seed == 7
-    assert p.parse_args(["train"]).timesteps == 2048
+    assert p.parse_args(["train"]).timesteps is None  # the config's n_timesteps
     assert p.parse_args(["bench"]).solvers == ["daqp", "piqp"]
     assert p.parse_args(["render"]).scenario == "push_walk"
 

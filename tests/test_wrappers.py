@@ -8,7 +8,7 @@ import pytest
 
 from biped_gym.controllers.policy import WBCPolicy
 from biped_gym.evaluate import ZeroPolicy, make_env
-from biped_gym.wrappers import ResidualPolicy, ResidualWBCWrapper
+from biped_gym.wrappers import AGENT_OBS_FIELDS, ResidualPolicy, ResidualWBC, ResidualWBCWrapper
 
 SHORT = {"duration_s": 0.2, "command": {"n_steps": 0, "speed_kmh": 0.0}}
 
@@ -27,10 +27,48 @@ class Spy(gym.Wrapper):
     def __init__(self, env):
         super().__init__(env)
         self.actions: list[np.ndarray] = []
+        self.rewards: list[float] = []
+        self.obs: list[np.ndarray] = []
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self.obs.append(np.array(obs))
+        return obs, info
 
     def step(self, action):
         self.actions.append(np.array(action))
-        return self.env.step(action)
+        out = self.env.step(action)
+        self.rewards.append(float(out[1]))
+        self.obs.append(np.array(out[0]))
+        return out
+
+
+class Ramp:
+    """Base policy whose action is the tick count / 100 (checks which tick's action is used)."""
+
+    def __init__(self) -> None:
+        self.n = 0
+        self.starts: list[bool] = []
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        start = bool(np.asarray(episode_start).reshape(-1)[0])
+        self.starts.append(start)
+        if start:
+            self.n = 0
+        out = np.full((np.asarray(observation).shape[0], 12), self.n / 100.0, np.float32)
+        self.n += 1
+        return out, state
+
+
+class LinearAgent:
+    """A deterministic stand-in for a trained agent: tanh(W @ obs)."""
+
+    def __init__(self, dim: int, seed: int = 0) -> None:
+        self.w = np.random.default_rng(seed).normal(0.0, 0.05, (12, dim))
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        o = np.asarray(observation, dtype=np.float64)
+        return np.tanh(o.reshape(-1, o.shape[-1]) @ self.w.T).astype(np.float32), state
 
 
 def test_action_is_clipped_sum_and_spaces_unchanged():
@@ -44,10 +82,11 @@ def test_action_is_clipped_sum_and_spaces_unchanged():
     env.step(-np.ones(12))
     np.testing.assert_allclose(spy.actions[0], 1.0)
     np.testing.assert_allclose(spy.actions[1], 0.85, atol=1e-6)
-    assert base.starts == [True, False]
+    # the base action of each new observation is computed once, eagerly (reset + each tick)
+    assert base.starts == [True, False, False]
     env.reset(seed=1)
     _, _, _, _, info = env.step(np.zeros(12))
-    assert base.starts[-1] is True
+    assert base.starts[-2] is True  # reset restarts the base policy
     assert "residual_action" in info
     env.close()
 
@@ -86,3 +125,151 @@ def test_residual_policy_combines():
     act, _ = pol.predict(np.zeros((2, 56)), episode_start=np.array([True, True]))
     assert act.shape == (2, 12)
     np.testing.assert_allclose(act, 0.75)
+
+
+# --------------------------------------------------------------------------- ResidualWBC
+
+
+WALK = {"duration_s": 0.25, "command": {"n_steps": 2, "speed_kmh": 1.44}}
+
+
+def test_decimation_runs_ticks_sums_rewards_and_builds_agent_obs():
+    spy = Spy(make_env(SHORT))  # 0.2 s = 200 ticks
+    base = Ramp()
+    env = ResidualWBC(spy, base_policy=base, decimation=20, residual_scale=0.5)
+    assert env.observation_space.shape == (56 + 12,)
+    assert sum(n for _, n in AGENT_OBS_FIELDS) == 68
+    obs, _ = env.reset(seed=0)
+    np.testing.assert_array_equal(obs[:56], spy.obs[0])
+    np.testing.assert_allclose(obs[56:], 0.0)  # base action of tick 0
+    a = np.linspace(-1.0, 1.0, 12)
+    obs, reward, term, trunc, info = env.step(a)
+    assert info["n_ticks"] == env.n_ticks == 20 and len(spy.actions) == 20
+    assert reward == pytest.approx(sum(spy.rewards))
+    for k, applied in enumerate(spy.actions):  # clip(base_k + s * residual) at every tick
+        np.testing.assert_allclose(applied, np.clip(k / 100.0 + 0.5 * a, -1, 1), atol=1e-6)
+    np.testing.assert_array_equal(obs[:56], spy.obs[-1])  # observation of tick 20
+    np.testing.assert_allclose(obs[56:], 0.2, atol=1e-6)  # and the base action tick 20 gets
+    np.testing.assert_allclose(info["base_action"], 0.19, atol=1e-6)
+    np.testing.assert_array_equal(info["residual_action"], a.astype(np.float32))
+    env.close()
+
+
+def test_episode_end_inside_window_ends_the_agent_step():
+    spy = Spy(make_env({**SHORT, "duration_s": 0.05}))  # 50 ticks
+    env = ResidualWBC(spy, base_policy=ZeroPolicy(), decimation=20)
+    env.reset(seed=0)
+    ticks, done = [], False
+    while not done:
+        _, _, term, trunc, info = env.step(np.zeros(12))
+        ticks.append(info["n_ticks"])
+        done = term or trunc
+    assert ticks == [20, 20, 10] and trunc and not term
+    assert "episode_metrics" in info
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(12))
+    env.close()
+
+
+def test_pure_rl_mode():
+    spy = Spy(make_env(SHORT))
+    env = ResidualWBC(spy, base_policy=None, decimation=5)
+    assert env.residual_scale == 1.0 and not env.include_base_action
+    assert env.observation_space.shape == (56,)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (56,)
+    env.step(np.full(12, 2.0))  # clipped to 1
+    env.step(np.full(12, -0.3))
+    np.testing.assert_allclose(spy.actions[0], 1.0)
+    np.testing.assert_allclose(spy.actions[5], -0.3, atol=1e-6)
+    assert len(spy.actions) == 10
+    half = ResidualWBC(make_env(SHORT), base_policy=None, residual_scale=0.5)
+    assert half.residual_scale == 0.5
+    env.close()
+    half.close()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"decimation": 0}, "decimation.*integer >= 1"),
+        ({"decimation": 2.5}, "decimation"),
+        ({"decimation": True}, "decimation"),
+        ({"residual_scale": 0.0}, r"residual_scale.*\(0, 1\]"),
+        ({"residual_scale": 1.5}, "residual_scale"),
+        ({"residual_scale": "big"}, "residual_scale"),
+        ({"base_policy": object()}, "base_policy.*predict"),
+        ({"base_policy": "pid"}, "base_policy.*'wbc', None"),
+        ({"include_base_action": "yes"}, "include_base_action"),
+    ],
+)
+def test_bad_arguments_name_argument_and_allowed_values(kwargs, match):
+    env = make_env(SHORT)
+    with pytest.raises(ValueError, match=match):
+        ResidualWBC(env, **kwargs)
+    env.close()
+
+
+def test_bad_actions():
+    env = ResidualWBC(make_env(SHORT), base_policy=ZeroPolicy(), decimation=2)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(12))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.full(12, np.inf))
+    with pytest.raises(ValueError, match="12 elements"):
+        env.step(np.zeros(3))
+    env.close()
+
+
+def test_passes_gymnasium_and_sb3_env_checkers():
+    pytest.importorskip("stable_baselines3")
+    import warnings
+
+    from gymnasium.utils.env_checker import check_env as gym_check
+    from stable_baselines3.common.env_checker import check_env as sb3_check
+
+    for base in (ZeroPolicy(), None):
+        env = ResidualWBC(make_env(SHORT), base_policy=base, decimation=10)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the env's observation bounds are infinite
+            gym_check(env, skip_render_check=True)
+            sb3_check(env, warn=False, skip_render_check=True)
+        env.close()
+
+
+def test_same_seed_same_trajectory_and_policy_reproduces_wrapper():
+    """WBC base: same seed + actions -> same trajectory; ResidualPolicy on the bare env
+    (agent every `decimation` ticks, action held) reproduces the wrapper exactly."""
+    agent = LinearAgent(68)
+    finals = []
+    for _ in range(2):
+        env = ResidualWBC(make_env(WALK), decimation=10, residual_scale=0.3)
+        obs, _ = env.reset(seed=3)
+        traj = [obs]
+        done = False
+        while not done:
+            act, _ = agent.predict(obs[None])
+            obs, _, term, trunc, info = env.step(act[0])
+            traj.append(obs)
+            done = term or trunc
+        finals.append(np.array(traj))
+        env.close()
+    np.testing.assert_array_equal(finals[0], finals[1])
+    assert np.all(np.isfinite(finals[0]))
+    pol = ResidualPolicy(
+        agent, base_policy=WBCPolicy(), residual_scale=0.3, decimation=10, include_base_action=True
+    )
+    bare = make_env(WALK)
+    obs, _ = bare.reset(seed=3)
+    first, n = True, 0
+    done = False
+    while not done:
+        act, _ = pol.predict(obs[None], None, episode_start=np.array([first]))
+        first = False
+        obs, _, term, trunc, _ = bare.step(act[0])
+        n += 1
+        done = term or trunc
+    bare.close()
+    assert n == 250
+    np.testing.assert_allclose(obs, finals[0][-1][:56], rtol=0, atol=1e-12)

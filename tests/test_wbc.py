@@ -25,6 +25,8 @@ SHORT_WALK = {
 #: Worst relative difference between the compiled and the NumPy reference QP build,
 #: filled by the ``recorded_qps`` fixture (one entry per QP array).
 BUILD_DIFF: dict[str, float] = {}
+#: Observations of the recorded walk.
+OBS: list[np.ndarray] = []
 
 
 def _compare_builds(ctrl) -> None:
@@ -54,6 +56,7 @@ def recorded_qps():
             qps.append(policy.controllers[0].qp.snapshot())
         if k % 20 == 0:
             _compare_builds(policy.controllers[0])
+        OBS.append(obs.copy())
         obs, _, term, trunc, _ = env.step(act[0])
         if term or trunc:
             break
@@ -142,3 +145,24 @@ def test_log3_kernel_matches_pinocchio():
         log3(rot, out)
         worst = max(worst, np.abs(out - pin.log3(rot)).max())
     assert worst < 1e-9, worst
+
+
+def test_compiled_estimator_equals_numpy_reference(recorded_qps):
+    from biped_gym.controllers.dynamics import RobotDynamics
+    from biped_gym.controllers.estimator import StateEstimator
+    from biped_gym.envs.observation import split_obs
+
+    dyn = RobotDynamics()
+    fast, ref = StateEstimator(dyn), StateEstimator(dyn)
+    fast.reset(split_obs(OBS[0]))
+    ref.reset(split_obs(OBS[0]))
+    worst = 0.0
+    for o in OBS[1:]:
+        parts = split_obs(o)
+        fast.update(parts)
+        ref.update_reference(parts)
+        for name in ("q", "v", "base_pos", "base_vel", "contact", "sole_pos", "anchor", "zmp"):
+            a, b = getattr(fast, name), getattr(ref, name)
+            assert np.array_equal(np.isnan(a), np.isnan(b)), name
+            worst = max(worst, float(np.nanmax(np.abs(a - b), initial=0.0)))
+    assert len(OBS) > 1000 and worst <= 1e-10, worst

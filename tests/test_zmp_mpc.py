@@ -258,3 +258,53 @@ def test_benchmark_runs() -> None:
     us_daqp = benchmark(300, solver="daqp")
     print(f"\nZmpMpc median per solve: PIQP {us:.1f} us, DAQP {us_daqp:.1f} us (24 variables)")
     assert 0.0 < us < 5000.0 and 0.0 < us_daqp < 5000.0
+
+
+def test_compiled_prepare_equals_numpy_reference() -> None:
+    """The compiled condensing + feasibility check equals the NumPy reference."""
+    from biped_gym.controllers._kernels import mpc_prepare
+
+    mpc = ZmpMpc(com_height_m=0.68, R=1e-2, acc_bound=1.0)
+    rng = np.random.default_rng(3)
+    flags = []
+    for k in range(400):
+        err = rng.normal(scale=[0.001, 0.01, 0.05, 0.2][k % 4], size=2)
+        mpc._dx[:] = rng.normal(scale=0.01, size=2)
+        mpc._dxd[:] = rng.normal(scale=0.02, size=2)
+        ref = rng.normal(scale=0.05, size=2)
+        lo, hi = ref - rng.uniform(0.0, 0.1, 2), ref + rng.uniform(0.0, 0.1, 2)
+        if k % 50 == 49:
+            err[0] = np.nan
+        if k % 70 == 69:
+            hi[1] = np.inf
+        flag_ref, out = mpc._prepare_reference(err, ref, lo, hi)
+        flag = mpc_prepare(
+            err, mpc._dx, mpc._dxd, ref, lo, hi, mpc._F, mpc._S, mpc._KT, mpc._M1T,
+            mpc.acc_bound, mpc._x0, mpc._lo_off, mpc._hi_off, mpc._c2, mpc._hl2, mpc._hu2,
+            mpc._uu,
+        )  # fmt: skip
+        assert flag == flag_ref
+        flags.append(flag)
+        for name, fast in (
+            ("x0", mpc._x0), ("lo_off", mpc._lo_off), ("hi_off", mpc._hi_off),
+            ("c", mpc._c2), ("h_l", mpc._hl2), ("h_u", mpc._hu2), ("u_unconstrained", mpc._uu),
+        ):  # fmt: skip
+            np.testing.assert_allclose(fast, out[name], rtol=0, atol=1e-12, err_msg=name)
+    assert {0, 1, 2} <= set(flags)  # every branch was exercised
+
+
+def test_unconstrained_fast_path_equals_solver() -> None:
+    """Where the fast path is taken, its input equals the QP solver's to solver tolerance."""
+    fast = ZmpMpc(com_height_m=0.68, R=1e-2, acc_bound=1.0)
+    slow = ZmpMpc(com_height_m=0.68, R=1e-2, acc_bound=1.0)
+    slow._KT = np.zeros_like(slow._KT) + 1e6  # the minimiser check always fails: always solve
+    ref, lo, hi = np.zeros(2), np.full(2, -0.05), np.full(2, 0.08)
+    worst = 0.0
+    for k in range(300):
+        e = np.array([0.02 * math.sin(0.01 * k), 0.01 * math.cos(0.013 * k)])
+        a = fast.step(e, ref, lo, hi)[2].copy()
+        b = slow.step(e, ref, lo, hi)[2].copy()
+        worst = max(worst, float(np.abs(a - b).max()))
+    assert fast.n_unconstrained > 200 and slow.n_unconstrained == 0
+    assert fast.n_failures == 0 and slow.n_failures == 0
+    assert worst < 1e-6, worst

@@ -309,3 +309,269 @@ def wbc_torques(
             for k in range(6):
                 s -= J_local[i, k, 6 + r] * x[c0 + k]
         tau[r] = min(max(s, -tau_max[r]), tau_max[r])
+
+
+@njit(cache=True, nogil=True)
+def estimator_pre(
+    quat_obs: np.ndarray,  # (4,) w x y z
+    joint_pos: np.ndarray,  # (12,)
+    joint_vel_obs: np.ndarray,  # (12,)
+    gyro: np.ndarray,  # (3,)
+    a_jv: float,
+    quat: np.ndarray,  # out (4,) normalised, w x y z
+    joint_vel: np.ndarray,  # in/out (12,) low-passed encoder velocities
+    qk: np.ndarray,  # out (19,) Pinocchio q with the base at the origin
+    vk: np.ndarray,  # out (18,) Pinocchio v with zero base linear velocity
+) -> None:
+    """Normalise the IMU quaternion, low-pass the joint velocities, fill the kinematics state."""
+    nrm = math.sqrt(quat_obs[0] ** 2 + quat_obs[1] ** 2 + quat_obs[2] ** 2 + quat_obs[3] ** 2)
+    for k in range(4):
+        quat[k] = quat_obs[k] / nrm
+    for k in range(NA):
+        joint_vel[k] += a_jv * (joint_vel_obs[k] - joint_vel[k])
+    for k in range(3):
+        qk[k] = 0.0
+        vk[k] = 0.0
+        vk[3 + k] = gyro[k]
+    qk[3] = quat[1]
+    qk[4] = quat[2]
+    qk[5] = quat[3]
+    qk[6] = quat[0]
+    for k in range(NA):
+        qk[7 + k] = joint_pos[k]
+        vk[6 + k] = joint_vel[k]
+
+
+@njit(cache=True, nogil=True)
+def estimator_post(
+    quat: np.ndarray,  # (4,) normalised, w x y z
+    joint_pos: np.ndarray,  # (12,)
+    gyro: np.ndarray,  # (3,)
+    ft_right: np.ndarray,  # (6,)
+    ft_left: np.ndarray,  # (6,)
+    joint_vel: np.ndarray,  # (12,) low-passed
+    r: np.ndarray,  # (2, 3) sole positions relative to the base, world axes
+    u: np.ndarray,  # (2, 3) sole velocities relative to the base
+    sole_rot: np.ndarray,  # (2, 3, 3)
+    base_rot: np.ndarray,  # (3, 3)
+    params: np.ndarray,  # a_bv, contact_force_lo, contact_force_hi, dt, zmp_min_force
+    wrench: np.ndarray,  # out (2, 6)
+    contact: np.ndarray,  # out (2,)
+    anchor: np.ndarray,  # in/out (2, 3)
+    base_pos: np.ndarray,  # in/out (3,)
+    base_vel: np.ndarray,  # in/out (3,) world frame
+    sole_pos: np.ndarray,  # out (2, 3)
+    q: np.ndarray,  # out (19,)
+    v: np.ndarray,  # out (18,)
+    zmp: np.ndarray,  # out (2,), NaN without enough normal force
+) -> None:
+    """Contact weights, leg odometry, the Pinocchio state and the measured ZMP.
+
+    The plain NumPy version of the same steps is ``StateEstimator.update_reference``.
+    """
+    a_bv = params[0]
+    f_lo = params[1]
+    f_hi = params[2]
+    dt = params[3]
+    zmp_min = params[4]
+    for k in range(6):
+        wrench[0, k] = ft_right[k]
+        wrench[1, k] = ft_left[k]
+    for i in range(2):
+        c = (wrench[i, 2] - f_lo) / (f_hi - f_lo)
+        contact[i] = min(max(c, 0.0), 1.0)
+    cs = contact[0] + contact[1]
+    if cs > 1e-6:
+        w0 = contact[0] / cs
+        w1 = contact[1] / cs
+        for k in range(3):
+            base_pos[k] = w0 * (anchor[0, k] - r[0, k]) + w1 * (anchor[1, k] - r[1, k])
+            vel = -(w0 * u[0, k] + w1 * u[1, k])
+            base_vel[k] += a_bv * (vel - base_vel[k])
+    else:  # ballistic: no foot on the ground
+        base_vel[2] -= 9.81 * dt
+        for k in range(3):
+            base_pos[k] += base_vel[k] * dt
+    for i in range(2):
+        if contact[i] < 0.5:
+            for k in range(3):
+                anchor[i, k] = base_pos[k] + r[i, k]
+    for i in range(2):
+        for k in range(3):
+            sole_pos[i, k] = base_pos[k] + r[i, k]
+    for k in range(3):
+        q[k] = base_pos[k]
+    q[3] = quat[1]
+    q[4] = quat[2]
+    q[5] = quat[3]
+    q[6] = quat[0]
+    for k in range(NA):
+        q[7 + k] = joint_pos[k]
+        v[6 + k] = joint_vel[k]
+    for k in range(3):
+        bv = base_vel
+        v[k] = base_rot[0, k] * bv[0] + base_rot[1, k] * bv[1] + base_rot[2, k] * bv[2]
+        v[3 + k] = gyro[k]
+    # measured ZMP (eq. 18 per foot, combined by normal force), world frame
+    tot = 0.0
+    zx = 0.0
+    zy = 0.0
+    for i in range(2):
+        fz = wrench[i, 2]
+        if fz > 1.0:
+            cx = -wrench[i, 4] / fz
+            cy = wrench[i, 3] / fz
+            R = sole_rot[i]  # noqa: N806
+            px = sole_pos[i, 0] + R[0, 0] * cx + R[0, 1] * cy
+            py = sole_pos[i, 1] + R[1, 0] * cx + R[1, 1] * cy
+            zx += fz * px
+            zy += fz * py
+            tot += fz
+    if tot > zmp_min:
+        zmp[0] = zx / tot
+        zmp[1] = zy / tot
+    else:
+        zmp[0] = np.nan
+        zmp[1] = np.nan
+
+
+def _finite_or(x: float, nan: float, big: float) -> float:
+    """``x`` if finite, ``nan`` for NaN, ``±big`` for ±inf (as ``np.nan_to_num``)."""
+    if x != x:
+        return nan
+    if x == math.inf:
+        return big
+    if x == -math.inf:
+        return -big
+    return x
+
+
+_finite_or_jit = njit(cache=True, nogil=True)(_finite_or)
+
+
+@njit(cache=True, nogil=True)
+def mpc_prepare(
+    zmp_error: np.ndarray,  # (2,)
+    dx: np.ndarray,  # (2,)
+    dxd: np.ndarray,  # (2,)
+    zmp_ref: np.ndarray,  # (2,)
+    zmp_lo: np.ndarray,  # (2,)
+    zmp_hi: np.ndarray,  # (2,)
+    F: np.ndarray,  # noqa: N803 (n, 3) linear-term map
+    S: np.ndarray,  # noqa: N803 (n, 3) computed-ZMP map of x0
+    KT: np.ndarray,  # noqa: N803 (3, n) minus the unconstrained gain, transposed
+    M1T: np.ndarray,  # noqa: N803 (n, n) computed-ZMP map of U, transposed
+    acc_bound: float,
+    x0: np.ndarray,  # out (2, 3)
+    lo_off: np.ndarray,  # out (2,)
+    hi_off: np.ndarray,  # out (2,)
+    c2: np.ndarray,  # out (2, n) linear term
+    hl2: np.ndarray,  # out (2, n)
+    hu2: np.ndarray,  # out (2, n)
+    uu: np.ndarray,  # out (2, n) unconstrained minimiser
+) -> int:
+    """Condensed ZMP-MPC data for this tick, and the unconstrained minimiser.
+
+    Returns 0 when the unconstrained minimiser satisfies every constraint (it is then
+    the QP's optimum), 1 when the QP must be solved, 2 when an input was not finite
+    (replaced by 0 / wide bounds; the caller uses its fallback).
+    """
+    n = F.shape[0]
+    bad_in = False
+    for ax in range(2):
+        x0[ax, 0] = zmp_error[ax]
+        x0[ax, 1] = dx[ax]
+        x0[ax, 2] = dxd[ax]
+        lo_off[ax] = zmp_lo[ax] - zmp_ref[ax]
+        hi_off[ax] = zmp_hi[ax] - zmp_ref[ax]
+        for k in range(3):
+            if not math.isfinite(x0[ax, k]):
+                bad_in = True
+                x0[ax, k] = 0.0
+        if not (math.isfinite(lo_off[ax]) and math.isfinite(hi_off[ax])):
+            bad_in = True
+            lo_off[ax] = _finite_or_jit(lo_off[ax], -1.0, 1e3)
+            hi_off[ax] = _finite_or_jit(hi_off[ax], 1.0, 1e3)
+    feasible = True
+    for ax in range(2):
+        for k in range(n):
+            c = 0.0
+            s = 0.0
+            u = 0.0
+            for j in range(3):
+                c += F[k, j] * x0[ax, j]
+                s += S[k, j] * x0[ax, j]
+                u += x0[ax, j] * KT[j, k]
+            c2[ax, k] = c
+            lo = lo_off[ax] - s
+            hi = hi_off[ax] - s
+            if lo > hi:  # an inverted box would be infeasible: collapse it to its middle
+                lo = hi = 0.5 * (lo + hi)
+            hl2[ax, k] = lo
+            hu2[ax, k] = hi
+            uu[ax, k] = u
+            if abs(u) > acc_bound:
+                feasible = False
+        for k in range(n):
+            gz = 0.0
+            for j in range(n):
+                gz += uu[ax, j] * M1T[j, k]
+            if gz < hl2[ax, k] or gz > hu2[ax, k]:
+                feasible = False
+    if bad_in:
+        return 2
+    return 0 if feasible else 1
+
+
+@njit(cache=True, nogil=True)
+def plan_reference(
+    k: int,
+    ground: float,
+    com_pos: np.ndarray,  # plan (n, 3)
+    com_vel: np.ndarray,
+    com_acc: np.ndarray,
+    foot_pos: np.ndarray,  # plan (n, 2, 3)
+    foot_vel: np.ndarray,
+    foot_acc: np.ndarray,
+    ramp: np.ndarray,  # plan contact ramp (n, 2)
+    r_com_pos: np.ndarray,  # out (3,)
+    r_com_vel: np.ndarray,
+    r_com_acc: np.ndarray,
+    r_foot_pos: np.ndarray,  # out (2, 3)
+    r_foot_vel: np.ndarray,
+    r_foot_acc: np.ndarray,
+    contact: np.ndarray,  # out (2,)
+) -> None:
+    """Copy plan sample ``k`` into the QP references; heights are lifted by ``ground`` [m]."""
+    for a in range(3):
+        r_com_pos[a] = com_pos[k, a]
+        r_com_vel[a] = com_vel[k, a]
+        r_com_acc[a] = com_acc[k, a]
+        for i in range(2):
+            r_foot_pos[i, a] = foot_pos[k, i, a]
+            r_foot_vel[i, a] = foot_vel[k, i, a]
+            r_foot_acc[i, a] = foot_acc[k, i, a]
+    r_com_pos[2] += ground
+    r_foot_pos[0, 2] += ground
+    r_foot_pos[1, 2] += ground
+    contact[0] = ramp[k, 0]
+    contact[1] = ramp[k, 1]
+
+
+@njit(cache=True, nogil=True)
+def cop_reference(
+    zmp_ref: np.ndarray,  # (2,) world xy
+    sole_pos: np.ndarray,  # (2, 3)
+    sole_rot: np.ndarray,  # (2, 3, 3)
+    box: np.ndarray,  # x_min, x_max, y_min, y_max in the sole frame [m]
+    cop: np.ndarray,  # out (2, 2)
+) -> None:
+    """The reference ZMP seen from each sole frame (z = 0 offset), clamped to ``box``."""
+    for i in range(2):
+        dx = zmp_ref[0] - sole_pos[i, 0]
+        dy = zmp_ref[1] - sole_pos[i, 1]
+        R = sole_rot[i]  # noqa: N806
+        cx = R[0, 0] * dx + R[1, 0] * dy
+        cy = R[0, 1] * dx + R[1, 1] * dy
+        cop[i, 0] = min(max(cx, box[0]), box[1])
+        cop[i, 1] = min(max(cy, box[2]), box[3])

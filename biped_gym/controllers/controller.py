@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from biped_gym import robot
+from biped_gym.controllers._kernels import cop_reference, plan_reference
 from biped_gym.controllers.dynamics import RobotDynamics
 from biped_gym.controllers.estimator import EstimatorConfig, StateEstimator
 from biped_gym.controllers.gait import GaitParams, WalkPlan, plan_walk
@@ -69,7 +70,15 @@ class WBCController:
         self.mpc: ZmpMpc | None = None
         self._zmp_ref_lag = np.zeros(2)
         self._contact = np.zeros(2)
-        self._rel = np.zeros(3)  # z stays 0
+        #: Desired-CoP box in the sole frame [m]: 2 cm inside the sole.
+        self._cop_box = np.array(
+            [
+                robot.SOLE_X_MIN + 0.02,
+                robot.SOLE_X_MAX - 0.02,
+                -robot.SOLE_Y_HALF + 0.02,
+                robot.SOLE_Y_HALF - 0.02,
+            ]
+        )
         self._early = np.zeros(2, dtype=bool)
         self._hold = np.zeros((2, 3))
         self._td_time = np.zeros(2)
@@ -186,16 +195,12 @@ class WBCController:
         t1 = time.perf_counter()
         t = float(obs["clock"][0])
         k = plan.index(t)
-        ref.com_pos[:] = plan.com_pos[k]
-        ref.com_pos[2] += self._ground
-        ref.com_vel[:] = plan.com_vel[k]
-        ref.com_acc[:] = plan.com_acc[k]
-        ref.foot_pos[:] = plan.foot_pos[k]
-        ref.foot_pos[:, 2] += self._ground
-        ref.foot_vel[:] = plan.foot_vel[k]
-        ref.foot_acc[:] = plan.foot_acc[k]
         contact = self._contact
-        contact[:] = self._contact_ramp[k]
+        plan_reference(
+            k, self._ground, plan.com_pos, plan.com_vel, plan.com_acc, plan.foot_pos,
+            plan.foot_vel, plan.foot_acc, self._contact_ramp, ref.com_pos, ref.com_vel,
+            ref.com_acc, ref.foot_pos, ref.foot_vel, ref.foot_acc, contact,
+        )  # fmt: skip
         fz = est.wrench[:, 2]
         for i in range(2):
             planned = plan.contact[k, i]
@@ -254,13 +259,7 @@ class WBCController:
             ref.com_acc[:2] += da
             self.diag["mpc_dx"][min(k, plan.n - 1)] = dx
         # Desired CoP per foot: the reference ZMP seen from each sole, clamped to the sole.
-        for i in range(2):
-            rel = self._rel
-            rel[0] = zr[0] - est.sole_pos[i, 0]
-            rel[1] = zr[1] - est.sole_pos[i, 1]
-            d = est.sole_rot[i].T @ rel
-            ref.cop[i, 0] = np.clip(d[0], robot.SOLE_X_MIN + 0.02, robot.SOLE_X_MAX - 0.02)
-            ref.cop[i, 1] = np.clip(d[1], -robot.SOLE_Y_HALF + 0.02, robot.SOLE_Y_HALF - 0.02)
+        cop_reference(zr, est.sole_pos, est.sole_rot, self._cop_box, ref.cop)
         t3 = time.perf_counter()
         tau, res = self.qp.solve(ref, est.q[-2:], est.v[-2:])
         t4 = time.perf_counter()

@@ -108,30 +108,23 @@ class RobotDynamics:
         np.multiply(self.damping, v, out=self.h)
         self.h += data.nle
         self.J_com[:] = data.Jcom
-        # Second pass with zero acceleration gives the drift terms J̇v.
-        pin.forwardKinematics(model, data, q, v, self._a0)
-        pin.centerOfMass(model, data, q, v, self._a0)
+        # computeAllTerms leaves data.a at the zero-q̈ (drift) accelerations, so the
+        # COM drift and the frames' classical accelerations below are the J̇v terms.
+        pin.centerOfMass(model, data, pin.KinematicLevel.ACCELERATION, False)
         self.com[:] = data.com[0]
         self.com_vel[:] = data.vcom[0]
         self.dJv_com[:] = data.acom[0]
         pin.updateFramePlacements(model, data)
         lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        local = pin.ReferenceFrame.LOCAL
         for i, fid in enumerate(self.sole_frames):
             oMf = data.oMf[fid]
             self.sole_pos[i] = oMf.translation
-            rot = self.sole_rot[i]
-            rot[:] = oMf.rotation
-            jac = self.J_sole[i]
-            jac[:] = pin.getFrameJacobian(model, data, fid, lwa)
-            acc = pin.getFrameClassicalAcceleration(model, data, fid, lwa)
-            self.dJv_sole[i, :3] = acc.linear
-            self.dJv_sole[i, 3:] = acc.angular
-            vel = pin.getFrameVelocity(model, data, fid, lwa)
-            self.sole_vel[i, :3] = vel.linear
-            self.sole_vel[i, 3:] = vel.angular
-            jl = self.J_sole_local[i]
-            np.matmul(rot.T, jac[:3], out=jl[:3])
-            np.matmul(rot.T, jac[3:], out=jl[3:])
+            self.sole_rot[i] = oMf.rotation
+            self.J_sole[i] = pin.getFrameJacobian(model, data, fid, lwa)
+            self.J_sole_local[i] = pin.getFrameJacobian(model, data, fid, local)
+            self.dJv_sole[i] = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector
+            self.sole_vel[i] = pin.getFrameVelocity(model, data, fid, lwa).vector
         self.base_rot[:] = data.oMi[1].rotation
         self.J_base_ang[:] = pin.getJointJacobian(model, data, 1, lwa)[3:]
         self.dJv_base_ang[:] = pin.getFrameClassicalAcceleration(

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from biped_gym.controllers._kernels import estimator_post, estimator_pre
 from biped_gym.controllers.dynamics import NV, RobotDynamics
 
 
@@ -73,6 +74,11 @@ class StateEstimator:
         self._zmp_acc = np.zeros(2)
         self._cop = np.zeros(3)
         self._vk = np.zeros(NV)
+        self._quat = np.zeros(4)
+        c = self.cfg
+        self._params = np.array(
+            [self._a_bv, c.contact_force_lo, c.contact_force_hi, c.dt, c.zmp_min_force]
+        )
 
     def _kinematics(self, quat_wxyz: np.ndarray, qj: np.ndarray, gyro: np.ndarray) -> None:
         """Sole positions/velocities relative to the base, with world-aligned axes."""
@@ -84,8 +90,12 @@ class StateEstimator:
         vk[:3] = 0.0
         vk[3:6] = gyro
         vk[6:] = self.joint_vel
+        self._fk()
+
+    def _fk(self) -> None:
+        """Forward kinematics at the base-at-origin state ``(_qk, _vk)``."""
         model, data = self._model, self._data
-        pin.forwardKinematics(model, data, qk, vk)
+        pin.forwardKinematics(model, data, self._qk, self._vk)
         lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         for i, fid in enumerate(self.dyn.sole_frames):
             oMf = pin.updateFramePlacement(model, data, fid)
@@ -117,7 +127,24 @@ class StateEstimator:
         self.update(obs)
 
     def update(self, obs: dict[str, np.ndarray]) -> None:
-        """Estimate the state for this tick; results in ``q``, ``v`` (Pinocchio) and attributes."""
+        """Estimate the state for this tick; results in ``q``, ``v`` (Pinocchio) and attributes.
+
+        Compiled; the same steps in plain NumPy are :meth:`update_reference`.
+        """
+        estimator_pre(
+            obs["imu_quat"], obs["joint_pos"], obs["joint_vel"], obs["imu_gyro"], self._a_jv,
+            self._quat, self.joint_vel, self._qk, self._vk,
+        )  # fmt: skip
+        self._fk()
+        estimator_post(
+            self._quat, obs["joint_pos"], obs["imu_gyro"], obs["ft_right"], obs["ft_left"],
+            self.joint_vel, self._r, self._u, self.sole_rot, self.base_rot, self._params,
+            self.wrench, self.contact, self.anchor, self.base_pos, self.base_vel,
+            self.sole_pos, self.q, self.v, self.zmp,
+        )  # fmt: skip
+
+    def update_reference(self, obs: dict[str, np.ndarray]) -> None:
+        """Plain NumPy version of :meth:`update` (the reference for tests)."""
         quat = obs["imu_quat"] / np.linalg.norm(obs["imu_quat"])
         a = self._a_jv
         self.joint_vel += a * (obs["joint_vel"] - self.joint_vel)

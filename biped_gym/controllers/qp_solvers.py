@@ -109,9 +109,12 @@ class PiqpSolver(QpSolver):
 
 
 class DaqpSolver(QpSolver):
-    """DAQP's dual active-set solver (dense).
+    """DAQP's dual active-set solver (dense), through a persistent ``daqp.Model``.
 
-    Bounds are passed as DAQP's simple bounds, equalities with ``sense = 5``.
+    Bounds are passed as DAQP's simple bounds, equalities with ``sense = 5``. The
+    workspace is allocated once (first call) and each tick only updates the numbers.
+    The constraint senses are passed on every update, which makes each solve a cold
+    start: the result never depends on earlier ticks or episodes.
     """
 
     name = "daqp"
@@ -128,6 +131,7 @@ class DaqpSolver(QpSolver):
         self._bl = np.zeros(n + m)
         self._sense = np.zeros(n + m, dtype=np.int32)
         self._sense[n : n + n_eq] = 5
+        self._model = None
 
     def solve(self, H, g, A, b, G, h_l, h_u, x_l, x_u) -> QpResult:
         t0 = time.perf_counter()
@@ -140,9 +144,32 @@ class DaqpSolver(QpSolver):
         self._bl[n : n + ne] = b
         self._bu[n + ne :] = h_u
         self._bl[n + ne :] = h_l
-        x, _fval, flag, info = self._daqp.solve(
-            H, g, self._C, self._bu, self._bl, self._sense, iter_limit=self._iter_limit
-        )
+        try:
+            if self._model is None:
+                model = self._daqp.Model()
+                flag = model.setup(H, g, self._C, self._bu, self._bl, self._sense)
+                flag = flag[0] if isinstance(flag, tuple) else flag
+                if flag < 0:
+                    raise RuntimeError(f"daqp setup exitflag {flag}")
+                model.settings = {"iter_limit": self._iter_limit}
+                self._model = model
+            else:
+                model = self._model
+                flag = model.update(
+                    H=H, f=g, A=self._C, bupper=self._bu, blower=self._bl, sense=self._sense
+                )
+                if flag < 0:
+                    raise RuntimeError(f"daqp update exitflag {flag}")
+            x, _fval, flag, info = model.solve()
+        except Exception as exc:  # noqa: BLE001 (never raise mid-episode)
+            self._model = None  # set up afresh next time
+            return QpResult(
+                x=np.full(n, np.nan),
+                ok=False,
+                status=f"exception: {exc!r}",
+                iterations=0,
+                solve_time_s=time.perf_counter() - t0,
+            )
         dt = time.perf_counter() - t0
         ok = flag == 1
         return QpResult(

@@ -51,6 +51,7 @@ import time
 
 import numpy as np
 
+from biped_gym.controllers._kernels import mpc_prepare
 from biped_gym.controllers.preview import solve_dare
 
 __all__ = ["ZmpMpc", "expm", "discretize", "error_model", "benchmark", "simulate_error_response"]
@@ -284,7 +285,6 @@ class ZmpMpc:
         ):
             arr.setflags(write=False)
         self._uu = np.zeros((2, n))  # unconstrained minimiser, per axis
-        self._gu = np.zeros((2, n))
         #: Ticks whose unconstrained minimiser was feasible (so no solver call was needed).
         self.n_unconstrained = 0
 
@@ -293,10 +293,8 @@ class ZmpMpc:
         self._c = np.zeros(nv)
         self._hl = np.zeros(nv)
         self._hu = np.zeros(nv)
-        self._tmp = np.zeros(n)
         self._lo_off = np.zeros(2)
         self._hi_off = np.zeros(2)
-        self._bad = np.zeros(nv, dtype=bool)
         self._xl = np.full(nv, -self.acc_bound)
         self._xu = np.full(nv, self.acc_bound)
         self._c2 = self._c.reshape(2, n)
@@ -361,6 +359,45 @@ class ZmpMpc:
         return self._dx.copy(), self._dxd.copy()
 
     # ------------------------------------------------------------------- step
+    def _prepare_reference(
+        self,
+        zmp_error: np.ndarray,
+        zmp_ref: np.ndarray,
+        zmp_lo: np.ndarray,
+        zmp_hi: np.ndarray,
+    ) -> tuple[int, dict[str, np.ndarray]]:
+        """Plain NumPy version of the compiled ``mpc_prepare`` (the reference for tests).
+
+        Returns the same flag (0 unconstrained optimum feasible, 1 solve, 2 non-finite
+        input) and copies of ``x0, lo_off, hi_off, c, h_l, h_u, U*``.
+        """
+        x0 = np.stack([zmp_error, self._dx, self._dxd], axis=1).astype(float)
+        lo_off = np.subtract(zmp_lo, zmp_ref)
+        hi_off = np.subtract(zmp_hi, zmp_ref)
+        ok_in = bool(np.isfinite(x0).all() and np.isfinite(lo_off).all())
+        ok_in = ok_in and bool(np.isfinite(hi_off).all())
+        if not ok_in:
+            np.nan_to_num(x0, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
+            np.nan_to_num(lo_off, copy=False, nan=-1.0, posinf=1e3, neginf=-1e3)
+            np.nan_to_num(hi_off, copy=False, nan=1.0, posinf=1e3, neginf=-1e3)
+        c = x0 @ self._F.T
+        sx = x0 @ self._S.T
+        hl = lo_off[:, None] - sx
+        hu = hi_off[:, None] - sx
+        bad = hl > hu
+        mid = 0.5 * (hl + hu)
+        hl[bad] = mid[bad]
+        hu[bad] = mid[bad]
+        uu = x0 @ self._KT
+        gu = uu @ self._M1T
+        feasible = bool(
+            np.abs(uu).max() <= self.acc_bound and (gu >= hl).all() and (gu <= hu).all()
+        )
+        flag = 2 if not ok_in else (0 if feasible else 1)
+        out = {"x0": x0, "lo_off": lo_off, "hi_off": hi_off, "c": c, "h_l": hl, "h_u": hu}
+        out["u_unconstrained"] = uu
+        return flag, out
+
     def step(
         self,
         zmp_error: np.ndarray,
@@ -388,44 +425,22 @@ class ZmpMpc:
         """
         n = self.horizon
         x0 = self._x0
-        x0[:, 0] = zmp_error
-        x0[:, 1] = self._dx
-        x0[:, 2] = self._dxd
-        ok_in = bool(np.isfinite(x0).all())
-        lo_off = np.subtract(zmp_lo, zmp_ref, out=self._lo_off)
-        hi_off = np.subtract(zmp_hi, zmp_ref, out=self._hi_off)
-        ok_in = ok_in and bool(np.isfinite(lo_off).all() and np.isfinite(hi_off).all())
-        if not ok_in:
-            np.nan_to_num(x0, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
-            np.nan_to_num(lo_off, copy=False, nan=-1.0, posinf=1e3, neginf=-1e3)
-            np.nan_to_num(hi_off, copy=False, nan=1.0, posinf=1e3, neginf=-1e3)
+        lo_off, hi_off = self._lo_off, self._hi_off
         t_start = time.perf_counter()
-        for ax in range(2):
-            np.dot(self._F, x0[ax], out=self._c2[ax])
-            np.dot(self._S, x0[ax], out=self._tmp)
-            np.subtract(lo_off[ax], self._tmp, out=self._hl2[ax])
-            np.subtract(hi_off[ax], self._tmp, out=self._hu2[ax])
-        # An inverted box (lo > hi) would be infeasible: collapse it to its middle.
-        bad = np.greater(self._hl, self._hu, out=self._bad)
-        if bad.any():
-            mid = 0.5 * (self._hl + self._hu)
-            self._hl[bad] = mid[bad]
-            self._hu[bad] = mid[bad]
+        # Condensed data (c, h_l, h_u) and the unconstrained minimiser U* = -K x0.
+        # When U* satisfies every constraint it is the QP's optimum (a convex QP whose
+        # unconstrained minimiser is feasible), so the solver runs only when a
+        # constraint would be active. (NumPy reference: ``_prepare_reference``.)
+        flag = mpc_prepare(
+            zmp_error, self._dx, self._dxd, zmp_ref, zmp_lo, zmp_hi, self._F, self._S,
+            self._KT, self._M1T, self.acc_bound, x0, lo_off, hi_off, self._c2, self._hl2,
+            self._hu2, self._uu,
+        )  # fmt: skip
+        ok_in = flag != 2
         solved = False
         status = "failed"
-        # Fast exact path: when the unconstrained minimiser U* = -K x0 satisfies every
-        # constraint it is the QP's optimum (a convex QP whose unconstrained minimiser
-        # is feasible), so the solver is called only when a constraint would be active.
-        uu, gu = self._uu, self._gu
-        np.dot(x0, self._KT, out=uu)
-        np.dot(uu, self._M1T, out=gu)
-        if (
-            ok_in
-            and np.abs(uu).max() <= self.acc_bound
-            and (gu >= self._hl2).all()
-            and (gu <= self._hu2).all()
-        ):
-            sol = uu
+        sol = self._uu
+        if flag == 0:
             solved = True
             status = _STATUS_OK
             self.last_iterations = 0

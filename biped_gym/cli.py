@@ -114,6 +114,9 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--seed", type=_nonneg_int, default=0)
     tr.add_argument("--out", default="models/residual_ppo.zip", help="output .zip")
     tr.add_argument("--resume", default=None, help="continue from this agent/checkpoint .zip")
+    tr.add_argument(
+        "--max-wall-s", type=float, default=None, help="stop and save after this wall time [s]"
+    )
     tr.add_argument("--no-tensorboard", action="store_true", help="no tensorboard logs")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -390,6 +393,7 @@ def run_train(
     n_envs: int | None = None,
     out: str | os.PathLike = "models/residual_ppo.zip",
     resume: str | os.PathLike | None = None,
+    max_wall_s: float | None = None,
     tensorboard: bool = True,
     progress: bool = True,
 ) -> Path:
@@ -405,6 +409,7 @@ def run_train(
         out: Output ``.zip``; ``<name>.vecnormalize.pkl``, ``<name>.residual.json``
             and ``<name>_run/`` (checkpoints, best model, eval log, tensorboard) beside it.
         resume: Continue from this ``.zip``.
+        max_wall_s: Stop (and save) after this wall time [s].
         tensorboard: Write tensorboard logs.
         progress: Show the progress bar.
 
@@ -422,6 +427,7 @@ def run_train(
         scenario=scenario,
         residual_scale=residual_scale,
         resume=resume,
+        max_wall_s=max_wall_s,
         tensorboard=tensorboard,
         progress=progress,
     )
@@ -512,6 +518,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 n_envs=args.n_envs,
                 out=args.out,
                 resume=args.resume,
+                max_wall_s=args.max_wall_s,
                 tensorboard=not args.no_tensorboard,
                 progress=not args.no_progress,
             )

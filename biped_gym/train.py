@@ -16,6 +16,7 @@ key, the env id ``BipedWBC-v0``, holding
 ``eval``            ``{scenario, n_episodes, freq}`` of the EvalCallback (held-out
                     scenario; ``freq`` in agent steps, all envs together; 0 = off)
 ``checkpoint_freq`` agent steps between checkpoints (0 = off)
+``max_wall_s``      stop training (and save) after this wall time [s] (0/absent = no limit)
 everything else     keyword arguments of the SB3 algorithm (``n_steps``, ``batch_size``,
                     ``learning_rate``, ``policy_kwargs`` ...); ``policy_kwargs.activation_fn``
                     may be ``tanh``/``relu``/``elu``
@@ -68,6 +69,7 @@ META_KEYS: tuple[str, ...] = (
     "wrapper_kwargs",
     "eval",
     "checkpoint_freq",
+    "max_wall_s",
 )
 ALGOS: tuple[str, ...] = ("ppo", "sac")
 VEC_ENVS: tuple[str, ...] = ("subproc", "dummy")
@@ -134,6 +136,10 @@ def load_rl_config(config: str | os.PathLike | Mapping[str, Any]) -> dict[str, A
             f"{src}: unknown eval keys {sorted(bad_eval)}; allowed: scenario, n_episodes, freq"
         )
     cfg["checkpoint_freq"] = int(cfg.get("checkpoint_freq", 0) or 0)
+    mw = cfg.get("max_wall_s", 0) or 0
+    if isinstance(mw, bool) or not isinstance(mw, (int, float)) or mw < 0:
+        raise ValueError(f"{src}: max_wall_s must be a number of seconds >= 0, got {mw!r}")
+    cfg["max_wall_s"] = float(mw)
     algo_cls = _algo_class(algo)
     allowed = set(inspect.signature(algo_cls.__init__).parameters) - {"self", "policy", "env"}
     unknown = sorted(k for k in cfg if k not in META_KEYS and k not in allowed)
@@ -272,6 +278,22 @@ def _callbacks(cfg: Mapping[str, Any], run_dir: Path, name: str, meta: dict, see
 
     n_envs = cfg["n_envs"]
     cbs: list = []
+    if cfg["max_wall_s"] > 0:
+        limit = float(cfg["max_wall_s"])
+
+        class _WallClock(BaseCallback):
+            """Stop ``learn`` once ``max_wall_s`` of wall time has passed."""
+
+            def _on_training_start(self) -> None:
+                self.t0 = time.perf_counter()
+
+            def _on_step(self) -> bool:
+                if time.perf_counter() - self.t0 > limit:
+                    print(f"max_wall_s = {limit:.0f} s reached at {self.num_timesteps} steps")
+                    return False
+                return True
+
+        cbs.append(_WallClock())
     if cfg["checkpoint_freq"] > 0:
         cbs.append(
             CheckpointCallback(
@@ -322,6 +344,7 @@ def train(
     scenario: Any = None,
     residual_scale: float | None = None,
     resume: str | os.PathLike | None = None,
+    max_wall_s: float | None = None,
     tensorboard: bool = True,
     progress: bool = True,
     verbose: int = 0,
@@ -339,6 +362,7 @@ def train(
         residual_scale: Override ``wrapper_kwargs.residual_scale``.
         resume: Continue from an agent/checkpoint ``.zip`` (its VecNormalize
             statistics are loaded when found beside it).
+        max_wall_s: Override ``max_wall_s``: stop (and save) after this wall time [s].
         tensorboard: Log to ``<out stem>_run/tb`` (needs the ``tensorboard`` package).
         progress: SB3's progress bar (needs ``tqdm`` and ``rich``).
         verbose: SB3 verbosity.
@@ -366,6 +390,10 @@ def train(
         cfg["env_kwargs"]["scenario"] = scenario
     if residual_scale is not None:
         cfg["wrapper_kwargs"]["residual_scale"] = residual_scale
+    if max_wall_s is not None:
+        if isinstance(max_wall_s, bool) or not max_wall_s >= 0:
+            raise ValueError(f"max_wall_s: must be a number of seconds >= 0, got {max_wall_s!r}")
+        cfg["max_wall_s"] = float(max_wall_s)
     if isinstance(seed, bool) or int(seed) != seed or seed < 0:
         raise ValueError(f"seed: must be an integer >= 0, got {seed!r}")
     total = cfg["n_timesteps"]

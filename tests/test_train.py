@@ -77,6 +77,8 @@ def test_bad_configs_are_clear_errors(tmp_path):
         load_rl_config({"BipedWBC-v0": {"algo": "dqn"}})
     with pytest.raises(ValueError, match="vec_env"):
         load_rl_config({"BipedWBC-v0": {"vec_env": "ray"}})
+    with pytest.raises(ValueError, match="max_wall_s"):
+        load_rl_config({"BipedWBC-v0": {"max_wall_s": -1}})
     with pytest.raises(ValueError, match="resume"):
         train(tiny_config("ppo"), out=tmp_path / "a.zip", resume=tmp_path / "none.zip")
 

@@ -1,30 +1,36 @@
 # RL-Zoo-style hyperparameters: residual PPO on top of WBCPolicy (biped_gym.wrappers.ResidualWBC).
 # Top-level key = env id; keys that are not ResidualWBC/training settings go to PPO(...).
-# `biped-gym train --config configs/rl/ppo_residual.yaml [--timesteps N]` (N overrides n_timesteps).
+# `biped-gym train --config ppo_residual [--timesteps N]` (N overrides n_timesteps).
+# This is the config of the committed models/residual_ppo_push.zip (see README "Residual RL").
 BipedWBC-v0:
   algo: ppo
   policy: MlpPolicy
-  n_timesteps: 150000          # agent steps (each = `decimation` control ticks)
+  n_timesteps: 500000          # agent steps (each = `decimation` control ticks)
+  max_wall_s: 0                # 0 = no wall-time limit (the committed run used --max-wall-s)
   n_envs: 2
   vec_env: subproc             # subproc | dummy
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, gamma: 0.99}
   env_kwargs: {scenario: push_train}
   wrapper_kwargs: {base_policy: wbc, decimation: 20, residual_scale: 0.2, include_base_action: true}
-  eval: {scenario: push_eval, n_episodes: 6, freq: 10000}
-  checkpoint_freq: 10000       # agent steps between checkpoints (all envs together)
+  eval: {scenario: push_eval, n_episodes: 8, freq: 40000}
+  checkpoint_freq: 20000       # agent steps between checkpoints (all envs together)
   # PPO
-  n_steps: 512                 # per env: 2 x 512 = 1024 agent steps (~20 s of simulated time) per update
-  batch_size: 128
+  n_steps: 1024                # per env: 2 x 1024 agent steps (41 s of simulated time) per update
+  batch_size: 256
   n_epochs: 10
   learning_rate: 3.0e-4
-  gamma: 0.99
+  gamma: 0.99                  # at 50 Hz: a 2 s horizon
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
+  target_kl: 0.03
   policy_kwargs:
-    log_std_init: -1.0         # exploration std 0.37 of the residual (x residual_scale)
+    # Exploration std exp(-3) = 0.05 of the residual, i.e. 1 % of each torque limit at
+    # residual_scale 0.2: measured here, WBCPolicy already falls on the flat walk with
+    # 2.7 % (std 0.135 x 0.2) held 20 ms, in 8 of 8 episodes.
+    log_std_init: -3.0
     ortho_init: true
     activation_fn: tanh
     net_arch: {pi: [128, 128], vf: [128, 128]}

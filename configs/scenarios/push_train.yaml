@@ -1,16 +1,17 @@
 # Residual-RL training distribution (configs/rl/*.yaml): the paper's walk (10 steps, 1.44 km/h,
 # 0.5 s steps) with one 0.1 s push on the waist, drawn at each reset. The forward component spans
-# 150-450 N, around and above the paper's 400 N; WBCPolicy alone survives 150 N forward and falls
-# at 200 N and above (measured, seed 0). Lateral/vertical parts as in the paper's push (20 / 300 N)
+# 150-400 N, up to the paper's 400 N. WBCPolicy alone (forward-only push, seed 0) survives
+# 180 N and falls at 200 N at t = 1.4 s and 1.9 s, survives 200 N at t = 1.65 s, and falls at
+# 250 N, 300 N and the paper's 400/-20/300 N at t = 1.4 s. Lateral/vertical parts as in the paper's push (20 / 300 N)
 # scaled and randomized; the push time spans two gait cycles so every support phase is hit.
 # The episode is truncated 1.1 s after the latest push (falls come within ~0.5 s of a push).
-description: Paper walk with a random 150-450 N forward push (0.1 s) on the waist at t = 1.2-2.4 s; 3.5 s episodes.
+description: Paper walk with a random 150-400 N forward push (0.1 s) on the waist at t = 1.2-2.4 s; 3.5 s episodes.
 duration_s: 3.5
 command: {speed_kmh: 1.44, step_period_s: 0.5, double_support_ratio: 0.05, n_steps: 10}
 push:
   - t_s: {uniform: [1.2, 2.4]}
     duration_s: 0.1
-    force_n: [{uniform: [150.0, 450.0]}, {uniform: [-30.0, 30.0]}, {uniform: [0.0, 300.0]}]
+    force_n: [{uniform: [150.0, 400.0]}, {uniform: [-30.0, 30.0]}, {uniform: [0.0, 300.0]}]
     body: waist
 terrain: {kind: flat}
 friction: 0.7

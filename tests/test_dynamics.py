@@ -85,6 +85,19 @@ def test_dynamics_agree_with_mujoco(models):
             worst["dJv"] = max(
                 worst.get("dJv", 0), np.abs(djv_pin_expected - dyn.dJv_sole[i]).max()
             )
+            # sole-frame Jacobian and sole velocity against MuJoCo's site frame
+            srot = d.site_xmat[sid].reshape(3, 3)
+            jl = np.vstack([srot.T @ jp, srot.T @ jr]) @ T
+            worst["J_local"] = max(worst.get("J_local", 0), np.abs(jl - dyn.J_sole_local[i]).max())
+            worst["sole_vel"] = max(
+                worst.get("sole_vel", 0), np.abs(np.vstack([jp, jr]) @ qvel - dyn.sole_vel[i]).max()
+            )
+        # base angular Jacobian (world axes) and its zero drift
+        jbp = np.zeros((3, m.nv))
+        jbr = np.zeros((3, m.nv))
+        mujoco.mj_jacBody(m, d, jbp, jbr, 1)
+        worst["J_base"] = max(worst.get("J_base", 0), np.abs(jbr @ T - dyn.J_base_ang).max())
+        worst["dJv_base"] = max(worst.get("dJv_base", 0), np.abs(dyn.dJv_base_ang).max())
         jc = np.zeros((3, m.nv))
         mujoco.mj_jacSubtreeCom(m, d, jc, 1)
         worst["Jcom"] = max(worst.get("Jcom", 0), np.abs(jc @ T - dyn.J_com).max())

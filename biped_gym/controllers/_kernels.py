@@ -575,3 +575,125 @@ def cop_reference(
         cy = R[0, 1] * dx + R[1, 1] * dy
         cop[i, 0] = min(max(cx, box[0]), box[1])
         cop[i, 1] = min(max(cy, box[2]), box[3])
+
+
+#: Columns of the controller's packed per-tick float diagnostics (see ``finish_tick``).
+DIAG_COLUMNS = {
+    "t": (0, 1),
+    "qp_time_s": (1, 2),
+    "com_ref": (2, 5),
+    "com_est": (5, 8),
+    "zmp_ref": (8, 10),
+    "zmp_meas": (10, 12),
+    "contact": (12, 14),
+    "mpc_dx": (14, 16),
+    "tick_time_s": (16, 21),
+}
+DIAG_WIDTH = 21
+
+
+@njit(cache=True, nogil=True)
+def finish_tick(
+    j: int,
+    tau: np.ndarray,  # (12,) [N*m]
+    tau_max: np.ndarray,  # (12,)
+    action: np.ndarray,  # out (12,) float32 normalised torques
+    stamps: np.ndarray,  # (5,) perf_counter at t0..t4 [s]
+    solve_s: float,  # QP solve time [s]
+    timing_sum: np.ndarray,  # in/out (5,) per-stage sums [s]
+    diag: np.ndarray,  # out (n, DIAG_WIDTH) packed per-tick diagnostics
+    t: float,
+    com_ref: np.ndarray,
+    com_est: np.ndarray,
+    zmp_ref: np.ndarray,
+    zmp_meas: np.ndarray,
+    contact: np.ndarray,
+) -> None:
+    """Normalise and clip the torques, accumulate stage times, write diagnostics row ``j``."""
+    for r in range(NA):
+        action[r] = min(max(tau[r] / tau_max[r], -1.0), 1.0)
+    row = diag[j]
+    row[16] = stamps[1] - stamps[0]  # estimation
+    row[17] = stamps[2] - stamps[1]  # planner
+    row[18] = stamps[3] - stamps[2]  # mpc
+    row[19] = (stamps[4] - stamps[3]) - solve_s  # qp build
+    row[20] = solve_s
+    for s in range(5):
+        timing_sum[s] += row[16 + s]
+    row[0] = t
+    row[1] = solve_s
+    for a in range(3):
+        row[2 + a] = com_ref[a]
+        row[5 + a] = com_est[a]
+    for a in range(2):
+        row[8 + a] = zmp_ref[a]
+        row[10 + a] = zmp_meas[a]
+        row[12 + a] = contact[a]
+
+
+@njit(cache=True, nogil=True)
+def mpc_apply(
+    sol: np.ndarray,  # (2, n) input sequence, or ignored when not use_sol
+    use_sol: bool,
+    last_solution: np.ndarray,  # out (2, n)
+    u: np.ndarray,  # in/out (2,) applied input [m/s^2] (given when not use_sol)
+    dx: np.ndarray,  # in/out (2,) CoM position offset [m]
+    dxd: np.ndarray,  # in/out (2,) CoM velocity offset [m/s]
+    dt: float,
+    out_dx: np.ndarray,  # out (2,)
+    out_dxd: np.ndarray,
+    out_u: np.ndarray,
+) -> None:
+    """Store the solution, output this tick's offsets and integrate them over ``dt``."""
+    n = last_solution.shape[1]
+    for ax in range(2):
+        if use_sol:
+            for k in range(n):
+                last_solution[ax, k] = sol[ax, k]
+            u[ax] = sol[ax, 0]
+        else:
+            for k in range(n):
+                last_solution[ax, k] = u[ax]
+        out_dx[ax] = dx[ax]
+        out_dxd[ax] = dxd[ax]
+        out_u[ax] = u[ax]
+        dx[ax] += dxd[ax] * dt + 0.5 * dt * dt * u[ax]
+        dxd[ax] += dt * u[ax]
+
+
+@njit(cache=True, nogil=True)
+def frame_terms(
+    J_sole: np.ndarray,  # noqa: N803 (2, 6, 18) LOCAL_WORLD_ALIGNED
+    sole_rot: np.ndarray,  # (2, 3, 3)
+    base_rot: np.ndarray,  # (3, 3)
+    v: np.ndarray,  # (18,)
+    J_local: np.ndarray,  # noqa: N803 out (2, 6, 18) sole-frame Jacobians
+    sole_vel: np.ndarray,  # out (2, 6)
+    J_base: np.ndarray,  # noqa: N803 out (3, 18) base angular Jacobian, world axes
+) -> None:
+    """Sole-frame Jacobians (R^T J), sole velocities (J v) and the base angular Jacobian.
+
+    The free flyer's angular velocity ``v[3:6]`` is in the base frame, so the world-axes
+    angular Jacobian of the base is ``[0, R_base, 0]``.
+    """
+    for i in range(2):
+        R = sole_rot[i]  # noqa: N806
+        for blk in range(2):
+            o = 3 * blk
+            for a in range(3):
+                for c in range(NV):
+                    J_local[i, o + a, c] = (
+                        R[0, a] * J_sole[i, o, c]
+                        + R[1, a] * J_sole[i, o + 1, c]
+                        + R[2, a] * J_sole[i, o + 2, c]
+                    )
+        for r in range(6):
+            s = 0.0
+            for c in range(NV):
+                s += J_sole[i, r, c] * v[c]
+            sole_vel[i, r] = s
+    for a in range(3):
+        for c in range(NV):
+            J_base[a, c] = 0.0
+        for b in range(3):
+            J_base[a, 3 + b] = base_rot[a, b]

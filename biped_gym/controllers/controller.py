@@ -15,7 +15,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from biped_gym import robot
-from biped_gym.controllers._kernels import cop_reference, plan_reference
+from biped_gym.controllers._kernels import (
+    DIAG_COLUMNS,
+    DIAG_WIDTH,
+    cop_reference,
+    finish_tick,
+    plan_reference,
+)
 from biped_gym.controllers.dynamics import RobotDynamics
 from biped_gym.controllers.estimator import EstimatorConfig, StateEstimator
 from biped_gym.controllers.gait import GaitParams, WalkPlan, plan_walk
@@ -87,8 +93,14 @@ class WBCController:
         self.n_ticks = 0
         self.n_qp_failures = 0
         self.n_mpc_failures = 0
-        self.timing = {k: 0.0 for k in TIMING_KEYS}
+        self._timing_sum = np.zeros(len(TIMING_KEYS))
+        self._stamps = np.zeros(5)
         self.diag: dict[str, np.ndarray] = {}
+
+    @property
+    def timing(self) -> dict[str, float]:
+        """Summed wall time [s] of each stage since the episode began (keys TIMING_KEYS)."""
+        return {k: float(v) for k, v in zip(TIMING_KEYS, self._timing_sum, strict=True)}
 
     # ------------------------------------------------------------------ reset
     def reset(self, obs: dict[str, np.ndarray]) -> None:
@@ -144,22 +156,17 @@ class WBCController:
         self.n_ticks = 0
         self.n_qp_failures = 0
         self.n_mpc_failures = 0
-        self.timing = {k: 0.0 for k in TIMING_KEYS}
+        self._timing_sum[:] = 0.0
         n = self.plan.n
+        # Float diagnostics share one packed (n, DIAG_WIDTH) array written by a kernel;
+        # the dict holds views of its columns.
+        self._diag_f = np.zeros((n, DIAG_WIDTH))
         self.diag = {
-            "t": np.zeros(n),
-            "qp_ok": np.zeros(n, dtype=bool),
-            "qp_iter": np.zeros(n, dtype=np.int32),
-            "qp_time_s": np.zeros(n),
-            "com_ref": np.zeros((n, 3)),
-            "com_est": np.zeros((n, 3)),
-            "zmp_ref": np.zeros((n, 2)),
-            "zmp_meas": np.zeros((n, 2)),
-            "mpc_dx": np.zeros((n, 2)),
-            "contact": np.zeros((n, 2)),
-            #: per-tick wall time [s] of each stage, columns in TIMING_KEYS order
-            "tick_time_s": np.zeros((n, len(TIMING_KEYS))),
+            name: self._diag_f[:, a] if b - a == 1 else self._diag_f[:, a:b]
+            for name, (a, b) in DIAG_COLUMNS.items()
         }
+        self.diag["qp_ok"] = np.zeros(n, dtype=bool)
+        self.diag["qp_iter"] = np.zeros(n, dtype=np.int32)
 
     def _ramps(self, contact: np.ndarray) -> np.ndarray:
         """Contact ramp in [0, 1] per foot.
@@ -189,10 +196,11 @@ class WBCController:
         """One control tick: returns normalised torques (12,) in [-1, 1]."""
         cfg, plan, ref, est = self.cfg, self.plan, self.ref, self.est
         assert plan is not None
-        t0 = time.perf_counter()
+        st = self._stamps
+        st[0] = time.perf_counter()
         est.update(obs)
         self.dyn.update(est.q, est.v)
-        t1 = time.perf_counter()
+        st[1] = time.perf_counter()
         t = float(obs["clock"][0])
         k = plan.index(t)
         contact = self._contact
@@ -243,8 +251,8 @@ class WBCController:
                 continue
             self._late_start[i] = np.nan
         ref.contact[:] = contact
-        ref.force_z[:] = plan.force_ref_z[k] * contact
-        t2 = time.perf_counter()
+        np.multiply(plan.force_ref_z[k], contact, out=ref.force_z)
+        st[2] = time.perf_counter()
         # ZMP MPC: measured (lagged) ZMP against the reference passed through the same lag.
         zr = plan.zmp_ref[k]
         a = cfg.dt / (cfg.dt + cfg.sensor_lag_s) if cfg.sensor_lag_s > 0 else 1.0
@@ -260,35 +268,18 @@ class WBCController:
             self.diag["mpc_dx"][min(k, plan.n - 1)] = dx
         # Desired CoP per foot: the reference ZMP seen from each sole, clamped to the sole.
         cop_reference(zr, est.sole_pos, est.sole_rot, self._cop_box, ref.cop)
-        t3 = time.perf_counter()
+        st[3] = time.perf_counter()
         tau, res = self.qp.solve(ref, est.q[-2:], est.v[-2:])
-        t4 = time.perf_counter()
+        st = self._stamps
+        st[4] = time.perf_counter()
         if not res.ok:
             self.n_qp_failures += 1
-        np.divide(tau, self.tau_max, out=self.action, casting="unsafe")
-        np.clip(self.action, -1.0, 1.0, out=self.action)
-        tm = self.timing
-        dg = self.diag
         j = min(k, plan.n - 1)
-        tt = dg["tick_time_s"][j]
-        tt[0] = t1 - t0
-        tt[1] = t2 - t1
-        tt[2] = t3 - t2
-        tt[3] = (t4 - t3) - res.solve_time_s
-        tt[4] = res.solve_time_s
-        tm["estimation"] += tt[0]
-        tm["planner"] += tt[1]
-        tm["mpc"] += tt[2]
-        tm["qp_build"] += tt[3]
-        tm["qp_solve"] += tt[4]
-        dg["t"][j] = t
-        dg["qp_ok"][j] = res.ok
-        dg["qp_iter"][j] = res.iterations
-        dg["qp_time_s"][j] = res.solve_time_s
-        dg["com_ref"][j] = ref.com_pos
-        dg["com_est"][j] = self.dyn.com
-        dg["zmp_ref"][j] = zr
-        dg["zmp_meas"][j] = est.zmp
-        dg["contact"][j] = contact
+        finish_tick(
+            j, tau, self.tau_max, self.action, st, res.solve_time_s, self._timing_sum,
+            self._diag_f, t, ref.com_pos, self.dyn.com, zr, est.zmp, contact,
+        )  # fmt: skip
+        self.diag["qp_ok"][j] = res.ok
+        self.diag["qp_iter"][j] = res.iterations
         self.n_ticks += 1
         return self.action

@@ -21,7 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from biped_gym import robot
-from biped_gym.controllers._kernels import symmetrize_upper
+from biped_gym.controllers._kernels import frame_terms, symmetrize_upper
 
 NQ = 19
 NV = 18
@@ -61,7 +61,8 @@ class RobotDynamics:
     * ``J_sole`` (2, 6, 18) LOCAL_WORLD_ALIGNED Jacobians (linear; angular),
     * ``dJv_sole`` (2, 6) classical acceleration drift J̇v [m/s^2, rad/s^2],
     * ``J_sole_local`` (2, 6, 18) Jacobians in the sole frame (for wrench mapping),
-    * ``base_rot`` (3, 3), ``J_base_ang`` (3, 18), ``dJv_base_ang`` (3,).
+    * ``base_rot`` (3, 3), ``J_base_ang`` (3, 18), ``dJv_base_ang`` (3,) (always 0: a free
+      flyer has no angular drift).
     """
 
     def __init__(self, model_path: str | None = None) -> None:
@@ -116,20 +117,19 @@ class RobotDynamics:
         self.dJv_com[:] = data.acom[0]
         pin.updateFramePlacements(model, data)
         lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        local = pin.ReferenceFrame.LOCAL
         for i, fid in enumerate(self.sole_frames):
             oMf = data.oMf[fid]
             self.sole_pos[i] = oMf.translation
             self.sole_rot[i] = oMf.rotation
             self.J_sole[i] = pin.getFrameJacobian(model, data, fid, lwa)
-            self.J_sole_local[i] = pin.getFrameJacobian(model, data, fid, local)
             self.dJv_sole[i] = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector
-            self.sole_vel[i] = pin.getFrameVelocity(model, data, fid, lwa).vector
         self.base_rot[:] = data.oMi[1].rotation
-        self.J_base_ang[:] = pin.getJointJacobian(model, data, 1, lwa)[3:]
-        self.dJv_base_ang[:] = pin.getFrameClassicalAcceleration(
-            model, data, self.base_frame, lwa
-        ).angular
+        # R^T J per sole, sole velocities J v, and the base's angular Jacobian [0, R, 0];
+        # the base's angular drift is zero (a free flyer has no bias acceleration).
+        frame_terms(
+            self.J_sole, self.sole_rot, self.base_rot, v, self.J_sole_local, self.sole_vel,
+            self.J_base_ang,
+        )  # fmt: skip
 
     def forward_kinematics_soles(
         self, q: np.ndarray, v: np.ndarray

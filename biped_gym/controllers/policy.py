@@ -8,7 +8,9 @@ from typing import Any
 import numpy as np
 
 from biped_gym.controllers.controller import ControllerConfig, WBCController
-from biped_gym.envs.observation import OBS_DIM, split_obs
+from biped_gym.envs.observation import OBS_DIM, obs_slices, split_obs
+
+_CLOCK_T = obs_slices()["clock"].start  #: index of the gait clock t [s] in the observation
 
 
 class WBCPolicy:
@@ -39,10 +41,15 @@ class WBCPolicy:
             config = ControllerConfig(**config)
         self.config = config or ControllerConfig()
         self.controllers: list[WBCController] = []
+        self._buffers: list[tuple[np.ndarray, dict[str, np.ndarray]]] = []
 
     def _controller(self, i: int) -> WBCController:
         while len(self.controllers) <= i:
             self.controllers.append(WBCController(copy.deepcopy(self.config)))
+            # Per-index observation buffer and named views of it, made once: each tick
+            # copies the observation in instead of slicing it anew.
+            buf = np.zeros(OBS_DIM)
+            self._buffers.append((buf, split_obs(buf)))
         return self.controllers[i]
 
     def reset(self) -> None:
@@ -82,8 +89,9 @@ class WBCPolicy:
         out = np.zeros((n, 12), dtype=np.float32)
         for i in range(n):
             ctrl = self._controller(i)
-            parts = split_obs(batch[i])
-            if ctrl.plan is None or starts[i] or parts["clock"][0] <= 0.0:
+            buf, parts = self._buffers[i]
+            buf[:] = batch[i]
+            if ctrl.plan is None or starts[i] or buf[_CLOCK_T] <= 0.0:
                 ctrl.reset(parts)
             out[i] = ctrl.step(parts)
         return (out[0] if single else out), state

@@ -51,7 +51,7 @@ import time
 
 import numpy as np
 
-from biped_gym.controllers._kernels import mpc_prepare
+from biped_gym.controllers._kernels import mpc_apply, mpc_prepare
 from biped_gym.controllers.preview import solve_dare
 
 __all__ = ["ZmpMpc", "expm", "discretize", "error_model", "benchmark", "simulate_error_response"]
@@ -476,10 +476,11 @@ class ZmpMpc:
             status = f"exception: {exc!r}"
         self.last_solve_time_s = time.perf_counter() - t_start
 
-        if solved and ok_in:
-            self.last_solution[:] = np.reshape(sol, (2, n))
-            self._u[:] = self.last_solution[:, 0]
+        use_sol = solved and ok_in
+        if use_sol:
             self.last_status = _STATUS_OK
+            if sol is not self._uu:
+                sol = np.reshape(sol, (2, n))
         else:
             self.n_failures += 1
             self.last_status = status if not solved else "non-finite input"
@@ -494,15 +495,14 @@ class ZmpMpc:
                     u = min(max(u, u_lo), u_hi)
                 u = min(max(u, -self.acc_bound), self.acc_bound)
                 self._u[ax] = u
-            self.last_solution[:] = self._u[:, None]
-
+            sol = self._uu
         out_dx, out_dxd, out_u = self._out
-        out_dx[:] = self._dx
-        out_dxd[:] = self._dxd
-        out_u[:] = self._u
-        # Integrate the offsets over one tick with the applied (constant) input.
-        self._dx += self._dxd * self.dt + 0.5 * self.dt * self.dt * self._u
-        self._dxd += self.dt * self._u
+        # Store the solution, output the offsets, integrate them over one tick with the
+        # applied (constant) input.
+        mpc_apply(
+            sol, use_sol, self.last_solution, self._u, self._dx, self._dxd, self.dt,
+            out_dx, out_dxd, out_u,
+        )  # fmt: skip
         return out_dx, out_dxd, out_u
 
 

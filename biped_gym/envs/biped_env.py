@@ -16,11 +16,10 @@ from gymnasium import spaces
 from biped_gym import robot
 from biped_gym.envs import terrain as terrain_mod
 from biped_gym.envs.metrics import (
+    FZ_MIN_N,
+    _hull_margin,
     convex_hull,
-    cop_in_sole,
-    rpy_from_matrix,
-    support_margin,
-    zmp_world,
+    zmp_from_world_wrenches,
 )
 from biped_gym.envs.observation import OBS_DIM, obs_slice
 from biped_gym.envs.scenario import Scenario, ScenarioInstance, load_scenario
@@ -50,6 +49,15 @@ _WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQACC,
     mujoco.mjtWarning.mjWARN_BADQPOS,
     mujoco.mjtWarning.mjWARN_BADQVEL,
+)
+#: Attributes made by ``BipedWBCEnv._bind_views`` (views; never pickled).
+_VIEW_ATTRS: tuple[str, ...] = (
+    "_v",
+    "_raw_head",
+    "_sole_rot",
+    "_raw_ft",
+    "_zmp_out_meas",
+    "_zmp_out_true",
 )
 #: Time constant [s] of the low-pass on the forward CoM speed used for ``peak_speed_mps``.
 PEAK_SPEED_FILTER_S: float = 0.05
@@ -344,6 +352,64 @@ class BipedWBCEnv(gym.Env):
         self._raw = np.zeros(OBS_DIM)
         self._obs = np.zeros(OBS_DIM)
         self._ctrl = np.zeros(m.nu)
+        # per-step lookups as plain Python lists (cheaper to index than numpy arrays)
+        self._act_identity = bool(np.array_equal(self._act_to_joint, np.arange(m.nu)))
+        dof = self._joint_dof
+        self._joint_dof_slice = (
+            slice(int(dof[0]), int(dof[0]) + dof.size)
+            if np.array_equal(dof, np.arange(dof[0], dof[0] + dof.size))
+            else None
+        )
+        self._geom_is_terrain_l: list[bool] = self._geom_is_terrain.tolist()
+        self._geom_sphere_l: list[int] = self._geom_sphere.tolist()
+        self._geom_nonfoot_l: list[bool] = self._geom_nonfoot.tolist()
+        self._geom_body_l: list[int] = m.geom_bodyid.tolist()
+        self._sphere_geoms_arr = np.array(self._sphere_geoms, dtype=np.intp)
+        # ZMP: R @ f and R @ m of both soles in one broadcast matmul, measured and true
+        s_r, s_l = self._sole_sites
+        self._soles_adjacent = s_l == s_r + 1
+        self._sole_idx = np.array([s_r, s_l], dtype=np.intp)
+        self._sole_rot_buf = np.zeros((2, 9))
+        self._zmp_out = np.zeros((2, 2, 2, 3))  # [measured/true, right/left, force/moment, xyz]
+        self._sphere_pos = np.zeros((8, 3))
+        self._sq = np.zeros(robot.N_JOINTS)
+        self._vabs = np.zeros(m.nv)
+        self._pw = np.zeros(robot.N_JOINTS)
+        self._bind_views()
+
+    def _bind_views(self) -> None:
+        """Cache numpy views into ``self.data`` and the buffers (rebuilt on unpickling)."""
+        d = self.data
+        self._raw_head = self._raw[:_N_RAW]
+        s_r = self._sole_sites[0]
+        # sole rotations (2, 1, 3, 3), broadcast over (force, moment)
+        self._sole_rot = (
+            d.site_xmat[s_r : s_r + 2] if self._soles_adjacent else self._sole_rot_buf
+        ).reshape(2, 1, 3, 3)
+        self._raw_ft = self._raw[_FT_R.start : _FT_L.stop].reshape(2, 2, 3, 1)
+        self._zmp_out_meas = self._zmp_out[0].reshape(2, 2, 3, 1)
+        self._zmp_out_true = self._zmp_out[1].reshape(2, 2, 3, 1)
+        self._v: dict[str, np.ndarray | None] = {
+            "qpos": d.qpos,
+            "qvel": d.qvel,
+            "ctrl": d.ctrl,
+            "sensordata": d.sensordata,
+            "warning": d.warning.number,
+            "xpos": d.xpos,
+            "xmat": d.xmat,
+            "waist_xpos": d.xpos[self._waist],
+            "waist_xmat": d.xmat[self._waist],
+            "com": d.subtree_com[self._waist],
+            "com_vel": d.subtree_linvel[self._waist],
+            "site_xpos": d.site_xpos,
+            "site_xmat": d.site_xmat,
+            "sole_xpos_r": d.site_xpos[self._sole_sites[0]],
+            "sole_xpos_l": d.site_xpos[self._sole_sites[1]],
+            "geom_xpos": d.geom_xpos,
+            "joint_qvel": (
+                d.qvel[self._joint_dof_slice] if self._joint_dof_slice is not None else None
+            ),
+        }
 
     def _in_subtree(self, body: int, root: int) -> bool:
         while body > 0:
@@ -426,8 +492,16 @@ class BipedWBCEnv(gym.Env):
 
         self._sim_step = 0
         self._n_sim_steps = max(1, int(round(inst.duration_s / ts)))
-        self._warn_idx = np.array([int(w) for w in _WARNINGS], dtype=np.intp)
-        self._warn0 = d.warning.number[self._warn_idx].copy()
+        self._warn_idx_l = [int(w) for w in _WARNINGS]
+        warn = d.warning.number.tolist()
+        self._warn0_l = [warn[i] for i in self._warn_idx_l]
+        c = inst.command
+        self._step_period = c.step_period_s
+        self._command_obs = np.array(
+            (c.speed_mps, c.step_period_s, c.double_support_ratio, float(c.n_steps))
+        )
+        self._speed_at = c.speed_at
+        self._height_at = self._terrain.height_at
         self._sensors = SensorModel(inst.sensors, self.dt)
         self._read_raw()
         self._sensors.reset(self._raw)
@@ -437,7 +511,7 @@ class BipedWBCEnv(gym.Env):
         if self.record_trace:
             self.trace = {k: [] for k in _TRACE_KEYS}
         obs = self._observe()
-        info = self._step_info(obs, np.zeros(robot.N_JOINTS), {}, reset=True)
+        info, _ = self._step_info(obs, np.zeros(robot.N_JOINTS), {}, reset=True)
         if self.render_mode == "human":
             self.render()
         return obs, info
@@ -462,29 +536,39 @@ class BipedWBCEnv(gym.Env):
         Raises:
             ValueError: The action has the wrong shape or a non-finite entry.
         """
-        a = np.asarray(action, dtype=np.float64)
+        a = np.array(action, dtype=np.float64)  # a copy: clipped in place below
         if a.shape != (robot.N_JOINTS,):
             a = a.reshape(-1)
             if a.shape != (robot.N_JOINTS,):
                 raise ValueError(
                     f"action: expected shape ({robot.N_JOINTS},), got {np.shape(action)}"
                 )
-        if not np.all(np.isfinite(a)):
+        # a finite sum means every entry is finite; otherwise look closer
+        if not math.isfinite(float(np.add.reduce(a))) and not np.all(np.isfinite(a)):
             bad = np.flatnonzero(~np.isfinite(a)).tolist()
             raise ValueError(f"action: non-finite entries at indices {bad}; actions must be finite")
         if not self._episode_started:
             raise RuntimeError("call reset() before step()")
-        a = np.clip(a, -1.0, 1.0)
+        np.minimum(a, 1.0, out=a)  # == np.clip(a, -1, 1) for finite a
+        np.maximum(a, -1.0, out=a)
         m, d = self.model, self.data
-        np.multiply(a[self._act_to_joint], self._ctrl_scale, out=self._ctrl)
-        d.ctrl[:] = self._ctrl
+        v = self._v
+        if self._act_identity:
+            np.multiply(a, self._ctrl_scale, out=v["ctrl"])
+        else:
+            np.multiply(a[self._act_to_joint], self._ctrl_scale, out=self._ctrl)
+            v["ctrl"][:] = self._ctrl
 
         unstable = False
+        pushes = bool(self._pushes)
+        platform = self._platform_qadr >= 0
         for _ in range(self.frame_skip):
-            self._apply_pushes()
+            if pushes:
+                self._apply_pushes()
             mujoco.mj_step2(m, d)
             self._sim_step += 1
-            self._set_platform(self._sim_step * self.sim_timestep)
+            if platform:
+                self._set_platform(self._sim_step * self.sim_timestep)
             mujoco.mj_step1(m, d)
             if self._is_unstable():
                 unstable = True
@@ -496,12 +580,10 @@ class BipedWBCEnv(gym.Env):
             self._read_raw()
             obs = self._observe()
         events: dict[str, Any] = {"unstable": unstable}
-        info = self._step_info(obs, a, events)
+        info, reward = self._step_info(obs, a, events)
         fell = events["fall_reason"] is not None
         terminated = bool(fell)
         truncated = (not terminated) and self._sim_step >= self._n_sim_steps
-        reward = info["_reward"]
-        del info["_reward"]
         if terminated or truncated:
             info["episode_metrics"] = self._episode_metrics(events["fall_reason"])
             self._done = True
@@ -524,19 +606,28 @@ class BipedWBCEnv(gym.Env):
                 self._push_steps[i] += 1
 
     def _is_unstable(self) -> bool:
-        d = self.data
-        if not np.array_equal(d.warning.number[self._warn_idx], self._warn0):
+        """A MuJoCo bad-qacc/qpos/qvel warning since reset, a non-finite ``qpos`` or speeds
+        of at least :data:`MAX_SANE_VELOCITY` (also NaN speeds)."""
+        v = self._v
+        w = v["warning"].tolist()
+        i0, i1, i2 = self._warn_idx_l
+        n0, n1, n2 = self._warn0_l
+        if w[i0] != n0 or w[i1] != n1 or w[i2] != n2:
             return True
-        vmax = float(np.max(np.abs(d.qvel)))
-        return not (math.isfinite(float(np.sum(d.qpos))) and vmax < MAX_SANE_VELOCITY)
+        vabs = self._vabs
+        np.abs(v["qvel"], out=vabs)
+        return not (
+            math.isfinite(float(np.add.reduce(v["qpos"])))
+            and np.maximum.reduce(vabs) < MAX_SANE_VELOCITY  # False on NaN
+        )
 
     # ------------------------------------------------------------------ observation
 
     def _read_raw(self) -> None:
         """True sensor readings (observation layout) into ``self._raw``."""
-        raw = self._raw
-        np.take(self.data.sensordata, self._raw_idx, out=raw[:_N_RAW])
-        raw[:_N_RAW] *= self._raw_sign
+        head = self._raw_head
+        self._v["sensordata"].take(self._raw_idx, 0, head)
+        np.multiply(head, self._raw_sign, out=head)
 
     def _observe(self) -> np.ndarray:
         obs = self._obs
@@ -551,65 +642,95 @@ class BipedWBCEnv(gym.Env):
 
     def _fill_clock(self, obs: np.ndarray) -> None:
         t = self._sim_step * self.sim_timestep
-        c = self.scenario.command
-        ph = 2.0 * math.pi * t / (2.0 * c.step_period_s)
-        obs[_CLOCK] = (t, math.sin(ph), math.cos(ph))
-        obs[_COMMAND] = (c.speed_mps, c.step_period_s, c.double_support_ratio, float(c.n_steps))
+        ph = 2.0 * math.pi * t / (2.0 * self._step_period)
+        i = _CLOCK.start
+        obs[i] = t
+        obs[i + 1] = math.sin(ph)
+        obs[i + 2] = math.cos(ph)
+        obs[_COMMAND] = self._command_obs
 
     # ------------------------------------------------------------------ info, reward, metrics
 
-    def _contacts(self) -> tuple[np.ndarray, list[tuple[int, int]], int]:
-        """Foot-sphere contact mask (8,), (sphere, terrain geom) pairs, first bad geom or -1."""
+    def _contacts(self) -> tuple[list[bool], list[tuple[int, int]], int]:
+        """Foot-sphere contact mask (8,), (sphere, terrain geom) pairs, first bad geom or -1.
+
+        Pairs are in the order of the spheres' first contact in ``data.contact``.
+        """
         d = self.data
-        mask = np.zeros(8, dtype=bool)
+        mask = [False] * 8
         pairs: list[tuple[int, int]] = []
         bad = -1
         if d.ncon == 0:
             return mask, pairs, bad
+        is_terrain = self._geom_is_terrain_l
+        sphere = self._geom_sphere_l
+        nonfoot = self._geom_nonfoot_l
         for g1, g2 in d.contact.geom.tolist():
-            if self._geom_is_terrain[g1]:
+            if is_terrain[g1]:
                 ter, other = g1, g2
-            elif self._geom_is_terrain[g2]:
+            elif is_terrain[g2]:
                 ter, other = g2, g1
             else:
                 continue
-            s = self._geom_sphere[other]
+            s = sphere[other]
             if s >= 0:
                 if not mask[s]:
                     mask[s] = True
-                    pairs.append((int(s), int(ter)))
-            elif self._geom_nonfoot[other] and bad < 0:
-                bad = int(other)
+                    pairs.append((s, ter))
+            elif nonfoot[other] and bad < 0:
+                bad = other
         return mask, pairs, bad
 
     def _step_info(
         self, obs: np.ndarray, a: np.ndarray, events: dict[str, Any], reset: bool = False
-    ) -> dict[str, Any]:
+    ) -> tuple[dict[str, Any], float]:
+        """The step's ``info`` and reward; updates the metrics (and the trace).
+
+        Per-step cost matters here (it runs at 1 kHz): values are computed once,
+        with Python floats or preallocated buffers, by the same floating-point
+        operations as the plain helpers of :mod:`biped_gym.envs.metrics`.
+        """
         m, d = self.model, self.data
+        v = self._v
         t = self._sim_step * self.sim_timestep
-        xmat = d.xmat[self._waist].reshape(3, 3)
-        rpy = rpy_from_matrix(xmat)
-        tilt = math.acos(max(-1.0, min(1.0, float(xmat[2, 2]))))
-        com = d.subtree_com[self._waist].copy()
+        r00, _r01, _r02, r10, _r11, _r12, r20, r21, r22 = v["waist_xmat"].tolist()
+        # == rpy_from_matrix(xmat); "x if x < 1.0 else 1.0" is min(1.0, x), NaN rule included
+        roll = math.atan2(r21, r22)
+        x = -r20
+        x = x if x < 1.0 else 1.0
+        pitch = math.asin(x if x > -1.0 else -1.0)
+        rpy = np.array([roll, pitch, math.atan2(r10, r00)])
+        x = r22 if r22 < 1.0 else 1.0
+        tilt = math.acos(x if x > -1.0 else -1.0)
+        com = v["com"].copy()
         mujoco.mj_subtreeVel(m, d)
-        com_vel = d.subtree_linvel[self._waist].copy()
-        pos = tuple(d.site_xpos[s] for s in self._sole_sites)
-        rot = tuple(d.site_xmat[s].reshape(3, 3) for s in self._sole_sites)
+        com_vel = v["com_vel"].copy()
         w_meas = (obs[_FT_R].copy(), obs[_FT_L].copy())
         w_true = (self._raw[_FT_R].copy(), self._raw[_FT_L].copy())
-        zmp, fz = zmp_world(w_meas, pos, rot)
-        zmp_true, _ = zmp_world(w_true, pos, rot)
+        # == zmp_world(w_meas, pos, rot) and zmp_world(w_true, pos, rot): the rotations
+        # in two broadcast matmuls (bit for bit the same as R @ w[:3], R @ w[3:])
+        rot = self._sole_rot
+        if not self._soles_adjacent:
+            v["site_xmat"].take(self._sole_idx, 0, self._sole_rot_buf)
+        np.matmul(rot, obs[_FT_R.start : _FT_L.stop].reshape(2, 2, 3, 1), out=self._zmp_out_meas)
+        np.matmul(rot, self._raw_ft, out=self._zmp_out_true)
+        ((fr, mr), (fl, ml)), ((fr_t, mr_t), (fl_t, ml_t)) = self._zmp_out.tolist()
+        pos_r = v["sole_xpos_r"].tolist()
+        pos_l = v["sole_xpos_l"].tolist()
+        zx, zy, fz = zmp_from_world_wrenches(fr, mr, fl, ml, pos_r, pos_l)
+        zmp = np.array([zx, zy])
+        zx_t, zy_t, _ = zmp_from_world_wrenches(fr_t, mr_t, fl_t, ml_t, pos_r, pos_l)
+        zmp_true = np.array([zx_t, zy_t])
         mask, pairs, bad = self._contacts()
-        c = self.scenario.command
-        v_cmd = c.speed_at(t)
+        v_cmd = self._speed_at(t)
 
         # falls
         fall: str | None = None
         if events.get("unstable"):
             fall = "sim_unstable"
         elif not reset:
-            bx, by, bz = d.xpos[self._waist]
-            if bz - self._terrain.height_at(float(bx), float(by), t) < self.min_base_height_m:
+            bx, by, bz = v["waist_xpos"].tolist()
+            if bz - self._height_at(bx, by, t) < self.min_base_height_m:
                 fall = "base_height"
             elif tilt > self.max_tilt_rad:
                 fall = "tilt"
@@ -621,20 +742,32 @@ class BipedWBCEnv(gym.Env):
 
         # reward
         r_track = self.forward_reward_weight * math.exp(
-            -(((com_vel[0] - v_cmd) / self.tracking_sigma_mps) ** 2)
+            -(((float(com_vel[0]) - v_cmd) / self.tracking_sigma_mps) ** 2)
         )
         r_alive = self.healthy_reward if fall is None else 0.0
-        r_ctrl = -self.ctrl_cost_weight * float(np.mean(a * a))
-        r_tilt = -self.tilt_cost_weight * float(rpy[0] ** 2 + rpy[1] ** 2)
+        sq = self._sq
+        np.multiply(a, a, out=sq)
+        # == float(np.mean(a * a)): the same pairwise sum, divided by the count
+        r_ctrl = -self.ctrl_cost_weight * (float(np.add.reduce(sq)) / robot.N_JOINTS)
+        r_tilt = -self.tilt_cost_weight * float(roll**2 + pitch**2)
         reward = r_track + r_alive + r_ctrl + r_tilt
 
-        contact = (bool(mask[:4].any()), bool(mask[4:].any()))
+        contact = (
+            mask[0] or mask[1] or mask[2] or mask[3],
+            mask[4] or mask[5] or mask[6] or mask[7],
+        )
+        # == cop_in_sole(w_meas[i])
+        _, _, fz_r, mx_r, my_r, _ = w_meas[0].tolist()
+        _, _, fz_l, mx_l, my_l, _ = w_meas[1].tolist()
+        nan2 = (math.nan, math.nan)
+        cop_r = np.array((-my_r / fz_r, mx_r / fz_r) if fz_r >= FZ_MIN_N else nan2)
+        cop_l = np.array((-my_l / fz_l, mx_l / fz_l) if fz_l >= FZ_MIN_N else nan2)
         info: dict[str, Any] = {
             "sim_time": t,
             "zmp": zmp,
             "zmp_true": zmp_true,
-            "cop_right": cop_in_sole(w_meas[0]),
-            "cop_left": cop_in_sole(w_meas[1]),
+            "cop_right": cop_r,
+            "cop_left": cop_l,
             "foot_wrench_right": w_meas[0],
             "foot_wrench_left": w_meas[1],
             "foot_wrench_right_true": w_true[0],
@@ -651,8 +784,9 @@ class BipedWBCEnv(gym.Env):
             "reward_tilt": r_tilt,
         }
         if not reset:
-            info["_reward"] = reward
-            self._update_metrics(info, a, mask, pairs, tilt, fz, zmp, zmp_true, reward)
+            self._update_metrics(
+                float(com_vel[0]), a, pairs, roll, pitch, tilt, zx, zy, zx_t, zy_t, w_true, reward
+            )
         if self.record_trace:
             tr = self.trace
             tr["time"].append(t)
@@ -660,10 +794,10 @@ class BipedWBCEnv(gym.Env):
             tr["com_vel"].append(com_vel)
             tr["zmp"].append(zmp)
             tr["zmp_true"].append(zmp_true)
-            tr["base_pos"].append(d.xpos[self._waist].copy())
+            tr["base_pos"].append(v["waist_xpos"].copy())
             tr["base_rpy"].append(rpy)
-            tr["foot_pos_right"].append(pos[0].copy())
-            tr["foot_pos_left"].append(pos[1].copy())
+            tr["foot_pos_right"].append(v["sole_xpos_r"].copy())
+            tr["foot_pos_left"].append(v["sole_xpos_l"].copy())
             tr["contact_right"].append(contact[0])
             tr["contact_left"].append(contact[1])
             tr["ft_right"].append(w_meas[0])
@@ -671,7 +805,7 @@ class BipedWBCEnv(gym.Env):
             tr["push_force"].append(info["push_force"])
             tr["command_speed"].append(v_cmd)
             tr["reward"].append(0.0 if reset else reward)
-        return info
+        return info, reward
 
     def _init_metrics(self) -> None:
         d = self.data
@@ -695,68 +829,106 @@ class BipedWBCEnv(gym.Env):
 
     def _update_metrics(
         self,
-        info: dict[str, Any],
+        vx: float,
         a: np.ndarray,
-        mask: np.ndarray,
         pairs: list[tuple[int, int]],
+        roll: float,
+        pitch: float,
         tilt: float,
-        fz: float,
-        zmp: np.ndarray,
-        zmp_true: np.ndarray,
+        zmp_x: float,
+        zmp_y: float,
+        zmp_true_x: float,
+        zmp_true_y: float,
+        w_true: tuple[np.ndarray, np.ndarray],
         reward: float,
     ) -> None:
-        d = self.data
+        """Fold one step into the episode metrics (``_episode_metrics``).
+
+        ``vx`` is the forward CoM speed [m/s], ``a`` the clipped action, ``pairs`` the
+        (sphere, terrain geom) contacts of :meth:`_contacts`. ``if x > m: m = x`` is
+        ``m = max(m, x)`` (and the same for ``min``), NaN rule included.
+        """
         mt = self._mt
-        v = float(info["com_vel"][0])
-        self._v_filt += self._alpha_v * (v - self._v_filt)
-        mt["peak_speed_mps"] = max(mt["peak_speed_mps"], self._v_filt)
-        mt["peak_speed_raw_mps"] = max(mt["peak_speed_raw_mps"], v)
-        rpy = info["base_rpy"]
-        mt["max_tilt_rad"] = max(mt["max_tilt_rad"], tilt)
-        mt["max_abs_roll_rad"] = max(mt["max_abs_roll_rad"], abs(float(rpy[0])))
-        mt["max_abs_pitch_rad"] = max(mt["max_abs_pitch_rad"], abs(float(rpy[1])))
-        qd = d.qvel[self._joint_dof]
-        tau = a * self._tau_max  # applied joint torques [N*m], joint order
-        mt["energy_j"] += float(np.sum(np.abs(tau * qd))) * self.dt
-        mt["max_abs_foot_yaw_torque_nm"] = max(
-            mt["max_abs_foot_yaw_torque_nm"],
-            abs(float(info["foot_wrench_right_true"][5])),
-            abs(float(info["foot_wrench_left_true"][5])),
-        )
+        vf = self._v_filt = self._v_filt + self._alpha_v * (vx - self._v_filt)
+        if vf > mt["peak_speed_mps"]:
+            mt["peak_speed_mps"] = vf
+        if vx > mt["peak_speed_raw_mps"]:
+            mt["peak_speed_raw_mps"] = vx
+        if tilt > mt["max_tilt_rad"]:
+            mt["max_tilt_rad"] = tilt
+        x = abs(roll)
+        if x > mt["max_abs_roll_rad"]:
+            mt["max_abs_roll_rad"] = x
+        x = abs(pitch)
+        if x > mt["max_abs_pitch_rad"]:
+            mt["max_abs_pitch_rad"] = x
+        # energy: sum |tau * qd| * dt with tau = a * tau_max [N*m], joint order
+        v = self._v
+        pw = self._pw
+        np.multiply(a, self._tau_max, out=pw)
+        qd = v["joint_qvel"]
+        if qd is None:
+            qd = v["qvel"][self._joint_dof]
+        np.multiply(pw, qd, out=pw)
+        np.abs(pw, out=pw)
+        mt["energy_j"] += float(np.add.reduce(pw)) * self.dt
+        x = abs(float(w_true[0][5]))
+        if x > mt["max_abs_foot_yaw_torque_nm"]:
+            mt["max_abs_foot_yaw_torque_nm"] = x
+        x = abs(float(w_true[1][5]))
+        if x > mt["max_abs_foot_yaw_torque_nm"]:
+            mt["max_abs_foot_yaw_torque_nm"] = x
         mt["return"] += reward
-        # support polygon of the contact spheres (centres, horizontal projection)
-        if pairs:
-            pts = d.geom_xpos[[self._sphere_geoms[s] for s, _ in pairs], :2]
-            hull = convex_hull(pts)
-            if math.isfinite(zmp[0]):
-                mt["min_zmp_margin_m"] = min(mt["min_zmp_margin_m"], support_margin(zmp, hull))
-            if math.isfinite(zmp_true[0]):
-                mt["min_zmp_margin_true_m"] = min(
-                    mt["min_zmp_margin_true_m"], support_margin(zmp_true, hull)
-                )
+        if not pairs:
+            self._prev_contact_local = {}
+            return
+        v["geom_xpos"].take(self._sphere_geoms_arr, 0, self._sphere_pos)
+        sp = self._sphere_pos.tolist()
+        # support polygon of the contact spheres (centres, horizontal projection);
+        # == support_margin(zmp, convex_hull(points)) for a finite ZMP
+        zfin = math.isfinite(zmp_x)
+        ztfin = math.isfinite(zmp_true_x)
+        if zfin or ztfin:
+            hull = convex_hull([(sp[s][0], sp[s][1]) for s, _ in pairs])
+            if zfin and math.isfinite(zmp_y):
+                x = _hull_margin(zmp_x, zmp_y, hull)
+                if x < mt["min_zmp_margin_m"]:
+                    mt["min_zmp_margin_m"] = x
+            if ztfin and math.isfinite(zmp_true_y):
+                x = _hull_margin(zmp_true_x, zmp_true_y, hull)
+                if x < mt["min_zmp_margin_true_m"]:
+                    mt["min_zmp_margin_true_m"] = x
         # foot slip: tangential travel of contact spheres in the contacted body's frame
         cur: dict[int, tuple[int, float, float]] = {}
         moved = [0.0, 0.0]
         count = [0, 0]
-        body_of = self.model.geom_bodyid
+        body_of = self._geom_body_l
+        prev_all = self._prev_contact_local
+        hypot = math.hypot
+        frames: dict[int, tuple[list[float], list[float]]] = {}
         for s, g in pairs:
-            b = int(body_of[g])
-            p = d.geom_xpos[self._sphere_geoms[s]]
+            b = body_of[g]
+            px, py, pz = sp[s]
             if b == 0:
-                lx, ly = float(p[0]), float(p[1])
+                lx, ly = px, py
             else:
-                r = d.xmat[b]
-                dx = p - d.xpos[b]
-                lx = float(r[0] * dx[0] + r[3] * dx[1] + r[6] * dx[2])
-                ly = float(r[1] * dx[0] + r[4] * dx[1] + r[7] * dx[2])
+                fr = frames.get(b)
+                if fr is None:
+                    fr = frames[b] = (v["xmat"][b].tolist(), v["xpos"][b].tolist())
+                r, o = fr
+                dx0, dx1, dx2 = px - o[0], py - o[1], pz - o[2]
+                lx = r[0] * dx0 + r[3] * dx1 + r[6] * dx2
+                ly = r[1] * dx0 + r[4] * dx1 + r[7] * dx2
             cur[s] = (b, lx, ly)
-            prev = self._prev_contact_local.get(s)
+            prev = prev_all.get(s)
             if prev is not None and prev[0] == b:
-                moved[s // 4] += math.hypot(lx - prev[1], ly - prev[2])
-                count[s // 4] += 1
-        for side in (0, 1):
-            if count[side]:
-                self._slip[side] += moved[side] / count[side]
+                side = s >> 2
+                moved[side] += hypot(lx - prev[1], ly - prev[2])
+                count[side] += 1
+        if count[0]:
+            self._slip[0] += moved[0] / count[0]
+        if count[1]:
+            self._slip[1] += moved[1] / count[1]
         self._prev_contact_local = cur
 
     def _episode_metrics(self, fall_reason: str | None) -> dict[str, Any]:
@@ -885,6 +1057,8 @@ class BipedWBCEnv(gym.Env):
         state["_viewer"] = None
         state["_models"] = OrderedDict()
         state["_nominals"] = {}
+        for k in _VIEW_ATTRS:  # views into data and buffers: rebuilt on unpickling
+            state.pop(k, None)
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -892,6 +1066,7 @@ class BipedWBCEnv(gym.Env):
         key = (self._terrain, self.sim_timestep)
         self._models[key] = self.model
         self._nominals[key] = (self._nominal_mass, self._nominal_inertia)
+        self._bind_views()
 
 
 _TRACE_KEYS: tuple[str, ...] = (

@@ -59,24 +59,77 @@ def zmp_world(
     return np.array([(pz * fx - my) / fz, (pz * fy + mx) / fz]), fz
 
 
-def _cross(o: tuple, a: tuple, b: tuple) -> float:
-    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+def zmp_from_world_wrenches(
+    f_r: list[float],
+    m_r: list[float],
+    f_l: list[float],
+    m_l: list[float],
+    p_r: list[float],
+    p_l: list[float],
+) -> tuple[float, float, float]:
+    """:func:`zmp_world` for wrenches already rotated to the world frame (same arithmetic).
+
+    Args:
+        f_r, m_r: World-frame force [N] and moment about the sole origin [N*m] (3,), right.
+        f_l, m_l: The same for the left sole.
+        p_r, p_l: Sole origins, world frame (3,) [m].
+
+    Returns:
+        ``(zmp_x, zmp_y, total_fz)`` [m, m, N]; the ZMP is NaN when ``total_fz <``
+        :data:`FZ_MIN_N`. Bit for bit equal to :func:`zmp_world` given ``f = R @ w[:3]``
+        and ``m = R @ w[3:]`` (the sums run in the same order: 0, right, left).
+    """
+    fr0, fr1, fr2 = f_r
+    fl0, fl1, fl2 = f_l
+    pr0, pr1, pr2 = p_r
+    pl0, pl1, pl2 = p_l
+    fx = 0.0 + fr0 + fl0
+    fy = 0.0 + fr1 + fl1
+    fz = 0.0 + fr2 + fl2
+    mx = 0.0 + (m_r[0] + pr1 * fr2 - pr2 * fr1) + (m_l[0] + pl1 * fl2 - pl2 * fl1)
+    my = 0.0 + (m_r[1] + pr2 * fr0 - pr0 * fr2) + (m_l[1] + pl2 * fl0 - pl0 * fl2)
+    wz = 0.0 + max(fr2, 0.0) * pr2 + max(fl2, 0.0) * pl2
+    if not fz >= FZ_MIN_N:
+        return math.nan, math.nan, fz
+    pz = wz / fz
+    return (pz * fx - my) / fz, (pz * fy + mx) / fz, fz
 
 
-def convex_hull(points: np.ndarray) -> list[tuple[float, float]]:
-    """Convex hull (counter-clockwise, first point not repeated) of 2-D points (n, 2)."""
+def convex_hull(points: np.ndarray | list) -> list[tuple[float, float]]:
+    """Convex hull (counter-clockwise, first point not repeated) of 2-D points (n, 2) [m].
+
+    Andrew's monotone chain; collinear points are dropped. ``points`` may be an
+    array or a list of ``(x, y)`` pairs.
+    """
+    if isinstance(points, np.ndarray):
+        points = points.tolist()
     pts = sorted({(float(x), float(y)) for x, y in points})
     if len(pts) <= 2:
         return pts
-    lower: list[tuple] = []
+    return _chain(pts)
+
+
+def _chain(pts: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Monotone chain over sorted, distinct points (at least three)."""
+    lower: list[tuple[float, float]] = []
     for p in pts:
-        while len(lower) >= 2 and _cross(lower[-2], lower[-1], p) <= 0:
-            lower.pop()
+        px, py = p
+        while len(lower) >= 2:
+            (ox, oy), (ax, ay) = lower[-2], lower[-1]
+            if (ax - ox) * (py - oy) - (ay - oy) * (px - ox) <= 0:
+                lower.pop()
+            else:
+                break
         lower.append(p)
-    upper: list[tuple] = []
+    upper: list[tuple[float, float]] = []
     for p in reversed(pts):
-        while len(upper) >= 2 and _cross(upper[-2], upper[-1], p) <= 0:
-            upper.pop()
+        px, py = p
+        while len(upper) >= 2:
+            (ox, oy), (ax, ay) = upper[-2], upper[-1]
+            if (ax - ox) * (py - oy) - (ay - oy) * (px - ox) <= 0:
+                upper.pop()
+            else:
+                break
         upper.append(p)
     return lower[:-1] + upper[:-1]
 
@@ -100,6 +153,11 @@ def support_margin(point: np.ndarray, contact_points: np.ndarray | list) -> floa
     if len(contact_points) == 0 or not (math.isfinite(px) and math.isfinite(py)):
         return math.nan
     hull = contact_points if isinstance(contact_points, list) else convex_hull(contact_points)
+    return _hull_margin(px, py, hull)
+
+
+def _hull_margin(px: float, py: float, hull: list[tuple[float, float]]) -> float:
+    """:func:`support_margin` of a finite point and a non-empty hull (same arithmetic)."""
     n = len(hull)
     if n == 1:
         return -math.hypot(px - hull[0][0], py - hull[0][1])
@@ -107,11 +165,26 @@ def support_margin(point: np.ndarray, contact_points: np.ndarray | list) -> floa
         return -_seg_dist(px, py, hull[0], hull[1])
     inside = True
     dmin = math.inf
-    for i in range(n):
-        a, b = hull[i], hull[(i + 1) % n]
-        if (b[0] - a[0]) * (py - a[1]) - (b[1] - a[1]) * (px - a[0]) < 0.0:
+    hypot = math.hypot
+    bx, by = hull[0]
+    for i in range(n - 1, -1, -1):
+        # edge a -> b with a = hull[i], b = hull[(i + 1) % n], visited in reverse order
+        ax, ay = hull[i]
+        ex, ey = bx - ax, by - ay
+        dx, dy = px - ax, py - ay
+        if ex * dy - ey * dx < 0.0:
             inside = False
-        dmin = min(dmin, _seg_dist(px, py, a, b))
+        den = ex * ex + ey * ey
+        if den == 0.0:
+            t = 0.0
+        else:
+            t = (dx * ex + dy * ey) / den
+            t = t if t > 0.0 else 0.0  # = min(1.0, max(0.0, t)), same rounding and NaN rule
+            t = t if t < 1.0 else 1.0
+        d = hypot(dx - t * ex, dy - t * ey)
+        if d < dmin:
+            dmin = d
+        bx, by = ax, ay
     return dmin if inside else -dmin
 
 

@@ -11,6 +11,7 @@ not filtered. The filter state starts at the true reading at reset.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, fields
 
 import numpy as np
@@ -95,43 +96,77 @@ class SensorModel:
         self._std = std
         self._alpha = dt / (lag + dt)
         self._quat = obs_slice("imu_quat")
+        self._quat_std = float(c.quat_std_rad)
         self._noisy = bool(np.any(std > 0.0)) or c.quat_std_rad > 0.0
         self._fidx = np.flatnonzero(self._alpha < 1.0)
         self._falpha = self._alpha[self._fidx]
         self._filtered = self._fidx.size > 0
-        self._state = np.zeros(OBS_DIM)
-        self._noise = np.zeros(OBS_DIM)
-        self._dq = np.zeros(3)
+        #: filter state of the filtered entries ``_fidx`` (the others pass through)
+        self._fstate = np.zeros(self._fidx.size)
+        self._ftmp = np.zeros(self._fidx.size)
+        # one draw per step: OBS_DIM reading noises, then 3 orientation noises (the
+        # same numbers as two draws in that order)
+        self._draw = np.zeros(OBS_DIM + 3)
+        self._draw_std = np.concatenate([std, np.full(3, self._quat_std)])
+        self._bind_views()
+
+    def _bind_views(self) -> None:
+        self._noise = self._draw[:OBS_DIM]
+        self._dq = self._draw[OBS_DIM:]
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        del state["_noise"], state["_dq"]  # views of _draw: rebuilt on unpickling
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind_views()
 
     def reset(self, raw: np.ndarray) -> None:
         """Start the filters at the true readings ``raw`` (observation layout)."""
-        self._state[:] = raw
+        np.take(raw, self._fidx, out=self._fstate)
 
     def apply(self, raw: np.ndarray, rng: np.random.Generator, out: np.ndarray) -> None:
         """Write the measured readings for the true readings ``raw`` into ``out``.
 
-        Only the sensor fields are touched; draws come from ``rng`` in a fixed order.
+        Only the sensor fields are touched; draws come from ``rng`` in a fixed order
+        (56 standard normals, then 3 for the orientation). No array is allocated.
         """
-        if not self._noisy and not self._filtered:
-            out[:] = raw
-            return
-        x = out
-        x[:] = raw
         if self._noisy:
-            rng.standard_normal(out=self._noise)
-            self._noise *= self._std
-            x += self._noise
+            if self._quat_std > 0.0:
+                rng.standard_normal(out=self._draw)
+                np.multiply(self._draw, self._draw_std, out=self._draw)
+            else:
+                rng.standard_normal(out=self._noise)
+                np.multiply(self._noise, self._std, out=self._noise)
+            np.add(raw, self._noise, out=out)
+        else:
+            np.copyto(out, raw)
         if self._filtered:
-            i = self._fidx
-            st = self._state[i]
-            st += self._falpha * (x[i] - st)
-            self._state[i] = st
-            x[i] = st
-        if self.config.quat_std_rad > 0.0:
-            rng.standard_normal(out=self._dq)
-            self._dq *= self.config.quat_std_rad
-            q = raw[self._quat]
-            x[self._quat] = _quat_mul(q, _quat_exp(self._dq))
+            # y += alpha * (x - y) on the filtered entries
+            st, tmp = self._fstate, self._ftmp
+            out.take(self._fidx, 0, tmp)
+            np.subtract(tmp, st, out=tmp)
+            np.multiply(self._falpha, tmp, out=tmp)
+            np.add(st, tmp, out=st)
+            out[self._fidx] = st
+        if self._quat_std > 0.0:
+            dq = self._dq  # drawn and scaled above
+            v0, v1, v2 = dq.tolist()
+            a = math.sqrt(float(dq.dot(dq)))  # == np.linalg.norm(dq), same rounding
+            if a < 1e-12:
+                ew, ex, ey, ez = 1.0, v0 / 2, v1 / 2, v2 / 2
+            else:
+                sa = math.sin(a / 2) / a
+                ew, ex, ey, ez = math.cos(a / 2), v0 * sa, v1 * sa, v2 * sa
+            pw, px, py, pz = raw[self._quat].tolist()
+            out[self._quat] = (
+                pw * ew - px * ex - py * ey - pz * ez,
+                pw * ex + px * ew + py * ez - pz * ey,
+                pw * ey - px * ez + py * ew + pz * ex,
+                pw * ez + px * ey - py * ex + pz * ew,
+            )
 
 
 def _quat_exp(v: np.ndarray) -> np.ndarray:

@@ -16,6 +16,7 @@ friction coefficient, see :func:`set_friction`).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import ClassVar
@@ -142,10 +143,15 @@ class StairsTerrain:
                 _box(spec, f"{TERRAIN_PREFIX}_stair{i}", x0, x1, top, _BOX_BOTTOM,
                      [shade, shade * 0.9, 0.7, 1.0])  # fmt: skip
 
+    @functools.cached_property
+    def _level_table(self) -> tuple[tuple[float, float, float], ...]:
+        """:meth:`_levels`, computed once (the dataclass is frozen)."""
+        return tuple(self._levels())
+
     def height_at(self, x: float, y: float, t: float = 0.0) -> float:
         """Surface height [m] at ``x`` (independent of ``y`` and ``t``)."""
         h = 0.0
-        for x0, _x1, top in self._levels():
+        for x0, _x1, top in self._level_table:
             if x >= x0:
                 h = top
         return h
@@ -209,7 +215,12 @@ class SlopeTerrain:
             return 0.0
         if x >= self.start_x_m + self.length_m:
             return self.rise_m
-        return (x - self.start_x_m) * math.tan(math.radians(self.angle_deg))
+        return (x - self.start_x_m) * self._tan
+
+    @functools.cached_property
+    def _tan(self) -> float:
+        """``tan(angle)`` [-], computed once (the dataclass is frozen)."""
+        return math.tan(math.radians(self.angle_deg))
 
 
 @dataclass(frozen=True, kw_only=True)

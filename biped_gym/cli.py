@@ -25,7 +25,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must precede `i
 
 #: QP solvers timed by ``biped-gym bench``.
 BENCH_SOLVERS: tuple[str, ...] = ("daqp", "piqp")
-#: Timing keys of ``WBCPolicy.diagnostics()["timing_s_per_tick"]``.
+#: Sections of ``biped-gym bench`` (see :mod:`biped_gym.bench`).
+BENCH_SECTIONS: tuple[str, ...] = ("controller", "env", "residual", "alloc")
+#: Controller stages of ``WBCPolicy.diagnostics()["tick_time_s"]`` (``TIMING_KEYS`` order).
 BENCH_KEYS: tuple[str, ...] = ("estimation", "planner", "mpc", "qp_build", "qp_solve")
 
 
@@ -120,11 +122,33 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--no-tensorboard", action="store_true", help="no tensorboard logs")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
 
-    be = sub.add_parser("bench", help="per-tick timing of WBCPolicy for each QP solver")
-    be.add_argument("--scenario", default="flat_walk")
-    be.add_argument("--steps", type=_positive_int, default=2000, help="control ticks per solver")
+    be = sub.add_parser(
+        "bench",
+        help="speed: controller split per QP solver, env steps/s, residual agent, allocations",
+        description="Per-tick timing split of WBCPolicy for each QP solver (closed loop), "
+        "BipedWBC-v0 and Humanoid-v5 steps/s, ResidualWBC agent steps/s (1 and 2 "
+        "subprocess envs), tracemalloc allocations per tick and peak memory.",
+    )
+    be.add_argument("--scenario", default="flat_walk", help="scenario of every run")
+    be.add_argument(
+        "--steps", type=_positive_int, default=None, help="closed-loop ticks per solver (2000)"
+    )
     be.add_argument(
         "--solvers", nargs="+", default=list(BENCH_SOLVERS), choices=list(BENCH_SOLVERS)
+    )
+    be.add_argument("--quick", action="store_true", help="tiny sizes (a smoke test)")
+    be.add_argument(
+        "--cpu", type=_nonneg_int, default=None, help="pin to this core (os.sched_setaffinity)"
+    )
+    be.add_argument(
+        "--sections",
+        nargs="+",
+        default=list(BENCH_SECTIONS),
+        choices=list(BENCH_SECTIONS),
+        help="sections to run (default: all)",
+    )
+    be.add_argument(
+        "--env-steps", type=_positive_int, default=None, help="steps of each env-alone run"
     )
     be.add_argument("--json", default=None, help="also write the numbers to this JSON file")
 
@@ -439,39 +463,33 @@ def run_train(
 def run_bench(
     scenario: Any = "flat_walk",
     *,
-    steps: int = 2000,
+    steps: int | None = None,
     solvers: Sequence[str] = BENCH_SOLVERS,
+    quick: bool = False,
+    cpu: int | None = None,
+    sections: Sequence[str] = BENCH_SECTIONS,
+    env_steps: int | None = None,
     stream: Any = None,
-) -> dict[str, dict[str, float]]:
-    """Per-tick timing split [µs] of ``WBCPolicy`` for each QP solver.
+) -> dict[str, Any]:
+    """Speed benchmark: see :func:`biped_gym.bench.run_bench` (arguments and result).
 
-    Returns:
-        ``{solver: {estimation, planner, mpc, qp_build, qp_solve, total, n_qp_failures}}``.
+    Prints one table per section: the controller's per-tick split for each QP
+    solver in a manual closed loop (median/p90/max [µs], real-time factor), env
+    steps/s (BipedWBC-v0 and Humanoid-v5), residual agent steps/s with 1 and 2
+    subprocess envs, tracemalloc bytes per tick, peak memory.
     """
-    from biped_gym.controllers.policy import WBCPolicy
-    from biped_gym.evaluate import evaluate
+    from biped_gym import bench
 
-    stream = stream or sys.stdout
-    bad = [s for s in solvers if s not in BENCH_SOLVERS]
-    if bad:
-        raise ValueError(f"unknown QP solver(s) {bad}; allowed: {list(BENCH_SOLVERS)}")
-    out: dict[str, dict[str, float]] = {}
-    for s in solvers:
-        pol = WBCPolicy({"qp_solver": s})
-        row = evaluate(pol, scenario, max_steps=steps)[0]
-        t = dict(row.get("timing_us_per_tick", {}))
-        t = {k: float(t.get(k, float("nan"))) for k in BENCH_KEYS}
-        t["total"] = sum(t.values())
-        t["n_ticks"] = float(row["n_steps"])
-        t["n_qp_failures"] = float(row.get("n_qp_failures", float("nan")))
-        out[s] = t
-    head = f"{'solver':8s}" + "".join(f"{k:>12s}" for k in (*BENCH_KEYS, "total")) + "  ticks"
-    print(f"WBCPolicy per-tick timing [µs], scenario {scenario}", file=stream)
-    print(head, file=stream)
-    for s, t in out.items():
-        cells = "".join(f"{t[k]:12.1f}" for k in (*BENCH_KEYS, "total"))
-        print(f"{s:8s}{cells}  {int(t['n_ticks'])}", file=stream)
-    return out
+    return bench.run_bench(
+        scenario,
+        steps=steps,
+        solvers=solvers,
+        quick=quick,
+        cpu=cpu,
+        sections=sections,
+        env_steps=env_steps,
+        stream=stream,
+    )
 
 
 # --------------------------------------------------------------------------- main
@@ -523,7 +541,15 @@ def main(argv: Sequence[str] | None = None) -> int:
                 progress=not args.no_progress,
             )
         elif args.command == "bench":
-            res = run_bench(args.scenario, steps=args.steps, solvers=args.solvers)
+            res = run_bench(
+                args.scenario,
+                steps=args.steps,
+                solvers=args.solvers,
+                quick=args.quick,
+                cpu=args.cpu,
+                sections=args.sections,
+                env_steps=args.env_steps,
+            )
             if args.json:
                 Path(args.json).parent.mkdir(parents=True, exist_ok=True)
                 Path(args.json).write_text(json.dumps(res, indent=2))

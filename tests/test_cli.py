@@ -33,7 +33,11 @@ def test_parser_defaults_and_subcommands():
     )
     assert a.scenarios == ["push_walk", "x.yaml"] and a.episodes == 3 and a.seed == 7
     assert p.parse_args(["train"]).timesteps is None  # the config's n_timesteps
-    assert p.parse_args(["bench"]).solvers == ["daqp", "piqp"]
+    a = p.parse_args(["bench"])
+    assert a.solvers == ["daqp", "piqp"] and a.steps is None and not a.quick and a.cpu is None
+    assert a.sections == ["controller", "env", "residual", "alloc"] and a.json is None
+    a = p.parse_args(["bench", "--quick", "--cpu", "0", "--json", "o.json", "--steps", "5"])
+    assert a.quick and a.cpu == 0 and a.json == "o.json" and a.steps == 5
     assert p.parse_args(["render"]).scenario == "push_walk"
 
 
@@ -43,6 +47,8 @@ def test_parser_defaults_and_subcommands():
         ["evaluate", "--episodes", "0"],
         ["evaluate", "--seed", "-2"],
         ["bench", "--solvers", "x"],
+        ["bench", "--sections", "gpu"],
+        ["bench", "--cpu", "-1"],
         ["frobnicate"],
     ],
 )
@@ -97,12 +103,25 @@ def test_bench_prints_split():
         {"duration_s": 0.2, "command": {"n_steps": 0, "speed_kmh": 0.0}},
         steps=30,
         solvers=["daqp"],
+        sections=["controller"],
         stream=buf,
     )
-    assert set(res["daqp"]) >= {"estimation", "planner", "mpc", "qp_build", "qp_solve", "total"}
-    assert "qp_solve" in buf.getvalue()
+    row = res["controller"]["daqp"]
+    assert set(row) >= {"estimation", "planner", "mpc", "qp_build", "qp_solve", "predict"}
+    assert set(row) >= {"env_step", "tick", "real_time_factor"}
+    assert "qp_solve" in buf.getvalue() and "real-time factor" in buf.getvalue()
     with pytest.raises(ValueError, match="allowed"):
         run_bench(steps=1, solvers=["cplex"])
+
+
+def test_bench_cli_json(tmp_path, capsys):
+    out = tmp_path / "b" / "bench.json"
+    rc = main(["bench", "--quick", "--sections", "env", "--env-steps", "40", "--json", str(out)])
+    assert rc == 0
+    data = json.loads(out.read_text())
+    assert data["env"]["BipedWBC-v0"]["n_steps"] == 40
+    assert "Env steps alone" in capsys.readouterr().out
+    assert main(["bench", "--quick", "--sections", "env", "--cpu", "4096"]) == 2
 
 
 def test_render_writes_video_and_strip(tmp_path):

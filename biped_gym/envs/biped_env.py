@@ -17,8 +17,8 @@ from biped_gym import robot
 from biped_gym.envs import terrain as terrain_mod
 from biped_gym.envs.metrics import (
     FZ_MIN_N,
+    _chain,
     _hull_margin,
-    convex_hull,
     zmp_from_world_wrenches,
 )
 from biped_gym.envs.observation import OBS_DIM, obs_slice
@@ -825,7 +825,10 @@ class BipedWBCEnv(gym.Env):
             "return": 0.0,
         }
         self._slip = [0.0, 0.0]
-        self._prev_contact_local: dict[int, tuple[int, float, float]] = {}
+        # per contact sphere: body touched at the previous step (-1: none), local x, y [m]
+        self._slip_body = [-1] * 8
+        self._slip_x = [0.0] * 8
+        self._slip_y = [0.0] * 8
 
     def _update_metrics(
         self,
@@ -880,7 +883,7 @@ class BipedWBCEnv(gym.Env):
             mt["max_abs_foot_yaw_torque_nm"] = x
         mt["return"] += reward
         if not pairs:
-            self._prev_contact_local = {}
+            self._slip_body = [-1] * 8
             return
         v["geom_xpos"].take(self._sphere_geoms_arr, 0, self._sphere_pos)
         sp = self._sphere_pos.tolist()
@@ -889,7 +892,8 @@ class BipedWBCEnv(gym.Env):
         zfin = math.isfinite(zmp_x)
         ztfin = math.isfinite(zmp_true_x)
         if zfin or ztfin:
-            hull = convex_hull([(sp[s][0], sp[s][1]) for s, _ in pairs])
+            pts = sorted({(sp[s][0], sp[s][1]) for s, _ in pairs})
+            hull = _chain(pts) if len(pts) > 2 else pts
             if zfin and math.isfinite(zmp_y):
                 x = _hull_margin(zmp_x, zmp_y, hull)
                 if x < mt["min_zmp_margin_m"]:
@@ -899,11 +903,13 @@ class BipedWBCEnv(gym.Env):
                 if x < mt["min_zmp_margin_true_m"]:
                     mt["min_zmp_margin_true_m"] = x
         # foot slip: tangential travel of contact spheres in the contacted body's frame
-        cur: dict[int, tuple[int, float, float]] = {}
-        moved = [0.0, 0.0]
-        count = [0, 0]
+        # (per sphere: the body it touched at the previous step, -1 if none, and where)
+        prev_body = self._slip_body
+        sx, sy = self._slip_x, self._slip_y
+        body = [-1] * 8
+        moved_r = moved_l = 0.0
+        n_r = n_l = 0
         body_of = self._geom_body_l
-        prev_all = self._prev_contact_local
         hypot = math.hypot
         frames: dict[int, tuple[list[float], list[float]]] = {}
         for s, g in pairs:
@@ -919,17 +925,21 @@ class BipedWBCEnv(gym.Env):
                 dx0, dx1, dx2 = px - o[0], py - o[1], pz - o[2]
                 lx = r[0] * dx0 + r[3] * dx1 + r[6] * dx2
                 ly = r[1] * dx0 + r[4] * dx1 + r[7] * dx2
-            cur[s] = (b, lx, ly)
-            prev = prev_all.get(s)
-            if prev is not None and prev[0] == b:
-                side = s >> 2
-                moved[side] += hypot(lx - prev[1], ly - prev[2])
-                count[side] += 1
-        if count[0]:
-            self._slip[0] += moved[0] / count[0]
-        if count[1]:
-            self._slip[1] += moved[1] / count[1]
-        self._prev_contact_local = cur
+            if prev_body[s] == b:
+                if s < 4:
+                    moved_r += hypot(lx - sx[s], ly - sy[s])
+                    n_r += 1
+                else:
+                    moved_l += hypot(lx - sx[s], ly - sy[s])
+                    n_l += 1
+            body[s] = b
+            sx[s] = lx
+            sy[s] = ly
+        if n_r:
+            self._slip[0] += moved_r / n_r
+        if n_l:
+            self._slip[1] += moved_l / n_l
+        self._slip_body = body
 
     def _episode_metrics(self, fall_reason: str | None) -> dict[str, Any]:
         d = self.data

@@ -8,6 +8,8 @@ Examples::
     biped-gym train --config ppo_residual --timesteps 2048 --out models/residual_ppo.zip
     biped-gym bench --steps 2000
     biped-gym render push_walk --out reports/render/push_walk.mp4
+    biped-gym pushmap --out reports/push_map    # push-recovery map (beyond the paper)
+    biped-gym robustness --episodes 100         # randomized sweep, failures by cause
 """
 
 from __future__ import annotations
@@ -66,7 +68,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="biped-gym", description="BipedWBC-v0: evaluate, train, bench and render."
     )
-    sub = parser.add_subparsers(dest="command", metavar="{evaluate,train,bench,render}")
+    sub = parser.add_subparsers(
+        dest="command", metavar="{evaluate,train,bench,render,pushmap,robustness}"
+    )
 
     ev = sub.add_parser(
         "evaluate",
@@ -163,6 +167,11 @@ def build_parser() -> argparse.ArgumentParser:
     re_.add_argument("--width", type=_positive_int, default=640)
     re_.add_argument("--height", type=_positive_int, default=480)
     re_.add_argument("--max-steps", type=_positive_int, default=None)
+
+    from biped_gym import push_map, robustness  # beyond the paper: pushmap, robustness
+
+    push_map.add_cli_parser(sub)
+    robustness.add_cli_parser(sub)
     return parser
 
 
@@ -575,6 +584,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 + (f", {res['gif']}" if res["gif"] else "")
                 + (f", {res['strip']}" if res["strip"] else "")
             )
+        elif args.command in ("pushmap", "robustness"):
+            return int(args.run(args))
     except ValueError as exc:
         print(f"biped-gym {args.command}: error: {exc}", file=sys.stderr)
         return 2

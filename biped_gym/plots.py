@@ -199,4 +199,148 @@ def plot_report(
     return paths
 
 
-__all__ = ["plot_fig3", "plot_fig8", "plot_fig9", "plot_fig10", "plot_fig12", "plot_report"]
+# --------------------------------------------------------------------------- beyond the paper
+
+
+def plot_push_map(
+    maps: Mapping[str, Mapping[str, Any]],
+    path: str | os.PathLike,
+    *,
+    dpi: int = 80,
+) -> Path:
+    """Polar plot of push-recovery maps (:mod:`biped_gym.push_map`), one panel per map.
+
+    Angle: push direction seen from above with the robot facing up (0° = forward at
+    the top, 90° = left). Radius: the largest impulse survived [N·s]. One thin line
+    per gait phase at push onset, the minimum over phases as a thick filled line;
+    hollow markers are censored cells (the top of the searched range survived). All
+    panels share the radial scale so maps compare at a glance.
+
+    Args:
+        maps: ``{label: map}`` from :func:`biped_gym.push_map.run_push_maps`.
+        path: Output PNG.
+        dpi: Resolution (80 keeps the README image small).
+    """
+    if not maps:
+        raise ValueError("maps: nothing to plot")
+    plt = _plt()
+    n = len(maps)
+    fig, axes = plt.subplots(
+        1, n, subplot_kw={"projection": "polar"}, figsize=(4.6 * n, 4.9), squeeze=False
+    )
+    rmax = 0.0
+    for m in maps.values():
+        for c in m["cells"]:
+            rmax = max(rmax, float(c["limit_ns"]))
+    rmax = max(5.0, 1.1 * rmax)
+    colors = plt.get_cmap("viridis")
+    for ax, (label, m) in zip(axes[0], maps.items(), strict=True):
+        cfg = m["config"]
+        dirs = [float(d) for d in cfg["directions_deg"]]
+        phases = [float(p) for p in cfg["phases"]]
+        ax.set_theta_zero_location("N")
+        ax.set_theta_direction(1)
+        th = np.radians(dirs + dirs[:1])
+        for i, ph in enumerate(phases):
+            cells = [
+                next((c for c in m["cells"] if c["direction_deg"] == d and c["phase"] == ph), None)
+                for d in dirs
+            ]
+            if any(c is None for c in cells):
+                continue
+            r = [float(c["limit_ns"]) for c in cells]
+            col = colors(i / max(1, len(phases) - 1) * 0.85)
+            ax.plot(th, r + r[:1], lw=1.0, color=col, label=f"φ = {100 * ph:g} %")
+            cens = [j for j, c in enumerate(cells) if c["censored"]]
+            if cens:
+                ax.plot(th[cens], [r[j] for j in cens], "o", mfc="none", color=col, ms=6)
+        mins = m.get("min_over_phases_ns") or {}
+        rmin = [mins.get(f"{d:g}") for d in dirs]
+        if rmin and all(v is not None for v in rmin):
+            rr = [float(v) for v in rmin]
+            ax.plot(th, rr + rr[:1], lw=2.2, color="black", label="min over phases")
+            ax.fill(th, rr + rr[:1], color="black", alpha=0.08)
+        else:
+            ax.text(0, 0, "falls without a push", ha="center", va="center")
+        ax.set_ylim(0, rmax)
+        ax.set_xticks(np.radians(dirs))
+        ax.set_xticklabels([f"{d:g}°" for d in dirs], fontsize=8)
+        ax.tick_params(axis="y", labelsize=7)
+        ax.set_title(f"{label}\nlargest impulse survived [N·s]", fontsize=10)
+    axes[0][-1].legend(loc="lower left", bbox_to_anchor=(0.85, -0.12), fontsize=7, frameon=False)
+    first = next(iter(maps.values()))["config"]
+    fig.suptitle(
+        f"{first['duration_s']:g} s horizontal push on the waist, step {first['step_index']} "
+        "of the 1.44 km/h walk (0° forward, 90° left)",
+        fontsize=9,
+        y=0.02,
+        va="bottom",
+    )
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    fig.savefig(p, dpi=dpi)
+    plt.close(fig)
+    return p
+
+
+def plot_robustness(summary: Mapping[str, Any], path: str | os.PathLike, *, dpi: int = 80) -> Path:
+    """Bar chart of a robustness sweep (:mod:`biped_gym.robustness`).
+
+    Left: the failures by cause (count). Right: the success rate [%] by drawn terrain
+    kind and by number of pushes, each bar labelled with ``successes/episodes``.
+
+    Args:
+        summary: :func:`biped_gym.robustness.summarize_sweep` output.
+        path: Output PNG.
+        dpi: Resolution.
+    """
+    plt = _plt()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9.5, 3.6), gridspec_kw={"width_ratios": [1, 1.6]})
+    causes = summary.get("failure_causes") or {}
+    if causes:
+        names = list(causes)
+        a1.barh(names, [causes[k] for k in names], color="tab:red")
+        a1.invert_yaxis()
+        for i, k in enumerate(names):
+            a1.text(causes[k], i, f" {causes[k]}", va="center", fontsize=8)
+    else:
+        a1.text(0.5, 0.5, "no failures", ha="center", va="center", transform=a1.transAxes)
+    a1.set_xlabel("failed episodes")
+    a1.set_title(f"failures by cause ({summary.get('failures', 0)} of {summary.get('episodes')})")
+    labels, rates, texts, cols = [], [], [], []
+    for group, color in (("terrain", "tab:blue"), ("pushes", "tab:orange")):
+        for key, g in (summary.get("by", {}).get(group) or {}).items():
+            labels.append(f"{key}" if group == "terrain" else f"{key} push")
+            rates.append(100.0 * g["success_rate"])
+            texts.append(f"{g['success']}/{g['episodes']}")
+            cols.append(color)
+    if labels:
+        x = np.arange(len(labels))
+        a2.bar(x, rates, color=cols)
+        for i, t in enumerate(texts):
+            a2.text(i, rates[i] + 1, t, ha="center", fontsize=8)
+        a2.set_xticks(x)
+        a2.set_xticklabels(labels, rotation=20, fontsize=8)
+    a2.set_ylim(0, 110)
+    a2.set_ylabel("success rate [%]")
+    rate = summary.get("success_rate", math.nan)
+    a2.set_title(f"success by terrain (blue) and pushes (orange); overall {100 * rate:.0f} %")
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(p, dpi=dpi)
+    plt.close(fig)
+    return p
+
+
+__all__ = [
+    "plot_fig3",
+    "plot_fig8",
+    "plot_fig9",
+    "plot_fig10",
+    "plot_fig12",
+    "plot_push_map",
+    "plot_report",
+    "plot_robustness",
+]

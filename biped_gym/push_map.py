@@ -1,0 +1,821 @@
+"""Push-recovery map: the largest impulse a policy survives while walking.
+
+For every push *direction* in the horizontal plane and every *gait phase* at push
+onset, :func:`run_push_map` finds by bisection the largest impulse [N·s] after
+which the walk still completes. No other benchmark publishes such a map.
+
+The push (documented choices):
+
+- **Where and how.** A constant force on the waist (the paper's push body), in the
+  world frame, horizontal (``F_z = 0``: the map isolates the balance problem in
+  the ground plane; the paper's 300 N vertical component mostly unloads the legs),
+  for ``duration_s`` = 0.1 s (the paper's duration). The impulse is
+  ``J = |F| · duration_s``; a 40 N·s impulse is the paper's 400 N × 0.1 s.
+- **Direction** θ: 0° = forward (+x), 90° = left (+y), 180° = backward, 270° =
+  right; the force is ``|F| (cos θ, sin θ, 0)``. Default: the 8 directions 0°, 45°,
+  …, 315°.
+- **Phase** φ ∈ [0, 1): the push starts at ``t = 0.4 s + (k + φ) T`` in step ``k``
+  (default ``k = 2``: the third step, the right foot swinging and the left foot
+  supporting, the step of the paper's push at t = 1.4 s). With the paper's gait
+  (T = 0.5 s, 5 % double support at the *end* of each step) the phases 0, 0.25,
+  0.5 and 0.75 start the push at 1.4, 1.525, 1.65 and 1.775 s, all in single
+  support (the 0.75 push ends at touch-down, 1.875 s). The robot is left/right
+  symmetric and the walk is periodic in mid-walk, so the map of the next step
+  (left foot swinging) is this map mirrored about the forward axis (θ → −θ).
+- **The walk** is the paper's: ``flat_walk`` (10 steps of 0.2 m at 1.44 km/h,
+  0.5 s steps, 5 % double support, μ = 0.7, the paper's sensor noise), reset
+  with ``seed`` (the sensor noise draws) for every episode.
+- **Survival** is :func:`biped_gym.evaluate.episode_success`: no fall until the
+  end of the episode (0.4 s + 10 T + 1.5 s = 6.9 s) and ≥ 90 % of the planned
+  distance walked.
+
+The search (:func:`bisect_limit`): the impulses tested lie on a grid of step
+``resolution_ns`` (default 2.5 N·s) in ``[0, impulse_max_ns]`` (default 80 N·s,
+twice the paper's 40 N·s). The unpushed walk (J = 0) is run once per policy and
+must succeed (otherwise the map is empty). ``impulse_max_ns`` is assumed to fail
+and is only run when the search reaches the grid point below it; if it is
+survived the limit is reported as censored (``≥ impulse_max_ns``). Bisection
+assumes survival is monotone in the impulse, which it need not be (a push can
+also *help* a step). As a check, one extra episode is run at half the limit
+(on the grid, if not already run): if that one fails, the cell is flagged
+``monotone: false`` and ``conservative_limit_ns`` is the bisection result below
+that failure. The map's numbers are therefore exact to ``resolution_ns`` under
+the monotonicity assumption, and the flag shows where it was seen to break.
+
+Determinism: each cell depends only on (policy, cell, config), never on the
+order in which cells run or the number of worker processes.
+
+Example:
+    >>> from biped_gym.push_map import run_push_map, write_push_map
+    >>> maps = {"paper-faithful": run_push_map("wbc", workers=2)}
+    >>> write_push_map(maps, "reports/push_map")
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import json
+import math
+import os
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from biped_gym.envs.scenario import INITIAL_STAND_S, load_scenario, scenario_dir
+from biped_gym.evaluate import episode_success, evaluate, make_policy
+
+#: Default push directions [deg]: 0 = forward (+x), 90 = left (+y).
+DIRECTIONS_DEG: tuple[float, ...] = (0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0)
+#: Default gait phases at push onset, as fractions of the step period.
+PHASES: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75)
+#: Readable direction names for the table.
+DIRECTION_NAMES: dict[float, str] = {
+    0.0: "forward",
+    45.0: "fwd-left",
+    90.0: "left",
+    135.0: "back-left",
+    180.0: "backward",
+    225.0: "back-right",
+    270.0: "right",
+    315.0: "fwd-right",
+}
+
+#: A policy specification: ``"wbc"``, ``"zero"``, an SB3 ``.zip`` path, a mapping
+#: (a ``WBCPolicy`` configuration, e.g. ``{"footstep_adjustment": True}``) or an
+#: object with ``predict`` (run in this process only).
+PolicySpec = Any
+
+
+@dataclass(frozen=True)
+class PushMapConfig:
+    """What the map measures (all defaults are the documented ones above).
+
+    Attributes:
+        base_scenario: Scenario name/path/mapping of the walk (its ``push`` is replaced).
+        step_index: Step ``k`` of the plan in which the push starts (0 = first step).
+        phases: Gait phases φ ∈ [0, 1) at push onset [fraction of the step period].
+        directions_deg: Push directions θ [deg], 0 = forward, 90 = left.
+        duration_s: Push duration [s].
+        impulse_max_ns: Upper end of the searched impulse range [N·s].
+        resolution_ns: Grid step of the search [N·s]; must divide ``impulse_max_ns``.
+        body: Robot body pushed.
+        seed: Reset seed of every episode.
+        verify: Run the extra half-limit episode of the monotonicity check.
+    """
+
+    base_scenario: Any = "flat_walk"
+    step_index: int = 2
+    phases: tuple[float, ...] = PHASES
+    directions_deg: tuple[float, ...] = DIRECTIONS_DEG
+    duration_s: float = 0.1
+    impulse_max_ns: float = 80.0
+    resolution_ns: float = 2.5
+    body: str = "waist"
+    seed: int = 0
+    verify: bool = True
+
+    def __post_init__(self) -> None:
+        if not self.phases:
+            raise ValueError("phases: at least one phase is needed")
+        for p in self.phases:
+            if not (isinstance(p, (int, float)) and 0.0 <= float(p) < 1.0):
+                raise ValueError(f"phases: {p!r} is not in [0, 1) (a fraction of the step)")
+        if not self.directions_deg:
+            raise ValueError("directions_deg: at least one direction is needed")
+        for d in self.directions_deg:
+            if not (isinstance(d, (int, float)) and math.isfinite(float(d))):
+                raise ValueError(f"directions_deg: {d!r} is not a finite angle in degrees")
+        if isinstance(self.step_index, bool) or not isinstance(self.step_index, int):
+            raise ValueError(f"step_index must be an integer >= 0, got {self.step_index!r}")
+        if self.step_index < 0:
+            raise ValueError(f"step_index must be an integer >= 0, got {self.step_index!r}")
+        if not (math.isfinite(self.duration_s) and self.duration_s > 0):
+            raise ValueError(f"duration_s must be > 0 [s], got {self.duration_s!r}")
+        _grid_size(self.impulse_max_ns, self.resolution_ns)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+
+
+@dataclass
+class BisectResult:
+    """Outcome of :func:`bisect_limit` (impulses in N·s).
+
+    Attributes:
+        limit_ns: Largest impulse found survived (0 if every push tested failed).
+        censored: ``limit_ns`` is the top of the range: the true limit may be larger.
+        evaluations: ``[(impulse_ns, survived), ...]`` in the order they were run.
+        monotone: ``False`` when the check episode below ``limit_ns`` failed.
+        check_ns: Impulse of the check episode (``None``: no check run).
+        conservative_limit_ns: Bisection result below a failed check (else ``limit_ns``).
+    """
+
+    limit_ns: float
+    censored: bool
+    evaluations: list[tuple[float, bool]] = field(default_factory=list)
+    monotone: bool = True
+    check_ns: float | None = None
+    conservative_limit_ns: float = 0.0
+
+
+def _grid_size(impulse_max_ns: float, resolution_ns: float) -> int:
+    if not (isinstance(resolution_ns, (int, float)) and math.isfinite(resolution_ns)):
+        raise ValueError(f"resolution_ns must be a finite number > 0 [N·s], got {resolution_ns!r}")
+    if resolution_ns <= 0:
+        raise ValueError(f"resolution_ns must be > 0 [N·s], got {resolution_ns!r}")
+    if not (isinstance(impulse_max_ns, (int, float)) and math.isfinite(impulse_max_ns)):
+        raise ValueError(f"impulse_max_ns must be a finite number [N·s], got {impulse_max_ns!r}")
+    n = impulse_max_ns / resolution_ns
+    if impulse_max_ns <= 0 or abs(n - round(n)) > 1e-9 or round(n) < 1:
+        raise ValueError(
+            f"impulse_max_ns ({impulse_max_ns!r}) must be a positive multiple of "
+            f"resolution_ns ({resolution_ns!r})"
+        )
+    return int(round(n))
+
+
+def bisect_limit(
+    survives: Callable[[float], bool],
+    impulse_max_ns: float,
+    resolution_ns: float,
+    *,
+    verify: bool = True,
+) -> BisectResult:
+    """Largest impulse on the grid ``{0, r, 2r, …, impulse_max_ns}`` that ``survives``.
+
+    The impulse 0 is assumed survived (the caller checks the unpushed walk once)
+    and ``impulse_max_ns`` is assumed failed until the search reaches the grid
+    point below it; then it is run, and a success gives a censored result.
+    Survival is assumed monotone (see the module docstring); with ``verify`` one
+    extra impulse at half the limit (rounded down to the grid) is run, and if it
+    fails the result is flagged and ``conservative_limit_ns`` is searched below it.
+
+    Args:
+        survives: ``survives(impulse_ns) -> bool``; called at most once per impulse.
+        impulse_max_ns: Top of the range [N·s].
+        resolution_ns: Grid step [N·s]; must divide ``impulse_max_ns``.
+        verify: Run the monotonicity check.
+
+    Returns:
+        A :class:`BisectResult`.
+
+    Raises:
+        ValueError: ``resolution_ns`` not > 0 or not a divisor of ``impulse_max_ns``.
+    """
+    n = _grid_size(impulse_max_ns, resolution_ns)
+    seen: dict[int, bool] = {}
+    order: list[tuple[float, bool]] = []
+
+    def run(i: int) -> bool:
+        if i not in seen:
+            ok = bool(survives(i * resolution_ns))
+            seen[i] = ok
+            order.append((i * resolution_ns, ok))
+        return seen[i]
+
+    def search(lo: int, hi: int) -> int:
+        # invariant: lo survived (or is 0), hi failed (or is the untested top)
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if run(mid):
+                lo = mid
+            else:
+                hi = mid
+        return lo
+
+    lo = search(0, n)
+    censored = False
+    if lo == n - 1 and run(n):
+        lo, censored = n, True
+    res = BisectResult(
+        limit_ns=lo * resolution_ns, censored=censored, conservative_limit_ns=lo * resolution_ns
+    )
+    if verify and lo >= 2:
+        check = lo // 2
+        res.check_ns = check * resolution_ns
+        if not run(check):
+            res.monotone = False
+            res.conservative_limit_ns = search(0, check) * resolution_ns
+    res.evaluations = order
+    return res
+
+
+# --------------------------------------------------------------------------- scenarios
+
+
+def base_scenario_mapping(base: Any = "flat_walk") -> dict[str, Any]:
+    """The walk as a plain mapping: a scenario name, YAML path or mapping (copied)."""
+    if isinstance(base, Mapping):
+        return copy.deepcopy(dict(base))
+    if isinstance(base, (str, os.PathLike)):
+        text = os.fspath(base)
+        path = Path(text)
+        if not text.endswith((".yaml", ".yml")):
+            load_scenario(text)  # raises a ValueError listing valid names
+            path = scenario_dir() / f"{text}.yaml"
+        with path.open() as fh:
+            data = yaml.safe_load(fh) or {}
+        if not isinstance(data, Mapping):
+            raise ValueError(f"{path}: a scenario file must hold a mapping")
+        data = dict(data)
+        data.setdefault("name", path.stem)
+        return data
+    raise ValueError(
+        f"base_scenario must be a scenario name, YAML path or mapping, got {type(base).__name__}"
+    )
+
+
+def push_onset_s(base: Mapping[str, Any], step_index: int, phase: float) -> float:
+    """Push start ``0.4 s + (step_index + phase) · T`` [s] for the walk ``base``.
+
+    Raises:
+        ValueError: The step is not part of the walk (``step_index >= n_steps``) or
+            the walk's command is random.
+    """
+    inst = load_scenario(base)
+    if inst.is_random:
+        raise ValueError("base_scenario: the walk must be fixed (no uniform/choice draws)")
+    cmd = inst.sample(None).command
+    if step_index >= cmd.n_steps:
+        raise ValueError(
+            f"step_index {step_index} is not a step of the walk; allowed: 0..{cmd.n_steps - 1}"
+        )
+    return INITIAL_STAND_S + (step_index + float(phase)) * cmd.step_period_s
+
+
+def push_force(direction_deg: float, impulse_ns: float, duration_s: float) -> list[float]:
+    """World-frame force ``J/T · (cos θ, sin θ, 0)`` [N] for an impulse ``J`` [N·s]."""
+    mag = float(impulse_ns) / float(duration_s)
+    th = math.radians(float(direction_deg))
+    fx, fy = mag * math.cos(th), mag * math.sin(th)
+    # exact zeros on the axes (cos 90° = 6e-17)
+    return [
+        0.0 if abs(fx) < 1e-9 * max(mag, 1.0) else fx,
+        0.0 if abs(fy) < 1e-9 * max(mag, 1.0) else fy,
+        0.0,
+    ]
+
+
+def push_scenario(
+    base: Mapping[str, Any],
+    direction_deg: float,
+    impulse_ns: float,
+    onset_s: float,
+    duration_s: float = 0.1,
+    body: str = "waist",
+) -> dict[str, Any]:
+    """The walk ``base`` with its pushes replaced by one horizontal push.
+
+    Args:
+        base: Scenario mapping (:func:`base_scenario_mapping`).
+        direction_deg: θ [deg], 0 = forward, 90 = left.
+        impulse_ns: ``|F| · duration_s`` [N·s]; 0 gives the unpushed walk.
+        onset_s: Push start [s].
+        duration_s: Push duration [s].
+        body: Body pushed.
+    """
+    if not (math.isfinite(impulse_ns) and impulse_ns >= 0):
+        raise ValueError(f"impulse_ns must be >= 0 [N·s], got {impulse_ns!r}")
+    scen = copy.deepcopy(dict(base))
+    label = scen.get("name", "walk")
+    if impulse_ns > 0:
+        scen["push"] = [
+            {
+                "t_s": float(onset_s),
+                "duration_s": float(duration_s),
+                "force_n": push_force(direction_deg, impulse_ns, duration_s),
+                "body": body,
+            }
+        ]
+        scen["name"] = f"{label}+push{direction_deg:g}deg_{impulse_ns:g}Ns@{onset_s:g}s"
+    else:
+        scen["push"] = []
+    return scen
+
+
+# --------------------------------------------------------------------------- running
+
+
+def code_version() -> dict[str, Any]:
+    """``{"commit": str | None, "dirty": bool | None}`` of the source checkout (git)."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10
+        ).stdout.strip()
+        status = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout
+    except (OSError, subprocess.SubprocessError):
+        return {"commit": None, "dirty": None}
+    return {"commit": commit or None, "dirty": bool(status.strip()) if commit else None}
+
+
+_POLICY_CACHE: dict[str, Any] = {}
+
+
+def policy_from_spec(spec: PolicySpec) -> Any:
+    """Build a policy: a mapping is a ``WBCPolicy`` configuration, else :func:`make_policy`."""
+    if isinstance(spec, Mapping):
+        from biped_gym.controllers.policy import WBCPolicy
+
+        return WBCPolicy(dict(spec))
+    return make_policy(spec)
+
+
+def policy_key(spec: PolicySpec) -> str:
+    if isinstance(spec, Mapping):
+        return "cfg:" + json.dumps(dict(spec), sort_keys=True, default=str)
+    if isinstance(spec, (str, os.PathLike)):
+        return "str:" + os.fspath(spec)
+    return f"obj:{id(spec)}"
+
+
+def _cached_policy(spec: PolicySpec) -> Any:
+    key = policy_key(spec)
+    if key not in _POLICY_CACHE:
+        _POLICY_CACHE[key] = policy_from_spec(spec)
+    return _POLICY_CACHE[key]
+
+
+def _episode(policy: Any, scenario: Mapping[str, Any], seed: int) -> dict[str, Any]:
+    row = evaluate(policy, scenario, episodes=1, seed=seed)[0]
+    return {
+        "success": episode_success(row),
+        "survived": bool(row.get("survived")),
+        "fall_reason": row.get("fall_reason"),
+        "sim_time_s": float(row.get("sim_time_s", math.nan)),
+        "distance_m": float(row.get("distance_m", math.nan)),
+        "robot_mass_kg": float(row.get("robot_mass_kg", math.nan)),
+        "wall_s": float(row.get("wall_s", math.nan)),
+    }
+
+
+def _cell_job(args: tuple[PolicySpec, Mapping[str, Any], float, float, PushMapConfig]) -> dict:
+    """Bisection of one (direction, phase) cell; runs in a worker process."""
+    spec, base, direction, phase, cfg = args
+    policy = spec if not isinstance(spec, (str, os.PathLike, Mapping)) else _cached_policy(spec)
+    onset = push_onset_s(base, cfg.step_index, phase)
+    episodes: list[dict[str, Any]] = []
+    t0 = time.perf_counter()
+
+    def survives(impulse: float) -> bool:
+        scen = push_scenario(base, direction, impulse, onset, cfg.duration_s, cfg.body)
+        ep = _episode(policy, scen, cfg.seed)
+        ep["impulse_ns"] = float(impulse)
+        episodes.append(ep)
+        return bool(ep["success"])
+
+    res = bisect_limit(survives, cfg.impulse_max_ns, cfg.resolution_ns, verify=cfg.verify)
+    mass = next((e["robot_mass_kg"] for e in episodes if math.isfinite(e["robot_mass_kg"])), None)
+    return {
+        "direction_deg": float(direction),
+        "phase": float(phase),
+        "onset_s": onset,
+        "limit_ns": res.limit_ns,
+        "censored": res.censored,
+        "force_n": res.limit_ns / cfg.duration_s,
+        "delta_v_mps": (res.limit_ns / mass) if mass else None,
+        "monotone": res.monotone,
+        "check_ns": res.check_ns,
+        "conservative_limit_ns": res.conservative_limit_ns,
+        "episodes": episodes,
+        "wall_s": time.perf_counter() - t0,
+    }
+
+
+def run_push_maps(
+    policies: Mapping[str, PolicySpec],
+    config: PushMapConfig | None = None,
+    *,
+    workers: int = 2,
+    progress: bool = True,
+) -> dict[str, dict[str, Any]]:
+    """Push-recovery maps of several policies, their cells sharing one process pool.
+
+    Args:
+        policies: ``{label: spec}``, e.g. ``{"paper-faithful": "wbc",
+            "footstep adjustment": {"footstep_adjustment": True}}``. A spec that is
+            an object (not a string or mapping) forces ``workers = 1``.
+        config: What to measure (:class:`PushMapConfig`).
+        workers: Worker processes (≥ 1); the result does not depend on it.
+        progress: Show a tqdm bar over cells.
+
+    Returns:
+        ``{label: map}`` with each map a JSON-ready dict: ``policy``, ``config``,
+        ``unpushed`` (the J = 0 episode), ``cells`` (one per direction × phase, sorted
+        by direction then phase: ``limit_ns``, ``censored``, ``force_n``,
+        ``delta_v_mps``, ``monotone``, ``conservative_limit_ns``, ``episodes``...),
+        ``min_over_phases_ns`` (``{direction: limit}``), ``n_episodes`` and ``wall_s``.
+
+    Raises:
+        ValueError: Empty ``policies``, bad ``workers`` or an invalid configuration.
+    """
+    cfg = config or PushMapConfig()
+    if not policies:
+        raise ValueError("policies: at least one {label: spec} is needed")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+    base = base_scenario_mapping(cfg.base_scenario)
+    for ph in cfg.phases:
+        push_onset_s(base, cfg.step_index, ph)  # validate before any run
+    t_start = time.perf_counter()
+    picklable = all(isinstance(s, (str, os.PathLike, Mapping)) for s in policies.values())
+    # The unpushed walk, once per policy.
+    unpushed: dict[str, dict[str, Any]] = {}
+    for label, spec in policies.items():
+        pol = _cached_policy(spec) if isinstance(spec, (str, os.PathLike, Mapping)) else spec
+        unpushed[label] = _episode(pol, push_scenario(base, 0.0, 0.0, 0.0), cfg.seed)
+    jobs: list[tuple[str, tuple]] = []
+    for label, spec in policies.items():
+        if not unpushed[label]["success"]:
+            continue
+        for d in cfg.directions_deg:
+            for ph in cfg.phases:
+                jobs.append((label, (spec, base, float(d), float(ph), cfg)))
+    results: dict[str, list[dict[str, Any]]] = {label: [] for label in policies}
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(jobs), desc="push-map cells", unit="cell")
+    if workers > 1 and picklable and len(jobs) > 1:
+        import multiprocessing as mp
+
+        ctx = mp.get_context("spawn" if os.name == "nt" else "fork")
+        with ctx.Pool(min(workers, len(jobs))) as pool:
+            it = pool.imap(_cell_job, [a for _, a in jobs], chunksize=1)
+            for (label, _), cell in zip(jobs, it, strict=True):
+                results[label].append(cell)
+                if bar is not None:
+                    bar.update(1)
+    else:
+        for label, args in jobs:
+            results[label].append(_cell_job(args))
+            if bar is not None:
+                bar.update(1)
+    if bar is not None:
+        bar.close()
+    wall = time.perf_counter() - t_start
+    version = code_version()
+    out: dict[str, dict[str, Any]] = {}
+    for label, spec in policies.items():
+        cells = sorted(results[label], key=lambda c: (c["direction_deg"], c["phase"]))
+        mins: dict[str, float | None] = {}
+        for d in cfg.directions_deg:
+            vals = [c["limit_ns"] for c in cells if c["direction_deg"] == float(d)]
+            mins[f"{float(d):g}"] = min(vals) if vals else None
+        out[label] = {
+            "policy": policy_spec_label(spec),
+            "config": _config_dict(cfg),
+            "unpushed": unpushed[label],
+            "cells": cells,
+            "min_over_phases_ns": mins,
+            "n_episodes": 1 + sum(len(c["episodes"]) for c in cells),
+            "wall_s": wall,
+            "workers": workers if picklable else 1,
+            "code": version,
+        }
+    return out
+
+
+def run_push_map(
+    policy: PolicySpec = "wbc",
+    config: PushMapConfig | None = None,
+    *,
+    workers: int = 2,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """The push-recovery map of one policy (see :func:`run_push_maps`)."""
+    return run_push_maps({"policy": policy}, config, workers=workers, progress=progress)["policy"]
+
+
+def policy_spec_label(spec: PolicySpec) -> Any:
+    if isinstance(spec, Mapping):
+        return {"WBCPolicy": dict(spec)}
+    if isinstance(spec, (str, os.PathLike)):
+        return os.fspath(spec)
+    return type(spec).__name__
+
+
+def _config_dict(cfg: PushMapConfig) -> dict[str, Any]:
+    d = asdict(cfg)
+    if not isinstance(cfg.base_scenario, (str, os.PathLike)):
+        d["base_scenario"] = str(base_scenario_mapping(cfg.base_scenario).get("name", "custom"))
+    else:
+        d["base_scenario"] = os.fspath(cfg.base_scenario)
+    d["phases"] = list(cfg.phases)
+    d["directions_deg"] = list(cfg.directions_deg)
+    return d
+
+
+# --------------------------------------------------------------------------- output
+
+
+def _fmt_cell(cell: Mapping[str, Any] | None) -> str:
+    if cell is None:
+        return "—"
+    txt = f"{cell['limit_ns']:g}"
+    if cell.get("censored"):
+        txt = "≥" + txt
+    if not cell.get("monotone", True):
+        txt += "*"
+    return txt
+
+
+def _cell(m: Mapping[str, Any], direction: float, phase: float) -> Mapping[str, Any] | None:
+    for c in m["cells"]:
+        if c["direction_deg"] == direction and c["phase"] == phase:
+            return c
+    return None
+
+
+def _fmt_min(m: Mapping[str, Any], direction: float) -> str:
+    cells = [c for c in m["cells"] if c["direction_deg"] == direction]
+    if not cells:
+        return "—"
+    low = min(cells, key=lambda c: c["limit_ns"])
+    return _fmt_cell(low)
+
+
+def format_push_map_table(maps: Mapping[str, Mapping[str, Any]], markdown: bool = False) -> str:
+    """Direction × phase → largest impulse survived [N·s], and the min over phases.
+
+    Several maps are shown side by side (one group of columns each). ``≥`` marks a
+    censored cell (the top of the searched range survived), ``*`` a cell whose
+    monotonicity check failed; ``—`` a map whose unpushed walk already fails.
+    """
+    if not maps:
+        raise ValueError("maps: nothing to format")
+    first = next(iter(maps.values()))
+    cfg = first["config"]
+    dirs = [float(d) for d in cfg["directions_deg"]]
+    phases = [float(p) for p in cfg["phases"]]
+    head = ["direction"]
+    for label, m in maps.items():
+        ph = [float(p) for p in m["config"]["phases"]]
+        if ph != phases or [float(d) for d in m["config"]["directions_deg"]] != dirs:
+            raise ValueError(f"maps: {label!r} has other directions/phases than the first map")
+        tag = f"{label}: " if len(maps) > 1 else ""
+        head += [f"{tag}φ={100 * p:g} %" for p in phases] + [f"{tag}min"]
+    body = []
+    for d in dirs:
+        row = [f"{d:g}° {DIRECTION_NAMES.get(d % 360.0, '')}".strip()]
+        for m in maps.values():
+            row += [_fmt_cell(_cell(m, d, p)) for p in phases] + [_fmt_min(m, d)]
+        body.append(row)
+    if markdown:
+        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        lines += ["| " + " | ".join(r) + " |" for r in body]
+        return "\n".join(lines)
+    widths = [max(len(r[i]) for r in [head, *body]) for i in range(len(head))]
+    sep = "  "
+    lines = [sep.join(h.ljust(w) for h, w in zip(head, widths, strict=True))]
+    lines.append(sep.join("-" * w for w in widths))
+    lines += [sep.join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in body]
+    lines.append(
+        f"largest impulse survived [N·s] (0.1 s horizontal push on the waist, step "
+        f"{cfg['step_index']}; grid {cfg['resolution_ns']:g} N·s in 0–{cfg['impulse_max_ns']:g}; "
+        "≥ censored, * monotonicity check failed)"
+    )
+    return "\n".join(lines)
+
+
+#: Columns of the push-map CSV.
+CSV_COLUMNS: tuple[str, ...] = (
+    "map",
+    "direction_deg",
+    "phase",
+    "onset_s",
+    "limit_ns",
+    "censored",
+    "force_n",
+    "delta_v_mps",
+    "monotone",
+    "check_ns",
+    "conservative_limit_ns",
+    "n_episodes",
+    "wall_s",
+)
+
+
+def write_push_map(
+    maps: Mapping[str, Mapping[str, Any]],
+    out: str | os.PathLike,
+    *,
+    plot: bool = True,
+    plot_path: str | os.PathLike | None = None,
+) -> dict[str, Path]:
+    """Write ``push_map.json``, ``push_map.csv``, ``push_map.md`` and ``push_map.png``.
+
+    Args:
+        maps: ``{label: map}`` from :func:`run_push_maps`.
+        out: Report folder (created).
+        plot: Also write the polar plot.
+        plot_path: Where to write the plot (default ``out/push_map.png``).
+
+    Returns:
+        ``{"json", "csv", "md"[, "png"]: path}``.
+    """
+    from biped_gym.evaluate import _jsonable
+
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = {
+        "json": folder / "push_map.json",
+        "csv": folder / "push_map.csv",
+        "md": folder / "push_map.md",
+    }
+    paths["json"].write_text(json.dumps(_jsonable(dict(maps)), indent=2, allow_nan=False))
+    with paths["csv"].open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(CSV_COLUMNS)
+        for label, m in maps.items():
+            for c in m["cells"]:
+                vals = {**c, "map": label, "n_episodes": len(c["episodes"])}
+                w.writerow(["" if vals.get(k) is None else vals[k] for k in CSV_COLUMNS])
+    paths["md"].write_text(format_push_map_table(maps, markdown=True) + "\n")
+    if plot:
+        from biped_gym.plots import plot_push_map
+
+        paths["png"] = plot_push_map(maps, plot_path or folder / "push_map.png")
+    return paths
+
+
+# --------------------------------------------------------------------------- CLI
+
+
+def parse_policy_spec(text: str) -> PolicySpec:
+    """``"wbc"``/``"zero"``/a ``.zip`` path, or a JSON object = a ``WBCPolicy`` config.
+
+    Raises:
+        ValueError: Malformed JSON, or JSON that is not an object.
+    """
+    t = text.strip()
+    if t.startswith("{"):
+        try:
+            cfg = json.loads(t)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"policy config {text!r} is not valid JSON: {exc}") from None
+        if not isinstance(cfg, dict):
+            raise ValueError(f"policy config {text!r} must be a JSON object")
+        return cfg
+    return t
+
+
+def add_cli_parser(sub: Any) -> Any:
+    """Add the ``pushmap`` sub-command to ``biped-gym``'s sub-parsers."""
+    p = sub.add_parser(
+        "pushmap",
+        help="push-recovery map: largest impulse survived by push direction and gait phase",
+        description="Bisection over the impulse of a 0.1 s horizontal waist push during "
+        "the paper's 1.44 km/h walk, for each direction and gait phase at push onset. "
+        "Writes push_map.json/.csv/.md/.png to --out and prints the table.",
+    )
+    p.add_argument(
+        "--policy",
+        default="wbc",
+        help="'wbc' (default), 'zero', an SB3 .zip, or a JSON WBCPolicy config "
+        "such as '{\"mpc_R\": 1e-4}'",
+    )
+    p.add_argument("--label", default="paper-faithful", help="name of the first map")
+    p.add_argument(
+        "--compare",
+        default=None,
+        help="a second policy (same forms as --policy), mapped beside the first",
+    )
+    p.add_argument("--compare-label", default=None, help="name of the second map")
+    p.add_argument(
+        "--footstep-adjustment",
+        action="store_true",
+        help="shorthand for --compare '{\"footstep_adjustment\": true}'",
+    )
+    p.add_argument("--directions", type=float, nargs="+", default=list(DIRECTIONS_DEG))
+    p.add_argument(
+        "--phases", type=float, nargs="+", default=list(PHASES), help="fractions of a step"
+    )
+    p.add_argument("--step", type=int, default=2, help="step index of the push onset")
+    p.add_argument("--scenario", default="flat_walk", help="the walk (its pushes are replaced)")
+    p.add_argument("--max-impulse", type=float, default=80.0, help="top of the range [N·s]")
+    p.add_argument("--resolution", type=float, default=2.5, help="grid step [N·s]")
+    p.add_argument("--duration", type=float, default=0.1, help="push duration [s]")
+    p.add_argument("--seed", type=int, default=0, help="reset seed of every episode")
+    p.add_argument("--no-verify", action="store_true", help="skip the monotonicity check")
+    p.add_argument("--workers", type=int, default=2, help="worker processes")
+    p.add_argument("--out", default="reports/push_map", help="report folder")
+    p.add_argument("--plot", default=None, help="polar plot path (default OUT/push_map.png)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(run=cli_main)
+    return p
+
+
+def cli_main(args: Any) -> int:
+    """Run ``biped-gym pushmap`` from parsed arguments; prints the table and paths."""
+    policies: dict[str, PolicySpec] = {args.label: parse_policy_spec(args.policy)}
+    compare = args.compare
+    compare_label = args.compare_label
+    if args.footstep_adjustment:
+        if compare is not None:
+            raise ValueError("--footstep-adjustment and --compare: give only one")
+        compare = '{"footstep_adjustment": true}'
+        compare_label = compare_label or "footstep adjustment"
+    if compare is not None:
+        label = compare_label or "compare"
+        if label in policies:
+            raise ValueError(f"--compare-label {label!r} equals --label; give another name")
+        policies[label] = parse_policy_spec(compare)
+    cfg = PushMapConfig(
+        base_scenario=args.scenario,
+        step_index=args.step,
+        phases=tuple(args.phases),
+        directions_deg=tuple(args.directions),
+        duration_s=args.duration,
+        impulse_max_ns=args.max_impulse,
+        resolution_ns=args.resolution,
+        seed=args.seed,
+        verify=not args.no_verify,
+    )
+    maps = run_push_maps(policies, cfg, workers=args.workers, progress=not args.no_progress)
+    paths = write_push_map(maps, args.out, plot_path=args.plot)
+    print(format_push_map_table(maps))
+    for label, m in maps.items():
+        print(
+            f"{label}: {m['n_episodes']} episodes; unpushed walk "
+            f"{'ok' if m['unpushed']['success'] else 'FAILS'}"
+        )
+    first = next(iter(maps.values()))
+    print(f"wall time {first['wall_s']:.0f} s with {first['workers']} worker(s)")
+    print("wrote " + ", ".join(str(p) for p in paths.values()))
+    return 0
+
+
+__all__ = [
+    "DIRECTIONS_DEG",
+    "PHASES",
+    "BisectResult",
+    "PushMapConfig",
+    "base_scenario_mapping",
+    "add_cli_parser",
+    "bisect_limit",
+    "cli_main",
+    "code_version",
+    "format_push_map_table",
+    "parse_policy_spec",
+    "policy_from_spec",
+    "push_force",
+    "push_onset_s",
+    "push_scenario",
+    "run_push_map",
+    "run_push_maps",
+    "write_push_map",
+]

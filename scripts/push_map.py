@@ -1,0 +1,11 @@
+#!/usr/bin/env python
+"""Thin entry point: same as ``biped-gym pushmap``; run with ``--help`` for the options."""
+
+from __future__ import annotations
+
+import sys
+
+from biped_gym.cli import main
+
+if __name__ == "__main__":
+    raise SystemExit(main(["pushmap", *sys.argv[1:]]))

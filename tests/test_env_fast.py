@@ -24,6 +24,7 @@ from biped_gym.envs.metrics import (
     convex_hull,
     cop_in_sole,
     rpy_from_matrix,
+    sum12,
     support_margin,
     zmp_from_world_wrenches,
     zmp_world,
@@ -194,6 +195,15 @@ def test_hull_and_margin_match_the_plain_code():
             ref = _plain_margin(float(px), float(py), hull)
             assert _same(_hull_margin(float(px), float(py), hull), ref)
             assert _same(support_margin(np.array([px, py]), pts), ref)
+
+
+def test_sum12_is_numpys_sum():
+    rng = np.random.default_rng(5)
+    for _ in range(20000):
+        x = rng.uniform(-1.0, 1.0, 12) * 10.0 ** rng.integers(-8, 9, 12)
+        for v in (x, x * x, np.abs(x)):
+            assert _same(sum12(v.tolist()), float(np.sum(v)))
+            assert _same(sum12(v.tolist()) / 12, float(np.mean(v)))
 
 
 def test_zmp_from_world_wrenches_matches_zmp_world():

@@ -19,6 +19,7 @@ from biped_gym.envs.metrics import (
     FZ_MIN_N,
     _chain,
     _hull_margin,
+    sum12,
     zmp_from_world_wrenches,
 )
 from biped_gym.envs.observation import OBS_DIM, obs_slice
@@ -56,11 +57,15 @@ _VIEW_ATTRS: tuple[str, ...] = (
     "_raw_head",
     "_sole_rot",
     "_raw_ft",
+    "_obs_ft",
     "_zmp_out_meas",
     "_zmp_out_true",
 )
 #: Time constant [s] of the low-pass on the forward CoM speed used for ``peak_speed_mps``.
 PEAK_SPEED_FILTER_S: float = 0.05
+#: Safety [m] on the bound that lets a step skip the support-margin computation; far
+#: above the rounding error of the margin (~1e-16 m), far below any margin of interest.
+_MARGIN_SKIP_SLACK_M: float = 1.0e-9
 #: Joint/base speeds above this [rad/s or m/s] count as a simulator blow-up.
 MAX_SANE_VELOCITY: float = 1.0e3
 
@@ -372,9 +377,10 @@ class BipedWBCEnv(gym.Env):
         self._sole_rot_buf = np.zeros((2, 9))
         self._zmp_out = np.zeros((2, 2, 2, 3))  # [measured/true, right/left, force/moment, xyz]
         self._sphere_pos = np.zeros((8, 3))
-        self._sq = np.zeros(robot.N_JOINTS)
+        self._tau_max_l: list[float] = self._tau_max.tolist()
+        if len(self._tau_max_l) != 12:  # sum12 (reward and energy) sums 12 joints
+            raise RuntimeError(f"robot model has {len(self._tau_max_l)} joints, expected 12")
         self._vabs = np.zeros(m.nv)
-        self._pw = np.zeros(robot.N_JOINTS)
         self._bind_views()
 
     def _bind_views(self) -> None:
@@ -387,6 +393,7 @@ class BipedWBCEnv(gym.Env):
             d.site_xmat[s_r : s_r + 2] if self._soles_adjacent else self._sole_rot_buf
         ).reshape(2, 1, 3, 3)
         self._raw_ft = self._raw[_FT_R.start : _FT_L.stop].reshape(2, 2, 3, 1)
+        self._obs_ft = self._obs[_FT_R.start : _FT_L.stop]
         self._zmp_out_meas = self._zmp_out[0].reshape(2, 2, 3, 1)
         self._zmp_out_true = self._zmp_out[1].reshape(2, 2, 3, 1)
         self._v: dict[str, np.ndarray | None] = {
@@ -544,7 +551,7 @@ class BipedWBCEnv(gym.Env):
                     f"action: expected shape ({robot.N_JOINTS},), got {np.shape(action)}"
                 )
         # a finite sum means every entry is finite; otherwise look closer
-        if not math.isfinite(float(np.add.reduce(a))) and not np.all(np.isfinite(a)):
+        if not math.isfinite(sum(a.tolist())) and not np.all(np.isfinite(a)):
             bad = np.flatnonzero(~np.isfinite(a)).tolist()
             raise ValueError(f"action: non-finite entries at indices {bad}; actions must be finite")
         if not self._episode_started:
@@ -579,7 +586,7 @@ class BipedWBCEnv(gym.Env):
         else:
             self._read_raw()
             obs = self._observe()
-        events: dict[str, Any] = {"unstable": unstable}
+        events: dict[str, Any] = {"unstable": unstable, "obs_is_buffer": not unstable}
         info, reward = self._step_info(obs, a, events)
         fell = events["fall_reason"] is not None
         terminated = bool(fell)
@@ -712,7 +719,9 @@ class BipedWBCEnv(gym.Env):
         rot = self._sole_rot
         if not self._soles_adjacent:
             v["site_xmat"].take(self._sole_idx, 0, self._sole_rot_buf)
-        np.matmul(rot, obs[_FT_R.start : _FT_L.stop].reshape(2, 2, 3, 1), out=self._zmp_out_meas)
+        # obs is a copy of self._obs unless the step was unstable (then NaN-cleaned)
+        ft = self._obs_ft if events.get("obs_is_buffer") else obs[_FT_R.start : _FT_L.stop]
+        np.matmul(rot, ft.reshape(2, 2, 3, 1), out=self._zmp_out_meas)
         np.matmul(rot, self._raw_ft, out=self._zmp_out_true)
         ((fr, mr), (fl, ml)), ((fr_t, mr_t), (fl_t, ml_t)) = self._zmp_out.tolist()
         pos_r = v["sole_xpos_r"].tolist()
@@ -745,10 +754,9 @@ class BipedWBCEnv(gym.Env):
             -(((float(com_vel[0]) - v_cmd) / self.tracking_sigma_mps) ** 2)
         )
         r_alive = self.healthy_reward if fall is None else 0.0
-        sq = self._sq
-        np.multiply(a, a, out=sq)
-        # == float(np.mean(a * a)): the same pairwise sum, divided by the count
-        r_ctrl = -self.ctrl_cost_weight * (float(np.add.reduce(sq)) / robot.N_JOINTS)
+        al = a.tolist()
+        # == float(np.mean(a * a)): numpy's pairwise sum, divided by the count
+        r_ctrl = -self.ctrl_cost_weight * (sum12([x * x for x in al]) / robot.N_JOINTS)
         r_tilt = -self.tilt_cost_weight * float(roll**2 + pitch**2)
         reward = r_track + r_alive + r_ctrl + r_tilt
 
@@ -785,7 +793,7 @@ class BipedWBCEnv(gym.Env):
         }
         if not reset:
             self._update_metrics(
-                float(com_vel[0]), a, pairs, roll, pitch, tilt, zx, zy, zx_t, zy_t, w_true, reward
+                float(com_vel[0]), al, pairs, roll, pitch, tilt, zx, zy, zx_t, zy_t, w_true, reward
             )
         if self.record_trace:
             tr = self.trace
@@ -829,11 +837,18 @@ class BipedWBCEnv(gym.Env):
         self._slip_body = [-1] * 8
         self._slip_x = [0.0] * 8
         self._slip_y = [0.0] * 8
+        self._slip_n = 0  # spheres in contact at the previous step
+        # support margin of the (measured, true) ZMP: last computed value [m], the ZMP
+        # it was computed for, largest travel of the contact points since [m], valid
+        self._mg_last = [0.0, 0.0]
+        self._mg_z = [(0.0, 0.0), (0.0, 0.0)]
+        self._mg_travel = [0.0, 0.0]
+        self._mg_ok = [False, False]
 
     def _update_metrics(
         self,
         vx: float,
-        a: np.ndarray,
+        a: list[float],
         pairs: list[tuple[int, int]],
         roll: float,
         pitch: float,
@@ -847,8 +862,8 @@ class BipedWBCEnv(gym.Env):
     ) -> None:
         """Fold one step into the episode metrics (``_episode_metrics``).
 
-        ``vx`` is the forward CoM speed [m/s], ``a`` the clipped action, ``pairs`` the
-        (sphere, terrain geom) contacts of :meth:`_contacts`. ``if x > m: m = x`` is
+        ``vx`` is the forward CoM speed [m/s], ``a`` the clipped action (12 floats),
+        ``pairs`` the (sphere, terrain geom) contacts of :meth:`_contacts`. ``if x > m: m = x`` is
         ``m = max(m, x)`` (and the same for ``min``), NaN rule included.
         """
         mt = self._mt
@@ -866,15 +881,14 @@ class BipedWBCEnv(gym.Env):
         if x > mt["max_abs_pitch_rad"]:
             mt["max_abs_pitch_rad"] = x
         # energy: sum |tau * qd| * dt with tau = a * tau_max [N*m], joint order
+        # (== float(np.sum(np.abs(a * tau_max * qd))) * dt)
         v = self._v
-        pw = self._pw
-        np.multiply(a, self._tau_max, out=pw)
         qd = v["joint_qvel"]
-        if qd is None:
-            qd = v["qvel"][self._joint_dof]
-        np.multiply(pw, qd, out=pw)
-        np.abs(pw, out=pw)
-        mt["energy_j"] += float(np.add.reduce(pw)) * self.dt
+        qd = (qd if qd is not None else v["qvel"][self._joint_dof]).tolist()
+        mt["energy_j"] += (
+            sum12([abs(x * t * q) for x, t, q in zip(a, self._tau_max_l, qd, strict=True)])
+            * self.dt
+        )
         x = abs(float(w_true[0][5]))
         if x > mt["max_abs_foot_yaw_torque_nm"]:
             mt["max_abs_foot_yaw_torque_nm"] = x
@@ -884,24 +898,11 @@ class BipedWBCEnv(gym.Env):
         mt["return"] += reward
         if not pairs:
             self._slip_body = [-1] * 8
+            self._slip_n = 0
+            self._mg_ok = [False, False]
             return
         v["geom_xpos"].take(self._sphere_geoms_arr, 0, self._sphere_pos)
         sp = self._sphere_pos.tolist()
-        # support polygon of the contact spheres (centres, horizontal projection);
-        # == support_margin(zmp, convex_hull(points)) for a finite ZMP
-        zfin = math.isfinite(zmp_x)
-        ztfin = math.isfinite(zmp_true_x)
-        if zfin or ztfin:
-            pts = sorted({(sp[s][0], sp[s][1]) for s, _ in pairs})
-            hull = _chain(pts) if len(pts) > 2 else pts
-            if zfin and math.isfinite(zmp_y):
-                x = _hull_margin(zmp_x, zmp_y, hull)
-                if x < mt["min_zmp_margin_m"]:
-                    mt["min_zmp_margin_m"] = x
-            if ztfin and math.isfinite(zmp_true_y):
-                x = _hull_margin(zmp_true_x, zmp_true_y, hull)
-                if x < mt["min_zmp_margin_true_m"]:
-                    mt["min_zmp_margin_true_m"] = x
         # foot slip: tangential travel of contact spheres in the contacted body's frame
         # (per sphere: the body it touched at the previous step, -1 if none, and where)
         prev_body = self._slip_body
@@ -909,6 +910,8 @@ class BipedWBCEnv(gym.Env):
         body = [-1] * 8
         moved_r = moved_l = 0.0
         n_r = n_l = 0
+        step_max = 0.0  # largest horizontal travel of a contact sphere this step [m]
+        world_only = True
         body_of = self._geom_body_l
         hypot = math.hypot
         frames: dict[int, tuple[list[float], list[float]]] = {}
@@ -918,6 +921,7 @@ class BipedWBCEnv(gym.Env):
             if b == 0:
                 lx, ly = px, py
             else:
+                world_only = False
                 fr = frames.get(b)
                 if fr is None:
                     fr = frames[b] = (v["xmat"][b].tolist(), v["xpos"][b].tolist())
@@ -926,11 +930,14 @@ class BipedWBCEnv(gym.Env):
                 lx = r[0] * dx0 + r[3] * dx1 + r[6] * dx2
                 ly = r[1] * dx0 + r[4] * dx1 + r[7] * dx2
             if prev_body[s] == b:
+                h = hypot(lx - sx[s], ly - sy[s])
+                if h > step_max:
+                    step_max = h
                 if s < 4:
-                    moved_r += hypot(lx - sx[s], ly - sy[s])
+                    moved_r += h
                     n_r += 1
                 else:
-                    moved_l += hypot(lx - sx[s], ly - sy[s])
+                    moved_l += h
                     n_l += 1
             body[s] = b
             sx[s] = lx
@@ -939,7 +946,46 @@ class BipedWBCEnv(gym.Env):
             self._slip[0] += moved_r / n_r
         if n_l:
             self._slip[1] += moved_l / n_l
+        # the same spheres as at the previous step, all on the world body: each moved
+        # (horizontally) by at most step_max
+        same_set = world_only and n_r + n_l == len(pairs) == self._slip_n
         self._slip_body = body
+        self._slip_n = len(pairs)
+
+        # support polygon of the contact spheres (centres, horizontal projection);
+        # == support_margin(zmp, convex_hull(points)) for a finite ZMP. The margin (a
+        # signed distance) is 1-Lipschitz in the ZMP and in the points, so it is only
+        # computed when the last computed one, less how far the ZMP and the points
+        # moved since, could be below the minimum so far: skipping the others leaves
+        # the minimum unchanged, bit for bit.
+        hull = None
+        ok, last, zlast, travel = self._mg_ok, self._mg_last, self._mg_z, self._mg_travel
+        for k, zx, zy, key in (
+            (0, zmp_x, zmp_y, "min_zmp_margin_m"),
+            (1, zmp_true_x, zmp_true_y, "min_zmp_margin_true_m"),
+        ):
+            if same_set and ok[k]:
+                travel[k] += step_max
+            else:
+                ok[k] = False
+            if not (math.isfinite(zx) and math.isfinite(zy)):
+                continue
+            cur = mt[key]
+            if ok[k]:
+                zl = zlast[k]
+                bound = last[k] - hypot(zx - zl[0], zy - zl[1]) - travel[k]
+                if bound > cur + _MARGIN_SKIP_SLACK_M:
+                    continue
+            if hull is None:
+                pts = sorted({(sp[s][0], sp[s][1]) for s, _ in pairs})
+                hull = _chain(pts) if len(pts) > 2 else pts
+            x = _hull_margin(zx, zy, hull)
+            if x < cur:
+                mt[key] = x
+            ok[k] = True
+            last[k] = x
+            zlast[k] = (zx, zy)
+            travel[k] = 0.0
 
     def _episode_metrics(self, fall_reason: str | None) -> dict[str, Any]:
         d = self.data

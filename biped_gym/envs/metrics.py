@@ -188,6 +188,18 @@ def _hull_margin(px: float, py: float, hull: list[tuple[float, float]]) -> float
     return dmin if inside else -dmin
 
 
+def sum12(x: list[float]) -> float:
+    """``float(np.sum(x))`` of 12 floats, bit for bit, without a numpy call.
+
+    numpy sums a contiguous float64 array of ``8 <= n < 16`` elements pairwise: eight
+    partial sums combined as ``((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))``,
+    then the rest one by one, added to the reduction's initial ``0.0``
+    (``tests/test_env_fast.py`` checks this against ``np.add.reduce``).
+    """
+    r = ((x[0] + x[1]) + (x[2] + x[3])) + ((x[4] + x[5]) + (x[6] + x[7]))
+    return 0.0 + (((r + x[8]) + x[9]) + x[10]) + x[11]
+
+
 def rpy_from_matrix(r: np.ndarray) -> np.ndarray:
     """Roll, pitch, yaw [rad] (ZYX convention, ``R = Rz(yaw) Ry(pitch) Rx(roll)``)."""
     roll = math.atan2(r[2, 1], r[2, 2])

@@ -251,18 +251,35 @@ def test_sensor_model_matches_the_plain_code(config):
 # --------------------------------------------------------------------------- the env
 
 
-@pytest.mark.parametrize(("scenario", "seed"), [("push_walk", 0), ("rocking", 1), ("stairs", 2)])
-def test_step_info_and_metrics_match_the_plain_computation(scenario, seed, hold_pd):
+@pytest.mark.parametrize(
+    ("scenario", "seed", "controller"),
+    [
+        ("push_walk", 0, "hold"),
+        ("rocking", 1, "hold"),
+        ("stairs", 2, "hold"),
+        ("flat_walk", 0, "wbc"),
+    ],
+)
+def test_step_info_and_metrics_match_the_plain_computation(scenario, seed, controller, hold_pd):
+    """Standing (a PD hold, then shaken) or walking (WBCPolicy: single/double support)."""
     env = BipedWBCEnv(scenario=scenario)
-    env.reset(seed=seed)
+    obs, _ = env.reset(seed=seed)
     hold = hold_pd(env)
     plain = PlainMetrics(env)
     rng = np.random.default_rng(seed)
     d = env.data
-    for k in range(700):
-        a = hold() + (0.4 if k > 300 else 0.05) * rng.uniform(-1.0, 1.0, 12)
+    if controller == "wbc":
+        from biped_gym.controllers import WBCPolicy
+
+        policy = WBCPolicy()
+    n = 700 if controller == "hold" else 1500
+    for k in range(n):
+        if controller == "hold":
+            a = hold() + (0.4 if k > 300 else 0.05) * rng.uniform(-1.0, 1.0, 12)
+        else:
+            a = policy.predict(obs, None, np.array([k == 0]))[0]
         obs, r, term, trunc, info = env.step(a)
-        ac = np.clip(a, -1.0, 1.0)
+        ac = np.clip(np.asarray(a, dtype=np.float64), -1.0, 1.0)
         mask = plain.update(ac, info)
         rpy = rpy_from_matrix(d.xmat[env._waist].reshape(3, 3))
         assert _same(info["base_rpy"], rpy)

@@ -58,8 +58,10 @@ _VIEW_ATTRS: tuple[str, ...] = (
     "_sole_rot",
     "_raw_ft",
     "_obs_ft",
-    "_zmp_out_meas",
-    "_zmp_out_true",
+    "_zmp_in_meas",
+    "_zmp_in_true",
+    "_zmp_in5",
+    "_zmp_out5",
 )
 #: Time constant [s] of the low-pass on the forward CoM speed used for ``peak_speed_mps``.
 PEAK_SPEED_FILTER_S: float = 0.05
@@ -375,7 +377,9 @@ class BipedWBCEnv(gym.Env):
         self._soles_adjacent = s_l == s_r + 1
         self._sole_idx = np.array([s_r, s_l], dtype=np.intp)
         self._sole_rot_buf = np.zeros((2, 9))
-        self._zmp_out = np.zeros((2, 2, 2, 3))  # [measured/true, right/left, force/moment, xyz]
+        # [measured/true, right/left, force/moment, xyz]: wrenches in, rotated out
+        self._zmp_in = np.zeros((2, 2, 2, 3))
+        self._zmp_out = np.zeros((2, 2, 2, 3))
         self._sphere_pos = np.zeros((8, 3))
         self._tau_max_l: list[float] = self._tau_max.tolist()
         if len(self._tau_max_l) != 12:  # sum12 (reward and energy) sums 12 joints
@@ -388,14 +392,16 @@ class BipedWBCEnv(gym.Env):
         d = self.data
         self._raw_head = self._raw[:_N_RAW]
         s_r = self._sole_sites[0]
-        # sole rotations (2, 1, 3, 3), broadcast over (force, moment)
+        # sole rotations (1, 2, 1, 3, 3), broadcast over (measured, true) and (force, moment)
         self._sole_rot = (
             d.site_xmat[s_r : s_r + 2] if self._soles_adjacent else self._sole_rot_buf
-        ).reshape(2, 1, 3, 3)
-        self._raw_ft = self._raw[_FT_R.start : _FT_L.stop].reshape(2, 2, 3, 1)
+        ).reshape(1, 2, 1, 3, 3)
+        self._raw_ft = self._raw[_FT_R.start : _FT_L.stop]
         self._obs_ft = self._obs[_FT_R.start : _FT_L.stop]
-        self._zmp_out_meas = self._zmp_out[0].reshape(2, 2, 3, 1)
-        self._zmp_out_true = self._zmp_out[1].reshape(2, 2, 3, 1)
+        self._zmp_in_meas = self._zmp_in[0].reshape(12)
+        self._zmp_in_true = self._zmp_in[1].reshape(12)
+        self._zmp_in5 = self._zmp_in.reshape(2, 2, 2, 3, 1)
+        self._zmp_out5 = self._zmp_out.reshape(2, 2, 2, 3, 1)
         self._v: dict[str, np.ndarray | None] = {
             "qpos": d.qpos,
             "qvel": d.qvel,
@@ -715,14 +721,14 @@ class BipedWBCEnv(gym.Env):
         w_meas = (obs[_FT_R].copy(), obs[_FT_L].copy())
         w_true = (self._raw[_FT_R].copy(), self._raw[_FT_L].copy())
         # == zmp_world(w_meas, pos, rot) and zmp_world(w_true, pos, rot): the rotations
-        # in two broadcast matmuls (bit for bit the same as R @ w[:3], R @ w[3:])
-        rot = self._sole_rot
+        # in one broadcast matmul (bit for bit the same as each R @ w[:3], R @ w[3:])
         if not self._soles_adjacent:
             v["site_xmat"].take(self._sole_idx, 0, self._sole_rot_buf)
         # obs is a copy of self._obs unless the step was unstable (then NaN-cleaned)
         ft = self._obs_ft if events.get("obs_is_buffer") else obs[_FT_R.start : _FT_L.stop]
-        np.matmul(rot, ft.reshape(2, 2, 3, 1), out=self._zmp_out_meas)
-        np.matmul(rot, self._raw_ft, out=self._zmp_out_true)
+        np.copyto(self._zmp_in_meas, ft)
+        np.copyto(self._zmp_in_true, self._raw_ft)
+        np.matmul(self._sole_rot, self._zmp_in5, out=self._zmp_out5)
         ((fr, mr), (fl, ml)), ((fr_t, mr_t), (fl_t, ml_t)) = self._zmp_out.tolist()
         pos_r = v["sole_xpos_r"].tolist()
         pos_l = v["sole_xpos_l"].tolist()

@@ -70,7 +70,6 @@ def test_flat_walk_paper_gait(flat_walk):
     assert diag["n_qp_failures"] == 0
 
 
-@pytest.mark.xfail(strict=True, reason="measured true-ZMP margin reaches -21 mm at a few ticks")
 def test_flat_walk_zmp_inside_support_polygon(flat_walk):
     m, _, _ = flat_walk
     # The true ZMP (contact forces) never leaves the support polygon (1 mm tolerance
@@ -78,16 +77,21 @@ def test_flat_walk_zmp_inside_support_polygon(flat_walk):
     assert m["min_zmp_margin_true_m"] >= -0.001
 
 
-@pytest.mark.xfail(strict=True, reason="measured 1.3-2.4 cm of slip per foot (issue asks < 1 cm)")
+@pytest.mark.xfail(strict=True, reason="measured 1.17/1.22 cm of slip per foot (issue asks < 1 cm)")
 def test_flat_walk_foot_slip_below_1cm(flat_walk):
     m, _, _ = flat_walk
     assert max(m["foot_slip_m"].values()) < 0.01
 
 
-@pytest.mark.xfail(
-    strict=True, reason="the 6 km/h gait falls after 2-4 steps (yaw from the swing leg)"
-)
 def test_fast_walk_reaches_5p5_kmh():
-    m, _, _ = _run("fast_walk")
-    print(f"\nfast walk: survived {m['survived']}, peak {m['peak_speed_mps'] * 3.6:.2f} km/h")
+    """6 km/h (0.5 m, 0.3 s, no double support): walks all 10 steps, peak >= 5.5 km/h."""
+    m, diag, _ = _run("fast_walk")
+    print(
+        f"\nfast walk: survived {m['survived']}, distance {m['distance_m']:.2f} m, peak "
+        f"{m['peak_speed_mps'] * 3.6:.2f} km/h, peak |foot yaw torque| "
+        f"{m['max_abs_foot_yaw_torque_nm']:.1f} N*m, QP failures {diag['n_qp_failures']}"
+    )
     assert m["survived"] and m["peak_speed_mps"] * 3.6 >= 5.5
+    # 10 footholds, 2 of them ramp steps on each side: (10 - 2) * 0.5 m
+    assert abs(m["distance_m"] - 4.0) <= 0.2
+    assert diag["n_qp_failures"] == 0

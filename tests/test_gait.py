@@ -247,3 +247,18 @@ def test_left_first_swing_mirrors() -> None:
     p = plan_walk(params, init_feet_xy=FEET, com_height_m=ZC, total_mass_kg=MASS)
     assert p.footstep_side[0] == LEFT
     assert np.allclose(p.zmp_ref[p.index(0.4)], FEET[RIGHT])
+
+
+def test_ramp_steps_space_the_first_and_last_footholds():
+    from biped_gym.controllers.gait import _schedule
+
+    params = GaitParams(speed_mps=0.5 / 0.3, step_period_s=0.3, double_support_ratio=0.0,
+                        n_steps=10, ramp_steps=2)  # fmt: skip
+    steps, _ = _schedule(params, np.array([[0.0, -0.08], [0.0, 0.08]]))
+    gaps = np.diff(np.concatenate([[0.0], steps[:-1, 0]]))
+    np.testing.assert_allclose(gaps, 0.5 * np.array([1, 2, 3, 3, 3, 3, 3, 3, 2, 1]) / 3)
+    assert steps[-1, 0] == steps[-2, 0]  # the closing step lands beside the last foothold
+    assert abs(steps[-1, 0] - 8 * 0.5) < 1e-12  # (n - r) L
+    with pytest.raises(ValueError, match="ramp_steps"):
+        GaitParams(speed_mps=0.4, step_period_s=0.5, double_support_ratio=0.0, n_steps=4,
+                   ramp_steps=-1)  # fmt: skip

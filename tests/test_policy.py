@@ -56,3 +56,15 @@ def test_evaluate_policy_subproc_vec_env():
     )
     venv.close()
     assert len(rewards) == 2 and all(n == 300 for n in lengths)  # nobody fell in 0.3 s
+
+
+def test_gait_rules_from_the_command():
+    """Swing window and ramp steps follow the commanded gait, as documented."""
+    from biped_gym.controllers.controller import ControllerConfig, WBCController
+
+    c = WBCController(ControllerConfig())
+    assert c._swing_window(0.4, 0.5, 0.05) == (0.1, 0.9)  # paper gait: peak 16 m/s^2
+    a, b = c._swing_window(6 / 3.6, 0.3, 0.0)  # 6 km/h: 1 m per 0.3 s swing
+    assert (a, b) == (0.02, 0.98)
+    c2 = WBCController(ControllerConfig(swing_xy_window=(0.2, 0.7)))
+    assert c2._swing_window(6 / 3.6, 0.3, 0.0) == (0.2, 0.7)

@@ -116,6 +116,8 @@ def build_wbc_qp(
     r_foot_rot: np.ndarray,  # (2, 3, 3)
     r_base_rot: np.ndarray,  # (3, 3)
     r_arm_pos: np.ndarray,  # (2,)
+    r_arm_vel: np.ndarray,  # (2,)
+    r_arm_acc: np.ndarray,  # (2,)
     r_contact: np.ndarray,  # (2,)
     r_cop: np.ndarray,  # (2, 2)
     r_force_z: np.ndarray,  # (2,)
@@ -252,7 +254,11 @@ def build_wbc_qp(
     # arms: rows on qdd[16], qdd[17]
     w2 = w_arm * w_arm
     for k in range(2):
-        b_arm = gains[22 + k] * (r_arm_pos[k] - q_arm[k]) - gains[24 + k] * v_arm[k]
+        b_arm = (
+            r_arm_acc[k]
+            + gains[22 + k] * (r_arm_pos[k] - q_arm[k])
+            + gains[24 + k] * (r_arm_vel[k] - v_arm[k])
+        )
         H[NV - 2 + k, NV - 2 + k] += w2
         g[NV - 2 + k] -= w2 * b_arm
     # ZMP rows (b = 0): p*_x Fz + My and p*_y Fz - Mx, per foot

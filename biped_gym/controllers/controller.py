@@ -9,6 +9,8 @@ the observation and the measured initial state; it assumes flat ground.
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -48,12 +50,35 @@ class ControllerConfig:
     sensor_lag_s: float = 0.05  #: F/T lag assumed by the MPC [s] (paper: 50 ms)
     preview_time_s: float = 1.6  #: preview window [s] (N_L = 1600 at 1 ms, see preview.py)
     swing_height_m: float = 0.07  #: swing apex [m] (clears unknown 4 cm stairs)
+    #: The walk's CoM height is the initial one minus this [m]; the CoM lowers to it with a
+    #: smooth (quintic) profile during the initial stand. A lower CoM keeps the trailing
+    #: knee off its straight-leg limit at lift-off on long steps.
+    #: 0.07 m: on 0.5 m steps the trailing knee hit its straight limit at the initial height.
+    com_lowering_m: float = 0.07
     step_width_m: float = 0.16  #: lateral distance between the feet [m] (W_hip)
+    #: Normalised part of the swing time in which the swing foot moves horizontally.
+    #: Normalised swing-time window of the horizontal foot motion (``GaitParams``). ``None``:
+    #: ``(a, 1 - a)`` with the widest margin ``a`` in [0.02, 0.1] whose min-jerk peak
+    #: horizontal foot acceleration 5.77 (2L) / ((1 - 2a) T_swing)^2 stays within
+    #: ``swing_acc_budget_mps2``. The paper's gait gets (0.1, 0.9) (peak 16 m/s^2, less
+    #: slip at touch-down); the 6 km/h gait (1 m per 0.3 s swing) gets (0.02, 0.98):
+    #: with (0.1, 0.9) its 100 m/s^2 peak was not tracked and it fell.
+    swing_xy_window: tuple[float, float] | None = None
+    swing_acc_budget_mps2: float = 60.0  #: [m/s^2]
+    #: Acceleration and deceleration steps of the plan (``GaitParams.ramp_steps``);
+    #: ``None``: the fewest that keep the speed change per step within
+    #: ``max_speed_change_per_step_mps``, i.e. ``ceil(v / dv_max) - 1``.
+    ramp_steps: int | None = None
+    max_speed_change_per_step_mps: float = 0.6  #: [m/s] (0.4 m/s walks need no ramp)
     contact_ramp_s: float = 0.01  #: wrench bounds ramp at lift-off / touch-down [s]
     touchdown_force_n: float = 60.0  #: F/T normal force that confirms a touch-down [N]
     early_touchdown_swing_s: float = 0.7  #: early contact accepted after this swing fraction
     late_touchdown_speed: float = 0.3  #: descent speed of a foot that has not touched down [m/s]
     mu: float = 0.7  #: friction coefficient assumed by the QP (paper: 0.7)
+    #: Arm swing [rad per m of planned foot separation x_R - x_L]: the right arm goes
+    #: back (+pitch) as the right foot goes forward, the left arm the other way, which
+    #: cancels the legs' yaw angular momentum (0: arms hold their initial angles).
+    arm_swing_gain: float = 1.5
     gains: WbcGains = field(default_factory=WbcGains)
     limits: WbcLimits = field(default_factory=WbcLimits)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
@@ -110,6 +135,9 @@ class WBCController:
         est = self.est
         self.dyn.update(est.q, est.v)
         speed, period, ds, n_steps = (float(x) for x in obs["command"])
+        ramp = cfg.ramp_steps
+        if ramp is None:
+            ramp = max(0, math.ceil(speed / cfg.max_speed_change_per_step_mps - 1e-9) - 1)
         params = GaitParams(
             speed_mps=speed,
             step_period_s=period if period > 0 else 0.5,
@@ -117,6 +145,8 @@ class WBCController:
             n_steps=int(round(n_steps)) if speed > 0 else 0,
             step_width_m=cfg.step_width_m,
             swing_height_m=cfg.swing_height_m,
+            swing_xy_window=self._swing_window(speed, period, ds),
+            ramp_steps=int(ramp),
         )
         feet_xy = est.sole_pos[:, :2].copy()
         ground = est.sole_pos[:, 2].mean()
@@ -124,13 +154,15 @@ class WBCController:
         self.plan = plan_walk(
             params,
             init_feet_xy=feet_xy,
-            com_height_m=float(com[2] - ground),
+            com_height_m=float(com[2] - ground) - cfg.com_lowering_m,
             total_mass_kg=self.dyn.total_mass,
             dt=cfg.dt,
             preview_time_s=cfg.preview_time_s,
             init_com_xy=com[:2].copy(),
         )
         self._ground = ground
+        if cfg.com_lowering_m != 0.0:
+            self._lower_com(float(com[2] - ground))
         self._contact_ramp = self._ramps(self.plan.contact)
         self.mpc = (
             ZmpMpc(
@@ -148,6 +180,21 @@ class WBCController:
         ref = self.ref
         ref.base_rot[:] = np.eye(3)
         ref.arm_pos[:] = obs["joint_pos"][10:12]
+        self._arm0 = ref.arm_pos.copy()
+        # Arm swing reference (position, velocity, acceleration) from the planned feet.
+        g = cfg.arm_swing_gain
+        fp, fv, fa = self.plan.foot_pos, self.plan.foot_vel, self.plan.foot_acc
+        sep = fp[:, 0, 0] - fp[:, 1, 0]
+        sep = sep - sep[0]
+        sgn = np.array([1.0, -1.0])
+        self._arm_ref = np.stack(
+            [
+                self._arm0 + g * sep[:, None] * sgn,
+                g * (fv[:, 0, 0] - fv[:, 1, 0])[:, None] * sgn,
+                g * (fa[:, 0, 0] - fa[:, 1, 0])[:, None] * sgn,
+            ],
+            axis=1,
+        )  # (n, 3, 2)
         for i in range(2):
             ref.foot_rot[i] = np.eye(3)
         self._zmp_ref_lag[:] = self.plan.zmp_ref[0]
@@ -167,6 +214,37 @@ class WBCController:
         }
         self.diag["qp_ok"] = np.zeros(n, dtype=bool)
         self.diag["qp_iter"] = np.zeros(n, dtype=np.int32)
+
+    def _swing_window(self, speed: float, period: float, ds: float) -> tuple[float, float]:
+        """The swing's horizontal window: the configured one, or the rule of the config."""
+        cfg = self.cfg
+        if cfg.swing_xy_window is not None:
+            return (float(cfg.swing_xy_window[0]), float(cfg.swing_xy_window[1]))
+        t_swing = max(period, 1e-3) * (1.0 - ds)
+        travel = 2.0 * speed * period  # a regular swing moves its foot two step lengths
+        need = math.sqrt(5.7735 * travel / cfg.swing_acc_budget_mps2) / t_swing  # = 1 - 2a
+        a = min(0.1, max(0.02, 0.5 * (1.0 - need)))
+        return (a, 1.0 - a)
+
+    def _lower_com(self, z0: float) -> None:
+        """Blend the plan's constant CoM height from ``z0`` [m] with a quintic over the stand."""
+        plan = self.plan
+        assert plan is not None
+        z1 = plan.com_height_m
+        lift = np.flatnonzero(~plan.contact.all(axis=1))
+        t_end = 0.75 * (lift[0] * plan.dt if len(lift) else 0.4)
+        t = np.arange(plan.n) * plan.dt
+        s = np.clip(t / t_end, 0.0, 1.0)
+        dz = z0 - z1
+        pos, vel, acc = plan.com_pos.copy(), plan.com_vel.copy(), plan.com_acc.copy()
+        pos[:, 2] = z1 + dz * (1 - (10 * s**3 - 15 * s**4 + 6 * s**5))
+        in_ramp = t < t_end
+        ds = 1.0 / t_end
+        vel[:, 2] = np.where(in_ramp, -dz * (30 * s**2 - 60 * s**3 + 30 * s**4) * ds, 0.0)
+        acc[:, 2] = np.where(in_ramp, -dz * (60 * s - 180 * s**2 + 120 * s**3) * ds * ds, 0.0)
+        for arr in (pos, vel, acc):
+            arr.setflags(write=False)
+        self.plan = dataclasses.replace(plan, com_pos=pos, com_vel=vel, com_acc=acc)
 
     def _ramps(self, contact: np.ndarray) -> np.ndarray:
         """Contact ramp in [0, 1] per foot.
@@ -209,6 +287,11 @@ class WBCController:
             plan.foot_vel, plan.foot_acc, self._contact_ramp, ref.com_pos, ref.com_vel,
             ref.com_acc, ref.foot_pos, ref.foot_vel, ref.foot_acc, contact,
         )  # fmt: skip
+        if cfg.arm_swing_gain != 0.0:
+            ar = self._arm_ref[k]
+            ref.arm_pos[:] = ar[0]
+            ref.arm_vel[:] = ar[1]
+            ref.arm_acc[:] = ar[2]
         fz = est.wrench[:, 2]
         for i in range(2):
             planned = plan.contact[k, i]

@@ -119,6 +119,11 @@ class GaitParams:
             inside which the foot moves horizontally; outside it the foot only
             rises (after lift-off) or descends (before touch-down), so it neither
             scuffs nor slides on the ground.
+        ramp_steps: Extra acceleration and deceleration steps ``r`` >= 0: the first
+            ``r`` and the last ``r`` footholds are spaced ``L j / (r + 1)`` (j = 1..r)
+            instead of ``L``, so the CoM speeds up and slows down over ``r + 1``
+            steps; the walk then covers ``(n - r) L`` instead of ``n L``.
+            0 (default): every foothold ``L`` ahead of the previous one.
 
     Raises:
         ValueError: Naming the field and its allowed range.
@@ -135,6 +140,7 @@ class GaitParams:
     first_swing: str = "right"
     zmp_offset_x_m: float = 0.0
     swing_xy_window: tuple[float, float] = (0.1, 0.9)
+    ramp_steps: int = 0
 
     def __post_init__(self) -> None:
         def _check(name: str, ok: bool, allowed: str) -> None:
@@ -190,6 +196,13 @@ class GaitParams:
             "swing_xy_window",
             len(win) == 2 and all(np.isfinite(win)) and 0.0 <= win[0] < win[1] <= 1.0,
             "(a, b) with 0 <= a < b <= 1",
+        )
+        _check(
+            "ramp_steps",
+            isinstance(self.ramp_steps, (int, np.integer))
+            and not isinstance(self.ramp_steps, bool)
+            and 0 <= self.ramp_steps <= 100,
+            "an integer in [0, 100]",
         )
         _check(
             "zmp_offset_x_m",
@@ -389,10 +402,17 @@ def _schedule(params: GaitParams, feet_xy: np.ndarray) -> tuple[np.ndarray, np.n
     sides = np.array([(first + k) % 2 for k in range(n)], dtype=int)
     steps = np.zeros((n, 2))
     cur = feet_xy.copy()
+    r = params.ramp_steps
+    n_foot = n - 1  # footholds before the closing step
+    x = centre[0]
     for k in range(n):
         sw = sides[k]
         sup = 1 - sw
-        x = cur[sup, 0] if k == n - 1 else centre[0] + (k + 1) * length
+        if k == n - 1:
+            x = cur[sup, 0]
+        else:
+            j = k + 1  # foothold number 1..n_foot
+            x += length * min(1.0, j / (r + 1), (n_foot + 1 - j) / (r + 1))
         steps[k] = (x, lat[sw])
         cur[sw] = steps[k]
     return steps, sides

@@ -75,12 +75,21 @@ class PiqpSolver(QpSolver):
 
     name = "piqp"
 
-    def __init__(self, n: int, n_eq: int, n_ineq: int, *, max_iter: int = 100) -> None:
+    def __init__(
+        self,
+        n: int,
+        n_eq: int,
+        n_ineq: int,
+        *,
+        max_iter: int = 100,
+        duality_gap_abs: float = 1e-10,
+    ) -> None:
         super().__init__(n, n_eq, n_ineq)
         import piqp
 
         self._piqp = piqp
         self._max_iter = max_iter
+        self._gap_abs = float(duality_gap_abs)
         self._solver = self._new_solver()
 
     def _new_solver(self):
@@ -89,6 +98,12 @@ class PiqpSolver(QpSolver):
         s.settings.max_iter = self._max_iter
         s.settings.num_threads = 1
         s.settings.verbose = False
+        # Duality-gap tolerance 1e-10 (PIQP's default 1e-8): with the default, PIQP's
+        # interior point stopped 6e-10 inside a nearly active CoP row and a weakly
+        # determined ankle moment differed from DAQP's active-set optimum by 4.7e-6
+        # relative on recorded walk QPs; 1e-10 costs about 4 more iterations (13 -> 17).
+        s.settings.eps_duality_gap_abs = self._gap_abs
+        s.settings.eps_duality_gap_rel = 0.1 * self._gap_abs
         return s
 
     def solve(self, H, g, A, b, G, h_l, h_u, x_l, x_u) -> QpResult:

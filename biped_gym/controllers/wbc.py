@@ -108,6 +108,8 @@ class WbcReference:
     foot_rot: np.ndarray = field(default_factory=lambda: np.tile(np.eye(3), (2, 1, 1)))
     base_rot: np.ndarray = field(default_factory=lambda: np.eye(3))
     arm_pos: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    arm_vel: np.ndarray = field(default_factory=lambda: np.zeros(2))  #: [rad/s]
+    arm_acc: np.ndarray = field(default_factory=lambda: np.zeros(2))  #: [rad/s^2]
     #: Contact ramp per foot in [0, 1]: scales the wrench bounds and the stance tasks.
     contact: np.ndarray = field(default_factory=lambda: np.zeros(2))
     #: Desired CoP in each sole frame [m] (x, y).
@@ -305,7 +307,7 @@ class WholeBodyQP:
             w[r] = gn.w_foot_rot * (1.0 - ref.contact[i])
         # Arms: joint-space PD.
         r = self._rows["arm"]
-        b[r] = gn.kp_arm * (ref.arm_pos - q_arm) - gn.kd_arm * v_arm
+        b[r] = ref.arm_acc + gn.kp_arm * (ref.arm_pos - q_arm) + gn.kd_arm * (ref.arm_vel - v_arm)
         w[r] = gn.w_arm
         # ZMP per stance foot (eq. 19), in the sole frame.
         for i in range(2):
@@ -373,7 +375,8 @@ class WholeBodyQP:
             d.M, d.h, d.v, d.J_sole, d.J_sole_local, d.dJv_sole, d.sole_pos, d.sole_rot,
             d.J_com, d.dJv_com, d.com, d.com_vel, d.J_base_ang, d.dJv_base_ang, d.base_rot,
             ref.com_pos, ref.com_vel, ref.com_acc, ref.foot_pos, ref.foot_vel, ref.foot_acc,
-            ref.foot_rot, ref.base_rot, ref.arm_pos, ref.contact, ref.cop, ref.force_z,
+            ref.foot_rot, ref.base_rot, ref.arm_pos, ref.arm_vel, ref.arm_acc, ref.contact,
+            ref.cop, ref.force_z,
             q_arm, v_arm, self._gains, self._reg, self.tau_max, self._wrench_ub,
             self.limits.qdd_max, self._A_dense, self._b_dense, self._w_dense, self._err,
             self._rot, self.H, self.g, self.A_eq, self.b_eq, self.G, self.h_l, self.h_u,

@@ -270,15 +270,15 @@ def plot_push_map(
     axes[0][-1].legend(loc="lower left", bbox_to_anchor=(0.85, -0.12), fontsize=7, frameon=False)
     first = next(iter(maps.values()))["config"]
     fig.suptitle(
-        f"{first['duration_s']:g} s horizontal push on the waist, step {first['step_index']} "
-        "of the 1.44 km/h walk (0° forward, 90° left)",
+        f"{first['duration_s']:g} s horizontal push on the waist in step {first['step_index']}"
+        "\n(0° forward, 90° left; φ: gait phase at onset)",
         fontsize=9,
         y=0.02,
         va="bottom",
     )
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.savefig(p, dpi=dpi)
     plt.close(fig)
     return p

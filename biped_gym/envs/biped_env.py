@@ -639,7 +639,7 @@ class BipedWBCEnv(gym.Env):
     def _read_raw(self) -> None:
         """True sensor readings (observation layout) into ``self._raw``."""
         head = self._raw_head
-        self._v["sensordata"].take(self._raw_idx, 0, head)
+        self._v["sensordata"].take(self._raw_idx, 0, head, "clip")  # indices valid: no buffering
         np.multiply(head, self._raw_sign, out=head)
 
     def _observe(self) -> np.ndarray:
@@ -723,7 +723,7 @@ class BipedWBCEnv(gym.Env):
         # == zmp_world(w_meas, pos, rot) and zmp_world(w_true, pos, rot): the rotations
         # in one broadcast matmul (bit for bit the same as each R @ w[:3], R @ w[3:])
         if not self._soles_adjacent:
-            v["site_xmat"].take(self._sole_idx, 0, self._sole_rot_buf)
+            v["site_xmat"].take(self._sole_idx, 0, self._sole_rot_buf, "clip")
         # obs is a copy of self._obs unless the step was unstable (then NaN-cleaned)
         ft = self._obs_ft if events.get("obs_is_buffer") else obs[_FT_R.start : _FT_L.stop]
         np.copyto(self._zmp_in_meas, ft)
@@ -907,7 +907,7 @@ class BipedWBCEnv(gym.Env):
             self._slip_n = 0
             self._mg_ok = [False, False]
             return
-        v["geom_xpos"].take(self._sphere_geoms_arr, 0, self._sphere_pos)
+        v["geom_xpos"].take(self._sphere_geoms_arr, 0, self._sphere_pos, "clip")
         sp = self._sphere_pos.tolist()
         # foot slip: tangential travel of contact spheres in the contacted body's frame
         # (per sphere: the body it touched at the previous step, -1 if none, and where)

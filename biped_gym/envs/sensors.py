@@ -146,7 +146,7 @@ class SensorModel:
         if self._filtered:
             # y += alpha * (x - y) on the filtered entries
             st, tmp = self._fstate, self._ftmp
-            out.take(self._fidx, 0, tmp)
+            out.take(self._fidx, 0, tmp, "clip")  # valid indices: "clip" skips buffering
             np.subtract(tmp, st, out=tmp)
             np.multiply(self._falpha, tmp, out=tmp)
             np.add(st, tmp, out=st)

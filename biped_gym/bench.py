@@ -17,8 +17,8 @@
 * **allocations** (tracemalloc over ``alloc_ticks`` closed-loop ticks, after a
   warm-up): per tick, the net growth of traced memory and the transient peak above
   the tick's starting memory, for ``predict`` and ``env.step`` separately;
-* **memory**: peak resident set size (``getrusage``) of this process and of its
-  children, and the tracemalloc peak of the allocation loop.
+* **memory**: peak resident set size of this process (``getrusage``) and of a
+  residual env worker (``VmHWM``), and the tracemalloc peak of the allocation loop.
 
 All timings use ``time.perf_counter``. A run is deterministic in what it
 simulates (fixed seeds), not in its timings: the machine's load shows up in
@@ -92,7 +92,7 @@ def pin_to_cpu(cpu: int) -> set[int]:
 
 def machine_info() -> dict[str, Any]:
     """CPU model, core counts and this process's affinity (for the report's header)."""
-    model = platform.processor() or platform.machine()
+    model = platform.machine()  # (platform.processor() would fork `uname`)
     try:
         with open("/proc/cpuinfo", encoding="utf-8") as f:
             for line in f:
@@ -143,7 +143,9 @@ def bench_controller(scenario: Any, solver: str, steps: int, seed: int = 0) -> d
 
     Returns:
         ``{stage or predict/env_step/tick: {median, p90, max, mean} [µs], ...}`` plus
-        ``real_time_factor`` (simulated / wall time of predict + step), ``first_tick_us``,
+        ``real_time_factor`` (simulated / wall time of predict + step),
+        ``real_time_factor_cpu`` (the same with this thread's CPU time, which other
+        processes on the core do not inflate), ``first_tick_us``,
         ``n_ticks``, ``n_episodes``, ``n_qp_failures`` and ``control_rate_hz``.
     """
     from biped_gym.controllers.policy import WBCPolicy
@@ -159,11 +161,17 @@ def bench_controller(scenario: Any, solver: str, steps: int, seed: int = 0) -> d
     failures = 0
     episodes = 1
     start = _TRUE
-    pc = time.perf_counter
+    pc, tt = time.perf_counter, time.thread_time
+    cpu_skip = 0.0  # CPU time of first ticks, resets and diagnostics [s]
+    cpu0 = tt()
     for i in range(steps):
+        if start is _TRUE:
+            c = tt()
         t0 = pc()
         action, _ = policy.predict(obs, None, start)
         t1 = pc()
+        if start is _TRUE:
+            cpu_skip += tt() - c
         obs, _r, terminated, truncated, _info = env.step(action)
         t2 = pc()
         t_pred[i] = t1 - t0
@@ -172,12 +180,15 @@ def bench_controller(scenario: Any, solver: str, steps: int, seed: int = 0) -> d
         start = _FALSE
         ended = terminated or truncated
         if ended:
+            c = tt()
             stages.append(_stage_times(policy))
             failures += int(policy.diagnostics().get("n_qp_failures", 0))
             if i + 1 < steps:
                 obs, _ = env.reset()
                 start = _TRUE
                 episodes += 1
+            cpu_skip += tt() - c
+    cpu = tt() - cpu0 - cpu_skip
     if not ended:
         stages.append(_stage_times(policy))
         failures += int(policy.diagnostics().get("n_qp_failures", 0))
@@ -190,6 +201,7 @@ def bench_controller(scenario: Any, solver: str, steps: int, seed: int = 0) -> d
     out["env_step"] = stats_us(t_step[steady])
     out["tick"] = stats_us(tick[steady])
     out["real_time_factor"] = float(steady.sum() * dt / tick[steady].sum())
+    out["real_time_factor_cpu"] = float(steady.sum() * dt / cpu) if cpu > 0 else math.nan
     out["first_tick_us"] = float(t_pred[first].max() * 1e6)
     out["n_ticks"] = int(steps)
     out["n_episodes"] = int(episodes)
@@ -202,9 +214,10 @@ def bench_env_steps(make: Callable[[], Any], steps: int, seed: int = 0) -> dict[
     """Steps/s of an env with random actions (drawn before timing; resets not timed).
 
     Returns:
-        ``steps_per_s`` (``steps`` / time in ``step``), ``steps_per_s_median``
-        (1 / median step), ``steps_per_s_with_resets``, ``step_us`` stats and
-        ``n_resets``.
+        ``steps_per_s`` (``steps`` / wall time in ``step``), ``steps_per_s_cpu`` (the
+        same with this thread's CPU time: not inflated by other processes on the core),
+        ``steps_per_s_median`` (1 / median step), ``steps_per_s_with_resets``,
+        ``step_us`` stats and ``n_resets``.
     """
     env = make()
     env.reset(seed=seed)
@@ -212,21 +225,26 @@ def bench_env_steps(make: Callable[[], Any], steps: int, seed: int = 0) -> dict[
     actions = [env.action_space.sample() for _ in range(steps)]
     t = np.zeros(steps)
     resets = 0
-    t_reset = 0.0
-    pc = time.perf_counter
+    t_reset = cpu_reset = 0.0
+    pc, tt = time.perf_counter, time.thread_time
+    cpu0 = tt()
     for i in range(steps):
         t0 = pc()
         _o, _r, terminated, truncated, _info = env.step(actions[i])
         t[i] = pc() - t0
         if terminated or truncated:
+            c0 = tt()
             t0 = pc()
             env.reset()
             t_reset += pc() - t0
+            cpu_reset += tt() - c0
             resets += 1
+    cpu = tt() - cpu0 - cpu_reset
     env.close()
     s = stats_us(t)
     return {
         "steps_per_s": float(steps / t.sum()),
+        "steps_per_s_cpu": float(steps / cpu) if cpu > 0 else math.nan,
         "steps_per_s_median": float(1e6 / s["median"]),
         "steps_per_s_with_resets": float(steps / (t.sum() + t_reset)),
         "step_us": s,
@@ -280,7 +298,8 @@ def bench_residual(
     Returns:
         ``agent_steps_per_s`` (summed over the envs), ``ticks_per_s`` (control ticks
         actually run, from ``info["n_ticks"]`` when the wrapper reports it, else
-        agent steps × decimation), ``decimation``, ``wrapper``, ``n_envs``.
+        agent steps × decimation), ``decimation``, ``wrapper``, ``n_envs``,
+        ``worker_max_rss_mib`` (largest peak RSS of a worker process, NaN if unknown).
     """
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
@@ -302,6 +321,7 @@ def bench_residual(
             _o, _r, _d, infos = vec.step(actions[k])
             ticks += sum(int(inf.get("n_ticks", decimation)) for inf in infos)
         wall = time.perf_counter() - t0
+        worker_rss = [_vm_hwm_mib(p.pid) for p in getattr(vec, "processes", [])]
     finally:
         vec.close()
     return {
@@ -311,6 +331,7 @@ def bench_residual(
         "agent_steps_per_s": float(n_envs * agent_steps / wall),
         "ticks_per_s": float(ticks / wall),
         "n_agent_steps": int(n_envs * agent_steps),
+        "worker_max_rss_mib": max((r for r in worker_rss if r == r), default=math.nan),
     }
 
 
@@ -395,12 +416,24 @@ def bench_allocations(
     }
 
 
+def _vm_hwm_mib(pid: int) -> float:
+    """Peak resident set size [MiB] of a live process (``VmHWM``); NaN if unknown."""
+    try:
+        with open(f"/proc/{pid}/status", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return float(line.split()[1]) / 1024.0
+    except (OSError, ValueError, IndexError):
+        pass
+    return math.nan
+
+
 def peak_memory() -> dict[str, float]:
     """Peak resident set size [MiB] of this process and of its (waited-for) children."""
     scale = 1.0 / 1024.0 if sys.platform != "darwin" else 1.0 / 1024.0**2  # KiB on Linux
     own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * scale
     kids = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * scale
-    return {"max_rss_mib": float(own), "children_max_rss_mib": float(kids)}
+    return {"max_rss_mib": float(own), "children_max_rss_mib": float(kids)}  # see run_bench
 
 
 # --------------------------------------------------------------------------- report
@@ -436,6 +469,7 @@ def _print_controller(res: dict[str, Any], scenario: Any, stream: TextIO) -> Non
         print(f"{labels.get(k, k):22s}{cells}", file=stream)
     rows = (
         ("real-time factor", lambda r: f"{r['real_time_factor']:.2f}x"),
+        ("(on CPU time)", lambda r: f"{r['real_time_factor_cpu']:.2f}x"),
         ("1st tick (plan) [µs]", lambda r: f"{r['first_tick_us']:.0f}"),
         ("episodes / QP fails", lambda r: f"{r['n_episodes']} / {r['n_qp_failures']}"),
     )
@@ -444,21 +478,26 @@ def _print_controller(res: dict[str, Any], scenario: Any, stream: TextIO) -> Non
 
 
 def _print_env(res: dict[str, Any], stream: TextIO) -> None:
-    print("\nEnv steps alone, random actions (resets not timed)", file=stream)
     print(
-        f"{'env':24s}{'steps/s':>9s}{'(median)':>10s}{'w/ resets':>10s}{'median µs':>10s}"
-        f"{'p90 µs':>8s}{'max µs':>8s}{'resets':>7s}  note",
+        "\nEnv steps alone, random actions [steps/s: wall time, CPU time, 1/median; "
+        "resets not timed except in w/resets]",
+        file=stream,
+    )
+    print(
+        f"{'env':14s}{'steps/s':>9s}{'CPU time':>9s}{'median':>8s}{'w/resets':>9s}"
+        f"{'median µs':>10s}{'p90 µs':>8s}{'max µs':>8s}{'resets':>7s}  note",
         file=stream,
     )
     for name, r in res.items():
         if "error" in r:
-            print(f"{name:24s}{'unavailable':>9s}  {r['error']}", file=stream)
+            print(f"{name:14s}{'unavailable':>9s}  {r['error']}", file=stream)
             continue
         s = r["step_us"]
         print(
-            f"{name:24s}{r['steps_per_s']:9.0f}{r['steps_per_s_median']:10.0f}"
-            f"{r['steps_per_s_with_resets']:10.0f}{s['median']:10.1f}{s['p90']:8.1f}"
-            f"{s['max']:8.0f}{r['n_resets']:7d}  {r.get('note', '')}",
+            f"{name:14s}{r['steps_per_s']:9.0f}{r['steps_per_s_cpu']:9.0f}"
+            f"{r['steps_per_s_median']:8.0f}{r['steps_per_s_with_resets']:9.0f}"
+            f"{s['median']:10.1f}{s['p90']:8.1f}{s['max']:8.0f}{r['n_resets']:7d}  "
+            f"{r.get('note', '')}",
             file=stream,
         )
 
@@ -472,10 +511,15 @@ def _print_residual(res: list[dict[str, Any]], note: str, stream: TextIO) -> Non
         f"WBCPolicy base) in SubprocVecEnv{note}",
         file=stream,
     )
-    print(f"{'envs':>6s}{'agent steps/s':>15s}{'control ticks/s':>17s}", file=stream)
+    print(
+        f"{'envs':>6s}{'agent steps/s':>15s}{'control ticks/s':>17s}{'worker peak RSS':>17s}",
+        file=stream,
+    )
     for r in res:
         print(
-            f"{r['n_envs']:6d}{r['agent_steps_per_s']:15.1f}{r['ticks_per_s']:17.0f}", file=stream
+            f"{r['n_envs']:6d}{r['agent_steps_per_s']:15.1f}{r['ticks_per_s']:17.0f}"
+            f"{_fmt(r['worker_max_rss_mib'], 0):>13s} MiB",
+            file=stream,
         )
 
 
@@ -596,15 +640,15 @@ def run_bench(
         if original_affinity is not None:
             os.sched_setaffinity(0, original_affinity)
     mem = peak_memory()
+    extra = ""
+    if "residual" in out:
+        mem["residual_worker_max_rss_mib"] = max(r["worker_max_rss_mib"] for r in out["residual"])
+        extra += f", {mem['residual_worker_max_rss_mib']:.0f} MiB per residual env worker"
     if "alloc" in out:
         mem["tracemalloc_peak_kib"] = out["alloc"]["tracemalloc_peak_bytes"] / 1024.0
+        extra += f", tracemalloc peak {mem['tracemalloc_peak_kib']:.0f} KiB in the alloc loop"
     out["memory"] = mem
-    tm = f", tracemalloc peak {mem['tracemalloc_peak_kib']:.0f} KiB" if "alloc" in out else ""
-    print(
-        f"\nPeak memory: max RSS {mem['max_rss_mib']:.0f} MiB (this process), "
-        f"{mem['children_max_rss_mib']:.0f} MiB (largest child){tm}",
-        file=stream,
-    )
+    print(f"\nPeak memory: max RSS {mem['max_rss_mib']:.0f} MiB (this process){extra}", file=stream)
     return out
 
 

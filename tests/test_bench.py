@@ -44,22 +44,27 @@ def test_quick_run_has_every_figure():
         for k in bench.TICK_KEYS:
             assert _positive(row[k]["median"]) and row[k]["max"] >= row[k]["p90"], k
         assert _positive(row["real_time_factor"]) and _positive(row["first_tick_us"])
+        assert _positive(row["real_time_factor_cpu"])
         assert row["n_ticks"] == 60 and row["n_qp_failures"] >= 0
     own = res["env"]["BipedWBC-v0"]
     assert _positive(own["steps_per_s"]) and _positive(own["step_us"]["median"])
+    assert _positive(own["steps_per_s_cpu"]) and _positive(own["steps_per_s_with_resets"])
     hum = res["env"]["Humanoid-v5"]
     assert _positive(hum["steps_per_s"]) or isinstance(hum.get("error"), str)
     assert [r["n_envs"] for r in res["residual"]] == [1, 2]
     for r in res["residual"]:
         assert _positive(r["agent_steps_per_s"]) and _positive(r["ticks_per_s"])
         assert r["decimation"] == bench.RESIDUAL_DECIMATION
+        assert _positive(r["worker_max_rss_mib"])
     al = res["alloc"]
     assert al["n_ticks"] == 50
     for k in ("predict", "env_step"):
         assert math.isfinite(al[k]["net_bytes_per_tick"])
         assert al[k]["peak_bytes_max"] >= al[k]["peak_bytes_median"] >= 0.0
     assert al["tracemalloc_peak_bytes"] > 0
-    assert _positive(res["memory"]["max_rss_mib"]) and res["memory"]["tracemalloc_peak_kib"] > 0
+    mem = res["memory"]
+    assert _positive(mem["max_rss_mib"]) and _positive(mem["residual_worker_max_rss_mib"])
+    assert mem["tracemalloc_peak_kib"] > 0
 
 
 def test_env_steps_counts_resets():

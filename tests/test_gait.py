@@ -256,9 +256,10 @@ def test_ramp_steps_space_the_first_and_last_footholds():
                         n_steps=10, ramp_steps=2)  # fmt: skip
     steps, _ = _schedule(params, np.array([[0.0, -0.08], [0.0, 0.08]]))
     gaps = np.diff(np.concatenate([[0.0], steps[:-1, 0]]))
-    np.testing.assert_allclose(gaps, 0.5 * np.array([1, 2, 3, 3, 3, 3, 3, 3, 2, 1]) / 3)
+    np.testing.assert_allclose(gaps, 0.5 * np.array([1, 2] + [3] * 8 + [2, 1]) / 3)
     assert steps[-1, 0] == steps[-2, 0]  # the closing step lands beside the last foothold
-    assert abs(steps[-1, 0] - 8 * 0.5) < 1e-12  # (n - r) L
+    assert abs(steps[-1, 0] - 10 * 0.5) < 1e-12  # still n L, in r = 2 more steps
+    assert params.n_swings == 13
     with pytest.raises(ValueError, match="ramp_steps"):
         GaitParams(speed_mps=0.4, step_period_s=0.5, double_support_ratio=0.0, n_steps=4,
                    ramp_steps=-1)  # fmt: skip

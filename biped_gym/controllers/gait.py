@@ -12,7 +12,11 @@ Footsteps.
     ``n_steps + 1`` swings (``GaitParams.n_swings``) and the CoM travels
     ``n L`` (the paper's 10 steps of 0.2 m cover 2.0 m). The first swing moves
     its foot by L, half the 2L of a regular swing (acceleration step), and so
-    does the closing swing (deceleration step). Footholds are at
+    does the closing swing (deceleration step). With ``ramp_steps = r > 0``
+    there are ``n + r`` footholds, the first and last ``r`` of them shorter
+    (``L j / (r + 1)``), so the CoM speed ramps over ``r + 1`` steps and the
+    walk still covers ``n L`` (the controller picks ``r`` from the commanded
+    speed: 0 at the paper's 1.44 km/h, 2 at 6 km/h). Footholds are at
     ``centre_y -/+ step_width_m/2`` (right/left), where ``centre`` is the mean of
     the initial foot centres. Walking is straight along +x.
 
@@ -119,11 +123,11 @@ class GaitParams:
             inside which the foot moves horizontally; outside it the foot only
             rises (after lift-off) or descends (before touch-down), so it neither
             scuffs nor slides on the ground.
-        ramp_steps: Extra acceleration and deceleration steps ``r`` >= 0: the first
-            ``r`` and the last ``r`` footholds are spaced ``L j / (r + 1)`` (j = 1..r)
-            instead of ``L``, so the CoM speeds up and slows down over ``r + 1``
-            steps; the walk then covers ``(n - r) L`` instead of ``n L``.
-            0 (default): every foothold ``L`` ahead of the previous one.
+        ramp_steps: Acceleration and deceleration steps ``r`` >= 0 added to the walk:
+            ``n_steps + r`` footholds, the first ``r`` and the last ``r`` of them
+            spaced ``L j / (r + 1)`` (j = 1..r) instead of ``L``, so the CoM speeds up
+            and slows down over ``r + 1`` steps and the walk still covers ``n L``
+            (it lasts ``r T`` longer). 0 (default): ``n_steps`` footholds ``L`` apart.
 
     Raises:
         ValueError: Naming the field and its allowed range.
@@ -222,8 +226,8 @@ class GaitParams:
 
     @property
     def n_swings(self) -> int:
-        """Number of swing phases: ``n_steps`` footholds plus the closing step (0 standing)."""
-        return 0 if self.is_standing else self.n_steps + 1
+        """Swing phases: ``n_steps + ramp_steps`` footholds and the closing step (0 standing)."""
+        return 0 if self.is_standing else self.n_steps + self.ramp_steps + 1
 
     @property
     def duration_s(self) -> float:

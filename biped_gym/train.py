@@ -252,6 +252,34 @@ def _scen_text(s: Any) -> Any:
     return dict(s)
 
 
+def code_version() -> str | None:
+    """Git commit of the biped_gym source (``$BIPED_GYM_GIT_COMMIT`` for a copy without .git)."""
+    env = os.environ.get("BIPED_GYM_GIT_COMMIT")
+    if env:
+        return env
+    import subprocess
+
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=Path(__file__).resolve().parent,
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        )
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=Path(__file__).resolve().parent,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout.strip()
+        return out.stdout.strip() + ("+dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
 def save_agent(model: Any, out: str | os.PathLike, meta: Mapping[str, Any]) -> Path:
     """Save ``model`` as ``out`` (.zip) with its VecNormalize statistics and metadata sidecar."""
     from biped_gym.evaluate import residual_meta_path, vecnormalize_path
@@ -494,6 +522,7 @@ def train(
                 "wall_s_this_run": wall,
                 "steps_per_s_this_run": steps / wall if wall > 0 else None,
                 "resumed_from": None if resume is None else os.fspath(resume),
+                "code_version": code_version(),
                 "config": {k: v for k, v in cfg.items()},
             }
         )

@@ -326,3 +326,36 @@ def test_pickled_env_keeps_its_views(hold_pd):
         assert _same(o1, o2) and _same(r1, r2) and _same(i1["zmp"], i2["zmp"])
     mujoco.mj_forward(clone.model, clone.data)
     assert np.shares_memory(clone._v["qpos"], clone.data.qpos)
+
+
+def test_instability_check_matches_the_plain_rule():
+    """``_is_unstable`` == warning counters moved, or not (finite sum(qpos) and max|qvel| < 1e3)."""
+    from biped_gym.envs.biped_env import MAX_SANE_VELOCITY
+
+    env = BipedWBCEnv()
+    env.reset(seed=0)
+    d = env.data
+    q0, v0 = d.qpos.copy(), d.qvel.copy()
+
+    def plain() -> bool:
+        vmax = float(np.max(np.abs(d.qvel)))
+        return not (math.isfinite(float(np.sum(d.qpos))) and vmax < MAX_SANE_VELOCITY)
+
+    cases = [
+        ("qvel", 7, 999.999),
+        ("qvel", 7, -1000.0),
+        ("qvel", 3, 1000.0),
+        ("qvel", 0, np.nan),
+        ("qvel", 0, np.inf),
+        ("qvel", slice(None), 600.0),  # sum of squares large, every entry below the limit
+        ("qpos", 9, 1e200),  # huge but finite sum
+        ("qpos", slice(7, 19), 1e308),  # the sum overflows
+        ("qpos", 8, np.nan),
+        ("qpos", 8, -np.inf),
+    ]
+    for field, idx, val in cases:
+        d.qpos[:], d.qvel[:] = q0, v0
+        getattr(d, field)[idx] = val
+        assert env._is_unstable() == plain(), (field, idx, val)
+    d.qpos[:], d.qvel[:] = q0, v0
+    assert not env._is_unstable()

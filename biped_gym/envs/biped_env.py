@@ -70,6 +70,8 @@ PEAK_SPEED_FILTER_S: float = 0.05
 _MARGIN_SKIP_SLACK_M: float = 1.0e-9
 #: Joint/base speeds above this [rad/s or m/s] count as a simulator blow-up.
 MAX_SANE_VELOCITY: float = 1.0e3
+#: Below this sum of squared speeds, every speed is certainly below MAX_SANE_VELOCITY.
+_VEL_SQ_SURE: float = 0.99 * MAX_SANE_VELOCITY**2
 
 
 def build_model(terrain: terrain_mod.Terrain, sim_timestep: float = 0.001) -> mujoco.MjModel:
@@ -589,9 +591,14 @@ class BipedWBCEnv(gym.Env):
 
         if unstable:
             obs = np.nan_to_num(self._observe_safe(), nan=0.0, posinf=0.0, neginf=0.0)
-        else:
-            self._read_raw()
-            obs = self._observe()
+        else:  # == self._read_raw(); obs = self._observe(), inlined
+            head = self._raw_head
+            v["sensordata"].take(self._raw_idx, 0, head, "clip")
+            np.multiply(head, self._raw_sign, out=head)
+            buf = self._obs
+            self._sensors.apply(self._raw, self.np_random, buf)
+            self._fill_clock(buf)
+            obs = buf.copy()
         events: dict[str, Any] = {"unstable": unstable, "obs_is_buffer": not unstable}
         info, reward = self._step_info(obs, a, events)
         fell = events["fall_reason"] is not None
@@ -627,12 +634,18 @@ class BipedWBCEnv(gym.Env):
         n0, n1, n2 = self._warn0_l
         if w[i0] != n0 or w[i1] != n1 or w[i2] != n2:
             return True
-        vabs = self._vabs
-        np.abs(v["qvel"], out=vabs)
-        return not (
-            math.isfinite(float(np.add.reduce(v["qpos"])))
-            and np.maximum.reduce(vabs) < MAX_SANE_VELOCITY  # False on NaN
-        )
+        # max|qvel| < MAX: certain when sum(qvel^2) < 0.99 MAX^2, else checked exactly
+        qvel = v["qvel"]
+        if not qvel.dot(qvel) < _VEL_SQ_SURE:  # also NaN/inf
+            vabs = self._vabs
+            np.abs(qvel, out=vabs)
+            if not np.maximum.reduce(vabs) < MAX_SANE_VELOCITY:  # also NaN
+                return True
+        # sum(qpos) finite: certain when sum(qpos^2) < 1e300 (every |q| < 1e150)
+        qpos = v["qpos"]
+        if qpos.dot(qpos) < 1.0e300:
+            return False
+        return not math.isfinite(float(np.add.reduce(qpos)))
 
     # ------------------------------------------------------------------ observation
 

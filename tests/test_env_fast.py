@@ -356,6 +356,7 @@ def test_instability_check_matches_the_plain_rule():
     for field, idx, val in cases:
         d.qpos[:], d.qvel[:] = q0, v0
         getattr(d, field)[idx] = val
-        assert env._is_unstable() == plain(), (field, idx, val)
+        with np.errstate(over="ignore", invalid="ignore"):
+            assert env._is_unstable() == plain(), (field, idx, val)
     d.qpos[:], d.qvel[:] = q0, v0
     assert not env._is_unstable()

@@ -226,7 +226,7 @@ def plot_push_map(
     plt = _plt()
     n = len(maps)
     fig, axes = plt.subplots(
-        1, n, subplot_kw={"projection": "polar"}, figsize=(4.6 * n, 4.9), squeeze=False
+        1, n, subplot_kw={"projection": "polar"}, figsize=(max(5.2, 4.6 * n), 5.4), squeeze=False
     )
     rmax = 0.0
     for m in maps.values():
@@ -266,19 +266,30 @@ def plot_push_map(
         ax.set_xticks(np.radians(dirs))
         ax.set_xticklabels([f"{d:g}°" for d in dirs], fontsize=8)
         ax.tick_params(axis="y", labelsize=7)
-        ax.set_title(f"{label}\nlargest impulse survived [N·s]", fontsize=10)
-    axes[0][-1].legend(loc="lower left", bbox_to_anchor=(0.85, -0.12), fontsize=7, frameon=False)
+        ax.set_title(f"{label}\nlargest impulse survived [N·s]", fontsize=10, pad=16)
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(
+        handles,
+        labels,
+        loc="lower center",
+        ncol=len(labels),
+        fontsize=7,
+        frameon=False,
+        bbox_to_anchor=(0.5, 0.06),
+    )
     first = next(iter(maps.values()))["config"]
-    fig.suptitle(
-        f"{first['duration_s']:g} s horizontal push on the waist in step {first['step_index']}"
-        "\n(0° forward, 90° left; φ: gait phase at onset)",
-        fontsize=9,
-        y=0.02,
+    fig.text(
+        0.5,
+        0.01,
+        f"{first['duration_s']:g} s horizontal push on the waist in step {first['step_index']} "
+        "(0° forward, 90° left; φ: gait phase at onset)",
+        fontsize=8,
+        ha="center",
         va="bottom",
     )
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    fig.tight_layout(rect=(0, 0.11, 1, 0.95))
     fig.savefig(p, dpi=dpi)
     plt.close(fig)
     return p

@@ -26,6 +26,7 @@ from biped_gym.controllers._kernels import (
 )
 from biped_gym.controllers.dynamics import RobotDynamics
 from biped_gym.controllers.estimator import EstimatorConfig, StateEstimator
+from biped_gym.controllers.footstep import adjust_plan, clamp_shift, next_step
 from biped_gym.controllers.gait import GaitParams, WalkPlan, plan_walk
 from biped_gym.controllers.wbc import WbcGains, WbcLimits, WbcReference, WholeBodyQP
 from biped_gym.controllers.zmp_mpc import ZmpMpc
@@ -79,6 +80,23 @@ class ControllerConfig:
     #: back (+pitch) as the right foot goes forward, the left arm the other way, which
     #: cancels the legs' yaw angular momentum (0: arms hold their initial angles).
     arm_swing_gain: float = 1.5
+    #: Footstep adjustment (not in the paper; off for its experiments): when the measured
+    #: DCM leaves the plan's by more than ``step_adjust_threshold_m``, the next foothold
+    #: and all later ones move by the DCM error predicted at its touch-down
+    #: (:mod:`biped_gym.controllers.footstep`), at most once per step. (Moving a step again
+    #: as the error grew chattered: the QP holds the CoP at the toe during a push, so
+    #: the DCM grows slower than the free LIPM predicts and the next step over-corrected.)
+    footstep_adjustment: bool = False
+    #: DCM error that triggers a re-plan [m] (the paper gait's normal tracking error
+    #: reaches 0.03 m; 0.03 moved every step of an undisturbed walk by -0.15 m).
+    step_adjust_threshold_m: float = 0.06
+    step_adjust_max_m: tuple[float, float] = (0.3, 0.15)  #: largest |dx|, |dy| of a shift [m]
+    step_adjust_min_width_m: float = 0.1  #: smallest lateral gap kept between the feet [m]
+    step_adjust_min_time_s: float = 0.12  #: a step is moved only this long before touch-down [s]
+    step_adjust_min_shift_m: float = 0.02  #: smaller shifts are not made [m]
+    #: Fraction of the predicted DCM error the shift takes (< 1: the whole-body QP keeps
+    #: pulling the CoM back to the plan, so the free-LIPM prediction overshoots).
+    step_adjust_gain: float = 0.5
     gains: WbcGains = field(default_factory=WbcGains)
     limits: WbcLimits = field(default_factory=WbcLimits)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
@@ -118,6 +136,10 @@ class WBCController:
         self.n_ticks = 0
         self.n_qp_failures = 0
         self.n_mpc_failures = 0
+        self.n_step_adjustments = 0
+        #: (t [s], step index, dx [m], dy [m]) of each footstep adjustment this episode.
+        self.step_adjustments: list[tuple[float, int, float, float]] = []
+        self._step_shift: dict[int, np.ndarray] = {}  # total shift of each moved step [m]
         self._timing_sum = np.zeros(len(TIMING_KEYS))
         self._stamps = np.zeros(5)
         self.diag: dict[str, np.ndarray] = {}
@@ -138,6 +160,7 @@ class WBCController:
         ramp = cfg.ramp_steps
         if ramp is None:
             ramp = max(0, math.ceil(speed / cfg.max_speed_change_per_step_mps - 1e-9) - 1)
+        self._window = self._swing_window(speed, period, ds)
         params = GaitParams(
             speed_mps=speed,
             step_period_s=period if period > 0 else 0.5,
@@ -145,7 +168,7 @@ class WBCController:
             n_steps=int(round(n_steps)) if speed > 0 else 0,
             step_width_m=cfg.step_width_m,
             swing_height_m=cfg.swing_height_m,
-            swing_xy_window=self._swing_window(speed, period, ds),
+            swing_xy_window=self._window,
             ramp_steps=int(ramp),
         )
         feet_xy = est.sole_pos[:, :2].copy()
@@ -203,6 +226,9 @@ class WBCController:
         self.n_ticks = 0
         self.n_qp_failures = 0
         self.n_mpc_failures = 0
+        self.n_step_adjustments = 0
+        self.step_adjustments: list[tuple[float, int, float, float]] = []
+        self._step_shift: dict[int, np.ndarray] = {}  # total shift of each moved step [m]
         self._timing_sum[:] = 0.0
         n = self.plan.n
         # Float diagnostics share one packed (n, DIAG_WIDTH) array written by a kernel;
@@ -214,6 +240,40 @@ class WBCController:
         }
         self.diag["qp_ok"] = np.zeros(n, dtype=bool)
         self.diag["qp_iter"] = np.zeros(n, dtype=np.int32)
+
+    def _adjust_footsteps(self, k: int, t: float) -> None:
+        """Move the next footholds when the measured DCM leaves the plan's (see footstep.py)."""
+        cfg, plan, dyn = self.cfg, self.plan, self.dyn
+        assert plan is not None
+        omega = math.sqrt(plan.g / plan.com_height_m)
+        # Error against the reference the QP tracks: the plan plus the MPC's offsets.
+        dc = dyn.com[:2] - plan.com_pos[k, :2]
+        dv = dyn.com_vel[:2] - plan.com_vel[k, :2]
+        if self.mpc is not None:
+            mdx, mdv = self.mpc.offsets
+            dc -= mdx
+            dv -= mdv
+        err = dc + dv / omega
+        if not np.isfinite(err).all() or math.hypot(err[0], err[1]) < cfg.step_adjust_threshold_m:
+            return
+        step = next_step(plan, t, cfg.step_adjust_min_time_s)
+        if step is None:
+            return
+        t_td = float(plan.step_times[step, 1])
+        delta = cfg.step_adjust_gain * err * math.exp(omega * (t_td - t))
+        if step in self._step_shift:  # each step moves at most once
+            return
+        delta = clamp_shift(delta, plan, step, cfg.step_adjust_max_m, cfg.step_adjust_min_width_m)
+        if math.hypot(delta[0], delta[1]) < cfg.step_adjust_min_shift_m:
+            return
+        self._step_shift[step] = delta
+        if self.mpc is not None:  # the shifted plan absorbs the measured offset: restart
+            self.mpc.reset()
+            dc = dyn.com[:2] - plan.com_pos[k, :2]
+            dv = dyn.com_vel[:2] - plan.com_vel[k, :2]
+        self.plan = adjust_plan(plan, k, step, delta, dc, dv, self._window)
+        self.n_step_adjustments += 1
+        self.step_adjustments.append((t, step, float(delta[0]), float(delta[1])))
 
     def _swing_window(self, speed: float, period: float, ds: float) -> tuple[float, float]:
         """The swing's horizontal window: the configured one, or the rule of the config."""
@@ -281,6 +341,9 @@ class WBCController:
         st[1] = time.perf_counter()
         t = float(obs["clock"][0])
         k = plan.index(t)
+        if cfg.footstep_adjustment:
+            self._adjust_footsteps(k, t)
+            plan = self.plan
         contact = self._contact
         plan_reference(
             k, self._ground, plan.com_pos, plan.com_vel, plan.com_acc, plan.foot_pos,

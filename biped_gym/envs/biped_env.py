@@ -515,7 +515,8 @@ class BipedWBCEnv(gym.Env):
         self._command_obs = np.array(
             (c.speed_mps, c.step_period_s, c.double_support_ratio, float(c.n_steps))
         )
-        self._speed_at = c.speed_at
+        # == c.speed_at(t), precomputed: (walking at all, start [s], end [s], speed [m/s])
+        self._walk = (c.n_steps > 0, c.walk_start_s, c.walk_end_s, c.speed_mps)
         self._height_at = self._terrain.height_at
         self._sensors = SensorModel(inst.sensors, self.dt)
         self._read_raw()
@@ -750,7 +751,8 @@ class BipedWBCEnv(gym.Env):
         zx_t, zy_t, _ = zmp_from_world_wrenches(fr_t, mr_t, fl_t, ml_t, pos_r, pos_l)
         zmp_true = np.array([zx_t, zy_t])
         mask, pairs, bad = self._contacts()
-        v_cmd = self._speed_at(t)
+        walks, t0, t1, speed = self._walk
+        v_cmd = speed if walks and t0 <= t < t1 else 0.0  # == scenario.command.speed_at(t)
 
         # falls
         fall: str | None = None

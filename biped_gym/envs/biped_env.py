@@ -384,6 +384,8 @@ class BipedWBCEnv(gym.Env):
         self._zmp_out = np.zeros((2, 2, 2, 3))
         self._sphere_pos = np.zeros((8, 3))
         self._tau_max_l: list[float] = self._tau_max.tolist()
+        self._contact_geoms: list[list[int]] = []  # _contacts: last geom pairs and result
+        self._contact_result: tuple[list[bool], list[tuple[int, int]], int] = ([False] * 8, [], -1)
         if len(self._tau_max_l) != 12:  # sum12 (reward and energy) sums 12 joints
             raise RuntimeError(f"robot model has {len(self._tau_max_l)} joints, expected 12")
         self._vabs = np.zeros(m.nv)
@@ -681,18 +683,23 @@ class BipedWBCEnv(gym.Env):
     def _contacts(self) -> tuple[list[bool], list[tuple[int, int]], int]:
         """Foot-sphere contact mask (8,), (sphere, terrain geom) pairs, first bad geom or -1.
 
-        Pairs are in the order of the spheres' first contact in ``data.contact``.
+        Pairs are in the order of the spheres' first contact in ``data.contact``. The
+        result may be the previous step's (same geom pairs): callers must not modify it.
         """
         d = self.data
+        if d.ncon == 0:
+            return [False] * 8, [], -1
+        geoms = d.contact.geom.tolist()
+        # a pure function of the contacting geom pairs, which rarely change between steps
+        if geoms == self._contact_geoms:
+            return self._contact_result
         mask = [False] * 8
         pairs: list[tuple[int, int]] = []
         bad = -1
-        if d.ncon == 0:
-            return mask, pairs, bad
         is_terrain = self._geom_is_terrain_l
         sphere = self._geom_sphere_l
         nonfoot = self._geom_nonfoot_l
-        for g1, g2 in d.contact.geom.tolist():
+        for g1, g2 in geoms:
             if is_terrain[g1]:
                 ter, other = g1, g2
             elif is_terrain[g2]:
@@ -706,6 +713,8 @@ class BipedWBCEnv(gym.Env):
                     pairs.append((s, ter))
             elif nonfoot[other] and bad < 0:
                 bad = other
+        self._contact_geoms = geoms
+        self._contact_result = (mask, pairs, bad)
         return mask, pairs, bad
 
     def _step_info(

@@ -299,7 +299,8 @@ def plot_robustness(summary: Mapping[str, Any], path: str | os.PathLike, *, dpi:
     """Bar chart of a robustness sweep (:mod:`biped_gym.robustness`).
 
     Left: the failures by cause (count). Right: the success rate [%] by drawn terrain
-    kind and by number of pushes, each bar labelled with ``successes/episodes``.
+    kind (blue) and by largest horizontal push impulse (orange), each bar labelled
+    with ``successes/episodes``.
 
     Args:
         summary: :func:`biped_gym.robustness.summarize_sweep` output.
@@ -307,7 +308,7 @@ def plot_robustness(summary: Mapping[str, Any], path: str | os.PathLike, *, dpi:
         dpi: Resolution.
     """
     plt = _plt()
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9.5, 3.6), gridspec_kw={"width_ratios": [1, 1.6]})
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.6), gridspec_kw={"width_ratios": [1, 1.8]})
     causes = summary.get("failure_causes") or {}
     if causes:
         names = list(causes)
@@ -320,9 +321,9 @@ def plot_robustness(summary: Mapping[str, Any], path: str | os.PathLike, *, dpi:
     a1.set_xlabel("failed episodes")
     a1.set_title(f"failures by cause ({summary.get('failures', 0)} of {summary.get('episodes')})")
     labels, rates, texts, cols = [], [], [], []
-    for group, color in (("terrain", "tab:blue"), ("pushes", "tab:orange")):
+    for group, color in (("terrain", "tab:blue"), ("push_impulse", "tab:orange")):
         for key, g in (summary.get("by", {}).get(group) or {}).items():
-            labels.append(f"{key}" if group == "terrain" else f"{key} push")
+            labels.append(key if group == "terrain" else f"push {key}")
             rates.append(100.0 * g["success_rate"])
             texts.append(f"{g['success']}/{g['episodes']}")
             cols.append(color)
@@ -336,7 +337,7 @@ def plot_robustness(summary: Mapping[str, Any], path: str | os.PathLike, *, dpi:
     a2.set_ylim(0, 110)
     a2.set_ylabel("success rate [%]")
     rate = summary.get("success_rate", math.nan)
-    a2.set_title(f"success by terrain (blue) and pushes (orange); overall {100 * rate:.0f} %")
+    a2.set_title(f"success rate (overall {100 * rate:.0f} %)")
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()

@@ -228,18 +228,19 @@ def run_sweep(
     return out
 
 
-def _bin(value: float, edges: Sequence[float], unit: str = "") -> str:
+def _bin(value: float, edges: Sequence[float], unit: str = "") -> tuple[int, str]:
+    """``(bin index, label)`` of ``value`` for the upper bin ``edges``."""
     lo = None
-    for e in edges:
+    for i, e in enumerate(edges):
         if value < e:
-            return f"< {e:g}{unit}" if lo is None else f"{lo:g}–{e:g}{unit}"
+            return i + 1, (f"< {e:g}{unit}" if lo is None else f"{lo:g}–{e:g}{unit}")
         lo = e
-    return f"≥ {edges[-1]:g}{unit}"
+    return len(edges) + 1, f"≥ {edges[-1]:g}{unit}"
 
 
-def _groups(records: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, list]]:
-    """Records grouped by each drawn factor: ``{factor: {value: [records]}}``."""
-    g: dict[str, dict[str, list]] = {
+def _groups(records: Sequence[Mapping[str, Any]]) -> dict[str, dict[tuple[int, str], list]]:
+    """Records grouped by each drawn factor: ``{factor: {(rank, value): [records]}}``."""
+    g: dict[str, dict[tuple[int, str], list]] = {
         "terrain": {},
         "pushes": {},
         "push_impulse": {},
@@ -250,12 +251,15 @@ def _groups(records: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, list]]:
     for r in records:
         d = r["drawn"]
         imp = d["max_push_impulse_ns"]
+        fr = _bin(d["friction"], FRICTION_BINS)
         keys = {
-            "terrain": d["terrain"],
-            "pushes": str(d["n_pushes"]),
-            "push_impulse": "none" if d["n_pushes"] == 0 else _bin(imp, IMPULSE_BINS_NS, " N·s"),
-            "friction": "μ " + _bin(d["friction"], FRICTION_BINS),
-            "sensors": d["sensors"],
+            "terrain": (0, d["terrain"]),
+            "pushes": (0, str(d["n_pushes"])),
+            "push_impulse": (0, "none")
+            if d["n_pushes"] == 0
+            else _bin(imp, IMPULSE_BINS_NS, " N·s"),
+            "friction": (fr[0], "μ " + fr[1]),
+            "sensors": (0, d["sensors"]),
             "model_error": _bin(max(d["mass_pct"], d["inertia_pct"]), (5.0, 10.0), " %"),
         }
         for k, v in keys.items():
@@ -289,8 +293,9 @@ def summarize_sweep(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     by: dict[str, dict[str, Any]] = {}
     for factor, groups in _groups(records).items():
         by[factor] = {}
-        for value in sorted(groups):
-            rs = groups[value]
+        for rank_value in sorted(groups):
+            rs = groups[rank_value]
+            value = rank_value[1]
             s = sum(1 for r in rs if r["success"])
             cs: dict[str, int] = {}
             for r in rs:
@@ -351,9 +356,10 @@ def format_sweep_table(summary: Mapping[str, Any], markdown: bool = False) -> st
     lines = ["  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True))]
     lines.append("  ".join("-" * w for w in widths))
     lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in body]
+    falls = summary["failures"] - summary["failure_causes"].get("short_distance", 0)
     lines.append(
         f"success = no fall and ≥ 90 % of the planned distance; {summary['after_push']} of "
-        f"{summary['failures']} falls came ≤ {PUSH_ATTRIBUTION_S:g} s after a push onset"
+        f"the {falls} falls came ≤ {PUSH_ATTRIBUTION_S:g} s after a push onset"
     )
     return "\n".join(lines)
 

@@ -76,6 +76,11 @@ class ControllerConfig:
     early_touchdown_swing_s: float = 0.7  #: early contact accepted after this swing fraction
     late_touchdown_speed: float = 0.3  #: descent speed of a foot that has not touched down [m/s]
     mu: float = 0.7  #: friction coefficient assumed by the QP (paper: 0.7)
+    #: Time constant [s] with which the vertical references follow the measured height
+    #: of the loaded stance soles (0: keep the initial ground, as the flat-ground plan).
+    #: 0.1 s: the 10° slope up is walked (fell at 6.1 s with 0); flat, fast and
+    #: rocking-ground walks unchanged.
+    ground_follow_tau_s: float = 0.1
     #: Arm swing [rad per m of planned foot separation x_R - x_L]: the right arm goes
     #: back (+pitch) as the right foot goes forward, the left arm the other way, which
     #: cancels the legs' yaw angular momentum (0: arms hold their initial angles).
@@ -184,6 +189,7 @@ class WBCController:
             init_com_xy=com[:2].copy(),
         )
         self._ground = ground
+        self._ground0 = ground
         if cfg.com_lowering_m != 0.0:
             self._lower_com(float(com[2] - ground))
         self._contact_ramp = self._ramps(self.plan.contact)
@@ -240,6 +246,25 @@ class WBCController:
         }
         self.diag["qp_ok"] = np.zeros(n, dtype=bool)
         self.diag["qp_iter"] = np.zeros(n, dtype=np.int32)
+
+    def _follow_ground(self, k: int) -> None:
+        """Track the height of the loaded stance soles (unknown stairs and slopes).
+
+        The plan assumes flat ground at the initial sole height; the vertical references
+        (CoM and feet) are lifted by ``_ground``, which follows the force-weighted
+        height of the soles in planned contact and loaded (F/T normal force above
+        ``touchdown_force_n``) through a first-order filter of ``ground_follow_tau_s``.
+        """
+        cfg, est, plan = self.cfg, self.est, self.plan
+        fz = est.wrench[:, 2]
+        w0 = fz[0] if (plan.contact[k, 0] and fz[0] > cfg.touchdown_force_n) else 0.0
+        w1 = fz[1] if (plan.contact[k, 1] and fz[1] > cfg.touchdown_force_n) else 0.0
+        tot = w0 + w1
+        if tot <= 0.0:
+            return
+        target = (w0 * est.sole_pos[0, 2] + w1 * est.sole_pos[1, 2]) / tot
+        a = cfg.dt / (cfg.dt + cfg.ground_follow_tau_s)
+        self._ground += a * (target - self._ground)
 
     def _adjust_footsteps(self, k: int, t: float) -> None:
         """Move the next footholds when the measured DCM leaves the plan's (see footstep.py)."""
@@ -345,6 +370,8 @@ class WBCController:
             self._adjust_footsteps(k, t)
             plan = self.plan
         contact = self._contact
+        if cfg.ground_follow_tau_s > 0.0:
+            self._follow_ground(k)
         plan_reference(
             k, self._ground, plan.com_pos, plan.com_vel, plan.com_acc, plan.foot_pos,
             plan.foot_vel, plan.foot_acc, self._contact_ramp, ref.com_pos, ref.com_vel,

@@ -68,3 +68,30 @@ def test_gait_rules_from_the_command():
     assert (a, b) == (0.02, 0.98)
     c2 = WBCController(ControllerConfig(swing_xy_window=(0.2, 0.7)))
     assert c2._swing_window(6 / 3.6, 0.3, 0.0) == (0.2, 0.7)
+
+
+def test_predict_does_not_grow_memory_per_tick():
+    """tracemalloc over 1,000 walking ticks: no per-tick growth (a leak) in WBCPolicy.predict."""
+    import tracemalloc
+
+    env = gym.make("BipedWBC-v0", scenario="flat_walk")
+    obs, _ = env.reset(seed=0)
+    policy = WBCPolicy()
+    observations = []
+    for _ in range(1300):
+        act, _ = policy.predict(obs)
+        observations.append(obs.copy())
+        obs, *_ = env.step(act)
+    replay = WBCPolicy()
+    for o in observations[:300]:
+        replay.predict(o)
+    tracemalloc.start()
+    try:
+        before = tracemalloc.get_traced_memory()[0]
+        for o in observations[300:]:
+            replay.predict(o)
+        growth = tracemalloc.get_traced_memory()[0] - before
+    finally:
+        tracemalloc.stop()
+    print(f"\npredict: net growth {growth / 1000:.1f} B per tick over 1,000 ticks")
+    assert growth / 1000 < 20.0

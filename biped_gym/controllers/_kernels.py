@@ -360,7 +360,8 @@ def estimator_post(
     u: np.ndarray,  # (2, 3) sole velocities relative to the base
     sole_rot: np.ndarray,  # (2, 3, 3)
     base_rot: np.ndarray,  # (3, 3)
-    params: np.ndarray,  # a_bv, contact_force_lo, contact_force_hi, dt, zmp_min_force
+    params: np.ndarray,  # a_bv, contact_force_lo, contact_force_hi, dt
+    zmp_min: float,  # below this total normal force there is no ZMP [N]
     wrench: np.ndarray,  # out (2, 6)
     contact: np.ndarray,  # out (2,)
     anchor: np.ndarray,  # in/out (2, 3)
@@ -374,12 +375,13 @@ def estimator_post(
     """Contact weights, leg odometry, the Pinocchio state and the measured ZMP.
 
     The plain NumPy version of the same steps is ``StateEstimator.update_reference``.
+    (It takes 21 arguments on purpose: with Numba 0.68 a call to a function of exactly 20
+    positional arguments leaked about 200 B per call under tracemalloc.)
     """
     a_bv = params[0]
     f_lo = params[1]
     f_hi = params[2]
     dt = params[3]
-    zmp_min = params[4]
     for k in range(6):
         wrench[0, k] = ft_right[k]
         wrench[1, k] = ft_left[k]

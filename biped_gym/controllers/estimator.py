@@ -76,9 +76,7 @@ class StateEstimator:
         self._vk = np.zeros(NV)
         self._quat = np.zeros(4)
         c = self.cfg
-        self._params = np.array(
-            [self._a_bv, c.contact_force_lo, c.contact_force_hi, c.dt, c.zmp_min_force]
-        )
+        self._params = np.array([self._a_bv, c.contact_force_lo, c.contact_force_hi, c.dt])
 
     def _kinematics(self, quat_wxyz: np.ndarray, qj: np.ndarray, gyro: np.ndarray) -> None:
         """Sole positions/velocities relative to the base, with world-aligned axes."""
@@ -139,6 +137,7 @@ class StateEstimator:
         estimator_post(
             self._quat, obs["joint_pos"], obs["imu_gyro"], obs["ft_right"], obs["ft_left"],
             self.joint_vel, self._r, self._u, self.sole_rot, self.base_rot, self._params,
+            self.cfg.zmp_min_force,
             self.wrench, self.contact, self.anchor, self.base_pos, self.base_vel,
             self.sole_pos, self.q, self.v, self.zmp,
         )  # fmt: skip

@@ -185,7 +185,7 @@ def load_agent_policy(zip_path: str | os.PathLike) -> SupportsPredict:
     return ResidualPolicy(
         agent,
         base_policy=info.get("base_policy", "wbc"),
-        residual_scale=float(info["residual_scale"]),
+        residual_scale=info["residual_scale"],
         decimation=int(info.get("decimation", 1)),
         include_base_action=bool(info.get("include_base_action", False)),
         obs_normalizer=norm,

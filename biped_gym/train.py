@@ -231,12 +231,14 @@ def _find_vecnormalize(zip_path: Path) -> Path | None:
 
 
 def _agent_meta(cfg: Mapping[str, Any], wrapper: Any, vn_name: str | None) -> dict[str, Any]:
+    from biped_gym.wrappers import scale_to_json
+
     base = wrapper.base_policy
     return {
         "format": 2,
         "algo": cfg["algo"],
         "base_policy": None if base is None else "wbc",
-        "residual_scale": wrapper.residual_scale,
+        "residual_scale": scale_to_json(wrapper.residual_scale),
         "decimation": wrapper.decimation,
         "include_base_action": wrapper.include_base_action,
         "agent_obs_dim": int(wrapper.observation_space.shape[0]),

@@ -98,17 +98,34 @@ def _check_decimation(decimation: Any) -> int:
     return int(decimation)
 
 
-def _check_scale(residual_scale: Any) -> float:
+def _check_scale(residual_scale: Any) -> float | np.ndarray:
+    """A number in (0, 1], or 12 of them (one per joint, ``robot.JOINT_NAMES`` order)."""
+    allowed = (
+        "a number in (0, 1] or a list of 12 such numbers (per joint, robot.JOINT_NAMES order; "
+        "normalized torque units)"
+    )
+    if isinstance(residual_scale, (list, tuple, np.ndarray)):
+        arr = np.asarray(residual_scale)
+        if (
+            arr.shape != (N_ACT,)
+            or arr.dtype == bool
+            or not np.issubdtype(arr.dtype, np.number)
+            or not np.all((arr > 0.0) & (arr <= 1.0))
+        ):
+            raise ValueError(f"residual_scale: must be {allowed}, got {residual_scale!r}")
+        return arr.astype(np.float32)
     if (
         isinstance(residual_scale, bool)
         or not isinstance(residual_scale, numbers.Real)
         or not (0.0 < float(residual_scale) <= 1.0)
     ):
-        raise ValueError(
-            f"residual_scale: must be a number in (0, 1] (normalized torque units), "
-            f"got {residual_scale!r}"
-        )
+        raise ValueError(f"residual_scale: must be {allowed}, got {residual_scale!r}")
     return float(residual_scale)
+
+
+def scale_to_json(scale: float | np.ndarray) -> float | list[float]:
+    """``residual_scale`` as plain JSON (a float or a list of 12 floats)."""
+    return [float(x) for x in scale] if isinstance(scale, np.ndarray) else float(scale)
 
 
 def default_residual_scale(base_policy: Any) -> float:
@@ -128,7 +145,8 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
             ``predict``, or ``None`` for pure RL (zero base action).
         decimation: Control ticks per agent step, integer >= 1 (20 -> 50 Hz at 1 kHz).
         residual_scale: Scale ``s`` of the agent's action, in (0, 1] (normalized
-            torque units, i.e. fractions of each joint's torque limit); ``None``:
+            torque units, i.e. fractions of each joint's torque limit), or 12 such
+            numbers (per joint, ``robot.JOINT_NAMES`` order); ``None``:
             :func:`default_residual_scale` (0.2 residual, 1.0 pure RL).
         include_base_action: Append the base action to the agent observation
             (ignored, i.e. false, when ``base_policy`` is ``None``).
@@ -148,7 +166,7 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
         env: gym.Env,
         base_policy: Any = "wbc",
         decimation: int = 20,
-        residual_scale: float | None = None,
+        residual_scale: float | Any | None = None,
         include_base_action: bool = True,
     ) -> None:
         gym.utils.RecordConstructorArgs.__init__(
@@ -319,7 +337,7 @@ class ResidualPolicy:
         agent: The trained SB3 model (or anything with ``predict``).
         base_policy: ``"wbc"`` (default: a new ``WBCPolicy``), an object with
             ``predict``, or ``None`` (pure RL: zero base action).
-        residual_scale: Scale used in training, in (0, 1].
+        residual_scale: Scale used in training, in (0, 1] (or 12 such numbers).
         decimation: Control ticks per agent step used in training, >= 1.
         include_base_action: Whether the agent observation ends with the base action.
         obs_normalizer: Object with ``normalize_obs(obs)`` (a loaded ``VecNormalize``)
@@ -330,7 +348,7 @@ class ResidualPolicy:
         self,
         agent: Any,
         base_policy: Any = "wbc",
-        residual_scale: float = 0.1,
+        residual_scale: float | Any = 0.1,
         decimation: int = 1,
         include_base_action: bool = False,
         obs_normalizer: Any = None,
@@ -398,4 +416,5 @@ __all__ = [
     "ResidualWBC",
     "ResidualWBCWrapper",
     "default_residual_scale",
+    "scale_to_json",
 ]

@@ -198,6 +198,8 @@ def test_pure_rl_mode():
         ({"residual_scale": 0.0}, r"residual_scale.*\(0, 1\]"),
         ({"residual_scale": 1.5}, "residual_scale"),
         ({"residual_scale": "big"}, "residual_scale"),
+        ({"residual_scale": [0.1] * 11}, "list of 12"),
+        ({"residual_scale": [0.1] * 11 + [0.0]}, "residual_scale"),
         ({"base_policy": object()}, "base_policy.*predict"),
         ({"base_policy": "pid"}, "base_policy.*'wbc', None"),
         ({"include_base_action": "yes"}, "include_base_action"),
@@ -273,3 +275,16 @@ def test_same_seed_same_trajectory_and_policy_reproduces_wrapper():
     bare.close()
     assert n == 250
     np.testing.assert_allclose(obs, finals[0][-1][:56], rtol=0, atol=1e-12)
+
+
+def test_per_joint_residual_scale():
+    spy = Spy(make_env(SHORT))
+    scale = [0.2] * 3 + [0.05] * 2 + [0.2] * 3 + [0.05] * 2 + [0.2] * 2
+    env = ResidualWBC(spy, base_policy=ZeroPolicy(), decimation=2, residual_scale=scale)
+    env.reset(seed=0)
+    env.step(np.ones(12))
+    np.testing.assert_allclose(spy.actions[0], scale, atol=1e-6)
+    pol = ResidualPolicy(Const(1.0), base_policy=Const(0.5), residual_scale=scale)
+    act, _ = pol.predict(np.zeros((1, 56)), episode_start=np.array([True]))
+    np.testing.assert_allclose(act[0], 0.5 + np.asarray(scale), atol=1e-6)
+    env.close()

@@ -11,7 +11,16 @@ BipedWBC-v0:
   vec_env: subproc             # subproc | dummy
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, gamma: 0.99}
   env_kwargs: {scenario: push_train}
-  wrapper_kwargs: {base_policy: wbc, decimation: 20, residual_scale: 0.2, include_base_action: true}
+  # residual_scale per joint (robot.JOINT_NAMES: r hip roll, hip pitch, knee, ankle pitch, ankle
+  # roll, the same for the left leg, r/l shoulder pitch): 0.2 of the torque limit, 0.05 at the
+  # ankles. Measured on flat_walk (4 episodes per group, Gaussian residual std 0.135 x 0.2 =
+  # 2.7 % held 20 ms): noise on the ankle pitch joints alone makes WBCPolicy fall 4/4, on the
+  # ankle roll 1/4, on the hips, knees or shoulders 0/4.
+  wrapper_kwargs:
+    base_policy: wbc
+    decimation: 20
+    residual_scale: [0.2, 0.2, 0.2, 0.05, 0.05, 0.2, 0.2, 0.2, 0.05, 0.05, 0.2, 0.2]
+    include_base_action: true
   eval: {scenario: push_eval, n_episodes: 8, freq: 40000}
   checkpoint_freq: 20000       # agent steps between checkpoints (all envs together)
   # PPO
@@ -27,10 +36,10 @@ BipedWBC-v0:
   max_grad_norm: 0.5
   target_kl: 0.03
   policy_kwargs:
-    # Exploration std exp(-3) = 0.05 of the residual, i.e. 1 % of each torque limit at
-    # residual_scale 0.2: measured here, WBCPolicy already falls on the flat walk with
-    # 2.7 % (std 0.135 x 0.2) held 20 ms, in 8 of 8 episodes.
-    log_std_init: -3.0
+    # Exploration std exp(-2) = 0.135 of the residual: 2.7 % of the torque limit at the hips,
+    # knees and shoulders, 0.7 % at the ankles (flat_walk with this noise: 6/6 survive; with
+    # 0.135 x 0.2 on every joint: 0/8; std 0.25: 0/6).
+    log_std_init: -2.0
     ortho_init: true
     activation_fn: tanh
     net_arch: {pi: [128, 128], vf: [128, 128]}

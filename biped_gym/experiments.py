@@ -308,7 +308,9 @@ def _measure_fast(rows: Rows) -> Outcome:
     peaks = [3.6 * float(r.get("peak_speed_mps", math.nan)) for r in rs]
     yaws = [float(r.get("max_abs_foot_yaw_torque_nm", math.nan)) for r in rs]
     surv = [_survived(r) for r in rs]
-    ok = all(surv) and min(peaks) >= 5.5
+    # The paper's claim is both: the speed (>= 5.5 km/h peak counts as reaching its 6.2)
+    # and the foot yaw torque kept <= 10 N·m.
+    ok = all(surv) and min(peaks) >= 5.5 and max(yaws) <= 10.0
     txt = (
         f"{sum(surv)}/{len(rs)} seeds survived; peak speed "
         + "/".join(f"{p:.2f}" for p in peaks)

@@ -263,3 +263,20 @@ def test_ramp_steps_space_the_first_and_last_footholds():
     with pytest.raises(ValueError, match="ramp_steps"):
         GaitParams(speed_mps=0.4, step_period_s=0.5, double_support_ratio=0.0, n_steps=4,
                    ramp_steps=-1)  # fmt: skip
+
+
+def test_zmp_sweep_moves_the_single_support_zmp_heel_to_toe():
+    params = GaitParams(speed_mps=0.4, step_period_s=0.5, double_support_ratio=0.05,
+                        n_steps=4, zmp_sweep_m=(-0.05, 0.08))  # fmt: skip
+    feet = np.array([[0.0, -0.08], [0.0, 0.08]])
+    plan = plan_walk(params, init_feet_xy=feet, com_height_m=0.62, total_mass_kg=40.58,
+                     dt=0.001, preview_time_s=1.6, init_com_xy=np.zeros(2))  # fmt: skip
+    t_lo, t_td, _ = plan.step_times[1]
+    i0, i1 = plan.index(t_lo), plan.index(t_td) - 1
+    sup = 1 - int(plan.footstep_side[1])
+    rel = plan.zmp_ref[i0 : i1 + 1, 0] - plan.foot_pos[i0, sup, 0]
+    assert rel[0] == pytest.approx(-0.05, abs=1e-9) and rel[-1] == pytest.approx(0.08, abs=1e-3)
+    assert np.all(np.diff(rel) > 0)
+    with pytest.raises(ValueError, match="zmp_sweep_m"):
+        GaitParams(speed_mps=0.4, step_period_s=0.5, double_support_ratio=0.05, n_steps=4,
+                   zmp_sweep_m=(-0.2, 0.0))  # fmt: skip

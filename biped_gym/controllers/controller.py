@@ -66,6 +66,8 @@ class ControllerConfig:
     #: with (0.1, 0.9) its 100 m/s^2 peak was not tracked and it fell.
     swing_xy_window: tuple[float, float] | None = None
     swing_acc_budget_mps2: float = 60.0  #: [m/s^2]
+    #: Single-support ZMP sweep along the sole (``GaitParams.zmp_sweep_m``) [m].
+    zmp_sweep_m: tuple[float, float] = (0.0, 0.0)
     #: Acceleration and deceleration steps of the plan (``GaitParams.ramp_steps``);
     #: ``None``: the fewest that keep the speed change per step within
     #: ``max_speed_change_per_step_mps``, i.e. ``ceil(v / dv_max) - 1``.
@@ -175,6 +177,7 @@ class WBCController:
             swing_height_m=cfg.swing_height_m,
             swing_xy_window=self._window,
             ramp_steps=int(ramp),
+            zmp_sweep_m=tuple(cfg.zmp_sweep_m),
         )
         feet_xy = est.sole_pos[:, :2].copy()
         ground = est.sole_pos[:, 2].mean()

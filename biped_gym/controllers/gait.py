@@ -123,6 +123,10 @@ class GaitParams:
             inside which the foot moves horizontally; outside it the foot only
             rises (after lift-off) or descends (before touch-down), so it neither
             scuffs nor slides on the ground.
+        zmp_sweep_m: ``(start, end)`` [m]: in single support the ZMP target moves along
+            the sole's x from ``zmp_offset_x_m + start`` to ``zmp_offset_x_m + end``
+            (heel to toe for ``start < end``), linearly in time; double support then
+            transfers it from there to the next foot's ``start``. (0, 0) (default): fixed.
         ramp_steps: Acceleration and deceleration steps ``r`` >= 0 added to the walk:
             ``n_steps + r`` footholds, the first ``r`` and the last ``r`` of them
             spaced ``L j / (r + 1)`` (j = 1..r) instead of ``L``, so the CoM speeds up
@@ -145,6 +149,7 @@ class GaitParams:
     zmp_offset_x_m: float = 0.0
     swing_xy_window: tuple[float, float] = (0.1, 0.9)
     ramp_steps: int = 0
+    zmp_sweep_m: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
         def _check(name: str, ok: bool, allowed: str) -> None:
@@ -200,6 +205,16 @@ class GaitParams:
             "swing_xy_window",
             len(win) == 2 and all(np.isfinite(win)) and 0.0 <= win[0] < win[1] <= 1.0,
             "(a, b) with 0 <= a < b <= 1",
+        )
+        sw0, sw1 = (float(x) for x in self.zmp_sweep_m)
+        _check(
+            "zmp_sweep_m",
+            len(self.zmp_sweep_m) == 2
+            and all(
+                math.isfinite(x) and SOLE_X_MIN < self.zmp_offset_x_m + x < SOLE_X_MAX
+                for x in (sw0, sw1)
+            ),
+            f"(start, end) with zmp_offset_x_m + each inside ({SOLE_X_MIN}, {SOLE_X_MAX}) m",
         )
         _check(
             "ramp_steps",
@@ -542,7 +557,7 @@ def plan_walk(
     if standing:
         target0 = com0  # a stand keeps the measured CoM (no drift to mid-feet)
     else:
-        target0 = feet0[1 - sides[0]] + off
+        target0 = feet0[1 - sides[0]] + off + (params.zmp_sweep_m[0], 0.0)
     s = t[: i_t0 + 1] / (i_t0 * dt) if i_t0 > 0 else np.ones(1)
     b, _, _ = cubic_blend(s)
     zmp[: i_t0 + 1] = com0 + (target0 - com0) * b[:, None]
@@ -561,6 +576,10 @@ def plan_walk(
         support[i_a:i_l] = sup
         contact[i_a:i_l, sw] = False
         zmp[i_a:i_l] = cur[sup] + off
+        sweep0, sweep1 = params.zmp_sweep_m
+        if sweep0 != 0.0 or sweep1 != 0.0:
+            u = np.arange(i_l - i_a) / max(i_l - i_a, 1)
+            zmp[i_a:i_l, 0] += sweep0 + (sweep1 - sweep0) * u
         ts = (i_l - i_a) * dt
         idx = np.arange(i_a, i_l + 1)
         sn = (idx - i_a) * dt / ts
@@ -586,10 +605,12 @@ def plan_walk(
         foot_pos[i_l:, sw, 2] = 0.0
         cur[sw] = steps[k]
         # Double support [i_l, i_e): ZMP to the landed foot (or mid-feet at the end).
+        sw_end = np.array([params.zmp_sweep_m[1], 0.0])
+        sw_start = np.array([params.zmp_sweep_m[0], 0.0])
         if k < n_steps - 1:
-            start, goal, i_g = cur[sup] + off, cur[sw] + off, i_e
+            start, goal, i_g = cur[sup] + off + sw_end, cur[sw] + off + sw_start, i_e
         else:
-            start, goal = cur[sup] + off, cur.mean(axis=0)
+            start, goal = cur[sup] + off + sw_end, cur.mean(axis=0)
             i_g = tick(step_times[k, 1] + max(ratio * T, 0.5 * T))
         if i_g > i_l:
             sd = (np.arange(i_l, i_g + 1) - i_l) / (i_g - i_l)

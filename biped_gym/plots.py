@@ -282,7 +282,8 @@ def plot_push_map(
         0.5,
         0.01,
         f"{first['duration_s']:g} s horizontal push on the waist in step {first['step_index']} "
-        "(0° forward, 90° left; φ: gait phase at onset)",
+        "(0° forward, 90° left; φ: gait phase at onset; "
+        f"criterion: {first.get('criterion', 'walk')})",
         fontsize=8,
         ha="center",
         va="bottom",

@@ -25,9 +25,12 @@ The push (documented choices):
 - **The walk** is the paper's: ``flat_walk`` (10 steps of 0.2 m at 1.44 km/h,
   0.5 s steps, 5 % double support, μ = 0.7, the paper's sensor noise), reset
   with ``seed`` (the sensor noise draws) for every episode.
-- **Survival** is :func:`biped_gym.evaluate.episode_success`: no fall until the
-  end of the episode (0.4 s + 10 T + 1.5 s = 6.9 s) and ≥ 90 % of the planned
-  distance walked.
+- **Survival** (``criterion``): ``"walk"`` (default) is
+  :func:`biped_gym.evaluate.episode_success`: no fall until the end of the
+  episode (0.4 s + 10 T + 1.5 s = 6.9 s) and ≥ 90 % of the planned distance
+  walked; ``"survive"`` asks only for no fall. The two differ for a controller
+  that moves its footholds (or stops stepping) after a push: it may stand
+  upright at the end but short of the plan.
 
 The search (:func:`bisect_limit`): the impulses tested lie on a grid of step
 ``resolution_ns`` (default 2.5 N·s) in ``[0, impulse_max_ns]`` (default 80 N·s,
@@ -85,6 +88,9 @@ DIRECTION_NAMES: dict[float, str] = {
     315.0: "fwd-right",
 }
 
+#: Survival criteria of a cell's episodes (see the module docstring).
+CRITERIA: tuple[str, ...] = ("walk", "survive")
+
 #: A policy specification: ``"wbc"``, ``"zero"``, an SB3 ``.zip`` path, a mapping
 #: (a ``WBCPolicy`` configuration, e.g. ``{"footstep_adjustment": True}``) or an
 #: object with ``predict`` (run in this process only).
@@ -106,6 +112,8 @@ class PushMapConfig:
         body: Robot body pushed.
         seed: Reset seed of every episode.
         verify: Run the extra half-limit episode of the monotonicity check.
+        criterion: ``"walk"`` (no fall and ≥ 90 % of the planned distance) or
+            ``"survive"`` (no fall).
     """
 
     base_scenario: Any = "flat_walk"
@@ -118,8 +126,11 @@ class PushMapConfig:
     body: str = "waist"
     seed: int = 0
     verify: bool = True
+    criterion: str = "walk"
 
     def __post_init__(self) -> None:
+        if self.criterion not in CRITERIA:
+            raise ValueError(f"criterion must be one of {list(CRITERIA)}, got {self.criterion!r}")
         if not self.phases:
             raise ValueError("phases: at least one phase is needed")
         for p in self.phases:
@@ -388,10 +399,13 @@ def _cached_policy(spec: PolicySpec) -> Any:
     return _POLICY_CACHE[key]
 
 
-def _episode(policy: Any, scenario: Mapping[str, Any], seed: int) -> dict[str, Any]:
+def _episode(
+    policy: Any, scenario: Mapping[str, Any], seed: int, criterion: str = "walk"
+) -> dict[str, Any]:
     row = evaluate(policy, scenario, episodes=1, seed=seed)[0]
+    ok = episode_success(row) if criterion == "walk" else bool(row.get("survived"))
     return {
-        "success": episode_success(row),
+        "success": ok,
         "survived": bool(row.get("survived")),
         "fall_reason": row.get("fall_reason"),
         "sim_time_s": float(row.get("sim_time_s", math.nan)),
@@ -411,7 +425,7 @@ def _cell_job(args: tuple[PolicySpec, Mapping[str, Any], float, float, PushMapCo
 
     def survives(impulse: float) -> bool:
         scen = push_scenario(base, direction, impulse, onset, cfg.duration_s, cfg.body)
-        ep = _episode(policy, scen, cfg.seed)
+        ep = _episode(policy, scen, cfg.seed, cfg.criterion)
         ep["impulse_ns"] = float(impulse)
         episodes.append(ep)
         return bool(ep["success"])
@@ -475,7 +489,7 @@ def run_push_maps(
     unpushed: dict[str, dict[str, Any]] = {}
     for label, spec in policies.items():
         pol = _cached_policy(spec) if isinstance(spec, (str, os.PathLike, Mapping)) else spec
-        unpushed[label] = _episode(pol, push_scenario(base, 0.0, 0.0, 0.0), cfg.seed)
+        unpushed[label] = _episode(pol, push_scenario(base, 0.0, 0.0, 0.0), cfg.seed, cfg.criterion)
     jobs: list[tuple[str, tuple]] = []
     for label, spec in policies.items():
         if not unpushed[label]["success"]:
@@ -626,7 +640,7 @@ def format_push_map_table(maps: Mapping[str, Mapping[str, Any]], markdown: bool 
     lines.append(
         f"largest impulse survived [N·s] (0.1 s horizontal push on the waist, step "
         f"{cfg['step_index']}; grid {cfg['resolution_ns']:g} N·s in 0–{cfg['impulse_max_ns']:g}; "
-        "≥ censored, * monotonicity check failed)"
+        f"criterion {cfg.get('criterion', 'walk')}; ≥ censored, * monotonicity check failed)"
     )
     return "\n".join(lines)
 
@@ -751,6 +765,12 @@ def add_cli_parser(sub: Any) -> Any:
     p.add_argument("--duration", type=float, default=0.1, help="push duration [s]")
     p.add_argument("--seed", type=int, default=0, help="reset seed of every episode")
     p.add_argument("--no-verify", action="store_true", help="skip the monotonicity check")
+    p.add_argument(
+        "--criterion",
+        choices=list(CRITERIA),
+        default="walk",
+        help="walk: no fall and >= 90%% of the planned distance (default); survive: no fall",
+    )
     p.add_argument("--workers", type=int, default=2, help="worker processes")
     p.add_argument("--out", default="reports/push_map", help="report folder")
     p.add_argument("--plot", default=None, help="polar plot path (default OUT/push_map.png)")
@@ -784,6 +804,7 @@ def cli_main(args: Any) -> int:
         resolution_ns=args.resolution,
         seed=args.seed,
         verify=not args.no_verify,
+        criterion=args.criterion,
     )
     maps = run_push_maps(policies, cfg, workers=args.workers, progress=not args.no_progress)
     paths = write_push_map(maps, args.out, plot_path=args.plot)

@@ -172,6 +172,8 @@ def test_config_validation():
         PushMapConfig(step_index=-1)
     with pytest.raises(ValueError, match="duration_s"):
         PushMapConfig(duration_s=0.0)
+    with pytest.raises(ValueError, match="criterion"):
+        PushMapConfig(criterion="upright")
     with pytest.raises(ValueError, match="policies"):
         run_push_maps({}, PushMapConfig())
     with pytest.raises(ValueError, match="workers"):

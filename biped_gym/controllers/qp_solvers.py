@@ -148,17 +148,41 @@ class DaqpSolver(QpSolver):
         self._sense[n : n + n_eq] = 5
         self._model = None
 
+    def bind_buffers(self) -> tuple[np.ndarray, ...]:
+        """Views ``(A, b, G, h_l, h_u, x_l, x_u)`` of the solver's packed arrays.
+
+        A caller that writes its problem into these views saves the packing copies:
+        :meth:`solve` recognises them and copies only ``b`` into the lower bounds.
+        """
+        n, ne = self.n, self.n_eq
+        self._views = (
+            self._C[:ne],
+            self._bu[n : n + ne],
+            self._C[ne:],
+            self._bl[n + ne :],
+            self._bu[n + ne :],
+            self._bl[:n],
+            self._bu[:n],
+        )
+        return self._views
+
     def solve(self, H, g, A, b, G, h_l, h_u, x_l, x_u) -> QpResult:
         t0 = time.perf_counter()
         n, ne = self.n, self.n_eq
-        self._C[:ne] = A
-        self._C[ne:] = G
-        self._bu[:n] = x_u
-        self._bl[:n] = x_l
-        self._bu[n : n + ne] = b
-        self._bl[n : n + ne] = b
-        self._bu[n + ne :] = h_u
-        self._bl[n + ne :] = h_l
+        views = getattr(self, "_views", None)
+        if views is not None and all(
+            x is v for x, v in zip((A, b, G, h_l, h_u, x_l, x_u), views, strict=True)
+        ):
+            self._bl[n : n + ne] = b  # already packed, but equalities need both bounds
+        else:
+            self._C[:ne] = A
+            self._C[ne:] = G
+            self._bu[:n] = x_u
+            self._bl[:n] = x_l
+            self._bu[n : n + ne] = b
+            self._bl[n : n + ne] = b
+            self._bu[n + ne :] = h_u
+            self._bl[n + ne :] = h_l
         try:
             if self._model is None:
                 model = self._daqp.Model()

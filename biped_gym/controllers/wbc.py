@@ -165,13 +165,19 @@ class WholeBodyQP:
         self._bw = np.zeros(n_rows)
         self.H = np.zeros((NX, NX))
         self.g = np.zeros(NX)
-        self.A_eq = np.zeros((N_EQ, NX))
-        self.b_eq = np.zeros(N_EQ)
-        self.G = np.zeros((N_INEQ, NX))
-        self.h_l = np.full(N_INEQ, -INF)
-        self.h_u = np.zeros(N_INEQ)
-        self.x_l = np.zeros(NX)
-        self.x_u = np.zeros(NX)
+        views = self.solver.bind_buffers() if hasattr(self.solver, "bind_buffers") else None
+        if views is not None:
+            # The solver's own packed arrays: the build writes straight into them.
+            self.A_eq, self.b_eq, self.G, self.h_l, self.h_u, self.x_l, self.x_u = views
+        else:
+            self.A_eq = np.zeros((N_EQ, NX))
+            self.b_eq = np.zeros(N_EQ)
+            self.G = np.zeros((N_INEQ, NX))
+            self.h_l = np.zeros(N_INEQ)
+            self.h_u = np.zeros(N_INEQ)
+            self.x_l = np.zeros(NX)
+            self.x_u = np.zeros(NX)
+        self.h_l[:] = -INF
         self._reg = np.zeros(NX)
         self._reg[:NV] = self.gains.reg_qdd
         self._reg[NV:] = self.gains.reg_wrench

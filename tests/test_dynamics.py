@@ -104,3 +104,26 @@ def test_dynamics_agree_with_mujoco(models):
     print("max abs disagreement over 25 random states:", {k: f"{x:.1e}" for k, x in worst.items()})
     for key, val in worst.items():
         assert val < 1e-8, (key, val)
+
+
+def test_compiled_update_equals_reference_update():
+    """RobotDynamics.update (Pinocchio + kernel) equals the plain Pinocchio/NumPy path."""
+    import pinocchio as pin
+
+    fast, ref = RobotDynamics(), RobotDynamics()
+    rng = np.random.default_rng(7)
+    names = (
+        "M", "h", "J_com", "com", "com_vel", "dJv_com", "sole_pos", "sole_rot", "J_sole",
+        "J_sole_local", "sole_vel", "dJv_sole", "base_rot", "J_base_ang", "dJv_base_ang",
+    )  # fmt: skip
+    worst = 0.0
+    for _ in range(20):
+        q = pin.randomConfiguration(fast.model, -np.ones(19), np.ones(19))
+        v = rng.normal(size=18)
+        fast.update(q, v)
+        ref.update_reference(q, v)
+        for name in names:
+            worst = max(
+                worst, float(np.abs(np.asarray(getattr(fast, name)) - getattr(ref, name)).max())
+            )
+    assert worst < 1e-12, worst

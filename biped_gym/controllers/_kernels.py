@@ -705,3 +705,80 @@ def frame_terms(
             J_base[a, c] = 0.0
         for b in range(3):
             J_base[a, 3 + b] = base_rot[a, b]
+
+
+@njit(cache=True, nogil=True)
+def dynamics_extract(
+    M_pin: np.ndarray,  # noqa: N803 (18, 18) Pinocchio's data.M (upper triangle)
+    nle: np.ndarray,  # (18,) data.nle
+    damping: np.ndarray,  # (18,)
+    v: np.ndarray,  # (18,)
+    Jcom_pin: np.ndarray,  # noqa: N803 (3, 18) data.Jcom
+    com_pin: np.ndarray,  # (3,) data.com[0]
+    vcom_pin: np.ndarray,  # (3,) data.vcom[0]
+    acom_pin: np.ndarray,  # (3,) data.acom[0] (drift: computed with zero q̈)
+    J_world: np.ndarray,  # noqa: N803 (6, 18) data.J: joint Jacobians, world frame at the origin
+    masks: np.ndarray,  # (2, 18) 1 on the columns of each sole's supporting chain
+    t0: np.ndarray,  # (3,) right sole position (data.oMf view)
+    t1: np.ndarray,  # (3,) left sole position
+    R0: np.ndarray,  # noqa: N803 (3, 3) right sole rotation
+    R1: np.ndarray,  # noqa: N803 (3, 3) left sole rotation
+    R_base: np.ndarray,  # noqa: N803 (3, 3) base rotation (data.oMi[1])
+    M: np.ndarray,  # noqa: N803 out (18, 18) full
+    h: np.ndarray,  # out (18,) nle + damping v
+    J_com: np.ndarray,  # noqa: N803 out (3, 18)
+    com: np.ndarray,  # out (3,)
+    com_vel: np.ndarray,  # out (3,)
+    dJv_com: np.ndarray,  # noqa: N803 out (3,)
+    sole_pos: np.ndarray,  # out (2, 3)
+    sole_rot: np.ndarray,  # out (2, 3, 3)
+    J_sole: np.ndarray,  # noqa: N803 out (2, 6, 18) LOCAL_WORLD_ALIGNED
+    J_local: np.ndarray,  # noqa: N803 out (2, 6, 18) sole frame
+    sole_vel: np.ndarray,  # out (2, 6)
+    base_rot: np.ndarray,  # out (3, 3)
+    J_base: np.ndarray,  # noqa: N803 out (3, 18)
+) -> None:
+    """Copy Pinocchio's per-tick results into the controller's arrays, with the frame terms.
+
+    The sole Jacobian is the world Jacobian moved to the sole point,
+    ``[I, -[p]x; 0, I] J`` on the sole's supporting chain (the same numbers as
+    ``pinocchio.getFrameJacobian(..., LOCAL_WORLD_ALIGNED)``, checked in the tests).
+    """
+    n = M.shape[0]
+    for i in range(n):
+        for j in range(i, n):
+            M[i, j] = M_pin[i, j]
+            M[j, i] = M_pin[i, j]
+        h[i] = nle[i] + damping[i] * v[i]
+    for a in range(3):
+        for c in range(n):
+            J_com[a, c] = Jcom_pin[a, c]
+        com[a] = com_pin[a]
+        com_vel[a] = vcom_pin[a]
+        dJv_com[a] = acom_pin[a]
+        for b in range(3):
+            base_rot[a, b] = R_base[a, b]
+            sole_rot[0, a, b] = R0[a, b]
+            sole_rot[1, a, b] = R1[a, b]
+        sole_pos[0, a] = t0[a]
+        sole_pos[1, a] = t1[a]
+    for i in range(2):
+        px = sole_pos[i, 0]
+        py = sole_pos[i, 1]
+        pz = sole_pos[i, 2]
+        for c in range(n):
+            if masks[i, c] == 0.0:
+                for r in range(6):
+                    J_sole[i, r, c] = 0.0
+                continue
+            wx = J_world[3, c]
+            wy = J_world[4, c]
+            wz = J_world[5, c]
+            # v_p = v_O + w x p = v_O - p x w
+            J_sole[i, 0, c] = J_world[0, c] - (py * wz - pz * wy)
+            J_sole[i, 1, c] = J_world[1, c] - (pz * wx - px * wz)
+            J_sole[i, 2, c] = J_world[2, c] - (px * wy - py * wx)
+            J_sole[i, 3, c] = wx
+            J_sole[i, 4, c] = wy
+            J_sole[i, 5, c] = wz
+    frame_terms(J_sole, sole_rot, base_rot, v, J_local, sole_vel, J_base)

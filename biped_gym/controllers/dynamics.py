@@ -21,7 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from biped_gym import robot
-from biped_gym.controllers._kernels import frame_terms, symmetrize_upper
+from biped_gym.controllers._kernels import dynamics_extract
 
 NQ = 19
 NV = 18
@@ -97,6 +97,29 @@ class RobotDynamics:
         self.dJv_base_ang = np.zeros(3)
         self.q = pin.neutral(self.model)
         self.v = np.zeros(NV)
+        self._bind_views()
+
+    def _bind_views(self) -> None:
+        """Views of the Pinocchio data this class reads each tick (stable buffers)."""
+        data, model = self.data, self.model
+        self._v_M = data.M
+        self._v_nle = data.nle
+        self._v_Jcom = data.Jcom
+        self._v_com = data.com[0]
+        self._v_vcom = data.vcom[0]
+        self._v_acom = data.acom[0]
+        self._v_J = data.J
+        self._v_t = [data.oMf[f].translation for f in self.sole_frames]
+        self._v_R = [data.oMf[f].rotation for f in self.sole_frames]
+        self._v_Rbase = data.oMi[1].rotation
+        # columns of each sole's supporting chain (free flyer and the leg's joints)
+        self._masks = np.zeros((2, NV))
+        for i, fid in enumerate(self.sole_frames):
+            for jid in model.supports[model.frames[fid].parentJoint]:
+                if jid == 0:
+                    continue
+                jm = model.joints[jid]
+                self._masks[i, jm.idx_v : jm.idx_v + jm.nv] = 1.0
 
     def update(self, q: np.ndarray, v: np.ndarray) -> None:
         """Compute every quantity at Pinocchio state ``(q, v)``."""
@@ -104,32 +127,52 @@ class RobotDynamics:
         self.q[:] = q
         self.v[:] = v
         pin.computeAllTerms(model, data, q, v)  # M (upper), nle, J, com, Jcom, kinematics
-        self.M[:] = data.M
-        symmetrize_upper(self.M)
-        np.multiply(self.damping, v, out=self.h)
-        self.h += data.nle
-        self.J_com[:] = data.Jcom
         # computeAllTerms leaves data.a at the zero-q̈ (drift) accelerations, so the
         # COM drift and the frames' classical accelerations below are the J̇v terms.
         pin.centerOfMass(model, data, pin.KinematicLevel.ACCELERATION, False)
+        pin.updateFramePlacements(model, data)
+        vt, vr = self._v_t, self._v_R
+        dynamics_extract(
+            self._v_M, self._v_nle, self.damping, v, self._v_Jcom, self._v_com, self._v_vcom,
+            self._v_acom, self._v_J, self._masks, vt[0], vt[1], vr[0], vr[1], self._v_Rbase,
+            self.M, self.h, self.J_com, self.com, self.com_vel, self.dJv_com, self.sole_pos,
+            self.sole_rot, self.J_sole, self.J_sole_local, self.sole_vel, self.base_rot,
+            self.J_base_ang,
+        )  # fmt: skip
+        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        for i, fid in enumerate(self.sole_frames):
+            self.dJv_sole[i] = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector
+        # the base's angular drift is zero (a free flyer has no bias acceleration)
+
+    def update_reference(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Plain Pinocchio/NumPy version of :meth:`update` (the reference for tests)."""
+        model, data = self.model, self.data
+        self.q[:] = q
+        self.v[:] = v
+        pin.computeAllTerms(model, data, q, v)
+        pin.centerOfMass(model, data, pin.KinematicLevel.ACCELERATION, False)
+        pin.updateFramePlacements(model, data)
+        M = np.triu(data.M)
+        self.M[:] = M + np.triu(M, 1).T
+        self.h[:] = data.nle + self.damping * v
+        self.J_com[:] = data.Jcom
         self.com[:] = data.com[0]
         self.com_vel[:] = data.vcom[0]
         self.dJv_com[:] = data.acom[0]
-        pin.updateFramePlacements(model, data)
         lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        local = pin.ReferenceFrame.LOCAL
         for i, fid in enumerate(self.sole_frames):
-            oMf = data.oMf[fid]
-            self.sole_pos[i] = oMf.translation
-            self.sole_rot[i] = oMf.rotation
+            self.sole_pos[i] = data.oMf[fid].translation
+            self.sole_rot[i] = data.oMf[fid].rotation
             self.J_sole[i] = pin.getFrameJacobian(model, data, fid, lwa)
+            self.J_sole_local[i] = pin.getFrameJacobian(model, data, fid, local)
             self.dJv_sole[i] = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector
+            self.sole_vel[i] = pin.getFrameVelocity(model, data, fid, lwa).vector
         self.base_rot[:] = data.oMi[1].rotation
-        # R^T J per sole, sole velocities J v, and the base's angular Jacobian [0, R, 0];
-        # the base's angular drift is zero (a free flyer has no bias acceleration).
-        frame_terms(
-            self.J_sole, self.sole_rot, self.base_rot, v, self.J_sole_local, self.sole_vel,
-            self.J_base_ang,
-        )  # fmt: skip
+        self.J_base_ang[:] = pin.getJointJacobian(model, data, 1, lwa)[3:]
+        self.dJv_base_ang[:] = pin.getFrameClassicalAcceleration(
+            model, data, self.base_frame, lwa
+        ).angular
 
     def forward_kinematics_soles(
         self, q: np.ndarray, v: np.ndarray

@@ -782,3 +782,48 @@ def dynamics_extract(
             J_sole[i, 4, c] = wy
             J_sole[i, 5, c] = wz
     frame_terms(J_sole, sole_rot, base_rot, v, J_local, sole_vel, J_base)
+
+
+@njit(cache=True, nogil=True)
+def sole_kinematics(
+    J_world: np.ndarray,  # noqa: N803 (6, 18) data.J after computeJointJacobians
+    masks: np.ndarray,  # (2, 18) supporting-chain columns per sole
+    t0: np.ndarray,  # (3,) right sole position (data.oMf view)
+    t1: np.ndarray,  # (3,) left sole position
+    R0: np.ndarray,  # noqa: N803 (3, 3)
+    R1: np.ndarray,  # noqa: N803 (3, 3)
+    R_base: np.ndarray,  # noqa: N803 (3, 3)
+    vk: np.ndarray,  # (18,) velocity with zero base linear velocity
+    r: np.ndarray,  # out (2, 3) sole positions
+    u: np.ndarray,  # out (2, 3) sole linear velocities, world axes
+    sole_rot: np.ndarray,  # out (2, 3, 3)
+    base_rot: np.ndarray,  # out (3, 3)
+) -> None:
+    """Sole placements and linear velocities (J_world moved to the sole) @ vk, for the estimator."""
+    for a in range(3):
+        r[0, a] = t0[a]
+        r[1, a] = t1[a]
+        for b in range(3):
+            sole_rot[0, a, b] = R0[a, b]
+            sole_rot[1, a, b] = R1[a, b]
+            base_rot[a, b] = R_base[a, b]
+    for i in range(2):
+        px = r[i, 0]
+        py = r[i, 1]
+        pz = r[i, 2]
+        ux = 0.0
+        uy = 0.0
+        uz = 0.0
+        for c in range(J_world.shape[1]):
+            if masks[i, c] == 0.0:
+                continue
+            wx = J_world[3, c]
+            wy = J_world[4, c]
+            wz = J_world[5, c]
+            vc = vk[c]
+            ux += (J_world[0, c] - (py * wz - pz * wy)) * vc
+            uy += (J_world[1, c] - (pz * wx - px * wz)) * vc
+            uz += (J_world[2, c] - (px * wy - py * wx)) * vc
+        u[i, 0] = ux
+        u[i, 1] = uy
+        u[i, 2] = uz

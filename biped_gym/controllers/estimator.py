@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from biped_gym.controllers._kernels import estimator_post, estimator_pre
+from biped_gym.controllers._kernels import estimator_post, estimator_pre, sole_kinematics
 from biped_gym.controllers.dynamics import NV, RobotDynamics
 
 
@@ -75,10 +75,17 @@ class StateEstimator:
         self._cop = np.zeros(3)
         self._vk = np.zeros(NV)
         self._quat = np.zeros(4)
+        data = self._data
+        self._v_J = data.J
+        self._v_t = [data.oMf[f].translation for f in dynamics.sole_frames]
+        self._v_R = [data.oMf[f].rotation for f in dynamics.sole_frames]
+        self._v_Rbase = data.oMi[1].rotation
         c = self.cfg
         self._params = np.array([self._a_bv, c.contact_force_lo, c.contact_force_hi, c.dt])
 
-    def _kinematics(self, quat_wxyz: np.ndarray, qj: np.ndarray, gyro: np.ndarray) -> None:
+    def _kinematics(
+        self, quat_wxyz: np.ndarray, qj: np.ndarray, gyro: np.ndarray, reference: bool = False
+    ) -> None:
         """Sole positions/velocities relative to the base, with world-aligned axes."""
         qk, vk = self._qk, self._vk
         qk[:3] = 0.0
@@ -88,10 +95,28 @@ class StateEstimator:
         vk[:3] = 0.0
         vk[3:6] = gyro
         vk[6:] = self.joint_vel
-        self._fk()
+        if reference:
+            self._fk_reference()
+        else:
+            self._fk()
 
     def _fk(self) -> None:
-        """Forward kinematics at the base-at-origin state ``(_qk, _vk)``."""
+        """Forward kinematics at the base-at-origin state ``(_qk, _vk)``.
+
+        Joint Jacobians and frame placements from Pinocchio, then one kernel reads them
+        through cached views (the same numbers as :meth:`_fk_reference`, tested).
+        """
+        model, data = self._model, self._data
+        pin.computeJointJacobians(model, data, self._qk)
+        pin.updateFramePlacements(model, data)
+        vt, vr = self._v_t, self._v_R
+        sole_kinematics(
+            self._v_J, self.dyn._masks, vt[0], vt[1], vr[0], vr[1], self._v_Rbase, self._vk,
+            self._r, self._u, self.sole_rot, self.base_rot,
+        )  # fmt: skip
+
+    def _fk_reference(self) -> None:
+        """Plain Pinocchio version of :meth:`_fk`."""
         model, data = self._model, self._data
         pin.forwardKinematics(model, data, self._qk, self._vk)
         lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -147,7 +172,7 @@ class StateEstimator:
         quat = obs["imu_quat"] / np.linalg.norm(obs["imu_quat"])
         a = self._a_jv
         self.joint_vel += a * (obs["joint_vel"] - self.joint_vel)
-        self._kinematics(quat, obs["joint_pos"], obs["imu_gyro"])
+        self._kinematics(quat, obs["joint_pos"], obs["imu_gyro"], reference=True)
         self.wrench[0] = obs["ft_right"]
         self.wrench[1] = obs["ft_left"]
         self._contact_weights()

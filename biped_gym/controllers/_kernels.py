@@ -549,8 +549,16 @@ def plan_reference(
     r_foot_vel: np.ndarray,
     r_foot_acc: np.ndarray,
     contact: np.ndarray,  # out (2,)
+    arm: np.ndarray,  # (n, 3, 2) arm reference table: position, velocity, acceleration
+    r_arm_pos: np.ndarray,  # out (2,)
+    r_arm_vel: np.ndarray,
+    r_arm_acc: np.ndarray,
 ) -> None:
     """Copy plan sample ``k`` into the QP references; heights are lifted by ``ground`` [m]."""
+    for j in range(2):
+        r_arm_pos[j] = arm[k, 0, j]
+        r_arm_vel[j] = arm[k, 1, j]
+        r_arm_acc[j] = arm[k, 2, j]
     for a in range(3):
         r_com_pos[a] = com_pos[k, a]
         r_com_vel[a] = com_vel[k, a]
@@ -827,3 +835,55 @@ def sole_kinematics(
         u[i, 0] = ux
         u[i, 1] = uy
         u[i, 2] = uz
+
+
+@njit(cache=True, nogil=True)
+def ground_follow(
+    planned: np.ndarray,  # (2,) bool: feet in planned contact at this sample
+    wrench: np.ndarray,  # (2, 6) measured sole wrenches
+    sole_pos: np.ndarray,  # (2, 3) estimated sole positions
+    force_min: float,  # a sole counts when its normal force exceeds this [N]
+    alpha: float,  # first-order filter coefficient dt / (dt + tau)
+    ground: float,
+) -> float:
+    """One filter step of the ground height toward the loaded stance soles' height [m]."""
+    w0 = wrench[0, 2] if (planned[0] and wrench[0, 2] > force_min) else 0.0
+    w1 = wrench[1, 2] if (planned[1] and wrench[1, 2] > force_min) else 0.0
+    tot = w0 + w1
+    if tot <= 0.0:
+        return ground
+    target = (w0 * sole_pos[0, 2] + w1 * sole_pos[1, 2]) / tot
+    return ground + alpha * (target - ground)
+
+
+@njit(cache=True, nogil=True)
+def zmp_error(
+    zmp_ref: np.ndarray,  # (2,) planned ZMP [m]
+    zmp_ref_lag: np.ndarray,  # in/out (2,) the reference through the sensor lag
+    alpha: float,  # lag filter coefficient
+    zmp_meas: np.ndarray,  # (2,) measured ZMP (NaN without contact force)
+    err: np.ndarray,  # out (2,) measured minus lagged reference
+) -> bool:
+    """Lag the reference like the F/T sensors; True when the measured ZMP is finite."""
+    for a in range(2):
+        zmp_ref_lag[a] += alpha * (zmp_ref[a] - zmp_ref_lag[a])
+        err[a] = zmp_meas[a] - zmp_ref_lag[a]
+    return math.isfinite(zmp_meas[0]) and math.isfinite(zmp_meas[1])
+
+
+@njit(cache=True, nogil=True)
+def add_com_offsets(
+    dx: np.ndarray,  # (2,) [m]
+    dv: np.ndarray,  # (2,) [m/s]
+    da: np.ndarray,  # (2,) [m/s^2]
+    com_pos: np.ndarray,  # in/out (3,)
+    com_vel: np.ndarray,
+    com_acc: np.ndarray,
+    log: np.ndarray,  # out (2,) diagnostics row for dx
+) -> None:
+    """Add the MPC's CoM offsets to the reference (x, y)."""
+    for a in range(2):
+        com_pos[a] += dx[a]
+        com_vel[a] += dv[a]
+        com_acc[a] += da[a]
+        log[a] = dx[a]

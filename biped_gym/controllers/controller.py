@@ -20,9 +20,12 @@ from biped_gym import robot
 from biped_gym.controllers._kernels import (
     DIAG_COLUMNS,
     DIAG_WIDTH,
+    add_com_offsets,
     cop_reference,
     finish_tick,
+    ground_follow,
     plan_reference,
+    zmp_error,
 )
 from biped_gym.controllers.dynamics import RobotDynamics
 from biped_gym.controllers.estimator import EstimatorConfig, StateEstimator
@@ -78,8 +81,10 @@ class ControllerConfig:
     early_touchdown_swing_s: float = 0.7  #: early contact accepted after this swing fraction
     late_touchdown_speed: float = 0.3  #: descent speed of a foot that has not touched down [m/s]
     mu: float = 0.7  #: friction coefficient assumed by the QP (paper: 0.7)
-    #: Time constant [s] with which the vertical references follow the measured height
-    #: of the loaded stance soles (0: keep the initial ground, as the flat-ground plan).
+    #: Time constant [s] with which the vertical references (CoM and feet, planned on flat
+    #: ground at the initial sole height) follow the force-weighted height of the soles in
+    #: planned contact whose F/T normal force exceeds ``touchdown_force_n`` (first-order
+    #: filter; 0: keep the initial ground).
     #: 0.1 s: the 10° slope up is walked (fell at 6.1 s with 0); flat, fast and
     #: rocking-ground walks unchanged.
     ground_follow_tau_s: float = 0.1
@@ -125,6 +130,9 @@ class WBCController:
         self.plan: WalkPlan | None = None
         self.mpc: ZmpMpc | None = None
         self._zmp_ref_lag = np.zeros(2)
+        self._zmp_err = np.zeros(2)
+        lag = self.cfg.sensor_lag_s
+        self._lag_alpha = self.cfg.dt / (self.cfg.dt + lag) if lag > 0 else 1.0
         self._contact = np.zeros(2)
         #: Desired-CoP box in the sole frame [m]: 2 cm inside the sole.
         self._cop_box = np.array(
@@ -193,6 +201,7 @@ class WBCController:
         )
         self._ground = ground
         self._ground0 = ground
+        self._ground_alpha = cfg.dt / (cfg.dt + cfg.ground_follow_tau_s)
         if cfg.com_lowering_m != 0.0:
             self._lower_com(float(com[2] - ground))
         self._contact_ramp = self._ramps(self.plan.contact)
@@ -249,25 +258,6 @@ class WBCController:
         }
         self.diag["qp_ok"] = np.zeros(n, dtype=bool)
         self.diag["qp_iter"] = np.zeros(n, dtype=np.int32)
-
-    def _follow_ground(self, k: int) -> None:
-        """Track the height of the loaded stance soles (unknown stairs and slopes).
-
-        The plan assumes flat ground at the initial sole height; the vertical references
-        (CoM and feet) are lifted by ``_ground``, which follows the force-weighted
-        height of the soles in planned contact and loaded (F/T normal force above
-        ``touchdown_force_n``) through a first-order filter of ``ground_follow_tau_s``.
-        """
-        cfg, est, plan = self.cfg, self.est, self.plan
-        fz = est.wrench[:, 2]
-        w0 = fz[0] if (plan.contact[k, 0] and fz[0] > cfg.touchdown_force_n) else 0.0
-        w1 = fz[1] if (plan.contact[k, 1] and fz[1] > cfg.touchdown_force_n) else 0.0
-        tot = w0 + w1
-        if tot <= 0.0:
-            return
-        target = (w0 * est.sole_pos[0, 2] + w1 * est.sole_pos[1, 2]) / tot
-        a = cfg.dt / (cfg.dt + cfg.ground_follow_tau_s)
-        self._ground += a * (target - self._ground)
 
     def _adjust_footsteps(self, k: int, t: float) -> None:
         """Move the next footholds when the measured DCM leaves the plan's (see footstep.py)."""
@@ -374,17 +364,16 @@ class WBCController:
             plan = self.plan
         contact = self._contact
         if cfg.ground_follow_tau_s > 0.0:
-            self._follow_ground(k)
+            self._ground = ground_follow(
+                plan.contact[k], est.wrench, est.sole_pos, cfg.touchdown_force_n,
+                self._ground_alpha, self._ground,
+            )  # fmt: skip
         plan_reference(
             k, self._ground, plan.com_pos, plan.com_vel, plan.com_acc, plan.foot_pos,
             plan.foot_vel, plan.foot_acc, self._contact_ramp, ref.com_pos, ref.com_vel,
-            ref.com_acc, ref.foot_pos, ref.foot_vel, ref.foot_acc, contact,
+            ref.com_acc, ref.foot_pos, ref.foot_vel, ref.foot_acc, contact, self._arm_ref,
+            ref.arm_pos, ref.arm_vel, ref.arm_acc,
         )  # fmt: skip
-        if cfg.arm_swing_gain != 0.0:
-            ar = self._arm_ref[k]
-            ref.arm_pos[:] = ar[0]
-            ref.arm_vel[:] = ar[1]
-            ref.arm_acc[:] = ar[2]
         fz = est.wrench[:, 2]
         for i in range(2):
             planned = plan.contact[k, i]
@@ -431,17 +420,16 @@ class WBCController:
         st[2] = time.perf_counter()
         # ZMP MPC: measured (lagged) ZMP against the reference passed through the same lag.
         zr = plan.zmp_ref[k]
-        a = cfg.dt / (cfg.dt + cfg.sensor_lag_s) if cfg.sensor_lag_s > 0 else 1.0
-        self._zmp_ref_lag += a * (zr - self._zmp_ref_lag)
-        if self.mpc is not None and np.all(np.isfinite(est.zmp)):
-            err = est.zmp - self._zmp_ref_lag
+        err = self._zmp_err
+        finite = zmp_error(zr, self._zmp_ref_lag, self._lag_alpha, est.zmp, err)
+        if self.mpc is not None and finite:
             dx, dv, da = self.mpc.step(err, zr, plan.support_lo[k], plan.support_hi[k])
             if self.mpc.last_status != "ok":
                 self.n_mpc_failures += 1
-            ref.com_pos[:2] += dx
-            ref.com_vel[:2] += dv
-            ref.com_acc[:2] += da
-            self.diag["mpc_dx"][min(k, plan.n - 1)] = dx
+            add_com_offsets(
+                dx, dv, da, ref.com_pos, ref.com_vel, ref.com_acc,
+                self.diag["mpc_dx"][min(k, plan.n - 1)],
+            )  # fmt: skip
         # Desired CoP per foot: the reference ZMP seen from each sole, clamped to the sole.
         cop_reference(zr, est.sole_pos, est.sole_rot, self._cop_box, ref.cop)
         st[3] = time.perf_counter()

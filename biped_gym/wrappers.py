@@ -125,7 +125,9 @@ def _check_scale(residual_scale: Any) -> float | np.ndarray:
 
 def scale_to_json(scale: float | np.ndarray) -> float | list[float]:
     """``residual_scale`` as plain JSON (a float or a list of 12 floats)."""
-    return [float(x) for x in scale] if isinstance(scale, np.ndarray) else float(scale)
+    if isinstance(scale, np.ndarray):
+        return [round(float(x), 6) for x in scale]
+    return float(scale)
 
 
 def default_residual_scale(base_policy: Any) -> float:

@@ -166,3 +166,19 @@ def test_compiled_estimator_equals_numpy_reference(recorded_qps):
             assert np.array_equal(np.isnan(a), np.isnan(b)), name
             worst = max(worst, float(np.nanmax(np.abs(a - b), initial=0.0)))
     assert len(OBS) > 1000 and worst <= 1e-10, worst
+
+
+def test_no_kernel_has_the_leaky_argument_count():
+    """Numba 0.68 leaked ~200 B per call to functions of exactly 20 positional arguments."""
+    import inspect
+
+    from biped_gym.controllers import _kernels
+
+    counts = {
+        name: len(inspect.signature(obj.py_func).parameters)
+        for name, obj in vars(_kernels).items()
+        if hasattr(obj, "py_func")
+    }
+    assert len(counts) >= 10
+    bad = {n: c for n, c in counts.items() if c == _kernels.LEAKY_ARG_COUNT}
+    assert not bad, bad

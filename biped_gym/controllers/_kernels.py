@@ -20,6 +20,11 @@ from numba import njit
 NV = 18
 NA = 12
 
+#: With Numba 0.68 every call to an njit function of exactly this many positional
+#: arguments leaked about 200 B (measured with tracemalloc; 19 and 21 did not). No kernel
+#: here takes this many (``tests/test_wbc.py`` checks).
+LEAKY_ARG_COUNT = 20
+
 
 @njit(cache=True, nogil=True)
 def log3(R: np.ndarray, out: np.ndarray) -> None:  # noqa: N803 (rotation matrix)
@@ -375,8 +380,7 @@ def estimator_post(
     """Contact weights, leg odometry, the Pinocchio state and the measured ZMP.
 
     The plain NumPy version of the same steps is ``StateEstimator.update_reference``.
-    (It takes 21 arguments on purpose: with Numba 0.68 a call to a function of exactly 20
-    positional arguments leaked about 200 B per call under tracemalloc.)
+    (21 arguments: see :data:`LEAKY_ARG_COUNT`.)
     """
     a_bv = params[0]
     f_lo = params[1]
@@ -550,15 +554,20 @@ def plan_reference(
     r_foot_acc: np.ndarray,
     contact: np.ndarray,  # out (2,)
     arm: np.ndarray,  # (n, 3, 2) arm reference table: position, velocity, acceleration
+    use_arm: bool,  # copy the arm references (False: leave them)
     r_arm_pos: np.ndarray,  # out (2,)
     r_arm_vel: np.ndarray,
     r_arm_acc: np.ndarray,
 ) -> None:
-    """Copy plan sample ``k`` into the QP references; heights are lifted by ``ground`` [m]."""
-    for j in range(2):
-        r_arm_pos[j] = arm[k, 0, j]
-        r_arm_vel[j] = arm[k, 1, j]
-        r_arm_acc[j] = arm[k, 2, j]
+    """Copy plan sample ``k`` into the QP references; heights are lifted by ``ground`` [m].
+
+    (21 arguments: see :data:`LEAKY_ARG_COUNT`.)
+    """
+    if use_arm:
+        for j in range(2):
+            r_arm_pos[j] = arm[k, 0, j]
+            r_arm_vel[j] = arm[k, 1, j]
+            r_arm_acc[j] = arm[k, 2, j]
     for a in range(3):
         r_com_pos[a] = com_pos[k, a]
         r_com_vel[a] = com_vel[k, a]

@@ -372,7 +372,7 @@ class WBCController:
             k, self._ground, plan.com_pos, plan.com_vel, plan.com_acc, plan.foot_pos,
             plan.foot_vel, plan.foot_acc, self._contact_ramp, ref.com_pos, ref.com_vel,
             ref.com_acc, ref.foot_pos, ref.foot_vel, ref.foot_acc, contact, self._arm_ref,
-            ref.arm_pos, ref.arm_vel, ref.arm_acc,
+            True, ref.arm_pos, ref.arm_vel, ref.arm_acc,
         )  # fmt: skip
         fz = est.wrench[:, 2]
         for i in range(2):

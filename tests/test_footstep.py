@@ -30,7 +30,7 @@ def test_adjusted_plan_moves_footholds_and_keeps_references_continuous(plan):
     assert step is not None and plan.step_times[step, 1] >= t_now + 0.12
     delta = np.array([0.1, 0.02])
     offset = np.array([0.01, -0.005])
-    new = adjust_plan(plan, k, step, delta, offset, np.zeros(2), (0.1, 0.9))
+    new = adjust_plan(plan, k, step, delta, offset, (0.1, 0.9))
     np.testing.assert_allclose(new.footsteps[step:], plan.footsteps[step:] + delta)
     np.testing.assert_array_equal(new.footsteps[:step], plan.footsteps[:step])
     # nothing before k changes; the CoM reference starts at the measured offset

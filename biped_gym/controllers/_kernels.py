@@ -80,15 +80,6 @@ def log3(R: np.ndarray, out: np.ndarray) -> None:  # noqa: N803 (rotation matrix
 
 
 @njit(cache=True, nogil=True)
-def symmetrize_upper(M: np.ndarray) -> None:  # noqa: N803
-    """Copy the upper triangle of a square matrix into its lower triangle, in place."""
-    n = M.shape[0]
-    for i in range(n):
-        for j in range(i):
-            M[i, j] = M[j, i]
-
-
-@njit(cache=True, nogil=True)
 def _mat_t_vec3(R: np.ndarray, a: np.ndarray, out: np.ndarray) -> None:  # noqa: N803
     """out = R^T a for 3x3 R."""
     for i in range(3):

@@ -200,7 +200,6 @@ class WBCController:
             init_com_xy=com[:2].copy(),
         )
         self._ground = ground
-        self._ground0 = ground
         self._ground_alpha = cfg.dt / (cfg.dt + cfg.ground_follow_tau_s)
         if cfg.com_lowering_m != 0.0:
             self._lower_com(float(com[2] - ground))
@@ -288,8 +287,7 @@ class WBCController:
         if self.mpc is not None:  # the shifted plan absorbs the measured offset: restart
             self.mpc.reset()
             dc = dyn.com[:2] - plan.com_pos[k, :2]
-            dv = dyn.com_vel[:2] - plan.com_vel[k, :2]
-        self.plan = adjust_plan(plan, k, step, delta, dc, dv, self._window)
+        self.plan = adjust_plan(plan, k, step, delta, dc, self._window)
         self.n_step_adjustments += 1
         self.step_adjustments.append((t, step, float(delta[0]), float(delta[1])))
 

@@ -179,7 +179,7 @@ class RobotDynamics:
     ) -> tuple[list[np.ndarray], list[np.ndarray]]:
         """Sole positions [m] and LOCAL_WORLD_ALIGNED 6-D velocities at ``(q, v)``.
 
-        Cheap (kinematics only); used by the state estimator. Returns copies.
+        Cheap (kinematics only); a convenience for scripts. Returns copies.
         """
         model, data = self.model, self.data
         pin.forwardKinematics(model, data, q, v)

@@ -60,7 +60,6 @@ def adjust_plan(
     step: int,
     delta: np.ndarray,
     com_offset: np.ndarray,
-    com_vel_offset: np.ndarray,
     swing_window: tuple[float, float],
 ) -> WalkPlan:
     """A copy of ``plan`` with footholds from ``step`` on moved by ``delta`` [m] (xy).
@@ -70,9 +69,8 @@ def adjust_plan(
         k: Current sample index.
         step: Index of the step whose touch-down is moved (and all later ones).
         delta: Foothold shift (2,) [m].
-        com_offset: Measured minus planned CoM xy at ``k`` [m] (start of the response).
-        com_vel_offset: Measured minus planned CoM xy velocity at ``k`` [m/s] (unused: the
-            reference starts with the velocity of the bounded LIPM response).
+        com_offset: Measured minus planned CoM xy at ``k`` [m] (start of the response; its
+            velocity is the bounded LIPM response's, see below).
         swing_window: The gait's horizontal swing window ``(a, b)`` (normalised).
 
     Returns:
@@ -139,7 +137,6 @@ def adjust_plan(
     # Start at the measured CoM offset, with the velocity of the bounded response (its
     # DCM is the one the shift supports); the part of the measured DCM error the shift
     # does not cover (clamp, gain < 1) is left to the feedback and to later steps.
-    del com_vel_offset
     dc[0] = com_offset
     dv[0] = omega * (xi[0] - dc[0])
     for j in range(1, m):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -182,3 +184,20 @@ def test_no_kernel_has_the_leaky_argument_count():
     assert len(counts) >= 10
     bad = {n: c for n, c in counts.items() if c == _kernels.LEAKY_ARG_COUNT}
     assert not bad, bad
+
+
+def test_piqp_solves_qps_with_a_switched_off_swing_wrench():
+    """Three closed-loop QPs (fast walk, stairs, slope up) where a swing foot's wrench is
+    fixed by equal bounds (x_l = x_u = 0). With PIQP's default primal-infeasibility
+    tolerance (1e-4) PIQP declared each of them infeasible; DAQP solves them."""
+    data = np.load(Path(__file__).parent / "data" / "piqp_equal_bounds_qps.npz")
+    keys = ("H", "g", "A", "b", "G", "h_l", "h_u", "x_l", "x_u")
+    piqp = make_solver("piqp", NX, N_EQ, N_INEQ)
+    daqp = make_solver("daqp", NX, N_EQ, N_INEQ)
+    for i in range(3):
+        args = tuple(data[f"{k}_{i}"] for k in keys)
+        assert np.any(args[7] == args[8])  # equal bounds present
+        a, b = piqp.solve(*args), daqp.solve(*args)
+        assert a.ok, a.status
+        assert b.ok, b.status
+        assert np.abs(a.x - b.x).max() / max(1.0, np.abs(b.x).max()) < 1e-6

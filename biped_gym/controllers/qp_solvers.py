@@ -68,9 +68,25 @@ class PiqpSolver(QpSolver):
     """PIQP's dense interior-point solver.
 
     PIQP 0.7 has no warm start and ``update`` costs the same as ``setup``, so
-    each call sets the problem up afresh. Iterative refinement is always on
-    and the solver runs single-threaded: with the default settings PIQP
-    occasionally stalled to ``max_iter`` during pushes (DESIGN.md §4).
+    each call sets the problem up afresh, single-threaded.
+
+    Settings (measured on recorded WBC QPs of flat, fast, stairs and push walks,
+    1,265 QPs, against DAQP's solutions):
+
+    - ``preconditioner_iter=1`` (PIQP's default 10) and iterative refinement only
+      when PIQP asks for it (``iterative_refinement_always=False``): median solve
+      140–150 µs instead of 226–240 µs, 12–13 iterations, largest relative
+      difference to DAQP 4.4e-7, no failures. PIQP's defaults plus always-on
+      refinement (the earlier setting) reported 6 of those feasible QPs primal
+      infeasible; 0 preconditioner iterations reported 2 of them.
+    - Primal-infeasibility tolerance 1e-8 (PIQP's default 1e-4): a swing foot's
+      wrench is switched off by equal bounds (``x_l = x_u = 0``), and with the
+      default PIQP declared 12 such QPs of closed-loop fast, stairs and slope walks
+      primal infeasible after 8–9 iterations; DAQP solves all 12 (equality
+      residual ≤ 2e-13) and with 1e-8 PIQP does too, in 11–13 iterations.
+    - Duality-gap tolerance 1e-10 (PIQP's default 1e-8): with the default, PIQP
+      stopped 6e-10 inside a nearly active CoP row and a weakly determined ankle
+      moment differed from DAQP's by 4.7e-6 relative.
     """
 
     name = "piqp"
@@ -83,28 +99,23 @@ class PiqpSolver(QpSolver):
         *,
         max_iter: int = 100,
         duality_gap_abs: float = 1e-10,
+        preconditioner_iter: int = 1,
+        iterative_refinement_always: bool = False,
+        primal_infeasibility_eps: float = 1e-8,
     ) -> None:
         super().__init__(n, n_eq, n_ineq)
         import piqp
 
         self._piqp = piqp
-        self._max_iter = max_iter
-        self._gap_abs = float(duality_gap_abs)
-        self._solver = self._new_solver()
-
-    def _new_solver(self):
-        s = self._piqp.DenseSolver()
-        s.settings.iterative_refinement_always_enabled = True
-        s.settings.max_iter = self._max_iter
+        s = self._solver = piqp.DenseSolver()
+        s.settings.iterative_refinement_always_enabled = bool(iterative_refinement_always)
+        s.settings.preconditioner_iter = int(preconditioner_iter)
+        s.settings.max_iter = int(max_iter)
         s.settings.num_threads = 1
         s.settings.verbose = False
-        # Duality-gap tolerance 1e-10 (PIQP's default 1e-8): with the default, PIQP's
-        # interior point stopped 6e-10 inside a nearly active CoP row and a weakly
-        # determined ankle moment differed from DAQP's active-set optimum by 4.7e-6
-        # relative on recorded walk QPs; 1e-10 costs about 4 more iterations (13 -> 17).
-        s.settings.eps_duality_gap_abs = self._gap_abs
-        s.settings.eps_duality_gap_rel = 0.1 * self._gap_abs
-        return s
+        s.settings.eps_duality_gap_abs = float(duality_gap_abs)
+        s.settings.eps_duality_gap_rel = 0.1 * float(duality_gap_abs)
+        s.settings.eps_primal_inf = float(primal_infeasibility_eps)
 
     def solve(self, H, g, A, b, G, h_l, h_u, x_l, x_u) -> QpResult:
         t0 = time.perf_counter()

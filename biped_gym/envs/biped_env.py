@@ -14,14 +14,8 @@ import numpy as np
 from gymnasium import spaces
 
 from biped_gym import robot
+from biped_gym.envs import _kernels as _K
 from biped_gym.envs import terrain as terrain_mod
-from biped_gym.envs.metrics import (
-    FZ_MIN_N,
-    _chain,
-    _hull_margin,
-    sum12,
-    zmp_from_world_wrenches,
-)
 from biped_gym.envs.observation import OBS_DIM, obs_slice
 from biped_gym.envs.scenario import Scenario, ScenarioInstance, load_scenario
 from biped_gym.envs.sensors import SensorModel
@@ -62,12 +56,11 @@ _VIEW_ATTRS: tuple[str, ...] = (
     "_zmp_in_true",
     "_zmp_in5",
     "_zmp_out5",
+    "_zmp_in_flat",
+    "_zmp_out_flat",
 )
 #: Time constant [s] of the low-pass on the forward CoM speed used for ``peak_speed_mps``.
 PEAK_SPEED_FILTER_S: float = 0.05
-#: Safety [m] on the bound that lets a step skip the support-margin computation; far
-#: above the rounding error of the margin (~1e-16 m), far below any margin of interest.
-_MARGIN_SKIP_SLACK_M: float = 1.0e-9
 #: Joint/base speeds above this [rad/s or m/s] count as a simulator blow-up.
 MAX_SANE_VELOCITY: float = 1.0e3
 #: Below this sum of squared speeds, every speed is certainly below MAX_SANE_VELOCITY.
@@ -369,11 +362,6 @@ class BipedWBCEnv(gym.Env):
             if np.array_equal(dof, np.arange(dof[0], dof[0] + dof.size))
             else None
         )
-        self._geom_is_terrain_l: list[bool] = self._geom_is_terrain.tolist()
-        self._geom_sphere_l: list[int] = self._geom_sphere.tolist()
-        self._geom_nonfoot_l: list[bool] = self._geom_nonfoot.tolist()
-        self._geom_body_l: list[int] = m.geom_bodyid.tolist()
-        self._sphere_geoms_arr = np.array(self._sphere_geoms, dtype=np.intp)
         # ZMP: R @ f and R @ m of both soles in one broadcast matmul, measured and true
         s_r, s_l = self._sole_sites
         self._soles_adjacent = s_l == s_r + 1
@@ -382,12 +370,25 @@ class BipedWBCEnv(gym.Env):
         # [measured/true, right/left, force/moment, xyz]: wrenches in, rotated out
         self._zmp_in = np.zeros((2, 2, 2, 3))
         self._zmp_out = np.zeros((2, 2, 2, 3))
-        self._sphere_pos = np.zeros((8, 3))
-        self._tau_max_l: list[float] = self._tau_max.tolist()
-        self._contact_geoms: list[list[int]] = []  # _contacts: last geom pairs and result
-        self._contact_result: tuple[list[bool], list[tuple[int, int]], int] = ([False] * 8, [], -1)
-        if len(self._tau_max_l) != 12:  # sum12 (reward and energy) sums 12 joints
-            raise RuntimeError(f"robot model has {len(self._tau_max_l)} joints, expected 12")
+        if self._tau_max.size != 12:  # sum12 (reward and energy) sums 12 joints
+            raise RuntimeError(f"robot model has {self._tau_max.size} joints, expected 12")
+        # the step kernel's lookups and buffers
+        self._k_lut = np.stack(
+            [
+                self._geom_is_terrain.astype(np.int64),
+                self._geom_sphere.astype(np.int64),
+                self._geom_nonfoot.astype(np.int64),
+                m.geom_bodyid.astype(np.int64),
+            ],
+            axis=1,
+        )
+        self._k_ids = np.array([s_r, s_l, *self._sphere_geoms], dtype=np.int64)
+        assert self._k_ids.size == _K.N_IDS
+        self._k_par = np.zeros(_K.N_PAR)
+        self._k_out = np.zeros(_K.N_OUT)
+        self._k_mt = np.zeros(_K.N_MT)
+        self._k_slip_body = np.full(8, -1, dtype=np.int64)
+        self._k_work = np.zeros(_K.N_WORK)
         self._vabs = np.zeros(m.nv)
         self._bind_views()
 
@@ -405,6 +406,8 @@ class BipedWBCEnv(gym.Env):
         self._zmp_in_meas = self._zmp_in[0].reshape(12)
         self._zmp_in_true = self._zmp_in[1].reshape(12)
         self._zmp_in5 = self._zmp_in.reshape(2, 2, 2, 3, 1)
+        self._zmp_in_flat = self._zmp_in.reshape(24)
+        self._zmp_out_flat = self._zmp_out.reshape(24)
         self._zmp_out5 = self._zmp_out.reshape(2, 2, 2, 3, 1)
         self._v: dict[str, np.ndarray | None] = {
             "qpos": d.qpos,
@@ -680,71 +683,23 @@ class BipedWBCEnv(gym.Env):
 
     # ------------------------------------------------------------------ info, reward, metrics
 
-    def _contacts(self) -> tuple[list[bool], list[tuple[int, int]], int]:
-        """Foot-sphere contact mask (8,), (sphere, terrain geom) pairs, first bad geom or -1.
-
-        Pairs are in the order of the spheres' first contact in ``data.contact``. The
-        result may be the previous step's (same geom pairs): callers must not modify it.
-        """
-        d = self.data
-        if d.ncon == 0:
-            return [False] * 8, [], -1
-        geoms = d.contact.geom.tolist()
-        # a pure function of the contacting geom pairs, which rarely change between steps
-        if geoms == self._contact_geoms:
-            return self._contact_result
-        mask = [False] * 8
-        pairs: list[tuple[int, int]] = []
-        bad = -1
-        is_terrain = self._geom_is_terrain_l
-        sphere = self._geom_sphere_l
-        nonfoot = self._geom_nonfoot_l
-        for g1, g2 in geoms:
-            if is_terrain[g1]:
-                ter, other = g1, g2
-            elif is_terrain[g2]:
-                ter, other = g2, g1
-            else:
-                continue
-            s = sphere[other]
-            if s >= 0:
-                if not mask[s]:
-                    mask[s] = True
-                    pairs.append((s, ter))
-            elif nonfoot[other] and bad < 0:
-                bad = other
-        self._contact_geoms = geoms
-        self._contact_result = (mask, pairs, bad)
-        return mask, pairs, bad
-
     def _step_info(
         self, obs: np.ndarray, a: np.ndarray, events: dict[str, Any], reset: bool = False
     ) -> tuple[dict[str, Any], float]:
         """The step's ``info`` and reward; updates the metrics (and the trace).
 
-        Per-step cost matters here (it runs at 1 kHz): values are computed once,
-        with Python floats or preallocated buffers, by the same floating-point
-        operations as the plain helpers of :mod:`biped_gym.envs.metrics`.
+        Per-step cost matters here (it runs at 1 kHz): the numbers come from one compiled
+        kernel (:func:`biped_gym.envs._kernels.step_info`) that repeats the floating-point
+        operations of the plain helpers of :mod:`biped_gym.envs.metrics`.
         """
         m, d = self.model, self.data
         v = self._v
         t = self._sim_step * self.sim_timestep
-        r00, _r01, _r02, r10, _r11, _r12, r20, r21, r22 = v["waist_xmat"].tolist()
-        # == rpy_from_matrix(xmat); "x if x < 1.0 else 1.0" is min(1.0, x), NaN rule included
-        roll = math.atan2(r21, r22)
-        x = -r20
-        x = x if x < 1.0 else 1.0
-        pitch = math.asin(x if x > -1.0 else -1.0)
-        rpy = np.array([roll, pitch, math.atan2(r10, r00)])
-        x = r22 if r22 < 1.0 else 1.0
-        tilt = math.acos(x if x > -1.0 else -1.0)
         com = v["com"].copy()
         mujoco.mj_subtreeVel(m, d)
         com_vel = v["com_vel"].copy()
-        w_meas = (obs[_FT_R].copy(), obs[_FT_L].copy())
-        w_true = (self._raw[_FT_R].copy(), self._raw[_FT_L].copy())
-        # == zmp_world(w_meas, pos, rot) and zmp_world(w_true, pos, rot): the rotations
-        # in one broadcast matmul (bit for bit the same as each R @ w[:3], R @ w[3:])
+        # sole wrenches, measured and true, rotated to the world in one broadcast matmul
+        # (bit for bit each R @ w[:3], R @ w[3:] of zmp_world)
         if not self._soles_adjacent:
             v["site_xmat"].take(self._sole_idx, 0, self._sole_rot_buf, "clip")
         # obs is a copy of self._obs unless the step was unstable (then NaN-cleaned)
@@ -752,16 +707,21 @@ class BipedWBCEnv(gym.Env):
         np.copyto(self._zmp_in_meas, ft)
         np.copyto(self._zmp_in_true, self._raw_ft)
         np.matmul(self._sole_rot, self._zmp_in5, out=self._zmp_out5)
-        ((fr, mr), (fl, ml)), ((fr_t, mr_t), (fl_t, ml_t)) = self._zmp_out.tolist()
-        pos_r = v["sole_xpos_r"].tolist()
-        pos_l = v["sole_xpos_l"].tolist()
-        zx, zy, fz = zmp_from_world_wrenches(fr, mr, fl, ml, pos_r, pos_l)
-        zmp = np.array([zx, zy])
-        zx_t, zy_t, _ = zmp_from_world_wrenches(fr_t, mr_t, fl_t, ml_t, pos_r, pos_l)
-        zmp_true = np.array([zx_t, zy_t])
-        mask, pairs, bad = self._contacts()
         walks, t0, t1, speed = self._walk
         v_cmd = speed if walks and t0 <= t < t1 else 0.0  # == scenario.command.speed_at(t)
+        par = self._k_par
+        par[_K.P_VX] = com_vel[0]
+        par[_K.P_VCMD] = v_cmd
+        qd = v["joint_qvel"]
+        _K.step_info(
+            v["waist_xmat"], self._zmp_in_flat, self._zmp_out_flat, v["site_xpos"],
+            v["geom_xpos"], v["xpos"], v["xmat"], d.contact.geom, self._k_lut, self._k_ids,
+            a, qd if qd is not None else v["qvel"][self._joint_dof], self._tau_max, par,
+            self._k_out, self._k_mt, self._k_slip_body, self._k_work, not reset,
+        )  # fmt: skip
+        o = self._k_out.copy()
+        roll, pitch, _yaw, tilt = o[:4].tolist()
+        bad = int(o[_K.O_BAD_GEOM])
 
         # falls
         fall: str | None = None
@@ -779,39 +739,31 @@ class BipedWBCEnv(gym.Env):
                 )
         events["fall_reason"] = fall
 
-        # reward
+        # == rpy_from_matrix and the plain reward terms (x ** 2 is pow(x, 2), as there)
         r_track = self.forward_reward_weight * math.exp(
             -(((float(com_vel[0]) - v_cmd) / self.tracking_sigma_mps) ** 2)
         )
-        r_alive = self.healthy_reward if fall is None else 0.0
-        al = a.tolist()
-        # == float(np.mean(a * a)): numpy's pairwise sum, divided by the count
-        r_ctrl = -self.ctrl_cost_weight * (sum12([x * x for x in al]) / robot.N_JOINTS)
+        r_ctrl = float(o[_K.O_R_CTRL])
         r_tilt = -self.tilt_cost_weight * float(roll**2 + pitch**2)
+        r_alive = self.healthy_reward if fall is None else 0.0
         reward = r_track + r_alive + r_ctrl + r_tilt
-
-        contact = (
-            mask[0] or mask[1] or mask[2] or mask[3],
-            mask[4] or mask[5] or mask[6] or mask[7],
-        )
-        # == cop_in_sole(w_meas[i])
-        _, _, fz_r, mx_r, my_r, _ = w_meas[0].tolist()
-        _, _, fz_l, mx_l, my_l, _ = w_meas[1].tolist()
-        nan2 = (math.nan, math.nan)
-        cop_r = np.array((-my_r / fz_r, mx_r / fz_r) if fz_r >= FZ_MIN_N else nan2)
-        cop_l = np.array((-my_l / fz_l, mx_l / fz_l) if fz_l >= FZ_MIN_N else nan2)
+        contact = (o[_K.O_CONTACT_R] > 0.0, o[_K.O_CONTACT_L] > 0.0)
+        zin = self._zmp_in_flat.copy()
+        w_meas = (zin[0:6], zin[6:12])
+        w_true = (zin[12:18], zin[18:24])
+        zmp = o[_K.O_ZMP : _K.O_ZMP + 2]
         info: dict[str, Any] = {
             "sim_time": t,
             "zmp": zmp,
-            "zmp_true": zmp_true,
-            "cop_right": cop_r,
-            "cop_left": cop_l,
+            "zmp_true": o[_K.O_ZMP_TRUE : _K.O_ZMP_TRUE + 2],
+            "cop_right": o[_K.O_COP_R : _K.O_COP_R + 2],
+            "cop_left": o[_K.O_COP_L : _K.O_COP_L + 2],
             "foot_wrench_right": w_meas[0],
             "foot_wrench_left": w_meas[1],
             "foot_wrench_right_true": w_true[0],
             "foot_wrench_left_true": w_true[1],
             "foot_contact": np.array(contact),
-            "base_rpy": rpy,
+            "base_rpy": o[:3],
             "com": com,
             "com_vel": com_vel,
             "push_force": self._push_force.copy() if not reset else np.zeros(3),
@@ -822,18 +774,16 @@ class BipedWBCEnv(gym.Env):
             "reward_tilt": r_tilt,
         }
         if not reset:
-            self._update_metrics(
-                float(com_vel[0]), al, pairs, roll, pitch, tilt, zx, zy, zx_t, zy_t, w_true, reward
-            )
+            self._return += reward
         if self.record_trace:
             tr = self.trace
             tr["time"].append(t)
             tr["com"].append(com)
             tr["com_vel"].append(com_vel)
             tr["zmp"].append(zmp)
-            tr["zmp_true"].append(zmp_true)
+            tr["zmp_true"].append(info["zmp_true"])
             tr["base_pos"].append(v["waist_xpos"].copy())
-            tr["base_rpy"].append(rpy)
+            tr["base_rpy"].append(info["base_rpy"])
             tr["foot_pos_right"].append(v["sole_xpos_r"].copy())
             tr["foot_pos_left"].append(v["sole_xpos_l"].copy())
             tr["contact_right"].append(contact[0])
@@ -848,178 +798,16 @@ class BipedWBCEnv(gym.Env):
     def _init_metrics(self) -> None:
         d = self.data
         self._com_x0 = float(d.subtree_com[self._waist][0])
-        self._v_filt = 0.0
-        self._alpha_v = self.dt / (PEAK_SPEED_FILTER_S + self.dt)
-        self._mt: dict[str, float] = {
-            "peak_speed_mps": -math.inf,
-            "peak_speed_raw_mps": -math.inf,
-            "max_tilt_rad": 0.0,
-            "max_abs_roll_rad": 0.0,
-            "max_abs_pitch_rad": 0.0,
-            "min_zmp_margin_m": math.inf,
-            "min_zmp_margin_true_m": math.inf,
-            "energy_j": 0.0,
-            "max_abs_foot_yaw_torque_nm": 0.0,
-            "return": 0.0,
-        }
-        self._slip = [0.0, 0.0]
-        # per contact sphere: body touched at the previous step (-1: none), local x, y [m]
-        self._slip_body = [-1] * 8
-        self._slip_x = [0.0] * 8
-        self._slip_y = [0.0] * 8
-        self._slip_n = 0  # spheres in contact at the previous step
-        # support margin of the (measured, true) ZMP: last computed value [m], the ZMP
-        # it was computed for, largest travel of the contact points since [m], valid
-        self._mg_last = [0.0, 0.0]
-        self._mg_z = [(0.0, 0.0), (0.0, 0.0)]
-        self._mg_travel = [0.0, 0.0]
-        self._mg_ok = [False, False]
-
-    def _update_metrics(
-        self,
-        vx: float,
-        a: list[float],
-        pairs: list[tuple[int, int]],
-        roll: float,
-        pitch: float,
-        tilt: float,
-        zmp_x: float,
-        zmp_y: float,
-        zmp_true_x: float,
-        zmp_true_y: float,
-        w_true: tuple[np.ndarray, np.ndarray],
-        reward: float,
-    ) -> None:
-        """Fold one step into the episode metrics (``_episode_metrics``).
-
-        ``vx`` is the forward CoM speed [m/s], ``a`` the clipped action (12 floats),
-        ``pairs`` the (sphere, terrain geom) contacts of :meth:`_contacts`. ``if x > m: m = x`` is
-        ``m = max(m, x)`` (and the same for ``min``), NaN rule included.
-        """
-        mt = self._mt
-        vf = self._v_filt = self._v_filt + self._alpha_v * (vx - self._v_filt)
-        if vf > mt["peak_speed_mps"]:
-            mt["peak_speed_mps"] = vf
-        if vx > mt["peak_speed_raw_mps"]:
-            mt["peak_speed_raw_mps"] = vx
-        if tilt > mt["max_tilt_rad"]:
-            mt["max_tilt_rad"] = tilt
-        x = abs(roll)
-        if x > mt["max_abs_roll_rad"]:
-            mt["max_abs_roll_rad"] = x
-        x = abs(pitch)
-        if x > mt["max_abs_pitch_rad"]:
-            mt["max_abs_pitch_rad"] = x
-        # energy: sum |tau * qd| * dt with tau = a * tau_max [N*m], joint order
-        # (== float(np.sum(np.abs(a * tau_max * qd))) * dt)
-        v = self._v
-        qd = v["joint_qvel"]
-        qd = (qd if qd is not None else v["qvel"][self._joint_dof]).tolist()
-        mt["energy_j"] += (
-            sum12([abs(x * t * q) for x, t, q in zip(a, self._tau_max_l, qd, strict=True)])
-            * self.dt
-        )
-        x = abs(float(w_true[0][5]))
-        if x > mt["max_abs_foot_yaw_torque_nm"]:
-            mt["max_abs_foot_yaw_torque_nm"] = x
-        x = abs(float(w_true[1][5]))
-        if x > mt["max_abs_foot_yaw_torque_nm"]:
-            mt["max_abs_foot_yaw_torque_nm"] = x
-        mt["return"] += reward
-        if not pairs:
-            self._slip_body = [-1] * 8
-            self._slip_n = 0
-            self._mg_ok = [False, False]
-            return
-        v["geom_xpos"].take(self._sphere_geoms_arr, 0, self._sphere_pos, "clip")
-        sp = self._sphere_pos.tolist()
-        # foot slip: tangential travel of contact spheres in the contacted body's frame
-        # (per sphere: the body it touched at the previous step, -1 if none, and where)
-        prev_body = self._slip_body
-        sx, sy = self._slip_x, self._slip_y
-        body = [-1] * 8
-        moved_r = moved_l = 0.0
-        n_r = n_l = 0
-        step_max = 0.0  # largest horizontal travel of a contact sphere this step [m]
-        world_only = True
-        body_of = self._geom_body_l
-        hypot = math.hypot
-        frames: dict[int, tuple[list[float], list[float]]] = {}
-        for s, g in pairs:
-            b = body_of[g]
-            px, py, pz = sp[s]
-            if b == 0:
-                lx, ly = px, py
-            else:
-                world_only = False
-                fr = frames.get(b)
-                if fr is None:
-                    fr = frames[b] = (v["xmat"][b].tolist(), v["xpos"][b].tolist())
-                r, o = fr
-                dx0, dx1, dx2 = px - o[0], py - o[1], pz - o[2]
-                lx = r[0] * dx0 + r[3] * dx1 + r[6] * dx2
-                ly = r[1] * dx0 + r[4] * dx1 + r[7] * dx2
-            if prev_body[s] == b:
-                h = hypot(lx - sx[s], ly - sy[s])
-                if h > step_max:
-                    step_max = h
-                if s < 4:
-                    moved_r += h
-                    n_r += 1
-                else:
-                    moved_l += h
-                    n_l += 1
-            body[s] = b
-            sx[s] = lx
-            sy[s] = ly
-        if n_r:
-            self._slip[0] += moved_r / n_r
-        if n_l:
-            self._slip[1] += moved_l / n_l
-        # the same spheres as at the previous step, all on the world body: each moved
-        # (horizontally) by at most step_max
-        same_set = world_only and n_r + n_l == len(pairs) == self._slip_n
-        self._slip_body = body
-        self._slip_n = len(pairs)
-
-        # support polygon of the contact spheres (centres, horizontal projection);
-        # == support_margin(zmp, convex_hull(points)) for a finite ZMP. The margin (a
-        # signed distance) is 1-Lipschitz in the ZMP and in the points, so it is only
-        # computed when the last computed one, less how far the ZMP and the points
-        # moved since, could be below the minimum so far: skipping the others leaves
-        # the minimum unchanged, bit for bit.
-        hull = None
-        ok, last, zlast, travel = self._mg_ok, self._mg_last, self._mg_z, self._mg_travel
-        for k, zx, zy, key in (
-            (0, zmp_x, zmp_y, "min_zmp_margin_m"),
-            (1, zmp_true_x, zmp_true_y, "min_zmp_margin_true_m"),
-        ):
-            if same_set and ok[k]:
-                travel[k] += step_max
-            else:
-                ok[k] = False
-            if not (math.isfinite(zx) and math.isfinite(zy)):
-                continue
-            cur = mt[key]
-            if ok[k]:
-                zl = zlast[k]
-                bound = last[k] - hypot(zx - zl[0], zy - zl[1]) - travel[k]
-                if bound > cur + _MARGIN_SKIP_SLACK_M:
-                    continue
-            if hull is None:
-                pts = sorted({(sp[s][0], sp[s][1]) for s, _ in pairs})
-                hull = _chain(pts) if len(pts) > 2 else pts
-            x = _hull_margin(zx, zy, hull)
-            if x < cur:
-                mt[key] = x
-            ok[k] = True
-            last[k] = x
-            zlast[k] = (zx, zy)
-            travel[k] = 0.0
+        _K.init_metrics(self._k_mt, self._k_slip_body)
+        self._return = 0.0
+        par = self._k_par
+        par[_K.P_CTRL_W] = self.ctrl_cost_weight
+        par[_K.P_ALPHA_V] = self.dt / (PEAK_SPEED_FILTER_S + self.dt)
+        par[_K.P_DT] = self.dt
 
     def _episode_metrics(self, fall_reason: str | None) -> dict[str, Any]:
         d = self.data
-        mt = self._mt
+        mt = self._metrics()
         t = self._sim_step * self.sim_timestep
         com_x = float(d.subtree_com[self._waist][0])
         dist = com_x - self._com_x0
@@ -1060,12 +848,29 @@ class BipedWBCEnv(gym.Env):
             "max_abs_pitch_rad": mt["max_abs_pitch_rad"],
             "min_zmp_margin_m": fin(mt["min_zmp_margin_m"]),
             "min_zmp_margin_true_m": fin(mt["min_zmp_margin_true_m"]),
-            "foot_slip_m": {"right": self._slip[0], "left": self._slip[1]},
+            "foot_slip_m": {"right": mt["slip_right_m"], "left": mt["slip_left_m"]},
             "energy_j": mt["energy_j"],
             "max_abs_foot_yaw_torque_nm": mt["max_abs_foot_yaw_torque_nm"],
             "pushes": pushes,
             "robot_mass_kg": mass,
-            "return": mt["return"],
+            "return": self._return,
+        }
+
+    def _metrics(self) -> dict[str, float]:
+        """The running episode metrics of the kernel, by name."""
+        k = self._k_mt.tolist()
+        return {
+            "peak_speed_mps": k[_K.M_PEAK_SPEED],
+            "peak_speed_raw_mps": k[_K.M_PEAK_SPEED_RAW],
+            "max_tilt_rad": k[_K.M_MAX_TILT],
+            "max_abs_roll_rad": k[_K.M_MAX_ROLL],
+            "max_abs_pitch_rad": k[_K.M_MAX_PITCH],
+            "min_zmp_margin_m": k[_K.M_MIN_MARGIN],
+            "min_zmp_margin_true_m": k[_K.M_MIN_MARGIN_TRUE],
+            "energy_j": k[_K.M_ENERGY],
+            "max_abs_foot_yaw_torque_nm": k[_K.M_MAX_YAW_TORQUE],
+            "slip_right_m": k[_K.M_SLIP_R],
+            "slip_left_m": k[_K.M_SLIP_L],
         }
 
     def trace_arrays(self) -> dict[str, np.ndarray]:

@@ -15,6 +15,7 @@ import math
 from dataclasses import asdict, dataclass, fields
 
 import numpy as np
+from numba import njit
 
 from biped_gym.envs.observation import OBS_DIM, obs_slice
 
@@ -100,14 +101,11 @@ class SensorModel:
         self._noisy = bool(np.any(std > 0.0)) or c.quat_std_rad > 0.0
         self._fidx = np.flatnonzero(self._alpha < 1.0)
         self._falpha = self._alpha[self._fidx]
-        self._filtered = self._fidx.size > 0
         #: filter state of the filtered entries ``_fidx`` (the others pass through)
         self._fstate = np.zeros(self._fidx.size)
-        self._ftmp = np.zeros(self._fidx.size)
         # one draw per step: OBS_DIM reading noises, then 3 orientation noises (the
         # same numbers as two draws in that order)
         self._draw = np.zeros(OBS_DIM + 3)
-        self._draw_std = np.concatenate([std, np.full(3, self._quat_std)])
         self._bind_views()
 
     def _bind_views(self) -> None:
@@ -133,40 +131,66 @@ class SensorModel:
         Only the sensor fields are touched; draws come from ``rng`` in a fixed order
         (56 standard normals, then 3 for the orientation). No array is allocated.
         """
+        quat = self._quat_std > 0.0
+        norm = 0.0
         if self._noisy:
-            if self._quat_std > 0.0:
+            if quat:
                 rng.standard_normal(out=self._draw)
-                np.multiply(self._draw, self._draw_std, out=self._draw)
+                dq = self._dq
+                dq *= self._quat_std
+                norm = math.sqrt(float(dq.dot(dq)))  # == np.linalg.norm(dq), same rounding
             else:
                 rng.standard_normal(out=self._noise)
-                np.multiply(self._noise, self._std, out=self._noise)
-            np.add(raw, self._noise, out=out)
+        _apply_kernel(
+            raw, self._draw, self._std, self._fidx, self._falpha, self._fstate, self._quat.start,
+            norm, self._noisy, quat, out,
+        )  # fmt: skip
+
+
+@njit(cache=True, nogil=True)
+def _apply_kernel(
+    raw: np.ndarray,
+    draw: np.ndarray,
+    std: np.ndarray,
+    fidx: np.ndarray,
+    falpha: np.ndarray,
+    fstate: np.ndarray,
+    q0: int,
+    norm: float,
+    noisy: bool,
+    quat: bool,
+    out: np.ndarray,
+) -> None:
+    """:meth:`SensorModel.apply` after the draws (the same operations as the plain code).
+
+    ``draw`` holds the standard normals of the readings (``OBS_DIM``) and, when ``quat``,
+    the orientation noise already scaled (3), of norm ``norm`` [rad].
+    """
+    n = raw.size
+    if noisy:
+        for i in range(n):
+            out[i] = raw[i] + draw[i] * std[i]
+    else:
+        for i in range(n):
+            out[i] = raw[i]
+    # y += alpha * (x - y) on the filtered entries
+    for j in range(fidx.size):
+        i = fidx[j]
+        y = fstate[j] + falpha[j] * (out[i] - fstate[j])
+        fstate[j] = y
+        out[i] = y
+    if quat:
+        v0, v1, v2 = draw[n], draw[n + 1], draw[n + 2]
+        if norm < 1e-12:
+            ew, ex, ey, ez = 1.0, v0 / 2, v1 / 2, v2 / 2
         else:
-            np.copyto(out, raw)
-        if self._filtered:
-            # y += alpha * (x - y) on the filtered entries
-            st, tmp = self._fstate, self._ftmp
-            out.take(self._fidx, 0, tmp, "clip")  # valid indices: "clip" skips buffering
-            np.subtract(tmp, st, out=tmp)
-            np.multiply(self._falpha, tmp, out=tmp)
-            np.add(st, tmp, out=st)
-            out[self._fidx] = st
-        if self._quat_std > 0.0:
-            dq = self._dq  # drawn and scaled above
-            v0, v1, v2 = dq.tolist()
-            a = math.sqrt(float(dq.dot(dq)))  # == np.linalg.norm(dq), same rounding
-            if a < 1e-12:
-                ew, ex, ey, ez = 1.0, v0 / 2, v1 / 2, v2 / 2
-            else:
-                sa = math.sin(a / 2) / a
-                ew, ex, ey, ez = math.cos(a / 2), v0 * sa, v1 * sa, v2 * sa
-            pw, px, py, pz = raw[self._quat].tolist()
-            out[self._quat] = (
-                pw * ew - px * ex - py * ey - pz * ez,
-                pw * ex + px * ew + py * ez - pz * ey,
-                pw * ey - px * ez + py * ew + pz * ex,
-                pw * ez + px * ey - py * ex + pz * ew,
-            )
+            sa = math.sin(norm / 2) / norm
+            ew, ex, ey, ez = math.cos(norm / 2), v0 * sa, v1 * sa, v2 * sa
+        pw, px, py, pz = raw[q0], raw[q0 + 1], raw[q0 + 2], raw[q0 + 3]
+        out[q0] = pw * ew - px * ex - py * ey - pz * ez
+        out[q0 + 1] = pw * ex + px * ew + py * ez - pz * ey
+        out[q0 + 2] = pw * ey - px * ez + py * ew + pz * ex
+        out[q0 + 3] = pw * ez + px * ey - py * ex + pz * ew
 
 
 def _quat_exp(v: np.ndarray) -> np.ndarray:

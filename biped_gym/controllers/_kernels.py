@@ -294,14 +294,23 @@ def build_wbc_qp(
 
 @njit(cache=True, nogil=True)
 def wbc_torques(
+    x_sol: np.ndarray,
     M: np.ndarray,  # noqa: N803
     h: np.ndarray,
     J_local: np.ndarray,  # noqa: N803
     x: np.ndarray,
     tau_max: np.ndarray,
     tau: np.ndarray,
-) -> None:
-    """tau = M_a qdd + h_a - sum_i J_{a,i}^T w_i, clipped to +-tau_max [N*m], in place."""
+) -> bool:
+    """Accept a QP solution: False if ``x_sol`` has a non-finite entry (nothing written).
+
+    Otherwise ``x = x_sol`` and tau = M_a qdd + h_a - sum_i J_{a,i}^T w_i, clipped to
+    +-tau_max [N*m], in place, and True.
+    """
+    for c in range(x_sol.size):
+        if not math.isfinite(x_sol[c]):
+            return False
+    x[:] = x_sol
     for r in range(NA):
         s = h[6 + r]
         for c in range(NV):
@@ -311,6 +320,7 @@ def wbc_torques(
             for k in range(6):
                 s -= J_local[i, k, 6 + r] * x[c0 + k]
         tau[r] = min(max(s, -tau_max[r]), tau_max[r])
+    return True
 
 
 @njit(cache=True, nogil=True)

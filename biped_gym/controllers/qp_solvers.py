@@ -158,6 +158,7 @@ class DaqpSolver(QpSolver):
         self._sense = np.zeros(n + m, dtype=np.int32)
         self._sense[n : n + n_eq] = 5
         self._model = None
+        self._views: tuple[np.ndarray, ...] | None = None
 
     def bind_buffers(self) -> tuple[np.ndarray, ...]:
         """Views ``(A, b, G, h_l, h_u, x_l, x_u)`` of the solver's packed arrays.
@@ -180,9 +181,16 @@ class DaqpSolver(QpSolver):
     def solve(self, H, g, A, b, G, h_l, h_u, x_l, x_u) -> QpResult:
         t0 = time.perf_counter()
         n, ne = self.n, self.n_eq
-        views = getattr(self, "_views", None)
-        if views is not None and all(
-            x is v for x, v in zip((A, b, G, h_l, h_u, x_l, x_u), views, strict=True)
+        v = self._views
+        if (
+            v is not None
+            and A is v[0]
+            and b is v[1]
+            and G is v[2]
+            and h_l is v[3]
+            and h_u is v[4]
+            and x_l is v[5]
+            and x_u is v[6]
         ):
             self._bl[n : n + ne] = b  # already packed, but equalities need both bounds
         else:
@@ -223,7 +231,7 @@ class DaqpSolver(QpSolver):
         dt = time.perf_counter() - t0
         ok = flag == 1
         return QpResult(
-            x=np.array(x, dtype=float) if ok else np.full(n, np.nan),
+            x=x if ok else np.full(n, np.nan),  # DAQP returns a fresh array
             ok=ok,
             status=f"exitflag {flag}",
             iterations=int(info["iterations"]),

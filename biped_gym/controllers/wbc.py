@@ -360,11 +360,12 @@ class WholeBodyQP:
             self.H, self.g, self.A_eq, self.b_eq, self.G, self.h_l, self.h_u, self.x_l, self.x_u
         )
         self.last = res
-        if res.ok and np.isfinite(res.x).all():
-            self.x[:] = res.x
-            dyn = self.dyn
-            wbc_torques(dyn.M, dyn.h, dyn.J_sole_local, self.x, self.tau_max, self.tau)
-        else:
+        dyn = self.dyn
+        # a finite solution sets x and the torques; otherwise fall back
+        if not (
+            res.ok
+            and wbc_torques(res.x, dyn.M, dyn.h, dyn.J_sole_local, self.x, self.tau_max, self.tau)
+        ):
             # Fallback: the previous tick's torques (clipped), counted in n_failures.
             self.n_failures += 1
             np.clip(self.tau, -self.tau_max, self.tau_max, out=self.tau)

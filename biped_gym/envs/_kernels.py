@@ -414,3 +414,50 @@ def step_info(
         x = _hull_margin(zx, zy, hx, hy, nh)
         if x < mt[M_MIN_MARGIN + k]:
             mt[M_MIN_MARGIN + k] = x
+
+
+@njit(cache=True, nogil=True)
+def prep_action(
+    a: np.ndarray, act_to_joint: np.ndarray, ctrl_scale: np.ndarray, ctrl: np.ndarray
+) -> bool:
+    """Clip the action ``a`` (12,) to [-1, 1] in place and write ``ctrl[i] =
+    a[act_to_joint[i]] * ctrl_scale[i]`` [N*m]; False (nothing written) if an entry of
+    ``a`` is not finite."""
+    for i in range(a.size):
+        if not math.isfinite(a[i]):
+            return False
+    for i in range(a.size):
+        x = a[i]
+        x = x if x <= 1.0 else 1.0  # == np.minimum(a, 1.0), np.maximum(a, -1.0)
+        a[i] = x if x >= -1.0 else -1.0
+    for i in range(ctrl.size):
+        ctrl[i] = a[act_to_joint[i]] * ctrl_scale[i]
+    return True
+
+
+@njit(cache=True, nogil=True)
+def stability(
+    warning: np.ndarray,
+    warn_idx: np.ndarray,
+    warn0: np.ndarray,
+    qvel: np.ndarray,
+    qpos: np.ndarray,
+    max_speed: float,
+) -> int:
+    """0: stable; 1: a MuJoCo warning counter of ``warn_idx`` moved from ``warn0``, or some
+    ``|qvel| >= max_speed`` (or NaN); 2: undecided, ``sum(qpos**2) >= 1e300`` (the caller
+    checks that numpy's sum of ``qpos`` is finite)."""
+    for j in range(warn_idx.size):
+        if warning[warn_idx[j]] != warn0[j]:
+            return 1
+    s = 0.0
+    for x in qvel:
+        s += x * x
+    if not s < 0.99 * max_speed * max_speed:  # else every |v| < max_speed, certainly
+        for x in qvel:
+            if not abs(x) < max_speed:  # also NaN
+                return 1
+    s = 0.0
+    for x in qpos:
+        s += x * x
+    return 0 if s < 1.0e300 else 2

@@ -63,8 +63,6 @@ _VIEW_ATTRS: tuple[str, ...] = (
 PEAK_SPEED_FILTER_S: float = 0.05
 #: Joint/base speeds above this [rad/s or m/s] count as a simulator blow-up.
 MAX_SANE_VELOCITY: float = 1.0e3
-#: Below this sum of squared speeds, every speed is certainly below MAX_SANE_VELOCITY.
-_VEL_SQ_SURE: float = 0.99 * MAX_SANE_VELOCITY**2
 
 
 def build_model(terrain: terrain_mod.Terrain, sim_timestep: float = 0.001) -> mujoco.MjModel:
@@ -353,9 +351,7 @@ class BipedWBCEnv(gym.Env):
         # buffers
         self._raw = np.zeros(OBS_DIM)
         self._obs = np.zeros(OBS_DIM)
-        self._ctrl = np.zeros(m.nu)
         # per-step lookups as plain Python lists (cheaper to index than numpy arrays)
-        self._act_identity = bool(np.array_equal(self._act_to_joint, np.arange(m.nu)))
         dof = self._joint_dof
         self._joint_dof_slice = (
             slice(int(dof[0]), int(dof[0]) + dof.size)
@@ -389,7 +385,6 @@ class BipedWBCEnv(gym.Env):
         self._k_mt = np.zeros(_K.N_MT)
         self._k_slip_body = np.full(8, -1, dtype=np.int64)
         self._k_work = np.zeros(_K.N_WORK)
-        self._vabs = np.zeros(m.nv)
         self._bind_views()
 
     def _bind_views(self) -> None:
@@ -512,9 +507,8 @@ class BipedWBCEnv(gym.Env):
 
         self._sim_step = 0
         self._n_sim_steps = max(1, int(round(inst.duration_s / ts)))
-        self._warn_idx_l = [int(w) for w in _WARNINGS]
-        warn = d.warning.number.tolist()
-        self._warn0_l = [warn[i] for i in self._warn_idx_l]
+        self._warn_idx = np.array([int(w) for w in _WARNINGS], dtype=np.int64)
+        self._warn0 = d.warning.number[self._warn_idx].astype(np.int64)
         c = inst.command
         self._step_period = c.step_period_s
         self._command_obs = np.array(
@@ -564,21 +558,14 @@ class BipedWBCEnv(gym.Env):
                 raise ValueError(
                     f"action: expected shape ({robot.N_JOINTS},), got {np.shape(action)}"
                 )
-        # a finite sum means every entry is finite; otherwise look closer
-        if not math.isfinite(sum(a.tolist())) and not np.all(np.isfinite(a)):
-            bad = np.flatnonzero(~np.isfinite(a)).tolist()
-            raise ValueError(f"action: non-finite entries at indices {bad}; actions must be finite")
         if not self._episode_started:
+            self._check_finite(a)
             raise RuntimeError("call reset() before step()")
-        np.minimum(a, 1.0, out=a)  # == np.clip(a, -1, 1) for finite a
-        np.maximum(a, -1.0, out=a)
         m, d = self.model, self.data
         v = self._v
-        if self._act_identity:
-            np.multiply(a, self._ctrl_scale, out=v["ctrl"])
-        else:
-            np.multiply(a[self._act_to_joint], self._ctrl_scale, out=self._ctrl)
-            v["ctrl"][:] = self._ctrl
+        # clip in place (== np.clip(a, -1, 1)) and write the actuator torques
+        if not _K.prep_action(a, self._act_to_joint, self._ctrl_scale, v["ctrl"]):
+            self._check_finite(a)
 
         unstable = False
         pushes = bool(self._pushes)
@@ -617,6 +604,12 @@ class BipedWBCEnv(gym.Env):
             self.render()
         return obs, reward, terminated, truncated, info
 
+    @staticmethod
+    def _check_finite(a: np.ndarray) -> None:
+        if not np.all(np.isfinite(a)):
+            bad = np.flatnonzero(~np.isfinite(a)).tolist()
+            raise ValueError(f"action: non-finite entries at indices {bad}; actions must be finite")
+
     def _apply_pushes(self) -> None:
         """Set ``xfrc_applied`` for the physics step starting at ``self._sim_step``."""
         if not self._pushes:
@@ -635,23 +628,13 @@ class BipedWBCEnv(gym.Env):
         """A MuJoCo bad-qacc/qpos/qvel warning since reset, a non-finite ``qpos`` or speeds
         of at least :data:`MAX_SANE_VELOCITY` (also NaN speeds)."""
         v = self._v
-        w = v["warning"].tolist()
-        i0, i1, i2 = self._warn_idx_l
-        n0, n1, n2 = self._warn0_l
-        if w[i0] != n0 or w[i1] != n1 or w[i2] != n2:
-            return True
-        # max|qvel| < MAX: certain when sum(qvel^2) < 0.99 MAX^2, else checked exactly
-        qvel = v["qvel"]
-        if not qvel.dot(qvel) < _VEL_SQ_SURE:  # also NaN/inf
-            vabs = self._vabs
-            np.abs(qvel, out=vabs)
-            if not np.maximum.reduce(vabs) < MAX_SANE_VELOCITY:  # also NaN
-                return True
+        r = _K.stability(
+            v["warning"], self._warn_idx, self._warn0, v["qvel"], v["qpos"], MAX_SANE_VELOCITY
+        )
+        if r < 2:
+            return r == 1
         # sum(qpos) finite: certain when sum(qpos^2) < 1e300 (every |q| < 1e150)
-        qpos = v["qpos"]
-        if qpos.dot(qpos) < 1.0e300:
-            return False
-        return not math.isfinite(float(np.add.reduce(qpos)))
+        return not math.isfinite(float(np.add.reduce(v["qpos"])))
 
     # ------------------------------------------------------------------ observation
 

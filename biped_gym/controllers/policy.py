@@ -77,6 +77,14 @@ class WBCPolicy:
         """
         obs = np.asarray(observation, dtype=np.float64)
         single = obs.ndim == 1
+        if single and episode_start is None and obs.shape[0] == OBS_DIM and self.controllers:
+            # one observation, no episode flags: the loop below for n = 1, without its arrays
+            ctrl = self.controllers[0]
+            buf, parts = self._buffers[0]
+            buf[:] = obs
+            if ctrl.plan is None or buf[_CLOCK_T] <= 0.0:
+                ctrl.reset(parts)
+            return ctrl.step(parts).astype(np.float32), state
         if obs.shape[-1] != OBS_DIM:
             raise ValueError(f"observation must have shape (..., {OBS_DIM}), got {obs.shape}")
         batch = obs.reshape(-1, OBS_DIM)

@@ -20,6 +20,9 @@ import numpy as np
 
 INF = 1e30
 
+#: DAQP's status texts of the common exit flags, made once.
+_EXITFLAG: dict[int, str] = {f: f"exitflag {f}" for f in range(-8, 3)}
+
 
 @dataclass(kw_only=True)
 class QpResult:
@@ -233,7 +236,7 @@ class DaqpSolver(QpSolver):
         return QpResult(
             x=x if ok else np.full(n, np.nan),  # DAQP returns a fresh array
             ok=ok,
-            status=f"exitflag {flag}",
+            status=_EXITFLAG.get(flag) or f"exitflag {flag}",
             iterations=int(info["iterations"]),
             solve_time_s=dt,
         )

@@ -897,3 +897,57 @@ def add_com_offsets(
         com_vel[a] += dv[a]
         com_acc[a] += da[a]
         log[a] = dx[a]
+
+
+@njit(cache=True, nogil=True)
+def slope_follow(
+    planned: np.ndarray,  # (2,) bool: feet in planned contact at this sample
+    wrench: np.ndarray,  # (2, 6) measured sole wrenches
+    sole_pos: np.ndarray,  # (2, 3) estimated sole positions
+    sole_rot: np.ndarray,  # (2, 3, 3) estimated sole rotations
+    force_min: float,  # a sole counts when its normal force exceeds this [N]
+    alpha: float,  # first-order filter coefficient dt / (dt + tau)
+    band: np.ndarray,  # (2,) deadband [rad]: no effect below band[0], full above band[1]
+    state: np.ndarray,  # in/out (2,): filtered ground slope dz/dx [-], stance x [m]
+    com_pos: np.ndarray,  # in/out (3,) CoM reference
+    com_vel: np.ndarray,  # in/out (3,)
+    com_acc: np.ndarray,  # in/out (3,)
+    foot_pos: np.ndarray,  # in/out (2, 3) foot references
+    foot_vel: np.ndarray,  # in/out (2, 3)
+    foot_acc: np.ndarray,  # in/out (2, 3)
+) -> None:
+    """Slope following: height references on the sensed ground plane instead of a level one.
+
+    The ground slope along x is read from the loaded stance soles' orientation (the sole
+    x axis' rise over run, force-weighted, low-passed with ``alpha``), and the stance x
+    likewise. The CoM's and the feet's height references then get ``s (x - x_stance)``
+    (with their velocities and accelerations), where ``s`` is the slope faded in between
+    the deadband's angles (0 on flat ground, nothing changes).
+    """
+    w0 = wrench[0, 2] if (planned[0] and wrench[0, 2] > force_min) else 0.0
+    w1 = wrench[1, 2] if (planned[1] and wrench[1, 2] > force_min) else 0.0
+    tot = w0 + w1
+    if tot > 0.0:
+        s_meas = 0.0
+        x_meas = 0.0
+        for i in range(2):
+            w = w0 if i == 0 else w1
+            if w > 0.0:
+                r00, r10, r20 = sole_rot[i, 0, 0], sole_rot[i, 1, 0], sole_rot[i, 2, 0]
+                s_meas += w * r20 / math.sqrt(r00 * r00 + r10 * r10)
+                x_meas += w * sole_pos[i, 0]
+        state[0] += alpha * (s_meas / tot - state[0])
+        state[1] += alpha * (x_meas / tot - state[1])
+    s = state[0]
+    ang = abs(math.atan(s))
+    if ang <= band[0]:
+        return
+    if ang < band[1]:
+        s *= (ang - band[0]) / (band[1] - band[0])
+    com_pos[2] += s * (com_pos[0] - state[1])
+    com_vel[2] += s * com_vel[0]
+    com_acc[2] += s * com_acc[0]
+    for i in range(2):
+        foot_pos[i, 2] += s * (foot_pos[i, 0] - state[1])
+        foot_vel[i, 2] += s * foot_vel[i, 0]
+        foot_acc[i, 2] += s * foot_acc[i, 0]

@@ -25,6 +25,7 @@ from biped_gym.controllers._kernels import (
     finish_tick,
     ground_follow,
     plan_reference,
+    slope_follow,
     zmp_error,
 )
 from biped_gym.controllers.dynamics import RobotDynamics
@@ -88,6 +89,14 @@ class ControllerConfig:
     #: 0.1 s: the 10° slope up is walked (fell at 6.1 s with 0); flat, fast and
     #: rocking-ground walks unchanged.
     ground_follow_tau_s: float = 0.1
+    #: Slope following: the ground's slope along x is read from the loaded stance soles'
+    #: pitch (the soles follow the ground) and low-passed with ``ground_follow_tau_s``;
+    #: the CoM's and the feet's height references then lie on that sloped ground (they
+    #: rise by slope x (x - the stance x)), so that a swing foot lands where planned
+    #: instead of hitting a rising slope early. Between the two angles of
+    #: ``slope_deadband_deg`` the slope fades in; below the first it is 0 (on flat ground
+    #: the stance soles pitched up to 1.6 deg). ``None``: off.
+    slope_deadband_deg: tuple[float, float] | None = (3.0, 5.0)
     #: Arm swing [rad per m of planned foot separation x_R - x_L]: the right arm goes
     #: back (+pitch) as the right foot goes forward, the left arm the other way, which
     #: cancels the legs' yaw angular momentum (0: arms hold their initial angles).
@@ -112,6 +121,16 @@ class ControllerConfig:
     gains: WbcGains = field(default_factory=WbcGains)
     limits: WbcLimits = field(default_factory=WbcLimits)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+
+    def __post_init__(self) -> None:
+        band = self.slope_deadband_deg
+        if band is not None:
+            ok = len(band) == 2 and all(isinstance(x, (int, float)) for x in band)
+            if not (ok and 0.0 <= band[0] < band[1] <= 45.0):
+                raise ValueError(
+                    f"slope_deadband_deg: expected None or two angles 0 <= a < b <= 45 [deg], "
+                    f"got {band!r}"
+                )
 
 
 class WBCController:
@@ -201,6 +220,9 @@ class WBCController:
         )
         self._ground = ground
         self._ground_alpha = cfg.dt / (cfg.dt + cfg.ground_follow_tau_s)
+        band = cfg.slope_deadband_deg
+        self._slope_band = None if band is None else np.radians(np.asarray(band, dtype=float))
+        self._slope = np.array([0.0, float(np.mean(est.sole_pos[:, 0]))])
         if cfg.com_lowering_m != 0.0:
             self._lower_com(float(com[2] - ground))
         self._contact_ramp = self._ramps(self.plan.contact)
@@ -372,6 +394,12 @@ class WBCController:
             ref.com_acc, ref.foot_pos, ref.foot_vel, ref.foot_acc, contact, self._arm_ref,
             True, ref.arm_pos, ref.arm_vel, ref.arm_acc,
         )  # fmt: skip
+        if self._slope_band is not None:
+            slope_follow(
+                plan.contact[k], est.wrench, est.sole_pos, est.sole_rot, cfg.touchdown_force_n,
+                self._ground_alpha, self._slope_band, self._slope, ref.com_pos, ref.com_vel,
+                ref.com_acc, ref.foot_pos, ref.foot_vel, ref.foot_acc,
+            )  # fmt: skip
         fz = est.wrench[:, 2]
         for i in range(2):
             planned = plan.contact[k, i]

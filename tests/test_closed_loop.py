@@ -77,9 +77,14 @@ def test_flat_walk_zmp_inside_support_polygon(flat_walk):
     assert m["min_zmp_margin_true_m"] >= -0.001
 
 
-@pytest.mark.xfail(strict=True, reason="measured 1.17/1.22 cm of slip per foot (issue asks < 1 cm)")
 def test_flat_walk_foot_slip_below_1cm(flat_walk):
+    """Foot slip per foot < 1 cm on the paper's walk (0.92/0.93 cm measured with the
+    swing-leg ZMP correction of the CoM plan; 1.17/1.22 cm without it)."""
     m, _, _ = flat_walk
+    print(
+        f"\nflat walk foot slip R/L {m['foot_slip_m']['right'] * 100:.2f}/"
+        f"{m['foot_slip_m']['left'] * 100:.2f} cm (limit 1 cm)"
+    )
     assert max(m["foot_slip_m"].values()) < 0.01
 
 

@@ -105,11 +105,13 @@ def test_mode_is_off_by_default_and_quiet_on_an_undisturbed_walk():
 
 
 def test_mode_moves_the_next_step_forward_after_a_forward_push():
-    m, diag = _episode(_push_walk(150.0), {"footstep_adjustment": True})
+    # 200 N x 0.1 s: with the swing-leg ZMP correction of the CoM plan a 150 N push
+    # no longer takes the DCM error past the 6 cm threshold (no step is moved).
+    m, diag = _episode(_push_walk(200.0), {"footstep_adjustment": True})
     moves = [
         (round(t, 3), s, round(dx, 3), round(dy, 3)) for t, s, dx, dy in diag["step_adjustments"]
     ]
-    print(f"\n150 N x 0.1 s forward push: survived {m['survived']}, adjustments {moves}")
+    print(f"\n200 N x 0.1 s forward push: survived {m['survived']}, adjustments {moves}")
     assert m["survived"]
     first = diag["step_adjustments"][0]
     assert 1.4 <= first[0] <= 1.8 and first[2] > 0.02  # forward, soon after the push

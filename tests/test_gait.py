@@ -280,3 +280,32 @@ def test_zmp_sweep_moves_the_single_support_zmp_heel_to_toe():
     with pytest.raises(ValueError, match="zmp_sweep_m"):
         GaitParams(speed_mps=0.4, step_period_s=0.5, double_support_ratio=0.05, n_steps=4,
                    zmp_sweep_m=(-0.2, 0.0))  # fmt: skip
+
+
+def test_swing_zmp_correction_moves_the_com_not_the_reference(paper_plan: WalkPlan) -> None:
+    """With ``swing_zmp_mass_kg`` the CoM plan tracks the reference minus the swing
+    point mass's ZMP shift; the reference (the MPC's and the QP's target) is unchanged."""
+    m = 8.0
+    params = dataclasses.replace(PAPER, swing_zmp_mass_kg=m)
+    plan = plan_walk(
+        params, init_feet_xy=FEET, com_height_m=ZC, total_mass_kg=MASS, init_com_xy=[0.0136, 0.0]
+    )
+    np.testing.assert_array_equal(plan.zmp_ref, paper_plan.zmp_ref)
+    # the shift, recomputed from the first (uncorrected) plan
+    swing = ~paper_plan.contact
+    fp, fa = paper_plan.foot_pos, paper_plan.foot_acc
+    rel = fp[:, :, :2] - paper_plan.com_pos[:, None, :2]
+    acc_rel = fa[:, :, :2] - paper_plan.com_acc[:, None, :2]
+    dz = fp[:, :, 2] - ZC
+    shift = ((fa[:, :, 2:3] * rel - acc_rel * dz[:, :, None]) * swing[:, :, None]).sum(axis=1)
+    shift *= m / (MASS * G)
+    # accelerating the swing foot forward shifts the true ZMP forward, decelerating it
+    # backward (8 kg x 16 m/s^2 x 0.685 m / (M g): about 0.22 m at the peaks)
+    assert 0.1 < shift[:, 0].max() < 0.3 and shift[:, 0].min() < -0.1
+    # the corrected CoM's cart-table ZMP follows ref - shift as the plain one follows ref
+    err_plain = np.abs(paper_plan.zmp_com - paper_plan.zmp_ref).max()
+    err_corr = np.abs(plan.zmp_com - (plan.zmp_ref - shift)).max()
+    assert err_corr < err_plain + 0.01
+    assert np.abs(plan.com_pos - paper_plan.com_pos).max() > 0.005
+    with pytest.raises(ValueError, match="swing_zmp_mass_kg"):
+        dataclasses.replace(PAPER, swing_zmp_mass_kg=-1.0)

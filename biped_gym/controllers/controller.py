@@ -71,6 +71,19 @@ class ControllerConfig:
     swing_acc_budget_mps2: float = 60.0  #: [m/s^2]
     #: Single-support ZMP sweep along the sole (``GaitParams.zmp_sweep_m``) [m].
     zmp_sweep_m: tuple[float, float] = (0.0, 0.0)
+    #: Effective swing-leg mass [kg] of the multi-body ZMP correction of the CoM plan
+    #: (``GaitParams.swing_zmp_mass_kg``; 0: the plain point-mass plan). The point-mass
+    #: plan ignores the swing leg's angular momentum: on the paper's flat walk its rate
+    #: moved the true CoP from the toe (swing foot accelerating) to the heel
+    #: (decelerating) in every single support, within 1 cm of the sole's ends, with the
+    #: ZMP reference at the sole centre; the unloaded corner spheres then slid at the
+    #: friction limit and the foot rocked (measured foot slip 1.17/1.22 cm per foot).
+    #: The plan now moves the CoM against the swing foot's planned motion. The leg's
+    #: links weighted by their share of the foot's motion give about 3 kg; measured
+    #: (flat walk, seed 0) slip per foot 1.17/1.22 cm at 0, 1.08 at 3.2 kg, 0.96 at 6,
+    #: 0.92/0.93 at 8, 1.07/1.04 at 10 kg. 8 kg also kept the 6 km/h walk upright
+    #: (max tilt 6° instead of 20–45°, seed 2 no longer falls) at a 6.3 km/h peak.
+    swing_zmp_mass_kg: float = 8.0
     #: Acceleration and deceleration steps of the plan (``GaitParams.ramp_steps``);
     #: ``None``: the fewest that keep the speed change per step within
     #: ``max_speed_change_per_step_mps``, i.e. ``ceil(v / dv_max) - 1``.
@@ -186,6 +199,7 @@ class WBCController:
             swing_xy_window=self._window,
             ramp_steps=int(ramp),
             zmp_sweep_m=tuple(cfg.zmp_sweep_m),
+            swing_zmp_mass_kg=cfg.swing_zmp_mass_kg,
         )
         feet_xy = est.sole_pos[:, :2].copy()
         ground = est.sole_pos[:, 2].mean()

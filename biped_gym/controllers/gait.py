@@ -132,6 +132,14 @@ class GaitParams:
             spaced ``L j / (r + 1)`` (j = 1..r) instead of ``L``, so the CoM speeds up
             and slows down over ``r + 1`` steps and the walk still covers ``n L``
             (it lasts ``r T`` longer). 0 (default): ``n_steps`` footholds ``L`` apart.
+        swing_zmp_mass_kg: Effective mass [kg], >= 0, of a point moving with the swing
+            foot whose centroidal angular-momentum rate the CoM plan compensates
+            (multi-body ZMP correction): the preview control tracks the ZMP reference
+            minus ``m [z̈_f (p_f - c) - (p̈_f - c̈) (z_f - z_c)] / (M g)`` (per swing
+            foot, horizontal components), so that the point-mass CoM plus the swinging
+            leg put the true ZMP on the reference. The reference itself (``zmp_ref``,
+            the MPC's and the QP's target) is unchanged. 0 (default): the plain
+            point-mass plan.
 
     Raises:
         ValueError: Naming the field and its allowed range.
@@ -150,6 +158,7 @@ class GaitParams:
     swing_xy_window: tuple[float, float] = (0.1, 0.9)
     ramp_steps: int = 0
     zmp_sweep_m: tuple[float, float] = (0.0, 0.0)
+    swing_zmp_mass_kg: float = 0.0
 
     def __post_init__(self) -> None:
         def _check(name: str, ok: bool, allowed: str) -> None:
@@ -215,6 +224,11 @@ class GaitParams:
                 for x in (sw0, sw1)
             ),
             f"(start, end) with zmp_offset_x_m + each inside ({SOLE_X_MIN}, {SOLE_X_MAX}) m",
+        )
+        _check(
+            "swing_zmp_mass_kg",
+            _finite("swing_zmp_mass_kg") and 0.0 <= self.swing_zmp_mass_kg <= 100.0,
+            "[0, 100] kg",
         )
         _check(
             "ramp_steps",
@@ -626,6 +640,18 @@ def plan_walk(
     x0 = np.zeros((3, 2))
     x0[0] = com0
     pos, vel, acc, zmp_com = pc.run(zmp, x0=x0)
+    m_sw = params.swing_zmp_mass_kg
+    if m_sw > 0.0 and not standing:
+        # Multi-body ZMP correction (see GaitParams.swing_zmp_mass_kg): ZMP shift of the
+        # swing-foot point mass about the planned CoM, from the first pass's CoM; the
+        # second pass plans the CoM against the reference minus that shift.
+        swing = ~contact  # (n, 2)
+        rel = foot_pos[:, :, :2] - pos[:, None, :]
+        acc_rel = foot_acc[:, :, :2] - acc[:, None, :]
+        dz = foot_pos[:, :, 2] - com_height_m
+        shift = foot_acc[:, :, 2:3] * rel - acc_rel * dz[:, :, None]
+        shift = (shift * swing[:, :, None]).sum(axis=1) * (m_sw / (total_mass_kg * g))
+        pos, vel, acc, zmp_com = pc.run(zmp - shift, x0=x0)
     com_pos = np.column_stack((pos, np.full(n, com_height_m)))
     com_vel = np.column_stack((vel, np.zeros(n)))
     com_acc = np.column_stack((acc, np.zeros(n)))

@@ -14,14 +14,11 @@ import pytest
 from biped_gym.experiments import default_experiments, jobs_for, measure_all, run_jobs
 
 #: Asserted to pass: the baseline passes these today (README table).
-PASSING: tuple[str, ...] = ("standing", "flat_walk", "slope up", "slope down")
+PASSING: tuple[str, ...] = ("standing", "flat_walk", "stairs", "slope up", "slope down")
 #: Failing today, with what the main job measured.
 FAILING: dict[str, str] = {
     "push (Fig. 8, 9)": "the baseline falls after the paper's 400/20/300 N × 0.1 s push "
-    "(measured 2026-12-13: tilt at 1.76 s, 0.26 s after the push ends)",
-    "stairs": "the baseline falls on the unknown 4 cm stairs at seed 0 (measured 2026-12-13, "
-    "with slope following: tilt at 6.62 s after 1.92 of 2.00 m, at the closing step; seeds "
-    "1 and 2 walk them)",
+    "(measured 2026-12-13: tilt at 1.78 s, 0.28 s after the push ends)",
 }
 
 

@@ -951,3 +951,75 @@ def slope_follow(
         foot_pos[i, 2] += s * (foot_pos[i, 0] - state[1])
         foot_vel[i, 2] += s * foot_vel[i, 0]
         foot_acc[i, 2] += s * foot_acc[i, 0]
+
+
+@njit(cache=True, nogil=True)
+def touchdown_logic(
+    k: int,  # plan sample
+    t: float,  # time [s]
+    plan_contact: np.ndarray,  # (n, 2) bool: planned contact
+    swing_s: np.ndarray,  # (n,) swing phase in [0, 1], < 0 outside swings
+    wrench: np.ndarray,  # (2, 6) measured sole wrenches
+    sole_pos: np.ndarray,  # (2, 3) estimated sole positions [m]
+    contact_ramp: np.ndarray,  # (n, 2) planned contact weights
+    par: np.ndarray,  # early swing fraction, touch-down force [N], ramp [s], late speed [m/s]
+    early: np.ndarray,  # in/out (2,) bool: landed before the planned touch-down
+    hold: np.ndarray,  # in/out (2, 3) where an early foot landed [m]
+    td_time: np.ndarray,  # in/out (2,) time of an early touch-down [s]
+    late_start: np.ndarray,  # in/out (2,) start of a late touch-down's wait [s], NaN: none
+    contact: np.ndarray,  # in/out (2,) contact weights of this tick
+    foot_pos: np.ndarray,  # in/out (2, 3) foot references
+    foot_vel: np.ndarray,  # in/out (2, 3)
+    foot_acc: np.ndarray,  # in/out (2, 3)
+    ref_contact: np.ndarray,  # out (2,) = contact
+    force_ref_z: np.ndarray,  # (n, 2) planned normal forces [N]
+    force_z: np.ndarray,  # out (2,) = force_ref_z[k] * contact
+) -> None:
+    """Early and late touch-downs (:meth:`WBCController.step`'s rules, per foot).
+
+    Early (a step up): a swinging foot past ``par[0]`` of its swing whose F/T sees more
+    than ``par[1]`` is held where it landed, its contact ramping in over ``par[2]``,
+    until its planned contact has fully ramped in. Late (a step down): a foot whose
+    planned contact begins while its F/T sees less than 0.3 ``par[1]`` keeps descending
+    at ``par[3]`` for at most 0.3 s.
+    """
+    early_s, f_td, ramp_s, late_v = par[0], par[1], par[2], par[3]
+    for i in range(2):
+        fz = wrench[i, 2]
+        if not plan_contact[k, i]:
+            s = swing_s[k]
+            if early[i] or (s > early_s and fz > f_td):
+                if not early[i]:
+                    early[i] = True
+                    for a in range(3):
+                        hold[i, a] = sole_pos[i, a]
+                    td_time[i] = t
+                for a in range(3):
+                    foot_pos[i, a] = hold[i, a]
+                    foot_vel[i, a] = 0.0
+                    foot_acc[i, a] = 0.0
+                x = (t - td_time[i]) / ramp_s
+                contact[i] = x if x < 1.0 else 1.0  # == min(1.0, x)
+            continue
+        if early[i]:
+            for a in range(3):
+                foot_pos[i, a] = hold[i, a]
+            c = contact[i]
+            contact[i] = 1.0 if 1.0 > c else c  # == max(c, 1.0)
+            if contact[i] >= 1.0 and contact_ramp[k, i] >= 1.0:
+                early[i] = False
+            continue
+        if contact[i] < 1.0 and fz < 0.3 * f_td and swing_s[max(k - 1, 0)] >= 0:
+            if math.isnan(late_start[i]):
+                late_start[i] = t
+            dt_late = t - late_start[i]
+            foot_pos[i, 2] -= late_v * dt_late
+            foot_vel[i, 2] = -late_v
+            contact[i] = 0.0
+            if dt_late > 0.3:
+                late_start[i] = math.nan
+            continue
+        late_start[i] = math.nan
+    for i in range(2):
+        ref_contact[i] = contact[i]
+        force_z[i] = force_ref_z[k, i] * contact[i]

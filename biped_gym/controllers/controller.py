@@ -26,6 +26,7 @@ from biped_gym.controllers._kernels import (
     ground_follow,
     plan_reference,
     slope_follow,
+    touchdown_logic,
     zmp_error,
 )
 from biped_gym.controllers.dynamics import RobotDynamics
@@ -178,6 +179,14 @@ class WBCController:
         self._early = np.zeros(2, dtype=bool)
         self._hold = np.zeros((2, 3))
         self._td_time = np.zeros(2)
+        self._td_par = np.array(
+            [
+                cfg.early_touchdown_swing_s,
+                cfg.touchdown_force_n,
+                cfg.contact_ramp_s,
+                cfg.late_touchdown_speed,
+            ]
+        )
         self._command: tuple[float, ...] | None = None
         self.action = np.zeros(robot.N_JOINTS, dtype=np.float32)
         self.n_ticks = 0
@@ -414,49 +423,11 @@ class WBCController:
                 self._ground_alpha, self._slope_band, self._slope, ref.com_pos, ref.com_vel,
                 ref.com_acc, ref.foot_pos, ref.foot_vel, ref.foot_acc,
             )  # fmt: skip
-        fz = est.wrench[:, 2]
-        for i in range(2):
-            planned = plan.contact[k, i]
-            if not planned:
-                s = plan.swing_s[k]
-                if self._early[i] or (
-                    s > cfg.early_touchdown_swing_s and fz[i] > cfg.touchdown_force_n
-                ):
-                    # early touch-down (e.g. a step up): hold the foot where it landed
-                    if not self._early[i]:
-                        self._early[i] = True
-                        self._hold[i] = est.sole_pos[i]
-                        self._td_time[i] = t
-                    ref.foot_pos[i] = self._hold[i]
-                    ref.foot_vel[i] = 0.0
-                    ref.foot_acc[i] = 0.0
-                    contact[i] = min(1.0, (t - self._td_time[i]) / cfg.contact_ramp_s)
-                continue
-            if self._early[i]:
-                # planned touch-down reached after an early one: keep the hold until lift-off
-                ref.foot_pos[i] = self._hold[i]
-                contact[i] = max(contact[i], 1.0)
-                if contact[i] >= 1.0 and self._contact_ramp[k, i] >= 1.0:
-                    self._early[i] = False
-                continue
-            if (
-                contact[i] < 1.0
-                and fz[i] < 0.3 * cfg.touchdown_force_n
-                and plan.swing_s[max(k - 1, 0)] >= 0
-            ):
-                # late touch-down (e.g. a step down): keep descending until the F/T sees the ground
-                if np.isnan(self._late_start[i]):
-                    self._late_start[i] = t
-                dt_late = t - self._late_start[i]
-                ref.foot_pos[i, 2] -= cfg.late_touchdown_speed * dt_late
-                ref.foot_vel[i, 2] = -cfg.late_touchdown_speed
-                contact[i] = 0.0
-                if dt_late > 0.3:
-                    self._late_start[i] = np.nan  # give up waiting: accept the plan
-                continue
-            self._late_start[i] = np.nan
-        ref.contact[:] = contact
-        np.multiply(plan.force_ref_z[k], contact, out=ref.force_z)
+        touchdown_logic(
+            k, t, plan.contact, plan.swing_s, est.wrench, est.sole_pos, self._contact_ramp,
+            self._td_par, self._early, self._hold, self._td_time, self._late_start, contact,
+            ref.foot_pos, ref.foot_vel, ref.foot_acc, ref.contact, plan.force_ref_z, ref.force_z,
+        )  # fmt: skip
         st[2] = time.perf_counter()
         # ZMP MPC: measured (lagged) ZMP against the reference passed through the same lag.
         zr = plan.zmp_ref[k]

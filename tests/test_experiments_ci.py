@@ -14,7 +14,14 @@ import pytest
 from biped_gym.experiments import default_experiments, jobs_for, measure_all, run_jobs
 
 #: Asserted to pass: the baseline passes these today (README table).
-PASSING: tuple[str, ...] = ("standing", "flat_walk", "stairs", "slope up", "slope down")
+PASSING: tuple[str, ...] = (
+    "standing",
+    "flat_walk",
+    "friction sweep",
+    "stairs",
+    "slope up",
+    "slope down",
+)
 #: Failing today, with what the main job measured.
 FAILING: dict[str, str] = {
     "push (Fig. 8, 9)": "the baseline falls after the paper's 400/20/300 N × 0.1 s push "

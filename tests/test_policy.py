@@ -68,6 +68,21 @@ def test_gait_rules_from_the_command():
     assert (a, b) == (0.02, 0.98)
     c2 = WBCController(ControllerConfig(swing_xy_window=(0.2, 0.7)))
     assert c2._swing_window(6 / 3.6, 0.3, 0.0) == (0.2, 0.7)
+    # Heel-to-toe ZMP sweep (initial CoM 0.653 m above the soles, lowered 0.07 m):
+    # none for the paper's 0.2 m steps (a0 = 1.7 m/s^2), nor the randomized walks'
+    # longest 0.33 m ones (2.8), the full sole less 3 cm for 6 km/h's 0.5 m (4.2).
+    z0 = 0.653
+    assert c._zmp_sweep(0.2, z0) == (0.0, 0.0)
+    assert c._zmp_sweep(2 / 3.6 * 0.6, z0) == (0.0, 0.0)
+    lo, hi = c._zmp_sweep(6 / 3.6 * 0.3, z0)
+    assert lo == pytest.approx(-0.089) and hi == pytest.approx(0.12)
+    lo, hi = c._zmp_sweep(0.4, z0)  # a0 = 3.36: a partial sweep
+    assert -0.089 < lo < 0.0 < hi < 0.12
+    assert c2._zmp_sweep(0.2, z0) == (0.0, 0.0)
+    c3 = WBCController(ControllerConfig(zmp_sweep_m=(-0.05, 0.08)))
+    assert c3._zmp_sweep(6 / 3.6 * 0.3, z0) == (-0.05, 0.08)
+    with pytest.raises(ValueError, match="zmp_sweep_acc_mps2"):
+        ControllerConfig(zmp_sweep_acc_mps2=(4.0, 3.0))
 
 
 def test_predict_does_not_grow_memory_per_tick():

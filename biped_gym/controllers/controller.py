@@ -72,7 +72,30 @@ class ControllerConfig:
     swing_xy_window: tuple[float, float] | None = None
     swing_acc_budget_mps2: float = 60.0  #: [m/s^2]
     #: Single-support ZMP sweep along the sole (``GaitParams.zmp_sweep_m``) [m].
-    zmp_sweep_m: tuple[float, float] = (0.0, 0.0)
+    #: ``None``: the rule of ``zmp_sweep_acc_mps2`` (``_zmp_sweep``).
+    zmp_sweep_m: tuple[float, float] | None = None
+    #: Heel-to-toe ZMP sweep rule (used when ``zmp_sweep_m`` is ``None``). With the ZMP
+    #: fixed at the sole centre the LIPM plan needs a peak horizontal CoM acceleration
+    #: a0 = omega^2 L / 2 at each support switch (L = speed x period, omega^2 = g / z_com),
+    #: which the ground must supply by friction. Sweeping the single-support ZMP from
+    #: the heel to the toe by d [m] lowers it to omega^2 (L - d) / 2. The sweep is the
+    #: fraction s = clip((a0 - lo) / (hi - lo), 0, 1) of the sole's length less
+    #: ``zmp_sweep_margin_m`` at each end (s = 1: -0.089 -> +0.12 m in the sole frame).
+    #: Measured (seed 0, friction scenarios 0.7/0.4/0.3/0.27/0.25; the controller keeps
+    #: assuming mu = 0.7): the 6 km/h gait (L = 0.5 m, z = 0.583 m: a0 = 0.43 g, with the
+    #: full sweep 0.25 g) walked 0.7 and 0.4 only without the sweep; with the full sweep it
+    #: walks all five (also 0.3/0.27/0.25 on seeds 1 and 2), the measured horizontal
+    #: ground force then peaks (99th pct.) at 0.57/0.45/0.38/0.32/0.31 m g instead of
+    #: 0.54/0.52/0.78 (fall) at 0.7/0.4/0.3. Partial sweeps (-0.08, 0.10) or
+    #: (-0.094, 0.115) still fell at 0.3 (+-0.04: fell at 0.3, 0.27, 0.25); (-0.08, 0.11)
+    #: and (-0.079, 0.125) walked all five: the margin is small.
+    #: (lo, hi) = (3, 4) m/s^2: every 1.44 km/h scenario (a0 = 1.7) and the randomized
+    #: walks (<= 2 km/h, <= 0.6 s steps: a0 <= 2.8) keep the fixed ZMP (the full sweep on
+    #: the 1.44 km/h gait raised the flat walk's foot slip from 0.92 to 1.24-1.37 cm, its
+    #: true ZMP margin from 0 to -8..-17 mm, and lost stairs seeds 0 and 1),
+    #: and the 6 km/h gait (a0 = 4.2) gets the full sweep.
+    zmp_sweep_acc_mps2: tuple[float, float] = (3.0, 4.0)
+    zmp_sweep_margin_m: float = 0.03  #: sole length kept free at heel and toe [m]
     #: Effective swing-leg mass [kg] of the multi-body ZMP correction of the CoM plan
     #: (``GaitParams.swing_zmp_mass_kg``; 0: the plain point-mass plan). The point-mass
     #: plan ignores the swing leg's angular momentum: on the paper's flat walk its rate
@@ -137,6 +160,11 @@ class ControllerConfig:
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
 
     def __post_init__(self) -> None:
+        lo_hi = self.zmp_sweep_acc_mps2
+        if not (len(lo_hi) == 2 and 0.0 <= lo_hi[0] < lo_hi[1]):
+            raise ValueError(
+                f"zmp_sweep_acc_mps2: expected (lo, hi) with 0 <= lo < hi [m/s^2], got {lo_hi!r}"
+            )
         band = self.slope_deadband_deg
         if band is not None:
             ok = len(band) == 2 and all(isinstance(x, (int, float)) for x in band)
@@ -226,7 +254,9 @@ class WBCController:
             swing_height_m=cfg.swing_height_m,
             swing_xy_window=self._window,
             ramp_steps=int(ramp),
-            zmp_sweep_m=tuple(cfg.zmp_sweep_m),
+            zmp_sweep_m=self._zmp_sweep(
+                speed * period, float(self.dyn.com[2] - est.sole_pos[:, 2].mean())
+            ),
             swing_zmp_mass_kg=cfg.swing_zmp_mass_kg,
         )
         feet_xy = est.sole_pos[:, :2].copy()
@@ -346,6 +376,20 @@ class WBCController:
         need = math.sqrt(5.7735 * travel / cfg.swing_acc_budget_mps2) / t_swing  # = 1 - 2a
         a = min(0.1, max(0.02, 0.5 * (1.0 - need)))
         return (a, 1.0 - a)
+
+    def _zmp_sweep(self, step_m: float, com_z0: float) -> tuple[float, float]:
+        """The single-support ZMP sweep: the configured one, or the rule of the config."""
+        cfg = self.cfg
+        if cfg.zmp_sweep_m is not None:
+            return (float(cfg.zmp_sweep_m[0]), float(cfg.zmp_sweep_m[1]))
+        z = com_z0 - cfg.com_lowering_m
+        lo, hi = cfg.zmp_sweep_acc_mps2
+        a0 = 9.81 / max(z, 1e-3) * 0.5 * abs(step_m)
+        s = min(1.0, max(0.0, (a0 - lo) / max(hi - lo, 1e-9)))
+        if s == 0.0:
+            return (0.0, 0.0)
+        m = cfg.zmp_sweep_margin_m
+        return (s * (robot.SOLE_X_MIN + m), s * (robot.SOLE_X_MAX - m))
 
     def _lower_com(self, z0: float) -> None:
         """Blend the plan's constant CoM height from ``z0`` [m] with a quintic over the stand."""

@@ -504,6 +504,7 @@ def train(
             except ImportError:
                 use_bar = False
         cbs = _callbacks(cfg, run_dir, outp.stem, meta, seed)
+        version = code_version()  # the source the agent trains with (not the one at save time)
         t0 = time.perf_counter()
         n0 = int(model.num_timesteps)
         model.learn(
@@ -524,7 +525,7 @@ def train(
                 "wall_s_this_run": wall,
                 "steps_per_s_this_run": steps / wall if wall > 0 else None,
                 "resumed_from": None if resume is None else os.fspath(resume),
-                "code_version": code_version(),
+                "code_version": version,
                 "config": {k: v for k, v in cfg.items()},
             }
         )

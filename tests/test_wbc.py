@@ -175,13 +175,16 @@ def test_no_kernel_has_the_leaky_argument_count():
     import inspect
 
     from biped_gym.controllers import _kernels
+    from biped_gym.envs import _kernels as env_kernels
+    from biped_gym.envs import sensors
 
     counts = {
-        name: len(inspect.signature(obj.py_func).parameters)
-        for name, obj in vars(_kernels).items()
+        f"{mod.__name__}.{name}": len(inspect.signature(obj.py_func).parameters)
+        for mod in (_kernels, env_kernels, sensors)
+        for name, obj in vars(mod).items()
         if hasattr(obj, "py_func")
     }
-    assert len(counts) >= 10
+    assert len(counts) >= 20
     bad = {n: c for n, c in counts.items() if c == _kernels.LEAKY_ARG_COUNT}
     assert not bad, bad
 

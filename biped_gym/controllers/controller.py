@@ -245,6 +245,8 @@ class WBCController:
         if ramp is None:
             ramp = max(0, math.ceil(speed / cfg.max_speed_change_per_step_mps - 1e-9) - 1)
         self._window = self._swing_window(speed, period, ds)
+        ground = est.sole_pos[:, 2].mean()
+        com = self.dyn.com
         params = GaitParams(
             speed_mps=speed,
             step_period_s=period if period > 0 else 0.5,
@@ -254,14 +256,10 @@ class WBCController:
             swing_height_m=cfg.swing_height_m,
             swing_xy_window=self._window,
             ramp_steps=int(ramp),
-            zmp_sweep_m=self._zmp_sweep(
-                speed * period, float(self.dyn.com[2] - est.sole_pos[:, 2].mean())
-            ),
+            zmp_sweep_m=self._zmp_sweep(speed * period, float(com[2] - ground)),
             swing_zmp_mass_kg=cfg.swing_zmp_mass_kg,
         )
         feet_xy = est.sole_pos[:, :2].copy()
-        ground = est.sole_pos[:, 2].mean()
-        com = self.dyn.com
         self.plan = plan_walk(
             params,
             init_feet_xy=feet_xy,

@@ -119,15 +119,29 @@ class PiqpSolver(QpSolver):
         s.settings.eps_duality_gap_abs = float(duality_gap_abs)
         s.settings.eps_duality_gap_rel = 0.1 * float(duality_gap_abs)
         s.settings.eps_primal_inf = float(primal_infeasibility_eps)
+        # setup's arguments, filled in place each call: column-major matrices (what
+        # PIQP's dense interface takes) and the inequality bounds with INF as +-inf
+        self._H = np.zeros((n, n), order="F")
+        self._A = np.zeros((n_eq, n), order="F")
+        self._G = np.zeros((n_ineq, n), order="F")
+        self._hl = np.zeros(n_ineq)
+        self._hu = np.zeros(n_ineq)
+        self._inf = np.zeros(n_ineq, dtype=bool)
 
     def solve(self, H, g, A, b, G, h_l, h_u, x_l, x_u) -> QpResult:
         t0 = time.perf_counter()
         s = self._solver
-        hl = np.where(h_l <= -INF, -np.inf, h_l)
-        hu = np.where(h_u >= INF, np.inf, h_u)
-        s.setup(
-            np.asfortranarray(H), g, np.asfortranarray(A), b, np.asfortranarray(G), hl, hu, x_l, x_u
-        )
+        hl, hu, inf = self._hl, self._hu, self._inf
+        np.copyto(hl, h_l)
+        np.less_equal(h_l, -INF, out=inf)
+        np.copyto(hl, -np.inf, where=inf)
+        np.copyto(hu, h_u)
+        np.greater_equal(h_u, INF, out=inf)
+        np.copyto(hu, np.inf, where=inf)
+        np.copyto(self._H, H)
+        np.copyto(self._A, A)
+        np.copyto(self._G, G)
+        s.setup(self._H, g, self._A, b, self._G, hl, hu, x_l, x_u)
         status = s.solve()
         dt = time.perf_counter() - t0
         ok = status == self._piqp.PIQP_SOLVED

@@ -34,6 +34,11 @@ PUSH_WINDOW_AFTER_S: float = 1.0
 ZMP_SETTLE_FRACTION: float = 0.05
 #: MPC input weights R of the paper's Fig. 3.
 FIG3_R_VALUES: tuple[float, ...] = (1e-2, 1e-4, 1e-6, 1e-8)
+#: Reset seeds of the walking experiments (the seed draws the sensor noise). One seed is
+#: not enough: the stairs walk, for one, succeeded on 8 of seeds 0-29 and seed 0 was one.
+SEEDS: tuple[int, ...] = tuple(range(10))
+#: Fraction of the seeds on which a walking experiment must succeed to pass.
+SEED_FRACTION: float = 0.9
 
 
 @dataclass(frozen=True)
@@ -98,6 +103,18 @@ def _walks(row: Mapping[str, Any]) -> bool:
     planned = float(row.get("planned_distance_m", 0.0) or 0.0)
     dist = float(row.get("distance_m", 0.0) or 0.0)
     return _survived(row) and (planned <= 0 or dist >= WALK_FRACTION * planned)
+
+
+def _enough(n_ok: int, n: int) -> bool:
+    """At least :data:`SEED_FRACTION` of ``n`` seeds succeeded."""
+    return n > 0 and n_ok >= math.ceil(SEED_FRACTION * n - 1e-9)
+
+
+def _seed_list(rows: Sequence[Mapping[str, Any]], ok: Sequence[bool]) -> str:
+    """``"k/n seeds"`` plus the failing seeds."""
+    bad = [str(r.get("seed", i)) for i, (r, o) in enumerate(zip(rows, ok, strict=True)) if not o]
+    txt = f"{sum(ok)}/{len(ok)} seeds"
+    return txt + (f" (failed: {', '.join(bad)})" if bad else "")
 
 
 def _status(row: Mapping[str, Any]) -> str:
@@ -232,16 +249,26 @@ def _measure_fig3(_rows: Rows) -> Outcome:
 
 
 def _measure_flat(rows: Rows) -> Outcome:
-    r = _rows(rows, "flat_walk")[0]
-    dist = float(r.get("distance_m", math.nan))
-    nqp = r.get("n_qp_failures")
-    ok = _survived(r) and abs(dist - 2.0) <= 0.1 and (nqp is None or nqp == 0)
-    qp_txt = "n/a" if nqp is None else str(nqp)
-    steps = r.get("planned_steps", "?")
+    rs = _rows(rows, "flat_walk")
+    dists = [float(r.get("distance_m", math.nan)) for r in rs]
+    nqps = [r.get("n_qp_failures") for r in rs]
+    oks = [
+        _survived(r) and abs(d - 2.0) <= 0.1 and (q is None or q == 0)
+        for r, d, q in zip(rs, dists, nqps, strict=True)
+    ]
+    known = [int(q) for q in nqps if q is not None]
+    qp_txt = "n/a" if not known else str(sum(known))
+    steps = rs[0].get("planned_steps", "?")
     return Outcome(
-        f"{_status(r)}, {steps} steps, {dist:.2f} m, QP failures {qp_txt}",
-        ok,
-        {"distance_m": dist, "n_qp_failures": nqp, "survived": _survived(r)},
+        f"{_seed_list(rs, oks)} walk {steps} steps; {min(dists):.2f}–{max(dists):.2f} m; "
+        f"QP failures {qp_txt}",
+        _enough(sum(oks), len(oks)),
+        {
+            "distance_m": dists,
+            "n_qp_failures": nqps,
+            "survived": [_survived(r) for r in rs],
+            "seeds": [r.get("seed") for r in rs],
+        },
     )
 
 
@@ -310,16 +337,17 @@ def _measure_fast(rows: Rows) -> Outcome:
     surv = [_survived(r) for r in rs]
     # The paper's claim is both: the speed (>= 5.5 km/h peak counts as reaching its 6.2)
     # and the foot yaw torque kept <= 10 N·m.
-    ok = all(surv) and min(peaks) >= 5.5 and max(yaws) <= 10.0
+    oks = [s and p >= 5.5 and y <= 10.0 for s, p, y in zip(surv, peaks, yaws, strict=True)]
     txt = (
-        f"{sum(surv)}/{len(rs)} seeds survived; peak speed "
-        + "/".join(f"{p:.2f}" for p in peaks)
-        + " km/h; peak |yaw torque| "
-        + "/".join(f"{y:.1f}" for y in yaws)
-        + " N·m"
+        f"{sum(surv)}/{len(rs)} seeds walk; peak speed {min(peaks):.2f}–{max(peaks):.2f} km/h; "
+        f"peak |yaw torque| {min(yaws):.1f}–{max(yaws):.1f} N·m"
         + (" (>10!)" if max(yaws) > 10 else "")
     )
-    return Outcome(txt, ok, {"peak_speed_kmh": peaks, "max_yaw_torque_nm": yaws, "survived": surv})
+    return Outcome(
+        txt,
+        _enough(sum(oks), len(oks)),
+        {"peak_speed_kmh": peaks, "max_yaw_torque_nm": yaws, "survived": surv},
+    )
 
 
 FRICTION_SCENARIOS: tuple[tuple[str, float], ...] = (
@@ -332,45 +360,69 @@ FRICTION_SCENARIOS: tuple[tuple[str, float], ...] = (
 
 
 def _measure_friction(rows: Rows) -> Outcome:
-    walks = {}
+    walks: dict[float, list[bool]] = {}
     for name, mu in FRICTION_SCENARIOS:
-        walks[mu] = _walks(_rows(rows, name)[0])
-    ok_mus = [mu for mu, w in walks.items() if w]
+        walks[mu] = [_walks(r) for r in _rows(rows, name)]
+    ok_mus = [mu for mu, w in walks.items() if _enough(sum(w), len(w))]
     lowest = min(ok_mus) if ok_mus else None
-    per = ", ".join(f"{mu:g}:{'ok' if w else 'x'}" for mu, w in walks.items())
+    per = ", ".join(f"{mu:g}: {sum(w)}/{len(w)}" for mu, w in walks.items())
     lo_txt = f"{lowest:g}" if lowest is not None else "none"
+    w25 = walks.get(0.25, [])
     return Outcome(
-        f"lowest μ that walks: {lo_txt} ({per})",
-        bool(walks.get(0.25)),
+        f"lowest μ that walks (≥ {SEED_FRACTION:.0%} of seeds): {lo_txt} (seeds walked: {per})",
+        _enough(sum(w25), len(w25)),
         {"walks": {str(k): v for k, v in walks.items()}, "lowest_mu": lowest},
     )
 
 
 def _make_walk_measure(scenario: str) -> Callable[[Rows], Outcome]:
     def measure(rows: Rows) -> Outcome:
-        r = _rows(rows, scenario)[0]
-        dist = float(r.get("distance_m", math.nan))
-        planned = float(r.get("planned_distance_m", math.nan))
+        rs = _rows(rows, scenario)
+        dists = [float(r.get("distance_m", math.nan)) for r in rs]
+        planned = float(rs[0].get("planned_distance_m", math.nan))
+        oks = [_walks(r) for r in rs]
+        falls = [r for r in rs if not _survived(r)]
+        fall_txt = ""
+        if falls:
+            ts = [float(r.get("sim_time_s", math.nan)) for r in falls]
+            fall_txt = f"; {len(falls)} fell at {min(ts):.1f}–{max(ts):.1f} s"
         return Outcome(
-            f"{_status(r)}, {dist:.2f} of {planned:.2f} m planned",
-            _walks(r),
-            {"distance_m": dist, "planned_distance_m": planned, "survived": _survived(r)},
+            f"{_seed_list(rs, oks)} walk ≥ {WALK_FRACTION:.0%} of {planned:.2f} m{fall_txt}",
+            _enough(sum(oks), len(oks)),
+            {
+                "distance_m": dists,
+                "planned_distance_m": planned,
+                "survived": [_survived(r) for r in rs],
+                "walks": oks,
+                "seeds": [r.get("seed") for r in rs],
+            },
         )
 
     return measure
 
 
 def _measure_rocking(rows: Rows) -> Outcome:
-    r = _rows(rows, "rocking")[0]
-    rpy = r["trace"]["base_rpy"]
-    roll = math.degrees(float(np.max(np.abs(rpy[:, 0])))) if len(rpy) else math.nan
-    pitch = math.degrees(float(np.max(np.abs(rpy[:, 1])))) if len(rpy) else math.nan
-    ok = _survived(r) and roll < 0.5 and pitch < 0.5
+    rs = _rows(rows, "rocking")
+    rolls, pitches = [], []
+    for r in rs:
+        rpy = r["trace"]["base_rpy"]
+        rolls.append(math.degrees(float(np.max(np.abs(rpy[:, 0])))) if len(rpy) else math.nan)
+        pitches.append(math.degrees(float(np.max(np.abs(rpy[:, 1])))) if len(rpy) else math.nan)
+    oks = [
+        _survived(r) and ro < 0.5 and pi < 0.5 for r, ro, pi in zip(rs, rolls, pitches, strict=True)
+    ]
+    surv = sum(_survived(r) for r in rs)
     return Outcome(
-        f"{_status(r)}, max |roll| {roll:.2f}°, max |pitch| {pitch:.2f}°",
-        ok,
-        {"max_roll_deg": roll, "max_pitch_deg": pitch, "survived": _survived(r)},
+        f"{surv}/{len(rs)} seeds survived; max |roll| {min(rolls):.2f}–{max(rolls):.2f}°, "
+        f"max |pitch| {min(pitches):.2f}–{max(pitches):.2f}° (< 0.5° on {sum(oks)}/{len(oks)})",
+        _enough(sum(oks), len(oks)),
+        {"max_roll_deg": rolls, "max_pitch_deg": pitches, "survived": [_survived(r) for r in rs]},
     )
+
+
+_WALK_CRITERION = (
+    f"survived, ≥ {WALK_FRACTION:.0%} of planned distance, on ≥ {SEED_FRACTION:.0%} of seeds"
+)
 
 
 def default_experiments() -> list[Experiment]:
@@ -394,8 +446,8 @@ def default_experiments() -> list[Experiment]:
         Experiment(
             "flat_walk",
             "10 steps of 0.2 m at 1.44 km/h",
-            "survived, 2.0 ± 0.1 m, zero QP failures",
-            (Run("flat_walk"),),
+            f"survived, 2.0 ± 0.1 m, zero QP failures, on ≥ {SEED_FRACTION:.0%} of seeds",
+            (Run("flat_walk", SEEDS),),
             _measure_flat,
         ),
         Experiment(
@@ -417,44 +469,45 @@ def default_experiments() -> list[Experiment]:
         Experiment(
             "fast walk ±15 % (Fig. 10)",
             "6 km/h with ±15 % mass/inertia error: peak 6.2 km/h; yaw torque ≤ 10 N·m",
-            "all 3 seeds survive and peak ≥ 5.5 km/h",
-            (Run("fast_walk_model_error", (0, 1, 2)),),
+            f"survives, peak ≥ 5.5 km/h and yaw torque ≤ 10 N·m, on ≥ {SEED_FRACTION:.0%} of seeds",
+            (Run("fast_walk_model_error", SEEDS),),
             _measure_fast,
             "fig10",
         ),
         Experiment(
             "friction sweep",
             "6 km/h walks down to μ = 0.25 (tested 0.7, 0.4, 0.3, 0.27, 0.25)",
-            f"walks (survived, ≥ {WALK_FRACTION:.0%} of planned distance) at μ = 0.25",
-            tuple(Run(n) for n, _ in FRICTION_SCENARIOS),
+            f"walks (survived, ≥ {WALK_FRACTION:.0%} of planned distance) at μ = 0.25 on "
+            f"≥ {SEED_FRACTION:.0%} of seeds",
+            tuple(Run(n, SEEDS) for n, _ in FRICTION_SCENARIOS),
             _measure_friction,
         ),
         Experiment(
             "stairs",
             "2 up, 2 down, 4 cm, unknown to the planner: walks",
-            f"survived, ≥ {WALK_FRACTION:.0%} of planned distance",
-            (Run("stairs"),),
+            _WALK_CRITERION,
+            (Run("stairs", SEEDS),),
             _make_walk_measure("stairs"),
         ),
         Experiment(
             "slope up",
             "10° up, unknown to the planner: walks",
-            f"survived, ≥ {WALK_FRACTION:.0%} of planned distance",
-            (Run("slope_up"),),
+            _WALK_CRITERION,
+            (Run("slope_up", SEEDS),),
             _make_walk_measure("slope_up"),
         ),
         Experiment(
             "slope down",
             "10° down, unknown to the planner: walks",
-            f"survived, ≥ {WALK_FRACTION:.0%} of planned distance",
-            (Run("slope_down"),),
+            _WALK_CRITERION,
+            (Run("slope_down", SEEDS),),
             _make_walk_measure("slope_down"),
         ),
         Experiment(
             "rocking (Fig. 12)",
             "5°, 2.5 s sine ground: body roll and pitch < 0.5°",
-            "survived, max |roll| and |pitch| < 0.5°",
-            (Run("rocking"),),
+            f"survived, max |roll| and |pitch| < 0.5°, on ≥ {SEED_FRACTION:.0%} of seeds",
+            (Run("rocking", SEEDS),),
             _measure_rocking,
             "fig12",
         ),
@@ -622,6 +675,8 @@ __all__ = [
     "Experiment",
     "Outcome",
     "Run",
+    "SEEDS",
+    "SEED_FRACTION",
     "com_error",
     "default_experiments",
     "fig3_simulation",

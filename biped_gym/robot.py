@@ -78,13 +78,20 @@ def nominal_joint_positions() -> np.ndarray:
 def nominal_qpos(model: mujoco.MjModel, ground_height: float = 0.0) -> np.ndarray:
     """Full MuJoCo ``qpos`` [m, quaternion w-first, rad] of the nominal stance.
 
-    The base is upright at x = y = 0 and its height is chosen so that the
-    bottoms of the sole spheres touch a ground at ``ground_height`` [m].
+    The base is upright, placed so that the mid-point of the two sole centres
+    (sites ``SOLE_SITES``) is at x = y = 0, at the height where the bottoms of
+    the sole spheres touch a ground at ``ground_height`` [m]. (The sole centres
+    are the origin of the controller's odometry frame, and scenario coordinates
+    such as ``terrain.start_x_m`` are given in that frame.)
     """
     data = mujoco.MjData(model)
     qpos = np.zeros(model.nq)
     qpos[3] = 1.0
     qpos[7 : 7 + N_JOINTS] = nominal_joint_positions()
+    data.qpos[:] = qpos
+    mujoco.mj_kinematics(model, data)
+    mid = np.mean([data.site(name).xpos[:2] for name in SOLE_SITES], axis=0)
+    qpos[:2] -= mid
     data.qpos[:] = qpos
     mujoco.mj_kinematics(model, data)
     gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, FOOT_GEOMS[0][0])

@@ -9,6 +9,8 @@ import pytest
 
 from biped_gym.experiments import (
     FRICTION_SCENARIOS,
+    SEED_FRACTION,
+    SEEDS,
     default_experiments,
     fig3_simulation,
     format_table,
@@ -105,7 +107,11 @@ def test_experiment_table_is_complete():
         assert e.claim and e.criterion
     scen = {s for s, _ in jobs_for(exps)}
     assert {"push_walk", "push_walk_down", "fast_walk_model_error", "rocking"} <= scen
-    assert len([s for s, _ in jobs_for(exps) if s == "fast_walk_model_error"]) == 3
+    assert len([s for s, _ in jobs_for(exps) if s == "fast_walk_model_error"]) == len(SEEDS)
+    # every walking experiment over the same seeds (one seed is not enough: the stairs
+    # walk succeeded on 8 of seeds 0-29, seed 0 among them)
+    for name in ("stairs", "slope_up", "slope_down", "rocking", "flat_walk", "friction_0p25"):
+        assert [sd for sc, sd in jobs_for(exps) if sc == name] == list(SEEDS), name
 
 
 def test_select_experiments():
@@ -131,10 +137,36 @@ def test_verdicts_follow_measurements():
     res = by_name(measure_all(default_experiments()[1:], rows))
     assert res["rocking (Fig. 12)"].passed is False
     assert res["friction sweep"].passed is False
-    assert "lowest μ that walks: 0.27" in res["friction sweep"].measured
+    assert "lowest μ that walks (≥ 90% of seeds): 0.27" in res["friction sweep"].measured
     assert res["stairs"].passed is False
     assert res["fast walk ±15 % (Fig. 10)"].passed is False
     assert len(FRICTION_SCENARIOS) == 5
+
+
+def test_walking_verdicts_need_enough_seeds():
+    """A walking experiment passes on >= SEED_FRACTION of its seeds, not on one lucky seed."""
+    assert SEED_FRACTION == 0.9 and len(SEEDS) == 10
+    exp = select_experiments(["stairs"])
+
+    def stairs(n_fail):
+        rows = {"stairs": [fake_row("stairs", seed=s, distance=1.0 if s < n_fail else 2.0)
+                           for s in SEEDS]}  # fmt: skip
+        return measure_all(exp, rows)[0][1]
+
+    assert stairs(0).passed is True and stairs(1).passed is True
+    low = stairs(2)
+    assert low.passed is False and "8/10 seeds (failed: 0, 1)" in low.measured
+    rock = select_experiments(["rocking"])
+    tilts = [0.6 if s == 3 else 0.2 for s in SEEDS]
+    rows = {
+        "rocking": [
+            fake_row("rocking", seed=s, tilt_deg=d) for s, d in zip(SEEDS, tilts, strict=True)
+        ]
+    }
+    out = measure_all(rock, rows)[0][1]
+    assert out.passed is True and "< 0.5° on 9/10" in out.measured
+    rows["rocking"][4] = fake_row("rocking", seed=4, tilt_deg=0.7)
+    assert measure_all(rock, rows)[0][1].passed is False
 
 
 def test_missing_results_are_not_a_pass():

@@ -1,4 +1,4 @@
-"""CI subset of the paper's experiments (issue 4, §4): real episodes with WBCPolicy, one seed each.
+"""CI subset of the paper's experiments (issue 4, §4): real episodes with WBCPolicy.
 
 The full set is the main job (``python scripts/evaluate_baseline.py``). Here, the
 experiments the baseline passes in the paper's terms are asserted to pass, and
@@ -18,14 +18,16 @@ PASSING: tuple[str, ...] = (
     "standing",
     "flat_walk",
     "friction sweep",
-    "stairs",
     "slope up",
     "slope down",
+    "rocking (Fig. 12)",
 )
 #: Failing today, with what the main job measured.
 FAILING: dict[str, str] = {
     "push (Fig. 8, 9)": "the baseline falls after the paper's 400/20/300 N × 0.1 s push "
-    "(measured 2026-12-13: tilt at 1.78 s, 0.28 s after the push ends)",
+    "(measured 2026-12-13: tilt at 1.98 s, 0.48 s after the push ends)",
+    "stairs": "the stairs walk succeeds on 3 of seeds 0-9 (10 of seeds 0-29): the robot "
+    "falls at 3.0-5.7 s, after landings on or near a riser edge (measured 2026-12-13)",
 }
 
 

@@ -85,6 +85,39 @@ def test_gait_rules_from_the_command():
         ControllerConfig(zmp_sweep_acc_mps2=(4.0, 3.0))
 
 
+def test_base_task_follows_the_commanded_speed():
+    """Stiff base task at slow gaits, Table 2's at fast ones, a linear blend between."""
+    from biped_gym.controllers.controller import ControllerConfig, WBCController
+    from biped_gym.controllers.wbc import WbcGains
+
+    cfg = ControllerConfig()
+    c = WBCController(cfg)
+    t2 = WbcGains()
+    slow = c._scheduled_gains(0.4)  # the paper's 1.44 km/h
+    assert slow.w_base == 1.5
+    np.testing.assert_allclose(slow.kp_base, [10, 50, 50])
+    np.testing.assert_allclose(slow.kd_base, [6.32, 14.14, 14.14])
+    assert c._scheduled_gains(0.0).w_base == 1.5  # stands
+    assert c._scheduled_gains(6 / 3.6) is cfg.gains  # 6 km/h: Table 2 unchanged
+    assert cfg.gains.w_base == t2.w_base == 0.6
+    mid = c._scheduled_gains(0.9)  # halfway between 0.6 and 1.2 m/s
+    assert mid.w_base == pytest.approx(0.5 * (1.5 + 0.6))
+    np.testing.assert_allclose(mid.kd_base, 0.5 * (np.array([6.32, 14.14, 14.14]) + t2.kd_base))
+    assert mid.kp_com_foot is cfg.gains.kp_com_foot  # only the base task is scheduled
+    off = WBCController(ControllerConfig(slow_base_gains=None))
+    assert off._scheduled_gains(0.4) is off.cfg.gains
+    # an episode at 1.44 km/h runs the QP with the slow gains
+    env = gym.make("BipedWBC-v0", scenario="flat_walk")
+    obs, _ = env.reset(seed=0)
+    pol = WBCPolicy()
+    pol.predict(obs)
+    assert pol.controllers[0].qp.gains.w_base == 1.5
+    with pytest.raises(ValueError, match="slow_base_gains"):
+        ControllerConfig(slow_base_gains=(1.0, (10.0, 50.0), (1.0, 1.0, 1.0)))
+    with pytest.raises(ValueError, match="base_gain_schedule_mps"):
+        ControllerConfig(base_gain_schedule_mps=(1.2, 0.6))
+
+
 def test_predict_does_not_grow_memory_per_tick():
     """tracemalloc over 1,000 walking ticks: no per-tick growth (a leak) in WBCPolicy.predict."""
     import tracemalloc

@@ -43,3 +43,17 @@ def test_nominal_stance_touches_ground_flat():
         for g in names:
             gid = m.geom(g).id
             assert d.geom_xpos[gid, 2] - m.geom_size[gid, 0] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_nominal_stance_centres_the_soles_at_the_origin():
+    """The sole centres start at x = 0, y = +-W/2: the origin of the controller's odometry,
+    so that scenario coordinates (stairs edges, slope starts) are where the plan expects
+    them (the base at x = 0 once put the soles 2.9 cm behind the origin)."""
+    m = build_model(FlatTerrain())
+    d = mujoco.MjData(m)
+    d.qpos[:] = robot.nominal_qpos(m, 0.0)
+    mujoco.mj_kinematics(m, d)
+    r, left = (d.site(n).xpos for n in robot.SOLE_SITES)
+    assert r[0] == pytest.approx(0.0, abs=1e-12) and left[0] == pytest.approx(0.0, abs=1e-12)
+    assert r[1] == pytest.approx(-0.08, abs=1e-9) and left[1] == pytest.approx(0.08, abs=1e-9)
+    assert d.qpos[0] > 0.02  # the base is ahead of the soles in the nominal crouch

@@ -147,6 +147,17 @@ def test_log3_kernel_matches_pinocchio():
         log3(rot, out)
         worst = max(worst, np.abs(out - pin.log3(rot)).max())
     assert worst < 1e-9, worst
+    # Small angles to a relative 1e-12 (the near-pi branch once also caught 1e-6..1e-4 rad
+    # and lost 8 digits there: 1.1e-12 rad off at 7.9e-5 rad).
+    rel = 0.0
+    for k in range(200):
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        angle = [2e-6, 1e-5, 7.9e-5, 1e-4, 3e-4][k % 5]
+        rot = pin.exp3(axis * angle)
+        log3(rot, out)
+        rel = max(rel, np.abs(out - pin.log3(rot)).max() / angle)
+    assert rel < 1e-12, rel
 
 
 def test_compiled_estimator_equals_numpy_reference(recorded_qps):

@@ -32,7 +32,7 @@ def log3(R: np.ndarray, out: np.ndarray) -> None:  # noqa: N803 (rotation matrix
 
     A series near the identity, ``theta / sin(theta) * vee(R - R^T) / 2`` in between,
     and near pi the axis from the symmetric part (matches ``pinocchio.log3`` to 1e-9
-    in the tests, angles up to pi - 1e-6).
+    in the tests, angles up to pi - 1e-6; below 1e-3 rad to 1e-12 of the angle).
     """
     tr = R[0, 0] + R[1, 1] + R[2, 2]
     cos_t = 0.5 * (tr - 1.0)
@@ -48,7 +48,7 @@ def log3(R: np.ndarray, out: np.ndarray) -> None:  # noqa: N803 (rotation matrix
         out[2] = f * wz
         return
     theta = math.acos(max(-1.0, min(1.0, cos_t)))
-    if math.sin(theta) < 1e-4:
+    if cos_t < 0.0 and math.sin(theta) < 1e-4:
         # theta ~ pi: the axis from the symmetric part, R + R^T = 2 cos I + 2 (1 - cos) a a^T
         d = 1.0 - cos_t
         ax = math.sqrt(max(0.0, (R[0, 0] - cos_t) / d))
@@ -209,7 +209,7 @@ def build_wbc_qp(
             A_dense[row + a, c] = J_base[a, c]
             s += J_base[a, c] * v[c]
         b_dense[row + a] = gains[8 + a] * err[a] - gains[11 + a] * s - dJv_base[a]
-        w_dense[row + a] = w_base
+        w_dense[row + a] = w_base * gains[29 + a]
     row += 3
     # swing-foot orientation
     for i in range(2):

@@ -156,6 +156,26 @@ class ControllerConfig:
     #: pulling the CoM back to the plan, so the free-LIPM prediction overshoots).
     step_adjust_gain: float = 0.5
     gains: WbcGains = field(default_factory=WbcGains)
+    #: Base-orientation task of slow gaits and stands: ``(weight, kp (roll, pitch, yaw)
+    #: [1/s^2], kd [1/s])``; ``gains`` keeps Table 2's base task for fast gaits. The paper
+    #: tunes its gains by speed ("at high speed ... the feedback gain is reduced to improve
+    #: the flexibility"); this schedule does it by the commanded speed (below).
+    #: Measured (seed 0 unless stated): Table 2's base task leaves the body swinging
+    #: +-1.0 deg in pitch and +-0.6 deg in roll at every step of the flat walk and
+    #: 1.74/1.54 deg on the rocking ground; weight 1.5, kp 10/50/50, damping ratio 1 gives
+    #: 0.12/0.16 deg and 0.33/0.21 deg (seeds 0-9: 0.30-0.35/0.21-0.24 deg). The same
+    #: stiff base task at 6 km/h lost the mu = 0.25 walk on 9 of 10 seeds (Table 2's: 0 of
+    #: 10); the stiff roll axis is what costs it (roll factor 0.4: 10 of 10, rocking roll
+    #: 0.96 deg).
+    slow_base_gains: tuple[float, tuple[float, float, float], tuple[float, float, float]] | None = (
+        1.5,
+        (10.0, 50.0, 50.0),
+        (6.32, 14.14, 14.14),
+    )
+    #: Commanded speeds [m/s] between which the base task blends linearly from
+    #: ``slow_base_gains`` (at and below the first) to ``gains`` (at and above the second).
+    #: The paper's gaits: 1.44 km/h = 0.4 m/s (slow), 6 km/h = 1.67 m/s (fast).
+    base_gain_schedule_mps: tuple[float, float] = (0.6, 1.2)
     limits: WbcLimits = field(default_factory=WbcLimits)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
 
@@ -165,6 +185,26 @@ class ControllerConfig:
             raise ValueError(
                 f"zmp_sweep_acc_mps2: expected (lo, hi) with 0 <= lo < hi [m/s^2], got {lo_hi!r}"
             )
+        lo_hi = self.base_gain_schedule_mps
+        if not (len(lo_hi) == 2 and 0.0 <= lo_hi[0] < lo_hi[1]):
+            raise ValueError(
+                f"base_gain_schedule_mps: expected (lo, hi) with 0 <= lo < hi [m/s], got {lo_hi!r}"
+            )
+        sb = self.slow_base_gains
+        if sb is not None:
+            try:
+                w, kp, kd = float(sb[0]), np.asarray(sb[1], float), np.asarray(sb[2], float)
+            except (TypeError, ValueError, IndexError):
+                w, kp, kd = math.nan, np.zeros(0), np.zeros(0)
+            if not (
+                math.isfinite(w) and w >= 0.0 and kp.shape == (3,) and kd.shape == (3,)
+                and np.all(np.isfinite(kp)) and np.all(np.isfinite(kd))
+                and np.all(kp >= 0.0) and np.all(kd >= 0.0)
+            ):  # fmt: skip
+                raise ValueError(
+                    "slow_base_gains: expected None or (weight >= 0, three kp >= 0 [1/s^2], "
+                    f"three kd >= 0 [1/s]), got {sb!r}"
+                )
         band = self.slope_deadband_deg
         if band is not None:
             ok = len(band) == 2 and all(isinstance(x, (int, float)) for x in band)
@@ -245,6 +285,8 @@ class WBCController:
         if ramp is None:
             ramp = max(0, math.ceil(speed / cfg.max_speed_change_per_step_mps - 1e-9) - 1)
         self._window = self._swing_window(speed, period, ds)
+        self.qp.gains = self._scheduled_gains(speed)
+        self.qp.refresh()
         ground = est.sole_pos[:, 2].mean()
         com = self.dyn.com
         params = GaitParams(
@@ -363,6 +405,22 @@ class WBCController:
         self.plan = adjust_plan(plan, k, step, delta, dc, self._window)
         self.n_step_adjustments += 1
         self.step_adjustments.append((t, step, float(delta[0]), float(delta[1])))
+
+    def _scheduled_gains(self, speed: float) -> WbcGains:
+        """The QP's gains for a gait of commanded ``speed`` [m/s] (``slow_base_gains``)."""
+        cfg = self.cfg
+        lo, hi = cfg.base_gain_schedule_mps
+        if cfg.slow_base_gains is None or speed >= hi:
+            return cfg.gains
+        s = max(0.0, (speed - lo) / (hi - lo))
+        w_s, kp_s, kd_s = cfg.slow_base_gains
+        g = cfg.gains
+        return dataclasses.replace(
+            g,
+            w_base=(1.0 - s) * float(w_s) + s * g.w_base,
+            kp_base=(1.0 - s) * np.asarray(kp_s, dtype=float) + s * g.kp_base,
+            kd_base=(1.0 - s) * np.asarray(kd_s, dtype=float) + s * g.kd_base,
+        )
 
     def _swing_window(self, speed: float, period: float, ds: float) -> tuple[float, float]:
         """The swing's horizontal window: the configured one, or the rule of the config."""

@@ -74,6 +74,8 @@ class WbcGains:
     w_force: float = 0.001
     #: Not in Table 2: weight of the soft stance-foot zero-acceleration task (eq. 15).
     w_contact: float = 10.0
+    #: Not in Table 2: per-axis factors (roll, pitch, yaw; world frame) on ``w_base``.
+    w_base_axis: np.ndarray = field(default_factory=lambda: _vec([1.0, 1.0, 1.0]))
     #: Not in Table 2: regularisation weights (squared into the Hessian).
     reg_qdd: float = 1e-2
     reg_wrench: float = 1e-4
@@ -239,6 +241,7 @@ class WholeBodyQP:
                 [gn.w_foot_rot], gn.kp_foot_rot, gn.kd_foot_rot,
                 [gn.w_arm], gn.kp_arm, gn.kd_arm,
                 [gn.w_zmp, gn.w_force, gn.w_contact],
+                gn.w_base_axis,
             ]
         ).astype(float)  # fmt: skip
 
@@ -302,7 +305,7 @@ class WholeBodyQP:
         err = pin.log3(ref.base_rot @ dyn.base_rot.T)
         omega = dyn.J_base_ang @ v
         b[r] = gn.kp_base * err - gn.kd_base * omega - dyn.dJv_base_ang
-        w[r] = gn.w_base
+        w[r] = gn.w_base * gn.w_base_axis
         # Swing-foot orientation (stance feet are held by the contact task).
         for i in range(2):
             r = slice(21 + 3 * i, 24 + 3 * i)

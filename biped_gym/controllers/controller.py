@@ -160,10 +160,11 @@ class ControllerConfig:
     #: [1/s^2], kd [1/s])``; ``gains`` keeps Table 2's base task for fast gaits. The paper
     #: tunes its gains by speed ("at high speed ... the feedback gain is reduced to improve
     #: the flexibility"); this schedule does it by the commanded speed (below).
-    #: Measured (seed 0 unless stated): Table 2's base task leaves the body swinging
-    #: +-1.0 deg in pitch and +-0.6 deg in roll at every step of the flat walk and
-    #: 1.74/1.54 deg on the rocking ground; weight 1.5, kp 10/50/50, damping ratio 1 gives
-    #: 0.12/0.16 deg and 0.33/0.21 deg (seeds 0-9: 0.30-0.35/0.21-0.24 deg). The same
+    #: Measured: Table 2's base task leaves the body swinging +-0.6 deg in roll and
+    #: +-1.0 deg in pitch at every step of the flat walk (seed 0) and 1.37-1.87 / 1.44-1.60
+    #: deg on the rocking ground (seeds 0-9); weight 1.5, kp 10/50/50, damping ratio 1
+    #: gives 0.12/0.16 deg and 0.30-0.35 / 0.21-0.27 deg; the stairs walk 10 of seeds 0-29
+    #: with either. The same
     #: stiff base task at 6 km/h lost the mu = 0.25 walk on 9 of 10 seeds (Table 2's: 0 of
     #: 10); the stiff roll axis is what costs it (roll factor 0.4: 10 of 10, rocking roll
     #: 0.96 deg).

@@ -20,7 +20,6 @@ PASSING: tuple[str, ...] = (
     "friction sweep",
     "slope up",
     "slope down",
-    "rocking (Fig. 12)",
 )
 #: Failing today, with what the main job measured.
 FAILING: dict[str, str] = {

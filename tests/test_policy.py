@@ -86,11 +86,15 @@ def test_gait_rules_from_the_command():
 
 
 def test_base_task_follows_the_commanded_speed():
-    """Stiff base task at slow gaits, Table 2's at fast ones, a linear blend between."""
-    from biped_gym.controllers.controller import ControllerConfig, WBCController
+    """Optional stiff base task at slow gaits, Table 2's at fast ones, a linear blend between;
+    off by default (Table 2's everywhere)."""
+    from biped_gym.controllers.controller import STIFF_SLOW_BASE, ControllerConfig, WBCController
     from biped_gym.controllers.wbc import WbcGains
 
-    cfg = ControllerConfig()
+    assert ControllerConfig().slow_base_gains is None
+    default = WBCController(ControllerConfig())
+    assert default._scheduled_gains(0.4) is default.cfg.gains
+    cfg = ControllerConfig(slow_base_gains=STIFF_SLOW_BASE)
     c = WBCController(cfg)
     t2 = WbcGains()
     slow = c._scheduled_gains(0.4)  # the paper's 1.44 km/h
@@ -104,14 +108,15 @@ def test_base_task_follows_the_commanded_speed():
     assert mid.w_base == pytest.approx(0.5 * (1.5 + 0.6))
     np.testing.assert_allclose(mid.kd_base, 0.5 * (np.array([6.32, 14.14, 14.14]) + t2.kd_base))
     assert mid.kp_com_foot is cfg.gains.kp_com_foot  # only the base task is scheduled
-    off = WBCController(ControllerConfig(slow_base_gains=None))
-    assert off._scheduled_gains(0.4) is off.cfg.gains
-    # an episode at 1.44 km/h runs the QP with the slow gains
+    # an episode at 1.44 km/h runs the QP with the slow gains (a JSON-style config works)
     env = gym.make("BipedWBC-v0", scenario="flat_walk")
     obs, _ = env.reset(seed=0)
-    pol = WBCPolicy()
+    pol = WBCPolicy({"slow_base_gains": [1.5, [10, 50, 50], [6.32, 14.14, 14.14]]})
     pol.predict(obs)
     assert pol.controllers[0].qp.gains.w_base == 1.5
+    pol0 = WBCPolicy()
+    pol0.predict(obs)
+    assert pol0.controllers[0].qp.gains.w_base == 0.6
     with pytest.raises(ValueError, match="slow_base_gains"):
         ControllerConfig(slow_base_gains=(1.0, (10.0, 50.0), (1.0, 1.0, 1.0)))
     with pytest.raises(ValueError, match="base_gain_schedule_mps"):

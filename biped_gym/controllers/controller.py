@@ -39,6 +39,15 @@ from biped_gym.controllers.zmp_mpc import ZmpMpc
 TIMING_KEYS = ("estimation", "planner", "mpc", "qp_build", "qp_solve")
 
 
+#: Stiff base task for ``ControllerConfig.slow_base_gains``: weight 1.5, kp 10/50/50 [1/s^2],
+#: damping ratio 1 (kd [1/s]).
+STIFF_SLOW_BASE: tuple[float, tuple[float, float, float], tuple[float, float, float]] = (
+    1.5,
+    (10.0, 50.0, 50.0),
+    (6.32, 14.14, 14.14),
+)
+
+
 @dataclass(kw_only=True)
 class ControllerConfig:
     """Configuration of :class:`WBCController` (units in the field comments)."""
@@ -156,10 +165,13 @@ class ControllerConfig:
     #: pulling the CoM back to the plan, so the free-LIPM prediction overshoots).
     step_adjust_gain: float = 0.5
     gains: WbcGains = field(default_factory=WbcGains)
-    #: Base-orientation task of slow gaits and stands: ``(weight, kp (roll, pitch, yaw)
-    #: [1/s^2], kd [1/s])``; ``gains`` keeps Table 2's base task for fast gaits. The paper
-    #: tunes its gains by speed ("at high speed ... the feedback gain is reduced to improve
-    #: the flexibility"); this schedule does it by the commanded speed (below).
+    #: Optional base-orientation task of slow gaits and stands: ``(weight, kp (roll, pitch,
+    #: yaw) [1/s^2], kd [1/s])``; ``gains`` keeps Table 2's base task for fast gaits. The
+    #: paper tunes its gains by speed ("at high speed ... the feedback gain is reduced to
+    #: improve the flexibility"); this schedule does it by the commanded speed (below).
+    #: ``None`` (default): Table 2's base task at every speed. :data:`STIFF_SLOW_BASE` is
+    #: the measured stiff setting: it meets the paper's rocking-ground claim but costs push
+    #: robustness (push_eval, seeds 0-49: 13 of 50 walked against 22 with Table 2's).
     #: Measured: Table 2's base task leaves the body swinging +-0.6 deg in roll and
     #: +-1.0 deg in pitch at every step of the flat walk (seed 0) and 1.37-1.87 / 1.44-1.60
     #: deg on the rocking ground (seeds 0-9); weight 1.5, kp 10/50/50, damping ratio 1
@@ -169,9 +181,7 @@ class ControllerConfig:
     #: 10); the stiff roll axis is what costs it (roll factor 0.4: 10 of 10, rocking roll
     #: 0.96 deg).
     slow_base_gains: tuple[float, tuple[float, float, float], tuple[float, float, float]] | None = (
-        1.5,
-        (10.0, 50.0, 50.0),
-        (6.32, 14.14, 14.14),
+        None
     )
     #: Commanded speeds [m/s] between which the base task blends linearly from
     #: ``slow_base_gains`` (at and below the first) to ``gains`` (at and above the second).

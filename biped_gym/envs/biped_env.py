@@ -121,7 +121,7 @@ class BipedWBCEnv(gym.Env):
     * ``tilt``: ``-tilt_cost_weight * (roll^2 + pitch^2)`` of the base.
 
     ## Starting State
-    ``robot.nominal_qpos``: upright, feet flat on the terrain at ``x = y = 0``,
+    ``robot.nominal_qpos``: upright, feet flat on the terrain, sole centres at ``x = 0``,
     zero velocity. With ``reset_noise_scale = s > 0`` the joint positions get
     ``U(-s, s)`` rad and all velocities ``U(-s, s)`` noise. Only ``mj_forward``
     runs at reset; the controller acts from the first step.

@@ -57,7 +57,8 @@ def _policy_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--policy",
         default="wbc",
-        help="'wbc' (the paper's controller, default), 'zero', or a path to an SB3 .zip; "
+        help="'wbc' (the paper's controller, default), a JSON WBCPolicy config such as "
+        "'{\"footstep_adjustment\": true}', 'zero', or a path to an SB3 .zip; "
         "with evaluate, an agent saved by 'train' gives the head-to-head table "
         "(WBC alone vs the agent, on the agent's eval scenario unless scenarios are given)",
     )

@@ -93,10 +93,11 @@ def make_policy(spec: str | os.PathLike | SupportsPredict | None = "wbc") -> Sup
     """Build a policy from a specification.
 
     Args:
-        spec: ``"wbc"`` (the paper's controller, :class:`WBCPolicy`), ``"zero"``
-            (:class:`ZeroPolicy`), a path to a Stable-Baselines3 ``.zip`` (loaded with
-            :func:`load_agent_policy`: wrapped as ``ResidualPolicy`` when the sidecar of
-            :func:`residual_meta_path` exists), or an object with ``predict``.
+        spec: ``"wbc"`` (the paper's controller, :class:`WBCPolicy`), a JSON object
+            (a :class:`WBCPolicy` configuration, e.g. ``'{"footstep_adjustment": true}'``),
+            ``"zero"`` (:class:`ZeroPolicy`), a path to a Stable-Baselines3 ``.zip`` (loaded
+            with :func:`load_agent_policy`: wrapped as ``ResidualPolicy`` when the sidecar
+            of :func:`residual_meta_path` exists), or an object with ``predict``.
 
     Raises:
         ValueError: Anything else, naming what is allowed.
@@ -116,6 +117,16 @@ def make_policy(spec: str | os.PathLike | SupportsPredict | None = "wbc") -> Sup
         from biped_gym.controllers.policy import WBCPolicy
 
         return WBCPolicy()
+    if text.lstrip().startswith("{"):
+        from biped_gym.controllers.policy import WBCPolicy
+
+        try:
+            cfg = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"policy config {text!r} is not valid JSON: {exc}") from None
+        if not isinstance(cfg, dict):
+            raise ValueError(f"policy config {text!r} must be a JSON object")
+        return WBCPolicy(cfg)
     if text == "zero":
         return ZeroPolicy()
     path = Path(text)
@@ -125,7 +136,8 @@ def make_policy(spec: str | os.PathLike | SupportsPredict | None = "wbc") -> Sup
             raise ValueError(f"policy file {str(zpath)!r} does not exist")
         return load_agent_policy(zpath)
     raise ValueError(
-        f"unknown policy {text!r}; allowed: {', '.join(POLICY_NAMES)} or a path to an SB3 .zip"
+        f"unknown policy {text!r}; allowed: {', '.join(POLICY_NAMES)}, a JSON WBCPolicy "
+        "config or a path to an SB3 .zip"
     )
 
 

@@ -103,6 +103,19 @@ def test_bad_policy_and_scenario(tmp_path):
         make_policy(str(tmp_path / "missing.zip"))
     with pytest.raises(ValueError, match="unknown scenario"):
         evaluate("zero", "no_such_scenario")
+    with pytest.raises(ValueError, match="not valid JSON"):
+        make_policy('{"mpc_R": }')
+    with pytest.raises(ValueError, match="footstep_adjustmen"):
+        make_policy('{"footstep_adjustmen": true}')  # a misspelt config key
+
+
+def test_json_policy_spec_is_a_wbc_config():
+    from biped_gym.controllers import WBCPolicy
+
+    pol = make_policy('{"footstep_adjustment": true, "slow_base_gains": null}')
+    assert isinstance(pol, WBCPolicy) and pol.config.footstep_adjustment is True
+    rows = evaluate('{"footstep_adjustment": true}', {"duration_s": 0.05}, episodes=1, seed=0)
+    assert rows[0]["survived"]
 
 
 def test_bad_action_shape():

@@ -123,6 +123,43 @@ def test_base_task_follows_the_commanded_speed():
         ControllerConfig(base_gain_schedule_mps=(1.2, 0.6))
 
 
+def test_ankle_torques_are_bounded_right_after_a_touch_down():
+    """For touchdown_ankle_free_s after a foot's contact begins, its two ankle torques are
+    bounded to touchdown_ankle_torque_frac of their limits in the QP; then restored."""
+    from biped_gym.controllers.controller import ControllerConfig
+
+    cfg = ControllerConfig()
+    assert cfg.touchdown_ankle_free_s == 0.06 and cfg.touchdown_ankle_torque_frac == 0.05
+    env = gym.make("BipedWBC-v0", scenario="flat_walk")
+    obs, _ = env.reset(seed=0)
+    pol = WBCPolicy()
+    seen_free = {0: [], 1: []}
+    others = [j for j in range(12) if j not in (3, 4, 8, 9)]
+    for _ in range(2000):  # the first touch-downs of both feet
+        act, _ = pol.predict(obs)
+        ctrl = pol.controllers[0]
+        lim, tmax = ctrl.qp.tau_lim, ctrl.qp.tau_max
+        for i, (a, b) in enumerate(((3, 4), (8, 9))):
+            free = lim[a] < tmax[a]
+            seen_free[i].append(free)
+            if free:
+                assert lim[a] == 0.05 * tmax[a] and lim[b] == 0.05 * tmax[b]
+                assert ctrl.ref.contact[i] > 0.0
+            else:
+                assert lim[a] == tmax[a] and lim[b] == tmax[b]
+        np.testing.assert_array_equal(lim[others], tmax[others])
+        obs, *_ = env.step(act)
+    for i in (0, 1):
+        edges = np.diff(np.r_[0, np.array(seen_free[i], int), 0])
+        runs = np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)
+        assert len(runs) >= 1, i  # the foot touched down at least once in 2 s
+        assert np.all(runs <= 61), runs  # each window lasts 0.06 s (60 ticks)
+    with pytest.raises(ValueError, match="touchdown_ankle_torque_frac"):
+        ControllerConfig(touchdown_ankle_torque_frac=1.5)
+    with pytest.raises(ValueError, match="touchdown_ankle_free_s"):
+        ControllerConfig(touchdown_ankle_free_s=-0.1)
+
+
 def test_predict_does_not_grow_memory_per_tick():
     """tracemalloc over 1,000 walking ticks: no per-tick growth (a leak) in WBCPolicy.predict."""
     import tracemalloc

@@ -125,6 +125,17 @@ class ControllerConfig:
     max_speed_change_per_step_mps: float = 0.6  #: [m/s] (0.4 m/s walks need no ramp)
     contact_ramp_s: float = 0.01  #: wrench bounds ramp at lift-off / touch-down [s]
     touchdown_force_n: float = 60.0  #: F/T normal force that confirms a touch-down [N]
+    #: For this long after a foot's contact begins [s] its ankle torques are bounded to
+    #: ``touchdown_ankle_torque_frac`` of their limits, so that the sole settles onto the
+    #: ground it found (0: off). On the stairs the foot that straddles a riser landed
+    #: heel first and stayed pitched toe-up by 12-26 deg on its heel spheres alone (the
+    #: riser's geometry is 8.5 deg), while the QP assumed the whole sole: the walk
+    #: succeeded on 10 of seeds 0-29. Measured (seeds 0-29, fraction 0.05): 0.03 s: 11,
+    #: 0.04: 13, 0.05: 21, 0.06: 22, 0.075: 20, 0.1: 14, 0.15: 19 of 30; 0.05 s with
+    #: fraction 0: 18, 0.15: 9. 0.06 s on held-out seeds 30-59: 22 of 30 (off: 9). Cost:
+    #: flat-walk foot slip 0.92/0.93 -> 0.94/0.96 cm, push_eval 22 -> 20 of 50.
+    touchdown_ankle_free_s: float = 0.06
+    touchdown_ankle_torque_frac: float = 0.05
     early_touchdown_swing_s: float = 0.7  #: early contact accepted after this swing fraction
     late_touchdown_speed: float = 0.3  #: descent speed of a foot that has not touched down [m/s]
     mu: float = 0.7  #: friction coefficient assumed by the QP (paper: 0.7)
@@ -195,6 +206,15 @@ class ControllerConfig:
         if not (len(lo_hi) == 2 and 0.0 <= lo_hi[0] < lo_hi[1]):
             raise ValueError(
                 f"zmp_sweep_acc_mps2: expected (lo, hi) with 0 <= lo < hi [m/s^2], got {lo_hi!r}"
+            )
+        for name in ("touchdown_ankle_free_s", "touchdown_ankle_torque_frac"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"{name}: expected a finite number >= 0, got {v!r}")
+        if self.touchdown_ankle_torque_frac > 1.0:
+            raise ValueError(
+                "touchdown_ankle_torque_frac: expected a fraction in [0, 1], "
+                f"got {self.touchdown_ankle_torque_frac!r}"
             )
         lo_hi = self.base_gain_schedule_mps
         if not (len(lo_hi) == 2 and 0.0 <= lo_hi[0] < lo_hi[1]):
@@ -366,6 +386,9 @@ class WBCController:
         self._zmp_ref_lag[:] = self.plan.zmp_ref[0]
         self._early[:] = False
         self._late_start = np.full(2, np.nan)
+        self._was_on = [True, True]  # both feet start on the ground
+        self._on_since = [-1e9, -1e9]
+        self.qp.tau_lim[:] = self.qp.tau_max
         self.n_ticks = 0
         self.n_qp_failures = 0
         self.n_mpc_failures = 0
@@ -416,6 +439,23 @@ class WBCController:
         self.plan = adjust_plan(plan, k, step, delta, dc, self._window)
         self.n_step_adjustments += 1
         self.step_adjustments.append((t, step, float(delta[0]), float(delta[1])))
+
+    def _ankle_settle(self, t: float) -> None:
+        """Bound the ankle torques of a foot whose contact began less than
+        ``touchdown_ankle_free_s`` ago (``WholeBodyQP.tau_lim``, in place)."""
+        cfg, c = self.cfg, self.ref.contact
+        lim, tmax = self.qp.tau_lim, self.qp.tau_max
+        for i in range(2):
+            on = c[i] > 0.0
+            if on and not self._was_on[i]:
+                self._on_since[i] = t
+            self._was_on[i] = on
+            frac = 1.0
+            if on and t - self._on_since[i] < cfg.touchdown_ankle_free_s:
+                frac = cfg.touchdown_ankle_torque_frac
+            j = 5 * i + 3  # ankle pitch, ankle roll of this leg (actuated order)
+            lim[j] = frac * tmax[j]
+            lim[j + 1] = frac * tmax[j + 1]
 
     def _scheduled_gains(self, speed: float) -> WbcGains:
         """The QP's gains for a gait of commanded ``speed`` [m/s] (``slow_base_gains``)."""
@@ -539,6 +579,8 @@ class WBCController:
             self._td_par, self._early, self._hold, self._td_time, self._late_start, contact,
             ref.foot_pos, ref.foot_vel, ref.foot_acc, ref.contact, plan.force_ref_z, ref.force_z,
         )  # fmt: skip
+        if cfg.touchdown_ankle_free_s > 0.0:
+            self._ankle_settle(t)
         st[2] = time.perf_counter()
         # ZMP MPC: measured (lagged) ZMP against the reference passed through the same lag.
         zr = plan.zmp_ref[k]

@@ -149,6 +149,9 @@ class WholeBodyQP:
             if tau_max is not None
             else robot.torque_limits(robot.load_model())
         )
+        #: Torque bounds the QP uses this tick [N*m] (``tau_max`` unless the controller
+        #: lowers some, e.g. a freshly landed foot's ankle); written in place.
+        self.tau_lim = self.tau_max.copy()
         # Task rows: com->foot 6, contact 12, base 3, foot rot 6, arms 2, zmp 4, force 12.
         self._rows = {
             "com_foot": slice(0, 6),
@@ -277,8 +280,8 @@ class WholeBodyQP:
             self.A_eq[:, c : c + 6] = -jl[:, :6].T
             ga[:NA, c : c + 6] = -jl[:, 6:].T
         self.b_eq[:] = -dyn.h[:6]
-        self.h_u[:NA] = self.tau_max - dyn.h[6:]
-        self.h_l[:NA] = -self.tau_max - dyn.h[6:]
+        self.h_u[:NA] = self.tau_lim - dyn.h[6:]
+        self.h_l[:NA] = -self.tau_lim - dyn.h[6:]
 
         # COM -> foot relative position tasks (both feet).
         com_vel = dyn.com_vel
@@ -387,7 +390,7 @@ class WholeBodyQP:
             ref.com_pos, ref.com_vel, ref.com_acc, ref.foot_pos, ref.foot_vel, ref.foot_acc,
             ref.foot_rot, ref.base_rot, ref.arm_pos, ref.arm_vel, ref.arm_acc, ref.contact,
             ref.cop, ref.force_z,
-            q_arm, v_arm, self._gains, self._reg, self.tau_max, self._wrench_ub,
+            q_arm, v_arm, self._gains, self._reg, self.tau_lim, self._wrench_ub,
             self.limits.qdd_max, self._A_dense, self._b_dense, self._w_dense, self._err,
             self._rot, self.H, self.g, self.A_eq, self.b_eq, self.G, self.h_l, self.h_u,
             self.x_l, self.x_u,

@@ -234,10 +234,13 @@ def _agent_meta(cfg: Mapping[str, Any], wrapper: Any, vn_name: str | None) -> di
     from biped_gym.wrappers import scale_to_json
 
     base = wrapper.base_policy
+    spec = getattr(wrapper, "base_policy_spec", "wbc")
     return {
         "format": 2,
         "algo": cfg["algo"],
-        "base_policy": None if base is None else "wbc",
+        # the base the agent was trained on: "wbc" (the default WBCPolicy of the recorded
+        # code version) or a WBCPolicy config mapping
+        "base_policy": None if base is None else (spec if isinstance(spec, dict) else "wbc"),
         "residual_scale": scale_to_json(wrapper.residual_scale),
         "decimation": wrapper.decimation,
         "include_base_action": wrapper.include_base_action,

@@ -49,6 +49,7 @@ Example:
 from __future__ import annotations
 
 import numbers
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -64,13 +65,20 @@ N_ACT: int = 12
 
 
 def _check_base_policy(base_policy: Any) -> Any:
-    """``"wbc"`` -> a new ``WBCPolicy``; ``None`` stays ``None``; else it needs ``predict``."""
+    """``"wbc"`` -> a new ``WBCPolicy``; a mapping -> ``WBCPolicy(mapping)`` (a controller
+    configuration, e.g. the one a saved agent was trained on); ``None`` stays ``None``;
+    else it needs ``predict``."""
     if base_policy is None:
         return None
+    if isinstance(base_policy, Mapping):
+        from biped_gym.controllers.policy import WBCPolicy
+
+        return WBCPolicy(dict(base_policy))
     if isinstance(base_policy, str):
         if base_policy != "wbc":
             raise ValueError(
-                f"base_policy: unknown name {base_policy!r}; allowed: 'wbc', None (pure RL) "
+                f"base_policy: unknown name {base_policy!r}; allowed: 'wbc', a WBCPolicy "
+                "config mapping, None (pure RL) "
                 "or an object with predict(observation, state, episode_start, deterministic)"
             )
         from biped_gym.controllers.policy import WBCPolicy
@@ -180,6 +188,15 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
         )
         gym.Wrapper.__init__(self, env)
         self.base_policy = _check_base_policy(base_policy)
+        #: The base as given (``"wbc"``, a config mapping, ``None``, or ``"object"``), for
+        #: an agent's sidecar.
+        self.base_policy_spec: Any = (
+            base_policy
+            if base_policy is None or isinstance(base_policy, str)
+            else dict(base_policy)
+            if isinstance(base_policy, Mapping)
+            else "object"
+        )
         self.decimation = _check_decimation(decimation)
         if residual_scale is None:
             residual_scale = default_residual_scale(self.base_policy)
@@ -359,6 +376,15 @@ class ResidualPolicy:
             raise ValueError(f"agent: {type(agent).__name__} has no predict() method")
         self.agent = agent
         self.base_policy = _check_base_policy(base_policy)
+        #: The base as given (``"wbc"``, a config mapping, ``None``, or ``"object"``), for
+        #: an agent's sidecar.
+        self.base_policy_spec: Any = (
+            base_policy
+            if base_policy is None or isinstance(base_policy, str)
+            else dict(base_policy)
+            if isinstance(base_policy, Mapping)
+            else "object"
+        )
         self.residual_scale = _check_scale(residual_scale)
         self.decimation = _check_decimation(decimation)
         self.include_base_action = bool(include_base_action) and self.base_policy is not None

@@ -189,6 +189,24 @@ def test_pure_rl_mode():
     half.close()
 
 
+def test_base_policy_from_a_config_mapping():
+    """A mapping is a WBCPolicy configuration: how a saved agent pins the base it was
+    trained on (the shipped residual agent predates the touch-down ankle settle)."""
+    env = ResidualWBC(make_env(SHORT), base_policy={"touchdown_ankle_free_s": 0.0})
+    assert isinstance(env.base_policy, WBCPolicy)
+    assert env.base_policy.config.touchdown_ankle_free_s == 0.0
+    assert env.base_policy_spec == {"touchdown_ankle_free_s": 0.0}
+    assert ResidualWBC(make_env(SHORT)).base_policy_spec == "wbc"
+    env.close()
+    from pathlib import Path
+
+    from biped_gym.evaluate import make_policy
+
+    zip_path = Path(__file__).resolve().parents[1] / "models" / "residual_ppo_push.zip"
+    agent = make_policy(str(zip_path))
+    assert agent.base_policy.config.touchdown_ankle_free_s == 0.0
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
@@ -201,7 +219,8 @@ def test_pure_rl_mode():
         ({"residual_scale": [0.1] * 11}, "list of 12"),
         ({"residual_scale": [0.1] * 11 + [0.0]}, "residual_scale"),
         ({"base_policy": object()}, "base_policy.*predict"),
-        ({"base_policy": "pid"}, "base_policy.*'wbc', None"),
+        ({"base_policy": "pid"}, "base_policy.*'wbc', a WBCPolicy config mapping, None"),
+        ({"base_policy": {"no_such_key": 1}}, "no_such_key"),
         ({"include_base_action": "yes"}, "include_base_action"),
     ],
 )

@@ -132,7 +132,8 @@ class ControllerConfig:
     #: riser's geometry is 8.5 deg), while the QP assumed the whole sole: the walk
     #: succeeded on 10 of seeds 0-29. Measured (seeds 0-29, fraction 0.05): 0.03 s: 11,
     #: 0.04: 13, 0.05: 21, 0.06: 22, 0.075: 20, 0.1: 14, 0.15: 19 of 30; 0.05 s with
-    #: fraction 0: 18, 0.15: 9. 0.06 s on held-out seeds 30-59: 22 of 30 (off: 9). Cost:
+    #: fraction 0: 18, 0.15: 9; at 0.06 s, fraction 0.01/0.02/0.03: 20/26/22 (0.02 on
+    #: held-out seeds 30-59: 22, as 0.05). 0.06 s on seeds 30-59: 22 of 30 (off: 9). Cost:
     #: flat-walk foot slip 0.92/0.93 -> 0.94/0.96 cm, push_eval 22 -> 20 of 50.
     touchdown_ankle_free_s: float = 0.06
     touchdown_ankle_torque_frac: float = 0.05

@@ -89,6 +89,21 @@ class ZeroPolicy:
         return np.zeros(shape, dtype=np.float32), state
 
 
+def parse_policy_config(text: str) -> dict[str, Any]:
+    """A ``WBCPolicy`` configuration from its JSON text (an object).
+
+    Raises:
+        ValueError: Malformed JSON, or JSON that is not an object.
+    """
+    try:
+        cfg = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"policy config {text!r} is not valid JSON: {exc}") from None
+    if not isinstance(cfg, dict):
+        raise ValueError(f"policy config {text!r} must be a JSON object")
+    return cfg
+
+
 def make_policy(spec: str | os.PathLike | SupportsPredict | None = "wbc") -> SupportsPredict:
     """Build a policy from a specification.
 
@@ -120,13 +135,7 @@ def make_policy(spec: str | os.PathLike | SupportsPredict | None = "wbc") -> Sup
     if text.lstrip().startswith("{"):
         from biped_gym.controllers.policy import WBCPolicy
 
-        try:
-            cfg = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"policy config {text!r} is not valid JSON: {exc}") from None
-        if not isinstance(cfg, dict):
-            raise ValueError(f"policy config {text!r} must be a JSON object")
-        return WBCPolicy(cfg)
+        return WBCPolicy(parse_policy_config(text))
     if text == "zero":
         return ZeroPolicy()
     path = Path(text)

@@ -70,7 +70,7 @@ from typing import Any
 import yaml
 
 from biped_gym.envs.scenario import INITIAL_STAND_S, load_scenario, scenario_dir
-from biped_gym.evaluate import episode_success, evaluate, make_policy
+from biped_gym.evaluate import episode_success, evaluate, make_policy, parse_policy_config
 
 #: Default push directions [deg]: 0 = forward (+x), 90 = left (+y).
 DIRECTIONS_DEG: tuple[float, ...] = (0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0)
@@ -716,15 +716,7 @@ def parse_policy_spec(text: str) -> PolicySpec:
         ValueError: Malformed JSON, or JSON that is not an object.
     """
     t = text.strip()
-    if t.startswith("{"):
-        try:
-            cfg = json.loads(t)
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"policy config {text!r} is not valid JSON: {exc}") from None
-        if not isinstance(cfg, dict):
-            raise ValueError(f"policy config {text!r} must be a JSON object")
-        return cfg
-    return t
+    return parse_policy_config(t) if t.startswith("{") else t
 
 
 def add_cli_parser(sub: Any) -> Any:

@@ -90,10 +90,7 @@ def nominal_qpos(model: mujoco.MjModel, ground_height: float = 0.0) -> np.ndarra
     qpos[7 : 7 + N_JOINTS] = nominal_joint_positions()
     data.qpos[:] = qpos
     mujoco.mj_kinematics(model, data)
-    mid = np.mean([data.site(name).xpos[:2] for name in SOLE_SITES], axis=0)
-    qpos[:2] -= mid
-    data.qpos[:] = qpos
-    mujoco.mj_kinematics(model, data)
+    qpos[:2] -= np.mean([data.site(name).xpos[:2] for name in SOLE_SITES], axis=0)
     gid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, FOOT_GEOMS[0][0])
     lowest = data.geom_xpos[gid, 2] - model.geom_size[gid, 0]
     qpos[2] = qpos[2] - lowest + ground_height

@@ -93,6 +93,16 @@ def _check_base_policy(base_policy: Any) -> Any:
     return base_policy
 
 
+def base_policy_spec(base_policy: Any) -> Any:
+    """How a base policy is recorded: ``None``, a name, a config mapping (copied), or
+    ``"object"`` for any other policy object."""
+    if base_policy is None or isinstance(base_policy, str):
+        return base_policy
+    if isinstance(base_policy, Mapping):
+        return dict(base_policy)
+    return "object"
+
+
 def _check_decimation(decimation: Any) -> int:
     if (
         isinstance(decimation, bool)
@@ -188,15 +198,8 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
         )
         gym.Wrapper.__init__(self, env)
         self.base_policy = _check_base_policy(base_policy)
-        #: The base as given (``"wbc"``, a config mapping, ``None``, or ``"object"``), for
-        #: an agent's sidecar.
-        self.base_policy_spec: Any = (
-            base_policy
-            if base_policy is None or isinstance(base_policy, str)
-            else dict(base_policy)
-            if isinstance(base_policy, Mapping)
-            else "object"
-        )
+        #: The base as given (see :func:`base_policy_spec`), for an agent's sidecar.
+        self.base_policy_spec: Any = base_policy_spec(base_policy)
         self.decimation = _check_decimation(decimation)
         if residual_scale is None:
             residual_scale = default_residual_scale(self.base_policy)
@@ -376,15 +379,8 @@ class ResidualPolicy:
             raise ValueError(f"agent: {type(agent).__name__} has no predict() method")
         self.agent = agent
         self.base_policy = _check_base_policy(base_policy)
-        #: The base as given (``"wbc"``, a config mapping, ``None``, or ``"object"``), for
-        #: an agent's sidecar.
-        self.base_policy_spec: Any = (
-            base_policy
-            if base_policy is None or isinstance(base_policy, str)
-            else dict(base_policy)
-            if isinstance(base_policy, Mapping)
-            else "object"
-        )
+        #: The base as given (see :func:`base_policy_spec`), for an agent's sidecar.
+        self.base_policy_spec: Any = base_policy_spec(base_policy)
         self.residual_scale = _check_scale(residual_scale)
         self.decimation = _check_decimation(decimation)
         self.include_base_action = bool(include_base_action) and self.base_policy is not None

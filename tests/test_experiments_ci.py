@@ -20,6 +20,7 @@ PASSING: tuple[str, ...] = (
     "friction sweep",
     "slope up",
     "slope down",
+    "rocking (Fig. 12)",
 )
 #: Failing today, with what the main job measured.
 FAILING: dict[str, str] = {

@@ -86,15 +86,15 @@ def test_gait_rules_from_the_command():
 
 
 def test_base_task_follows_the_commanded_speed():
-    """Optional stiff base task at slow gaits, Table 2's at fast ones, a linear blend between;
-    off by default (Table 2's everywhere)."""
+    """Stiff base task at slow gaits (default STIFF_SLOW_BASE), Table 2's at fast ones, a
+    linear blend between; ``slow_base_gains=None`` gives Table 2's everywhere."""
     from biped_gym.controllers.controller import STIFF_SLOW_BASE, ControllerConfig, WBCController
     from biped_gym.controllers.wbc import WbcGains
 
-    assert ControllerConfig().slow_base_gains is None
-    default = WBCController(ControllerConfig())
-    assert default._scheduled_gains(0.4) is default.cfg.gains
-    cfg = ControllerConfig(slow_base_gains=STIFF_SLOW_BASE)
+    assert ControllerConfig().slow_base_gains == STIFF_SLOW_BASE
+    table2 = WBCController(ControllerConfig(slow_base_gains=None))
+    assert table2._scheduled_gains(0.4) is table2.cfg.gains
+    cfg = ControllerConfig()
     c = WBCController(cfg)
     t2 = WbcGains()
     slow = c._scheduled_gains(0.4)  # the paper's 1.44 km/h
@@ -111,16 +111,63 @@ def test_base_task_follows_the_commanded_speed():
     # an episode at 1.44 km/h runs the QP with the slow gains (a JSON-style config works)
     env = gym.make("BipedWBC-v0", scenario="flat_walk")
     obs, _ = env.reset(seed=0)
-    pol = WBCPolicy({"slow_base_gains": [1.5, [10, 50, 50], [6.32, 14.14, 14.14]]})
+    pol = WBCPolicy({"slow_base_gains": [1.2, [10, 50, 50], [6.32, 14.14, 14.14]]})
     pol.predict(obs)
-    assert pol.controllers[0].qp.gains.w_base == 1.5
-    pol0 = WBCPolicy()
+    assert pol.controllers[0].qp.gains.w_base == 1.2
+    assert pol.controllers[0].qp.base_gains_view()[0] == 1.2
+    pol0 = WBCPolicy({"slow_base_gains": None})
     pol0.predict(obs)
     assert pol0.controllers[0].qp.gains.w_base == 0.6
     with pytest.raises(ValueError, match="slow_base_gains"):
         ControllerConfig(slow_base_gains=(1.0, (10.0, 50.0), (1.0, 1.0, 1.0)))
     with pytest.raises(ValueError, match="base_gain_schedule_mps"):
         ControllerConfig(base_gain_schedule_mps=(1.2, 0.6))
+
+
+def _walk_base_gains(scenario, ticks, config=None):
+    """Run WBCPolicy ``ticks`` ticks; the QP's packed base gains per tick and the policy."""
+    env = gym.make("BipedWBC-v0", scenario=scenario)
+    obs, _ = env.reset(seed=0)
+    pol = WBCPolicy(config)
+    out = np.zeros((ticks, 7))
+    for k in range(ticks):
+        act, _ = pol.predict(obs)
+        out[k] = pol.controllers[0].qp.base_gains_view()
+        obs, _, term, trunc, _ = env.step(act)
+        assert not (term or trunc), k
+    return out, pol
+
+
+def test_base_task_yields_to_a_push_and_stiffens_again():
+    """The stiff slow-gait base task stays on through an undisturbed walk; a push (sensed
+    by the IMU, not told) switches it to Table 2's within the attack time, and it returns
+    to the stiff one after the hold and return times."""
+    from biped_gym.controllers.controller import STIFF_SLOW_BASE
+    from biped_gym.controllers.wbc import WbcGains
+
+    w, kp, kd = STIFF_SLOW_BASE
+    stiff = np.r_[w, kp, kd]
+    g = WbcGains()
+    soft = np.r_[g.w_base, g.kp_base, g.kd_base]
+    calm, pol = _walk_base_gains("flat_walk", 3000)
+    np.testing.assert_array_equal(calm, np.tile(stiff, (3000, 1)))
+    assert pol.diagnostics()["n_base_relax"] == 0
+    push = {
+        "duration_s": 4.0,
+        "push": [{"t_s": 1.4, "duration_s": 0.1, "force_n": [150.0, 0.0, 0.0], "body": "waist"}],
+    }
+    gains, pol = _walk_base_gains(push, 3900)
+    np.testing.assert_array_equal(gains[:1400], np.tile(stiff, (1400, 1)))
+    relaxed = np.flatnonzero(np.all(gains == soft, axis=1))
+    assert len(relaxed) > 0 and relaxed[0] < 1400 + 60, relaxed[:3]  # within 60 ms
+    assert pol.diagnostics()["n_base_relax"] >= 1
+    np.testing.assert_allclose(gains[-1], stiff, rtol=0, atol=1e-12)  # stiff again at 3.9 s
+    with pytest.raises(ValueError, match="base_relax_tilt_deg"):
+        WBCPolicy({"base_relax_tilt_deg": -1.0})
+    with pytest.raises(ValueError, match="base_relax_hold_s"):
+        WBCPolicy({"base_relax_hold_s": 0.0})
+    with pytest.raises(ValueError, match="base_relax_keep_factor"):
+        WBCPolicy({"base_relax_keep_factor": 0.5})
 
 
 def test_ankle_torques_are_bounded_right_after_a_touch_down():

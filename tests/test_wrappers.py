@@ -205,6 +205,7 @@ def test_base_policy_from_a_config_mapping():
     zip_path = Path(__file__).resolve().parents[1] / "models" / "residual_ppo_push.zip"
     agent = make_policy(str(zip_path))
     assert agent.base_policy.config.touchdown_ankle_free_s == 0.0
+    assert agent.base_policy.config.slow_base_gains is None  # it predates the stiff base task
 
 
 @pytest.mark.parametrize(

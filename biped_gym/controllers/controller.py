@@ -177,28 +177,49 @@ class ControllerConfig:
     #: pulling the CoM back to the plan, so the free-LIPM prediction overshoots).
     step_adjust_gain: float = 0.5
     gains: WbcGains = field(default_factory=WbcGains)
-    #: Optional base-orientation task of slow gaits and stands: ``(weight, kp (roll, pitch,
-    #: yaw) [1/s^2], kd [1/s])``; ``gains`` keeps Table 2's base task for fast gaits. The
-    #: paper tunes its gains by speed ("at high speed ... the feedback gain is reduced to
-    #: improve the flexibility"); this schedule does it by the commanded speed (below).
-    #: ``None`` (default): Table 2's base task at every speed. :data:`STIFF_SLOW_BASE` is
-    #: the measured stiff setting: it meets the paper's rocking-ground claim but costs push
-    #: robustness (push_eval, seeds 0-49: 13 of 50 walked against 22 with Table 2's).
+    #: Base-orientation task of slow gaits and stands: ``(weight, kp (roll, pitch, yaw)
+    #: [1/s^2], kd [1/s])``; ``gains`` keeps Table 2's base task for fast gaits. The paper
+    #: tunes its gains by speed ("at high speed ... the feedback gain is reduced to improve
+    #: the flexibility"); this schedule does it by the commanded speed (below). ``None``:
+    #: Table 2's base task at every speed. Default :data:`STIFF_SLOW_BASE`, which yields to
+    #: disturbances (``base_relax_tilt_deg``).
     #: Measured: Table 2's base task leaves the body swinging +-0.6 deg in roll and
-    #: +-1.0 deg in pitch at every step of the flat walk (seed 0) and 1.37-1.87 / 1.44-1.60
-    #: deg on the rocking ground (seeds 0-9); weight 1.5, kp 10/50/50, damping ratio 1
-    #: gives 0.12/0.16 deg and 0.30-0.35 / 0.21-0.27 deg; the stairs walk 10 of seeds 0-29
-    #: with either. The same
-    #: stiff base task at 6 km/h lost the mu = 0.25 walk on 9 of 10 seeds (Table 2's: 0 of
-    #: 10); the stiff roll axis is what costs it (roll factor 0.4: 10 of 10, rocking roll
-    #: 0.96 deg).
+    #: +-1.0 deg in pitch at every step of the flat walk (seed 0) and 1.35-1.50 / 1.32-1.35
+    #: deg on the rocking ground (seeds 0-9), against the paper's < 0.5 deg; weight 1.5,
+    #: kp 10/50/50, damping ratio 1 gives 0.12/0.16 deg and 0.27-0.37 / 0.21-0.22 deg.
+    #: Without the relaxation it costs push robustness (push_eval, seeds 0-49: 13 of 50
+    #: walked against 22 with Table 2's). The same stiff base task at 6 km/h lost the
+    #: mu = 0.25 walk on 9 of 10 seeds (Table 2's: 0 of 10); the stiff roll axis is what
+    #: costs it (roll factor 0.4: 10 of 10, rocking roll 0.96 deg).
     slow_base_gains: tuple[float, tuple[float, float, float], tuple[float, float, float]] | None = (
-        None
+        STIFF_SLOW_BASE
     )
     #: Commanded speeds [m/s] between which the base task blends linearly from
     #: ``slow_base_gains`` (at and below the first) to ``gains`` (at and above the second).
     #: The paper's gaits: 1.44 km/h = 0.4 m/s (slow), 6 km/h = 1.67 m/s (fast).
     base_gain_schedule_mps: tuple[float, float] = (0.6, 1.2)
+    #: Yielding base task (not in the paper): while the IMU's body tilt exceeds
+    #: ``base_relax_tilt_deg`` [deg] or its roll/pitch rate exceeds ``base_relax_rate_dps``
+    #: [deg/s], and for ``base_relax_hold_s`` [s] after, the base task is ``gains``'s
+    #: (Table 2's) instead of ``slow_base_gains``; it blends over ``base_relax_attack_s``
+    #: and back over ``base_relax_return_s`` [s]. While relaxed or returning, only
+    #: ``base_relax_keep_factor`` times both thresholds extend the hold: Table 2's base
+    #: task itself swings the body up to 1.56 deg and 16.5 deg/s on the flat walk (2.35
+    #: deg on the slope up), and with the entry thresholds a 15 N*s push kept it relaxed
+    #: to the end of the walk. ``None``: never relaxes. A stiff trunk
+    #: holds the rocking ground's tilt but fights the hip motion that recovers from a push.
+    #: Measured with the stiff base (sensors "paper", after 1 s): flat walk tilt <= 0.34
+    #: deg, rate <= 2.5 deg/s; rocking ground <= 0.53 deg, <= 2.7 deg/s; after a
+    #: push_eval push 4-45 deg, 36-644 deg/s. push_eval walked, seeds 0-49: 19 of 50
+    #: (Table 2's base task: 20, stiff without relaxing: 13); held-out seeds 50-99: 16 and
+    #: 16 (the same seeds). Hold 2 s or 10 s, return 1 s, or thresholds 0.8 deg / 6 deg/s
+    #: gave the same 19 of seeds 0-49.
+    base_relax_tilt_deg: float | None = 1.0
+    base_relax_rate_dps: float = 8.0
+    base_relax_keep_factor: float = 3.0
+    base_relax_hold_s: float = 1.0
+    base_relax_attack_s: float = 0.01
+    base_relax_return_s: float = 0.5
     limits: WbcLimits = field(default_factory=WbcLimits)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
 
@@ -237,6 +258,27 @@ class ControllerConfig:
                     "slow_base_gains: expected None or (weight >= 0, three kp >= 0 [1/s^2], "
                     f"three kd >= 0 [1/s]), got {sb!r}"
                 )
+        tilt = self.base_relax_tilt_deg
+        if tilt is not None and not (isinstance(tilt, (int, float)) and 0.0 < tilt < 90.0):
+            raise ValueError(
+                f"base_relax_tilt_deg: expected None or an angle in (0, 90) [deg], got {tilt!r}"
+            )
+        if not (
+            isinstance(self.base_relax_keep_factor, (int, float))
+            and 1.0 <= self.base_relax_keep_factor < 1e6
+        ):
+            raise ValueError(
+                "base_relax_keep_factor: expected a number >= 1, "
+                f"got {self.base_relax_keep_factor!r}"
+            )
+        for name in ("base_relax_rate_dps", "base_relax_hold_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and v > 0.0 and not math.isnan(v)):
+                raise ValueError(f"{name}: expected a number > 0, got {v!r}")
+        for name in ("base_relax_attack_s", "base_relax_return_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"{name}: expected a finite number >= 0 [s], got {v!r}")
         band = self.slope_deadband_deg
         if band is not None:
             ok = len(band) == 2 and all(isinstance(x, (int, float)) for x in band)
@@ -293,6 +335,8 @@ class WBCController:
         self.n_qp_failures = 0
         self.n_mpc_failures = 0
         self.n_step_adjustments = 0
+        #: Times the base task yielded to a disturbance this episode (``base_relax_tilt_deg``).
+        self.n_base_relax = 0
         #: (t [s], step index, dx [m], dy [m]) of each footstep adjustment this episode.
         self.step_adjustments: list[tuple[float, int, float, float]] = []
         self._step_shift: dict[int, np.ndarray] = {}  # total shift of each moved step [m]
@@ -319,6 +363,21 @@ class WBCController:
         self._window = self._swing_window(speed, period, ds)
         self.qp.gains = self._scheduled_gains(speed)
         self.qp.refresh()
+        # Yielding base task: the packed base gains (w, kp[3], kd[3]) the QP reads, and the
+        # stiff and relaxed values they blend between.
+        self._base_view = self.qp.base_gains_view()
+        self._base_stiff = self._base_view.copy()
+        g = cfg.gains
+        self._base_delta = np.concatenate([[g.w_base], g.kp_base, g.kd_base]) - self._base_stiff
+        self._relax = cfg.base_relax_tilt_deg is not None and bool(np.any(self._base_delta))
+        f = cfg.base_relax_keep_factor
+        tilt0 = cfg.base_relax_tilt_deg or 0.0
+        self._relax_cos = (math.cos(math.radians(tilt0)), math.cos(math.radians(f * tilt0)))
+        rate0 = math.radians(cfg.base_relax_rate_dps)
+        self._relax_rate2 = (rate0 * rate0, (f * rate0) ** 2)
+        self._relax_s = 0.0
+        self._relax_until = -math.inf
+        self.n_base_relax = 0
         ground = est.sole_pos[:, 2].mean()
         com = self.dyn.com
         params = GaitParams(
@@ -441,6 +500,27 @@ class WBCController:
         self.n_step_adjustments += 1
         self.step_adjustments.append((t, step, float(delta[0]), float(delta[1])))
 
+    def _base_relax(self, t: float) -> None:
+        """Yielding base task: blend the QP's base gains toward ``gains``'s while the IMU
+        reads a tilt or roll/pitch rate over the thresholds (``base_relax_tilt_deg``)."""
+        cfg, est = self.cfg, self.est
+        s0 = s = self._relax_s
+        i = 1 if s0 > 0.0 else 0  # relaxed or returning: the keep thresholds
+        tilted = est.base_rot[2, 2] < self._relax_cos[i]
+        if tilted or est.v[3] * est.v[3] + est.v[4] * est.v[4] > self._relax_rate2[i]:
+            if t >= self._relax_until:
+                self.n_base_relax += 1
+            self._relax_until = t + cfg.base_relax_hold_s
+        if t < self._relax_until:
+            s = min(1.0, s + cfg.dt / max(cfg.base_relax_attack_s, cfg.dt))
+        else:
+            s = max(0.0, s - cfg.dt / max(cfg.base_relax_return_s, cfg.dt))
+        if s != s0:
+            self._relax_s = s
+            view = self._base_view
+            np.multiply(self._base_delta, s, out=view)
+            view += self._base_stiff
+
     def _ankle_settle(self, t: float) -> None:
         """Bound the ankle torques of a foot whose contact began less than
         ``touchdown_ankle_free_s`` ago (``WholeBodyQP.tau_lim``, in place)."""
@@ -554,6 +634,8 @@ class WBCController:
         st[1] = time.perf_counter()
         t = float(obs["clock"][0])
         k = plan.index(t)
+        if self._relax:
+            self._base_relax(t)
         if cfg.footstep_adjustment:
             self._adjust_footsteps(k, t)
             plan = self.plan

@@ -258,6 +258,12 @@ class WholeBodyQP:
         self._reg[NV:] = self.gains.reg_wrench
         self._build_constant_rows()
 
+    def base_gains_view(self) -> np.ndarray:
+        """Writable view (7,) of the base task's packed gains the compiled build reads:
+        weight, kp (roll, pitch, yaw) [1/s^2], kd [1/s]. Both builds read it; writing it
+        changes the base task from the next build on. Valid until :meth:`refresh`."""
+        return self._gains[7:14]
+
     def set_friction(self, mu: float) -> None:
         """Change the friction coefficient the constraints assume [-]."""
         if not (0.0 < mu <= 2.0):
@@ -307,8 +313,9 @@ class WholeBodyQP:
         A[r, :NV] = dyn.J_base_ang
         err = pin.log3(ref.base_rot @ dyn.base_rot.T)
         omega = dyn.J_base_ang @ v
-        b[r] = gn.kp_base * err - gn.kd_base * omega - dyn.dJv_base_ang
-        w[r] = gn.w_base * gn.w_base_axis
+        bg = self._gains[7:14]  # the packed base gains (see base_gains_view)
+        b[r] = bg[1:4] * err - bg[4:7] * omega - dyn.dJv_base_ang
+        w[r] = bg[0] * gn.w_base_axis
         # Swing-foot orientation (stance feet are held by the contact task).
         for i in range(2):
             r = slice(21 + 3 * i, 24 + 3 * i)

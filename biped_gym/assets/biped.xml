@@ -12,7 +12,8 @@
     body (waist+torso, one rigid link) 14.00
     arm   3.10 x 2 (one shoulder-pitch joint each)
     hip   2.05 x 2, thigh 3.15 x 2, shank 3.15 x 2, ankle 0.94 x 2, foot 0.90 x 2
-    sole plates: massless (they carry the F/T frame and the contact spheres)
+    sole plates: massless (they carry the F/T frame, the contact spheres and the
+    foot's collision box, so the F/T sensor measures every ground contact of a foot)
 
   Readings chosen where Table 1 is ambiguous (documented here on purpose):
   * "x 2" after the arm/leg entries means "one per side" (the masses only sum
@@ -47,9 +48,10 @@
   absorbing 400 N pushes: hip roll 150, hip pitch 200, knee 250,
   ankle pitch 150, ankle roll 80, shoulder 60.
 
-  Contact: only four spheres (r = 5 mm) at the sole corners may touch
-  the ground (condim 3); every other robot geom can touch the ground (used to
-  detect falls) but never the robot itself. Robot geoms have friction 0.1 so
+  Contact: four spheres (r = 5 mm) at the sole corners touch flat ground
+  (condim 3); the foot's box, 5 mm above the spheres' bottoms, touches only edges
+  (a stair riser under the sole) and tilted ground; every other robot geom can touch
+  the ground (used to detect falls) but never the robot itself. Robot geoms have friction 0.1 so
   the ground's friction (MuJoCo takes the element-wise max) sets mu.
 
   Sensors: IMU in the torso (framequat, gyro, accelerometer), a 6-axis
@@ -106,8 +108,8 @@
               <body name="r_foot" pos="0 0 -0.05">
                 <joint name="r_ankle_roll" axis="1 0 0" range="-0.6 0.6"/>
                 <inertial pos="0.0155 0 -0.035" mass="0.90" diaginertia="0.0008 0.002 0.002"/>
-                <geom name="r_foot_geom" type="box" size="0.1345 0.05 0.02" pos="0.0155 0 -0.036" density="0"/>
                 <body name="r_sole" pos="0 0 -0.061">
+                  <geom name="r_foot_geom" type="box" size="0.1345 0.05 0.02" pos="0.0155 0 0.025" density="0"/>
                   <site name="r_ft" pos="0 0 0" size="0.01"/>
                   <geom name="r_toe_out" class="foot_contact" pos="0.15 -0.05 0.005"/>
                   <geom name="r_toe_in" class="foot_contact" pos="0.15 0.05 0.005"/>
@@ -140,8 +142,8 @@
               <body name="l_foot" pos="0 0 -0.05">
                 <joint name="l_ankle_roll" axis="1 0 0" range="-0.6 0.6"/>
                 <inertial pos="0.0155 0 -0.035" mass="0.90" diaginertia="0.0008 0.002 0.002"/>
-                <geom name="l_foot_geom" type="box" size="0.1345 0.05 0.02" pos="0.0155 0 -0.036" density="0"/>
                 <body name="l_sole" pos="0 0 -0.061">
+                  <geom name="l_foot_geom" type="box" size="0.1345 0.05 0.02" pos="0.0155 0 0.025" density="0"/>
                   <site name="l_ft" pos="0 0 0" size="0.01"/>
                   <geom name="l_toe_out" class="foot_contact" pos="0.15 0.05 0.005"/>
                   <geom name="l_toe_in" class="foot_contact" pos="0.15 -0.05 0.005"/>

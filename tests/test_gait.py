@@ -312,32 +312,33 @@ def test_swing_zmp_correction_moves_the_com_not_the_reference(paper_plan: WalkPl
         dataclasses.replace(PAPER, swing_zmp_mass_kg=-1.0)
 
 
-@pytest.mark.parametrize("apex", [0.35, 0.65, 0.8])
-def test_swing_height_profile_with_a_late_or_early_apex(apex: float) -> None:
-    """Apex h at s = apex; zero height, velocity and acceleration at lift-off and
-    touch-down; velocity and acceleration continuous (finite differences agree)."""
+@pytest.mark.parametrize("window", [(0.35, 0.35), (0.65, 0.65), (0.3, 0.65), (0.1, 0.9)])
+def test_swing_height_profile_with_a_held_apex(window: tuple[float, float]) -> None:
+    """Rise over [0, a], apex h held over [a, b], descent over [b, 1]: zero height,
+    velocity and acceleration at lift-off and touch-down; velocity and acceleration
+    continuous (finite differences agree)."""
     h = 0.07
+    a, b = window
     s = np.linspace(0.0, 1.0, 20001)
-    z, dz, ddz = swing_height_profile(s, h, apex)
+    z, dz, ddz = swing_height_profile(s, h, window)
     assert z.max() == pytest.approx(h, abs=1e-12)
-    assert s[np.argmax(z)] == pytest.approx(apex, abs=1e-4)
+    np.testing.assert_allclose(z[(s >= a) & (s <= b)], h, rtol=0, atol=1e-12)
+    assert np.all(z <= h) and np.all(z[(s < a - 0.01) | (s > b + 0.01)] < h)
     for arr in (z, dz, ddz):
         assert abs(arr[0]) < 1e-12 and abs(arr[-1]) < 1e-9
     ds = s[1] - s[0]
     np.testing.assert_allclose(np.gradient(z, ds)[1:-1], dz[1:-1], atol=1e-5)
-    # the jerk jumps at the apex (the two segments differ in length): a central difference
-    # there is off by up to the largest jerk 60 h / d^3 times ds
-    d_min = min(apex, 1.0 - apex)
+    # the jerk jumps where the segments meet: a central difference there is off by up to
+    # the largest jerk 60 h / d^3 times ds
+    d_min = min(a, 1.0 - b)
     np.testing.assert_allclose(
         np.gradient(dz, ds)[2:-2], ddz[2:-2], atol=2.0 * 60.0 * h / d_min**3 * ds
     )
-    # the apex 0.5 is the symmetric sixth-order profile, bit for bit
-    _, _, _, z6, dz6, ddz6 = swing_profile(s, h)
-    z5, dz5, ddz5 = swing_height_profile(s, h, 0.5)
-    np.testing.assert_array_equal(z5, z6)
-    # a later apex keeps the foot higher late in the swing
-    if apex > 0.5:
+    # None is the symmetric sixth-order profile, bit for bit
+    _, _, _, z6, _, _ = swing_profile(s, h)
+    np.testing.assert_array_equal(swing_height_profile(s, h, None)[0], z6)
+    if b > 0.5:  # a late descent keeps the foot higher late in the swing
         assert np.all(z[s >= 0.7] >= z6[s >= 0.7] - 1e-12)
-    with pytest.raises(ValueError, match="swing_apex_s"):
+    with pytest.raises(ValueError, match="swing_height_window"):
         GaitParams(speed_mps=0.4, step_period_s=0.5, double_support_ratio=0.05, n_steps=4,
-                   swing_apex_s=0.9)  # fmt: skip
+                   swing_height_window=(0.6, 0.5))  # fmt: skip

@@ -65,8 +65,10 @@ class ControllerConfig:
     sensor_lag_s: float = 0.05  #: F/T lag assumed by the MPC [s] (paper: 50 ms)
     preview_time_s: float = 1.6  #: preview window [s] (N_L = 1600 at 1 ms, see preview.py)
     swing_height_m: float = 0.07  #: swing apex [m] (clears unknown 4 cm stairs)
-    #: Normalised swing time of the apex (``GaitParams.swing_apex_s``; 0.5: symmetric).
-    swing_apex_s: float = 0.5
+    #: Swing height profile (``GaitParams.swing_height_window``): ``None``, the symmetric
+    #: sixth-order profile; ``(a, b)``: rise over [0, a], apex held over [a, b], descent
+    #: over [b, 1] of the swing time.
+    swing_height_window: tuple[float, float] | None = None
     #: The walk's CoM height is the initial one minus this [m]; the CoM lowers to it with a
     #: smooth (quintic) profile during the initial stand. A lower CoM keeps the trailing
     #: knee off its straight-leg limit at lift-off on long steps.
@@ -389,7 +391,9 @@ class WBCController:
             n_steps=int(round(n_steps)) if speed > 0 else 0,
             step_width_m=cfg.step_width_m,
             swing_height_m=cfg.swing_height_m,
-            swing_apex_s=cfg.swing_apex_s,
+            swing_height_window=(
+                None if cfg.swing_height_window is None else tuple(cfg.swing_height_window)
+            ),
             swing_xy_window=self._window,
             ramp_steps=int(ramp),
             zmp_sweep_m=self._zmp_sweep(speed * period, float(com[2] - ground)),

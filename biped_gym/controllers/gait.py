@@ -112,11 +112,10 @@ class GaitParams:
         step_width_m: Lateral distance between the foot centres [m], in (0, 1].
         swing_height_m: Swing-foot apex height above the take-off level [m],
             in [0, 0.5] (0.07 clears the unknown 4 cm stairs).
-        swing_apex_s: Normalised swing time of the apex, in [0.3, 0.8]. 0.5: the
-            symmetric sixth-order height profile of :func:`swing_profile`; otherwise
-            two quintic (minimum-jerk) segments, rising to the apex and descending from
-            it, each with zero velocity and acceleration at its ends (see
-            :func:`swing_height_profile`).
+        swing_height_window: ``None``: the symmetric sixth-order height profile of
+            :func:`swing_profile` (apex at mid-swing); ``(a, b)``, 0.1 <= a <= b <= 0.9:
+            the foot rises over [0, a], holds its apex over [a, b] and descends over
+            [b, 1] of the normalised swing time (:func:`swing_height_profile`).
         initial_stand_s: Stand before the first lift-off [s], > 0; the ZMP moves
             onto the first support foot during it.
         final_stand_s: Stand after the last step lands [s], >= 0 (padding).
@@ -156,7 +155,7 @@ class GaitParams:
     n_steps: int
     step_width_m: float = 0.16
     swing_height_m: float = 0.07
-    swing_apex_s: float = 0.5
+    swing_height_window: tuple[float, float] | None = None
     initial_stand_s: float = 0.4
     final_stand_s: float = 1.0
     first_swing: str = "right"
@@ -204,10 +203,16 @@ class GaitParams:
             _finite("swing_height_m") and 0.0 <= self.swing_height_m <= 0.5,
             "[0, 0.5] m",
         )
+        hw = self.swing_height_window
         _check(
-            "swing_apex_s",
-            _finite("swing_apex_s") and 0.3 <= self.swing_apex_s <= 0.8,
-            "[0.3, 0.8]",
+            "swing_height_window",
+            hw is None
+            or (
+                len(hw) == 2
+                and all(isinstance(x, (int, float)) and math.isfinite(x) for x in hw)
+                and 0.1 <= hw[0] <= hw[1] <= 0.9
+            ),
+            "None or (a, b) with 0.1 <= a <= b <= 0.9",
         )
         _check(
             "initial_stand_s",
@@ -319,38 +324,41 @@ def swing_profile(
 
 
 def swing_height_profile(
-    s: np.ndarray, height_m: float, apex_s: float = 0.5
+    s: np.ndarray, height_m: float, window: tuple[float, float] | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Swing-foot height in normalised time with its apex at ``apex_s``.
+    """Swing-foot height in normalised time.
 
-    ``apex_s == 0.5``: :math:`z(s) = 64 h s^3 (1 - s)^3` (as :func:`swing_profile`).
-    Otherwise a quintic rise :math:`h\\,\\sigma(s / s_a)` and a quintic descent
-    :math:`h\\,(1 - \\sigma((s - s_a) / (1 - s_a)))` with :math:`\\sigma` the
-    minimum-jerk blend: zero velocity and acceleration at lift-off, apex and touch-down.
-    A later apex keeps the foot high while it still moves forward, so that it meets an
-    unknown step-up nearer its foothold.
+    ``window is None``: :math:`z(s) = 64 h s^3 (1 - s)^3` (as :func:`swing_profile`, apex
+    at 1/2). ``window = (a, b)``: a quintic (minimum-jerk) rise to h over [0, a], the apex
+    height h held over [a, b] and a quintic descent over [b, 1]; zero velocity and
+    acceleration at lift-off, at a, at b and at touch-down. A quick rise and a late descent
+    keep the foot high while it moves forward, so that it neither catches an unknown edge
+    at lift-off nor stubs an unknown riser before its foothold.
 
     Args:
         s: Normalised swing time, clipped to [0, 1].
         height_m: Apex height h [m].
-        apex_s: Normalised time of the apex, in (0, 1).
+        window: ``(a, b)`` with 0 < a <= b < 1, or ``None``.
 
     Returns:
         ``(z, dz/ds, d2z/ds2)`` [m].
     """
-    if apex_s == 0.5:
+    if window is None:
         _, _, _, z, dz, ddz = swing_profile(s, height_m)
         return z, dz, ddz
+    a, b = float(window[0]), float(window[1])
     s = np.clip(s, 0.0, 1.0)
-    up = s < apex_s
-    d = np.where(up, apex_s, 1.0 - apex_s)
-    u = np.where(up, s / apex_s, (s - apex_s) / (1.0 - apex_s))
+    up, down = s < a, s > b
+    d = np.where(up, a, np.where(down, 1.0 - b, 1.0))
+    u = np.where(up, s / a, np.where(down, (s - b) / (1.0 - b), 0.0))
     sig = 10 * u**3 - 15 * u**4 + 6 * u**5
     dsig = (30 * u**2 - 60 * u**3 + 30 * u**4) / d
     ddsig = (60 * u - 180 * u**2 + 120 * u**3) / d**2
-    sgn = np.where(up, 1.0, -1.0)
-    z = height_m * np.where(up, sig, 1.0 - sig)
-    return z, sgn * height_m * dsig, sgn * height_m * ddsig
+    h = height_m
+    z = np.where(up, h * sig, np.where(down, h * (1.0 - sig), h))
+    dz = np.where(up, h * dsig, np.where(down, -h * dsig, 0.0))
+    ddz = np.where(up, h * ddsig, np.where(down, -h * ddsig, 0.0))
+    return z, dz, ddz
 
 
 def contact_forces_eq5(
@@ -645,7 +653,7 @@ def plan_walk(
         sn = (idx - i_a) * dt / ts
         sw_swing_s = sn[:-1]
         swing_s[i_a:i_l] = sw_swing_s
-        z, dz, ddz = swing_height_profile(sn, params.swing_height_m, params.swing_apex_s)
+        z, dz, ddz = swing_height_profile(sn, params.swing_height_m, params.swing_height_window)
         # Horizontal motion inside [a, b] of the swing: the foot leaves the ground
         # before it moves forward and stops moving before it lands (no scuffing).
         a_xy, b_xy = params.swing_xy_window

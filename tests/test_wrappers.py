@@ -264,20 +264,23 @@ def test_same_seed_same_trajectory_and_policy_reproduces_wrapper():
     """WBC base: same seed + actions -> same trajectory; ResidualPolicy on the bare env
     (agent every `decimation` ticks, action held) reproduces the wrapper exactly."""
     agent = LinearAgent(68)
-    finals = []
+    finals, ticks = [], []
     for _ in range(2):
         env = ResidualWBC(make_env(WALK), decimation=10, residual_scale=0.3)
         obs, _ = env.reset(seed=3)
         traj = [obs]
-        done = False
+        done, n_ticks = False, 0
         while not done:
             act, _ = agent.predict(obs[None])
             obs, _, term, trunc, info = env.step(act[0])
             traj.append(obs)
+            n_ticks += info["n_ticks"]
             done = term or trunc
         finals.append(np.array(traj))
+        ticks.append(n_ticks)
         env.close()
     np.testing.assert_array_equal(finals[0], finals[1])
+    assert ticks[0] == ticks[1] > 200
     assert np.all(np.isfinite(finals[0]))
     pol = ResidualPolicy(
         agent, base_policy=WBCPolicy(), residual_scale=0.3, decimation=10, include_base_action=True
@@ -293,7 +296,7 @@ def test_same_seed_same_trajectory_and_policy_reproduces_wrapper():
         n += 1
         done = term or trunc
     bare.close()
-    assert n == 250
+    assert n == ticks[0]  # the same episode, to the tick (it may end in a fall: 235 of 250)
     np.testing.assert_allclose(obs, finals[0][-1][:56], rtol=0, atol=1e-12)
 
 

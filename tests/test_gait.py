@@ -342,3 +342,9 @@ def test_swing_height_profile_with_a_held_apex(window: tuple[float, float]) -> N
     with pytest.raises(ValueError, match="swing_height_window"):
         GaitParams(speed_mps=0.4, step_period_s=0.5, double_support_ratio=0.05, n_steps=4,
                    swing_height_window=(0.6, 0.5))  # fmt: skip
+    from biped_gym.controllers.controller import ControllerConfig
+
+    with pytest.raises(ValueError, match="swing_height_window"):
+        ControllerConfig(swing_height_window=(0.05, 0.5))
+    with pytest.raises(ValueError, match="swing_height_window"):
+        ControllerConfig(swing_height_window="late")  # type: ignore[arg-type]

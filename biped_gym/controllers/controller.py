@@ -217,7 +217,7 @@ class ControllerConfig:
     #: push_eval push 4-45 deg, 36-644 deg/s. push_eval walked, seeds 0-49: 19 of 50
     #: (Table 2's base task: 20, stiff without relaxing: 13); held-out seeds 50-99: 16 and
     #: 16 (the same seeds). Hold 2 s or 10 s, return 1 s, or thresholds 0.8 deg / 6 deg/s
-    #: gave the same 19 of seeds 0-49.
+    #: gave the same 19 of seeds 0-49 (measured with keep factor 1).
     base_relax_tilt_deg: float | None = 1.0
     base_relax_rate_dps: float = 8.0
     base_relax_keep_factor: float = 3.0
@@ -261,6 +261,17 @@ class ControllerConfig:
                 raise ValueError(
                     "slow_base_gains: expected None or (weight >= 0, three kp >= 0 [1/s^2], "
                     f"three kd >= 0 [1/s]), got {sb!r}"
+                )
+        hw = self.swing_height_window
+        if hw is not None:
+            try:
+                a, b = (float(x) for x in hw)
+            except (TypeError, ValueError):
+                a, b = math.nan, math.nan
+            if not (0.1 <= a <= b <= 0.9):
+                raise ValueError(
+                    "swing_height_window: expected None or (a, b) with 0.1 <= a <= b <= 0.9, "
+                    f"got {hw!r}"
                 )
         tilt = self.base_relax_tilt_deg
         if tilt is not None and not (isinstance(tilt, (int, float)) and 0.0 < tilt < 90.0):

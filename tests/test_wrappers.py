@@ -191,21 +191,26 @@ def test_pure_rl_mode():
 
 def test_base_policy_from_a_config_mapping():
     """A mapping is a WBCPolicy configuration: how a saved agent pins the base it was
-    trained on (the shipped residual agent predates the touch-down ankle settle)."""
+    trained on; the shipped residual agent records the default base ("wbc")."""
     env = ResidualWBC(make_env(SHORT), base_policy={"touchdown_ankle_free_s": 0.0})
     assert isinstance(env.base_policy, WBCPolicy)
     assert env.base_policy.config.touchdown_ankle_free_s == 0.0
     assert env.base_policy_spec == {"touchdown_ankle_free_s": 0.0}
     assert ResidualWBC(make_env(SHORT)).base_policy_spec == "wbc"
     env.close()
+    import json
     from pathlib import Path
 
+    from biped_gym.controllers.controller import ControllerConfig
     from biped_gym.evaluate import make_policy
 
-    zip_path = Path(__file__).resolve().parents[1] / "models" / "residual_ppo_push.zip"
-    agent = make_policy(str(zip_path))
-    assert agent.base_policy.config.touchdown_ankle_free_s == 0.0
-    assert agent.base_policy.config.slow_base_gains is None  # it predates the stiff base task
+    models = Path(__file__).resolve().parents[1] / "models"
+    meta = json.loads((models / "residual_ppo_push.residual.json").read_text())
+    assert meta["base_policy"] == "wbc"
+    agent = make_policy(str(models / "residual_ppo_push.zip"))
+    cfg, default = agent.base_policy.config, ControllerConfig()
+    for name in ("touchdown_ankle_free_s", "slow_base_gains", "base_relax_tilt_deg", "mu"):
+        assert getattr(cfg, name) == getattr(default, name), name
 
 
 @pytest.mark.parametrize(

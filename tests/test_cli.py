@@ -192,3 +192,23 @@ def test_train_saves_zip(tmp_path):
     assert (tmp_path / "agent.residual.json").is_file()
     rows = evaluate(str(out), str(scen))
     assert rows[0]["n_steps"] > 0
+
+
+def test_stairs_layouts_script_moves_the_stairs(capsys):
+    """scripts/stairs_layouts.py: a bad policy config is refused before any episode runs;
+    seed 1 walks the experiment's layout (it fails on seeds 3, 4, 5, 8 of 0-9) and falls
+    with the stairs 0.25 m further on (0 of 10 there)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "stairs_layouts.py"
+    spec = importlib.util.spec_from_file_location("stairs_layouts", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    with pytest.raises(ValueError, match="unknown WBCPolicy config keys"):
+        mod.main(["--policy", '{"bad_key": 1}'])
+    # seed 1 of the experiment's layout walks; 0.25 m further on, it falls
+    assert mod._run((mod.yaml.safe_load(mod.STAIRS.read_text()), "wbc", 1)) is True
+    moved = mod.yaml.safe_load(mod.STAIRS.read_text())
+    moved["terrain"]["start_x_m"] = 0.72
+    assert mod._run((moved, "wbc", 1)) is False

@@ -49,8 +49,8 @@
   ankle pitch 150, ankle roll 80, shoulder 60.
 
   Contact: four spheres (r = 5 mm) at the sole corners touch flat ground
-  (condim 3); the foot's box, 5 mm above the spheres' bottoms, touches only edges
-  (a stair riser under the sole) and tilted ground; every other robot geom can touch
+  (condim 3); the foot's box, 5 mm above the spheres' bottoms, touches edges under
+  the sole (a stair riser) and hard tilted landings; every other robot geom can touch
   the ground (used to detect falls) but never the robot itself. Robot geoms have friction 0.1 so
   the ground's friction (MuJoCo takes the element-wise max) sets mu.
 

@@ -14,24 +14,29 @@ from __future__ import annotations
 
 import argparse
 import copy
-import multiprocessing as mp
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from biped_gym import evaluate
-from biped_gym.evaluate import make_policy
-from biped_gym.push_map import episode_success
+from biped_gym.evaluate import episode_success, evaluate, make_policy
+from biped_gym.experiments import run_jobs
 
 STAIRS = Path(__file__).resolve().parents[1] / "configs" / "scenarios" / "stairs.yaml"
 OFFSETS_M = (0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35)
 
 
-def _run(job: tuple[dict[str, Any], str, int]) -> bool:
-    scenario, policy, seed = job
-    rows = evaluate(make_policy(policy), scenario, episodes=1, seed=seed)
-    return bool(episode_success(rows[0]))
+def layout(offset_m: float) -> dict[str, Any]:
+    """The `stairs` scenario with its stairs moved by ``offset_m`` [m] along x."""
+    sc = copy.deepcopy(yaml.safe_load(STAIRS.read_text()))
+    sc["terrain"]["start_x_m"] = round(float(sc["terrain"]["start_x_m"]) + offset_m, 4)
+    sc["name"] = f"stairs{offset_m:+.3f}"
+    return sc
+
+
+def walks(scenario: dict[str, Any], seed: int, policy: str = "wbc") -> bool:
+    """One episode: no fall and >= 90 % of the planned distance."""
+    return bool(episode_success(evaluate(make_policy(policy), scenario, seed=seed)[0]))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -44,24 +49,17 @@ def main(argv: list[str] | None = None) -> int:
     if args.seeds < 1 or args.workers < 1:
         ap.error("--seeds and --workers must be >= 1")
     make_policy(args.policy)  # a clear error for bad JSON or unknown keys, before the pool
-    base = yaml.safe_load(STAIRS.read_text())
-    start = float(base["terrain"]["start_x_m"])
-    jobs, keys = [], []
-    for off in args.offsets:
-        sc = copy.deepcopy(base)
-        sc["terrain"]["start_x_m"] = round(start + off, 4)
-        for s in range(args.seeds):
-            jobs.append((sc, args.policy, s))
-            keys.append(off)
-    with mp.get_context("spawn").Pool(args.workers) as pool:
-        ok = pool.map(_run, jobs, chunksize=1)
-    total = 0
+    scenarios = [layout(off) for off in args.offsets]
+    jobs = [(sc, s) for sc in scenarios for s in range(args.seeds)]
+    rows = run_jobs(jobs, args.policy, workers=args.workers, progress=False)
     print(f"policy {args.policy}; seeds 0-{args.seeds - 1}")
-    for off in args.offsets:
-        n = sum(o for o, k in zip(ok, keys, strict=True) if k == off)
+    total = 0
+    for off, sc in zip(args.offsets, scenarios, strict=True):
+        n = sum(episode_success(r) for r in rows[sc["name"]])
         total += n
-        print(f"offset {off:+.3f} m (stairs start at x = {start + off:.3f} m): {n}/{args.seeds}")
-    print(f"all: {total}/{len(ok)}")
+        x = sc["terrain"]["start_x_m"]
+        print(f"offset {off:+.3f} m (stairs start at x = {x:.3f} m): {n}/{args.seeds}")
+    print(f"all: {total}/{len(jobs)}")
     return 0
 
 

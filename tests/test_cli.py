@@ -208,7 +208,7 @@ def test_stairs_layouts_script_moves_the_stairs(capsys):
     with pytest.raises(ValueError, match="unknown WBCPolicy config keys"):
         mod.main(["--policy", '{"bad_key": 1}'])
     # seed 1 of the experiment's layout walks; 0.25 m further on, it falls
-    assert mod._run((mod.yaml.safe_load(mod.STAIRS.read_text()), "wbc", 1)) is True
-    moved = mod.yaml.safe_load(mod.STAIRS.read_text())
-    moved["terrain"]["start_x_m"] = 0.72
-    assert mod._run((moved, "wbc", 1)) is False
+    assert mod.layout(0.0)["terrain"]["start_x_m"] == 0.47
+    assert mod.walks(mod.layout(0.0), 1) is True
+    assert mod.layout(0.25)["terrain"]["start_x_m"] == 0.72
+    assert mod.walks(mod.layout(0.25), 1) is False

@@ -32,7 +32,12 @@ from biped_gym.controllers._kernels import (
 from biped_gym.controllers.dynamics import RobotDynamics
 from biped_gym.controllers.estimator import EstimatorConfig, StateEstimator
 from biped_gym.controllers.footstep import adjust_plan, clamp_shift, next_step
-from biped_gym.controllers.gait import GaitParams, WalkPlan, plan_walk
+from biped_gym.controllers.gait import (
+    GaitParams,
+    WalkPlan,
+    plan_walk,
+    valid_swing_height_window,
+)
 from biped_gym.controllers.wbc import WbcGains, WbcLimits, WbcReference, WholeBodyQP
 from biped_gym.controllers.zmp_mpc import ZmpMpc
 
@@ -262,17 +267,11 @@ class ControllerConfig:
                     "slow_base_gains: expected None or (weight >= 0, three kp >= 0 [1/s^2], "
                     f"three kd >= 0 [1/s]), got {sb!r}"
                 )
-        hw = self.swing_height_window
-        if hw is not None:
-            try:
-                a, b = (float(x) for x in hw)
-            except (TypeError, ValueError):
-                a, b = math.nan, math.nan
-            if not (0.1 <= a <= b <= 0.9):
-                raise ValueError(
-                    "swing_height_window: expected None or (a, b) with 0.1 <= a <= b <= 0.9, "
-                    f"got {hw!r}"
-                )
+        if not valid_swing_height_window(self.swing_height_window):
+            raise ValueError(
+                "swing_height_window: expected None or (a, b) with 0.1 <= a <= b <= 0.9, "
+                f"got {self.swing_height_window!r}"
+            )
         tilt = self.base_relax_tilt_deg
         if tilt is not None and not (isinstance(tilt, (int, float)) and 0.0 < tilt < 90.0):
             raise ValueError(

@@ -76,6 +76,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -87,6 +88,8 @@ __all__ = [
     "WalkPlan",
     "plan_walk",
     "swing_profile",
+    "swing_height_profile",
+    "valid_swing_height_window",
     "cubic_blend",
     "contact_forces_eq5",
     "RIGHT",
@@ -203,15 +206,9 @@ class GaitParams:
             _finite("swing_height_m") and 0.0 <= self.swing_height_m <= 0.5,
             "[0, 0.5] m",
         )
-        hw = self.swing_height_window
         _check(
             "swing_height_window",
-            hw is None
-            or (
-                len(hw) == 2
-                and all(isinstance(x, (int, float)) and math.isfinite(x) for x in hw)
-                and 0.1 <= hw[0] <= hw[1] <= 0.9
-            ),
+            valid_swing_height_window(self.swing_height_window),
             "None or (a, b) with 0.1 <= a <= b <= 0.9",
         )
         _check(
@@ -321,6 +318,17 @@ def swing_profile(
     dz = c * (3 * s**2 - 12 * s**3 + 15 * s**4 - 6 * s**5)
     ddz = c * (6 * s - 36 * s**2 + 60 * s**3 - 30 * s**4)
     return sig, dsig, ddsig, z, dz, ddz
+
+
+def valid_swing_height_window(window: Any) -> bool:
+    """``None``, or ``(a, b)`` with 0.1 <= a <= b <= 0.9 (see :func:`swing_height_profile`)."""
+    if window is None:
+        return True
+    try:
+        a, b = (float(x) for x in window)
+    except (TypeError, ValueError):
+        return False
+    return 0.1 <= a <= b <= 0.9
 
 
 def swing_height_profile(

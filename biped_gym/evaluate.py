@@ -414,7 +414,13 @@ def run_episode(
         row["planned_distance_m"] = float(cmd.n_steps * cmd.step_length_m)
     diag = _copy_diagnostics(policy)
     if diag is not None:
-        counters = ("n_qp_failures", "n_mpc_failures", "n_step_adjustments", "n_base_relax")
+        counters = (
+            "n_qp_failures",
+            "n_mpc_failures",
+            "n_step_adjustments",
+            "n_base_relax",
+            "n_uneven",
+        )
         for k in (*counters, "n_ticks"):
             if k in diag:
                 row[k] = int(diag[k])

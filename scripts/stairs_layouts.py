@@ -41,18 +41,20 @@ def walks(scenario: dict[str, Any], seed: int, policy: str = "wbc") -> bool:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 per offset")
+    ap.add_argument("--seeds", type=int, default=10, help="number of seeds per offset")
+    ap.add_argument("--first-seed", type=int, default=0, help="first seed")
     ap.add_argument("--offsets", type=float, nargs="+", default=list(OFFSETS_M), help="[m]")
     ap.add_argument("--policy", default="wbc", help="'wbc' or a JSON WBCPolicy config")
     ap.add_argument("--workers", type=int, default=2, help="worker processes")
     args = ap.parse_args(argv)
-    if args.seeds < 1 or args.workers < 1:
-        ap.error("--seeds and --workers must be >= 1")
+    if args.seeds < 1 or args.workers < 1 or args.first_seed < 0:
+        ap.error("--seeds and --workers must be >= 1, --first-seed >= 0")
     make_policy(args.policy)  # a clear error for bad JSON or unknown keys, before the pool
     scenarios = [layout(off) for off in args.offsets]
-    jobs = [(sc, s) for sc in scenarios for s in range(args.seeds)]
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    jobs = [(sc, s) for sc in scenarios for s in seeds]
     rows = run_jobs(jobs, args.policy, workers=args.workers, progress=False)
-    print(f"policy {args.policy}; seeds 0-{args.seeds - 1}")
+    print(f"policy {args.policy}; seeds {seeds[0]}-{seeds[-1]}")
     total = 0
     for off, sc in zip(args.offsets, scenarios, strict=True):
         n = sum(episode_success(r) for r in rows[sc["name"]])

@@ -848,6 +848,27 @@ def sole_kinematics(
 
 
 @njit(cache=True, nogil=True)
+def soles_disagree(
+    wrench: np.ndarray,  # (2, 6) measured sole wrenches
+    sole_pos: np.ndarray,  # (2, 3) estimated sole positions [m]
+    sole_rot: np.ndarray,  # (2, 3, 3) estimated sole orientations
+    f_min: float,  # both normal forces above this [N]
+    cos_tilt: float,  # cosine of the largest relative tilt of the two soles
+    dz_max: float,  # largest height difference of the two soles [m]
+) -> bool:
+    """Whether two loaded soles stand on different ground: both F/T normal forces exceed
+    ``f_min`` and the soles are tilted against each other by more than ``acos(cos_tilt)``
+    or stand more than ``dz_max`` apart in height."""
+    if wrench[0, 2] <= f_min or wrench[1, 2] <= f_min:
+        return False
+    tr = 0.0  # trace(R0^T R1) = 1 + 2 cos(relative angle)
+    for a in range(3):
+        for b in range(3):
+            tr += sole_rot[0, a, b] * sole_rot[1, a, b]
+    return 0.5 * (tr - 1.0) < cos_tilt or abs(sole_pos[0, 2] - sole_pos[1, 2]) > dz_max
+
+
+@njit(cache=True, nogil=True)
 def ground_follow(
     planned: np.ndarray,  # (2,) bool: feet in planned contact at this sample
     wrench: np.ndarray,  # (2, 6) measured sole wrenches

@@ -26,6 +26,7 @@ from biped_gym.controllers._kernels import (
     ground_follow,
     plan_reference,
     slope_follow,
+    soles_disagree,
     touchdown_logic,
     zmp_error,
 )
@@ -229,6 +230,31 @@ class ControllerConfig:
     base_relax_hold_s: float = 1.0
     base_relax_attack_s: float = 0.01
     base_relax_return_s: float = 0.5
+    #: Forward CoP bound of the QP in the sole frame [m] (``WbcLimits.cop_x_max``);
+    #: ``None``: the toe edge less ``limits.cop_margin``.
+    cop_x_max: float | None = None
+    #: Backward CoP bound of the QP in the sole frame [m] (``WbcLimits.cop_x_min``).
+    cop_x_min: float | None = None
+    #: Uneven-ground CoP range (not in the paper): while both soles carry more than
+    #: ``touchdown_force_n`` and are tilted more than ``uneven_tilt_deg`` [deg] against
+    #: each other or stand more than ``uneven_step_m`` [m] apart in height, and for
+    #: ``uneven_hold_s`` [s] after, the QP's CoP x range in each sole frame is
+    #: ``uneven_cop_x_m`` [m] (blending over ``uneven_blend_s`` [s]); ``None``: off. Slow
+    #: gaits only: it blends out between the two speeds of ``base_gain_schedule_mps``.
+    #: Counted in ``diagnostics()["n_uneven"]``.
+    #:
+    #: Why: a blind foothold on stairs leaves part of the sole unsupported (a foot
+    #: straddling an edge rests on its heel and the edge; one on a tread may overhang it),
+    #: and a CoP commanded there tips the foot about the edge. Kept within 5 cm of the
+    #: ankle, the stairs walk 10/10 seeds (6/10 with the whole sole) and 74/80 over eight
+    #: placements of the stairs (19/80); held out, eight other placements and seeds 10-19:
+    #: 58/80 (25/80). The whole-sole range is what a push needs: the same +-5 cm at every
+    #: tick walked 1/50 push_eval episodes (19/50) and fell standing; this switch: 18/50.
+    uneven_cop_x_m: tuple[float, float] | None = (-0.05, 0.05)
+    uneven_tilt_deg: float = 8.0
+    uneven_step_m: float = 0.025
+    uneven_hold_s: float = 1.5
+    uneven_blend_s: float = 0.02
     limits: WbcLimits = field(default_factory=WbcLimits)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
 
@@ -267,6 +293,36 @@ class ControllerConfig:
                     "slow_base_gains: expected None or (weight >= 0, three kp >= 0 [1/s^2], "
                     f"three kd >= 0 [1/s]), got {sb!r}"
                 )
+        lo, hi = robot.SOLE_X_MIN, robot.SOLE_X_MAX
+        for name in ("cop_x_min", "cop_x_max"):
+            v = getattr(self, name)
+            if v is not None and not (isinstance(v, (int, float)) and lo < v < hi):
+                raise ValueError(
+                    f"{name}: expected None or a sole-frame x in ({lo}, {hi}) m, got {v!r}"
+                )
+        if None not in (self.cop_x_min, self.cop_x_max) and self.cop_x_min >= self.cop_x_max:
+            raise ValueError(
+                f"cop_x_min, cop_x_max: expected min < max, got {self.cop_x_min!r}, "
+                f"{self.cop_x_max!r}"
+            )
+        u = self.uneven_cop_x_m
+        if u is not None:
+            try:
+                ok = len(u) == 2 and lo < float(u[0]) < float(u[1]) < hi
+            except (TypeError, ValueError):
+                ok = False
+            if not ok:
+                raise ValueError(
+                    f"uneven_cop_x_m: expected None or (x_min, x_max) with {lo} < x_min < "
+                    f"x_max < {hi} [m, sole frame], got {u!r}"
+                )
+        tilt = self.uneven_tilt_deg
+        if not (isinstance(tilt, (int, float)) and 0.0 < tilt < 90.0):
+            raise ValueError(f"uneven_tilt_deg: expected a tilt in (0, 90) deg, got {tilt!r}")
+        for name in ("uneven_step_m", "uneven_hold_s", "uneven_blend_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"{name}: expected a finite number >= 0, got {v!r}")
         if not valid_swing_height_window(self.swing_height_window):
             raise ValueError(
                 "swing_height_window: expected None or (a, b) with 0.1 <= a <= b <= 0.9, "
@@ -313,6 +369,10 @@ class WBCController:
         self.est = StateEstimator(self.dyn, cfg.estimator)
         limits = cfg.limits
         limits.mu = cfg.mu
+        if cfg.cop_x_max is not None:
+            limits.cop_x_max = cfg.cop_x_max
+        if cfg.cop_x_min is not None:
+            limits.cop_x_min = cfg.cop_x_min
         self.qp = WholeBodyQP(self.dyn, gains=cfg.gains, limits=limits, solver=cfg.qp_solver)
         self.tau_max = self.qp.tau_max
         self.ref = WbcReference()
@@ -323,7 +383,8 @@ class WBCController:
         lag = self.cfg.sensor_lag_s
         self._lag_alpha = self.cfg.dt / (self.cfg.dt + lag) if lag > 0 else 1.0
         self._contact = np.zeros(2)
-        #: Desired-CoP box in the sole frame [m]: 2 cm inside the sole.
+        #: Desired-CoP box in the sole frame [m]: 2 cm inside the sole, within the QP's
+        #: CoP range (``_set_cop_x``).
         self._cop_box = np.array(
             [
                 robot.SOLE_X_MIN + 0.02,
@@ -332,6 +393,7 @@ class WBCController:
                 robot.SOLE_Y_HALF - 0.02,
             ]
         )
+        self._set_cop_x(*self.qp.cop_x_range())
         self._early = np.zeros(2, dtype=bool)
         self._hold = np.zeros((2, 3))
         self._td_time = np.zeros(2)
@@ -351,6 +413,8 @@ class WBCController:
         self.n_step_adjustments = 0
         #: Times the base task yielded to a disturbance this episode (``base_relax_tilt_deg``).
         self.n_base_relax = 0
+        #: Times the uneven-ground CoP range was switched on this episode (``uneven_cop_x_m``).
+        self.n_uneven = 0
         #: (t [s], step index, dx [m], dy [m]) of each footstep adjustment this episode.
         self.step_adjustments: list[tuple[float, int, float, float]] = []
         self._step_shift: dict[int, np.ndarray] = {}  # total shift of each moved step [m]
@@ -383,6 +447,22 @@ class WBCController:
         self._base_stiff = self._base_view.copy()
         g = cfg.gains
         self._base_delta = np.concatenate([[g.w_base], g.kp_base, g.kd_base]) - self._base_stiff
+        # Uneven-ground CoP range: the whole sole's (limits) and the narrowed one.
+        full = self.qp.cop_x_range()
+        self._cop_full = np.array(full)
+        self._cop_uneven = self._cop_full.copy()
+        if cfg.uneven_cop_x_m is not None:
+            # slow gaits only: blended out between the base-gain schedule's two speeds
+            lo, hi = cfg.base_gain_schedule_mps
+            sp = min(1.0, max(0.0, (speed - lo) / (hi - lo)))
+            narrow = (max(full[0], cfg.uneven_cop_x_m[0]), min(full[1], cfg.uneven_cop_x_m[1]))
+            self._cop_uneven[:] = (1.0 - sp) * np.array(narrow) + sp * self._cop_full
+        self._uneven = bool(np.any(self._cop_uneven != self._cop_full))
+        self._uneven_cos = math.cos(math.radians(cfg.uneven_tilt_deg))
+        self._uneven_s = 0.0
+        self._uneven_until = -math.inf
+        self.n_uneven = 0
+        self._set_cop_x(full[0], full[1])
         self._relax = cfg.base_relax_tilt_deg is not None and bool(np.any(self._base_delta))
         f = cfg.base_relax_keep_factor
         tilt0 = cfg.base_relax_tilt_deg or 0.0
@@ -538,6 +618,32 @@ class WBCController:
             np.multiply(self._base_delta, s, out=view)
             view += self._base_stiff
 
+    def _uneven_ground(self, t: float) -> None:
+        """Uneven-ground CoP range (``uneven_cop_x_m``): narrow the QP's CoP range while
+        the two loaded soles disagree in tilt or height, and for ``uneven_hold_s`` after."""
+        cfg, est = self.cfg, self.est
+        if soles_disagree(
+            est.wrench, est.sole_pos, est.sole_rot, cfg.touchdown_force_n, self._uneven_cos,
+            cfg.uneven_step_m,
+        ):  # fmt: skip
+            if t >= self._uneven_until:
+                self.n_uneven += 1
+            self._uneven_until = t + cfg.uneven_hold_s
+        s0 = s = self._uneven_s
+        step = cfg.dt / max(cfg.uneven_blend_s, cfg.dt)
+        s = min(1.0, s + step) if t < self._uneven_until else max(0.0, s - step)
+        if s != s0:
+            self._uneven_s = s
+            lo, hi = self._cop_full, self._cop_uneven
+            self._set_cop_x(lo[0] + s * (hi[0] - lo[0]), lo[1] + s * (hi[1] - lo[1]))
+
+    def _set_cop_x(self, xmin: float, xmax: float) -> None:
+        """The QP's CoP x range [m] (both soles) and the desired-CoP box inside it."""
+        self.qp.set_cop_x(xmin, xmax)
+        box = self._cop_box
+        box[0] = max(robot.SOLE_X_MIN + 0.02, xmin)
+        box[1] = min(robot.SOLE_X_MAX - 0.02, xmax)
+
     def _ankle_settle(self, t: float) -> None:
         """Bound the ankle torques of a foot whose contact began less than
         ``touchdown_ankle_free_s`` ago (``WholeBodyQP.tau_lim``, in place)."""
@@ -681,6 +787,8 @@ class WBCController:
         )  # fmt: skip
         if cfg.touchdown_ankle_free_s > 0.0:
             self._ankle_settle(t)
+        if self._uneven:
+            self._uneven_ground(t)
         st[2] = time.perf_counter()
         # ZMP MPC: measured (lagged) ZMP against the reference passed through the same lag.
         zr = plan.zmp_ref[k]

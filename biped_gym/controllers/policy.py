@@ -114,6 +114,7 @@ class WBCPolicy:
             "n_mpc_failures": c.n_mpc_failures,
             "n_step_adjustments": c.n_step_adjustments,
             "n_base_relax": c.n_base_relax,
+            "n_uneven": c.n_uneven,
             "step_adjustments": list(c.step_adjustments),
             "timing_s_per_tick": {k: v / max(n, 1) for k, v in c.timing.items()},
             **{k: v for k, v in c.diag.items()},

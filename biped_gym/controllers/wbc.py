@@ -92,6 +92,11 @@ class WbcLimits:
     f_xy_max: float = 1000.0  #: |Fx|, |Fy| bounds [N] (the pyramid rows are the real limit)
     qdd_max: float = 500.0  #: |q̈| bound [m/s^2, rad/s^2]
     cop_margin: float = 0.01  #: CoP kept this far inside the sole rectangle [m]
+    #: Forward CoP bound in the sole frame [m] (x from the ankle's vertical), ``None``:
+    #: the sole's toe edge less ``cop_margin``.
+    cop_x_max: float | None = None
+    #: Backward CoP bound in the sole frame [m], ``None``: the heel edge plus ``cop_margin``.
+    cop_x_min: float | None = None
     #: Lever of the torsional friction |Mz| <= mu * r * Fz [m]; the corner spheres sit
     #: 0.12-0.16 m from the sole centre, 0.1 is a conservative effective radius.
     yaw_friction_radius: float = 0.1
@@ -203,8 +208,7 @@ class WholeBodyQP:
     def _build_constant_rows(self) -> None:
         lim = self.limits
         mu = lim.mu
-        xmin = robot.SOLE_X_MIN + lim.cop_margin
-        xmax = robot.SOLE_X_MAX - lim.cop_margin
+        xmin, xmax = self.cop_x_range()
         ymax = robot.SOLE_Y_HALF - lim.cop_margin
         ymin = -ymax
         base = NA
@@ -257,6 +261,33 @@ class WholeBodyQP:
         self._reg[:NV] = self.gains.reg_qdd
         self._reg[NV:] = self.gains.reg_wrench
         self._build_constant_rows()
+
+    def cop_x_range(self) -> tuple[float, float]:
+        """The CoP's x bounds in the sole frame that ``limits`` give [m]: the sole less
+        ``cop_margin``, narrowed by ``cop_x_min`` / ``cop_x_max`` where set."""
+        lim = self.limits
+        xmin = robot.SOLE_X_MIN + lim.cop_margin
+        xmax = robot.SOLE_X_MAX - lim.cop_margin
+        if lim.cop_x_max is not None:
+            xmax = min(xmax, lim.cop_x_max)
+        if lim.cop_x_min is not None:
+            xmin = max(xmin, lim.cop_x_min)
+        return xmin, xmax
+
+    def set_cop_x(self, xmin: float, xmax: float) -> None:
+        """Set the CoP's x bounds in both sole frames [m] for the next solves (in place,
+        no allocation; ``xmin < xmax`` inside the sole). :meth:`refresh` restores the
+        bounds of ``limits``."""
+        for i in range(2):
+            self.set_foot_cop_x(i, xmin, xmax)
+
+    def set_foot_cop_x(self, foot: int, xmin: float, xmax: float) -> None:
+        """:meth:`set_cop_x` for one foot (0 right, 1 left)."""
+        G = self.G  # noqa: N806
+        c = NV + 6 * foot + 2  # Fz column
+        r = NA + N_FOOT_INEQ * foot
+        G[r + 4, c] = -xmax  # -My - xmax Fz <= 0
+        G[r + 5, c] = xmin  # My + xmin Fz <= 0
 
     def base_gains_view(self) -> np.ndarray:
         """Writable view (7,) of the base task's packed gains the compiled build reads:

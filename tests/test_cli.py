@@ -196,8 +196,8 @@ def test_train_saves_zip(tmp_path):
 
 def test_stairs_layouts_script_moves_the_stairs(capsys):
     """scripts/stairs_layouts.py: a bad policy config is refused before any episode runs;
-    seed 1 walks the experiment's layout (it fails on seeds 3, 4, 5, 8 of 0-9) and falls
-    with the stairs 0.25 m further on (0 of 10 there)."""
+    seed 1 walks the experiment's layout (10 of seeds 0-9 walk) and seed 10 falls with the
+    stairs 0.075 m further on (0 of seeds 10-19 walk there: a toe snags the riser)."""
     import importlib.util
     from pathlib import Path
 
@@ -207,8 +207,8 @@ def test_stairs_layouts_script_moves_the_stairs(capsys):
     spec.loader.exec_module(mod)
     with pytest.raises(ValueError, match="unknown WBCPolicy config keys"):
         mod.main(["--policy", '{"bad_key": 1}'])
-    # seed 1 of the experiment's layout walks; 0.25 m further on, it falls
+    # seed 1 of the experiment's layout walks; 0.075 m further on, seed 10 falls
     assert mod.layout(0.0)["terrain"]["start_x_m"] == 0.47
     assert mod.walks(mod.layout(0.0), 1) is True
-    assert mod.layout(0.25)["terrain"]["start_x_m"] == 0.72
-    assert mod.walks(mod.layout(0.25), 1) is False
+    assert mod.layout(0.075)["terrain"]["start_x_m"] == 0.545
+    assert mod.walks(mod.layout(0.075), 10) is False

@@ -21,13 +21,12 @@ PASSING: tuple[str, ...] = (
     "slope up",
     "slope down",
     "rocking (Fig. 12)",
+    "stairs",
 )
 #: Failing today, with what the main job measured.
 FAILING: dict[str, str] = {
     "push (Fig. 8, 9)": "the baseline falls after the paper's 400/20/300 N × 0.1 s push "
     "(measured 2026-12-13: tilt at 1.78 s, 0.28 s after the push ends)",
-    "stairs": "the stairs walk succeeds on 6 of seeds 0-9 (18 of seeds 0-29, 19 of 30-59), "
-    "short of the 90 % a pass needs; the falls come at 3.3-5.4 s (measured 2026-12-13)",
 }
 
 

@@ -289,6 +289,12 @@ class WholeBodyQP:
         G[r + 4, c] = -xmax  # -My - xmax Fz <= 0
         G[r + 5, c] = xmin  # My + xmin Fz <= 0
 
+    def foot_cop_x(self, foot: int) -> tuple[float, float]:
+        """The CoP x bounds [m] the next solve applies to one sole (0 right, 1 left)."""
+        c = NV + 6 * foot + 2
+        r = NA + N_FOOT_INEQ * foot
+        return float(self.G[r + 5, c]), float(-self.G[r + 4, c])
+
     def base_gains_view(self) -> np.ndarray:
         """Writable view (7,) of the base task's packed gains the compiled build reads:
         weight, kp (roll, pitch, yaw) [1/s^2], kd [1/s]. Both builds read it; writing it

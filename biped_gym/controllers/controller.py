@@ -255,6 +255,11 @@ class ControllerConfig:
     uneven_step_m: float = 0.025
     uneven_hold_s: float = 1.5
     uneven_blend_s: float = 0.02
+    #: Switch the range on only while the base task is stiff (``base_relax_*`` has not
+    #: sensed a disturbance); once on, any disagreement extends it. A push tips the feet:
+    #: without this, backward pushes survived 2.5 N*s less in 3 of 4 phases of the push
+    #: map and ``push_eval`` walked 18/50 instead of 19/50.
+    uneven_calm_only: bool = True
     limits: WbcLimits = field(default_factory=WbcLimits)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
 
@@ -622,7 +627,9 @@ class WBCController:
         """Uneven-ground CoP range (``uneven_cop_x_m``): narrow the QP's CoP range while
         the two loaded soles disagree in tilt or height, and for ``uneven_hold_s`` after."""
         cfg, est = self.cfg, self.est
-        if soles_disagree(
+        # a push tips the feet: while the base task yields, only an active range is held
+        pushed = cfg.uneven_calm_only and self._relax_s > 0.0 and self._uneven_s == 0.0
+        if not pushed and soles_disagree(
             est.wrench, est.sole_pos, est.sole_rot, cfg.touchdown_force_n, self._uneven_cos,
             cfg.uneven_step_m,
         ):  # fmt: skip

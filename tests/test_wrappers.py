@@ -191,7 +191,8 @@ def test_pure_rl_mode():
 
 def test_base_policy_from_a_config_mapping():
     """A mapping is a WBCPolicy configuration: how a saved agent pins the base it was
-    trained on; the shipped residual agent records the default base ("wbc")."""
+    trained on; the shipped residual agent pins its base to the controller it was trained
+    on (the uneven-ground CoP range off)."""
     env = ResidualWBC(make_env(SHORT), base_policy={"touchdown_ankle_free_s": 0.0})
     assert isinstance(env.base_policy, WBCPolicy)
     assert env.base_policy.config.touchdown_ankle_free_s == 0.0
@@ -206,9 +207,11 @@ def test_base_policy_from_a_config_mapping():
 
     models = Path(__file__).resolve().parents[1] / "models"
     meta = json.loads((models / "residual_ppo_push.residual.json").read_text())
-    assert meta["base_policy"] == "wbc"
+    # trained before the uneven-ground CoP range existed: its base has it off, the rest default
+    assert meta["base_policy"] == {"uneven_cop_x_m": None}
     agent = make_policy(str(models / "residual_ppo_push.zip"))
     cfg, default = agent.base_policy.config, ControllerConfig()
+    assert cfg.uneven_cop_x_m is None and default.uneven_cop_x_m is not None
     for name in ("touchdown_ankle_free_s", "slow_base_gains", "base_relax_tilt_deg", "mu"):
         assert getattr(cfg, name) == getattr(default, name), name
 

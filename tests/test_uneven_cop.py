@@ -11,7 +11,7 @@ import pytest
 import biped_gym  # noqa: F401
 from biped_gym.controllers import WBCPolicy
 from biped_gym.controllers._kernels import soles_disagree
-from biped_gym.controllers.controller import ControllerConfig
+from biped_gym.controllers.controller import ControllerConfig, WBCController
 
 SHORT_WALK = {
     "duration_s": 1.5,
@@ -105,6 +105,12 @@ def test_stairs_narrow_the_cop_range_and_the_qp_keeps_it():
     c = cops[on]
     assert np.nanmax(np.abs(c)) <= 0.05 + 1e-6
     assert bounds[0, 0, 1] > 0.1  # the whole sole's range at the start
+
+
+def test_an_empty_cop_range_is_rejected():
+    """cop_x_max behind the heel's usable edge (heel + cop_margin) leaves no CoP range."""
+    with pytest.raises(ValueError, match="CoP x range is empty"):
+        WBCController(ControllerConfig(cop_x_max=-0.115))
 
 
 @pytest.mark.parametrize(

@@ -246,10 +246,10 @@ class ControllerConfig:
     #: Why: a blind foothold on stairs leaves part of the sole unsupported (a foot
     #: straddling an edge rests on its heel and the edge; one on a tread may overhang it),
     #: and a CoP commanded there tips the foot about the edge. Kept within 5 cm of the
-    #: ankle, the stairs walk 10/10 seeds (6/10 with the whole sole) and 74/80 over eight
+    #: ankle, the stairs walk 60/60 seeds (6/10 with the whole sole) and 73/80 over eight
     #: placements of the stairs (19/80); held out, eight other placements and seeds 10-19:
-    #: 58/80 (25/80). The whole-sole range is what a push needs: the same +-5 cm at every
-    #: tick walked 1/50 push_eval episodes (19/50) and fell standing; this switch: 18/50.
+    #: 57/80 (25/80). The whole-sole range is what a push needs: the same +-5 cm at every
+    #: tick walked 1/50 push_eval episodes (19/50) and fell standing; this switch: 19/50.
     uneven_cop_x_m: tuple[float, float] | None = (-0.05, 0.05)
     uneven_tilt_deg: float = 8.0
     uneven_step_m: float = 0.025

@@ -272,6 +272,12 @@ class WholeBodyQP:
             xmax = min(xmax, lim.cop_x_max)
         if lim.cop_x_min is not None:
             xmin = max(xmin, lim.cop_x_min)
+        if not xmin < xmax:
+            raise ValueError(
+                f"CoP x range is empty: [{xmin}, {xmax}] m from cop_margin {lim.cop_margin}, "
+                f"cop_x_min {lim.cop_x_min}, cop_x_max {lim.cop_x_max}; allowed: any bounds "
+                f"leaving x_min < x_max inside the sole ({robot.SOLE_X_MIN}, {robot.SOLE_X_MAX})"
+            )
         return xmin, xmax
 
     def set_cop_x(self, xmin: float, xmax: float) -> None:

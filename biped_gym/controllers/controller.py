@@ -42,6 +42,15 @@ from biped_gym.controllers.gait import (
 from biped_gym.controllers.wbc import WbcGains, WbcLimits, WbcReference, WholeBodyQP
 from biped_gym.controllers.zmp_mpc import ZmpMpc
 
+
+def _ramp(s: float, up: bool, rise_s: float, fall_s: float, dt: float) -> float:
+    """One tick of a blend weight in [0, 1]: toward 1 over ``rise_s`` while ``up``, else
+    toward 0 over ``fall_s`` [s] (at least one tick each)."""
+    if up:
+        return min(1.0, s + dt / max(rise_s, dt))
+    return max(0.0, s - dt / max(fall_s, dt))
+
+
 TIMING_KEYS = ("estimation", "planner", "mpc", "qp_build", "qp_solve")
 
 
@@ -389,7 +398,7 @@ class WBCController:
         self._lag_alpha = self.cfg.dt / (self.cfg.dt + lag) if lag > 0 else 1.0
         self._contact = np.zeros(2)
         #: Desired-CoP box in the sole frame [m]: 2 cm inside the sole, within the QP's
-        #: CoP range (``_set_cop_x``).
+        #: CoP range (``_set_cop_x``, from ``reset`` on).
         self._cop_box = np.array(
             [
                 robot.SOLE_X_MIN + 0.02,
@@ -398,7 +407,6 @@ class WBCController:
                 robot.SOLE_Y_HALF - 0.02,
             ]
         )
-        self._set_cop_x(*self.qp.cop_x_range())
         self._early = np.zeros(2, dtype=bool)
         self._hold = np.zeros((2, 3))
         self._td_time = np.zeros(2)
@@ -457,9 +465,7 @@ class WBCController:
         self._cop_full = np.array(full)
         self._cop_uneven = self._cop_full.copy()
         if cfg.uneven_cop_x_m is not None:
-            # slow gaits only: blended out between the base-gain schedule's two speeds
-            lo, hi = cfg.base_gain_schedule_mps
-            sp = min(1.0, max(0.0, (speed - lo) / (hi - lo)))
+            sp = self._schedule_fraction(speed)  # slow gaits only, like slow_base_gains
             narrow = (max(full[0], cfg.uneven_cop_x_m[0]), min(full[1], cfg.uneven_cop_x_m[1]))
             self._cop_uneven[:] = (1.0 - sp) * np.array(narrow) + sp * self._cop_full
         self._uneven = bool(np.any(self._cop_uneven != self._cop_full))
@@ -613,10 +619,9 @@ class WBCController:
             if t >= self._relax_until:
                 self.n_base_relax += 1
             self._relax_until = t + cfg.base_relax_hold_s
-        if t < self._relax_until:
-            s = min(1.0, s + cfg.dt / max(cfg.base_relax_attack_s, cfg.dt))
-        else:
-            s = max(0.0, s - cfg.dt / max(cfg.base_relax_return_s, cfg.dt))
+        s = _ramp(
+            s, t < self._relax_until, cfg.base_relax_attack_s, cfg.base_relax_return_s, cfg.dt
+        )
         if s != s0:
             self._relax_s = s
             view = self._base_view
@@ -636,9 +641,8 @@ class WBCController:
             if t >= self._uneven_until:
                 self.n_uneven += 1
             self._uneven_until = t + cfg.uneven_hold_s
-        s0 = s = self._uneven_s
-        step = cfg.dt / max(cfg.uneven_blend_s, cfg.dt)
-        s = min(1.0, s + step) if t < self._uneven_until else max(0.0, s - step)
+        s0 = self._uneven_s
+        s = _ramp(s0, t < self._uneven_until, cfg.uneven_blend_s, cfg.uneven_blend_s, cfg.dt)
         if s != s0:
             self._uneven_s = s
             lo, hi = self._cop_full, self._cop_uneven
@@ -668,13 +672,18 @@ class WBCController:
             lim[j] = frac * tmax[j]
             lim[j + 1] = frac * tmax[j + 1]
 
+    def _schedule_fraction(self, speed: float) -> float:
+        """Where a gait of commanded ``speed`` [m/s] lies in ``base_gain_schedule_mps``:
+        0 at and below the first speed (slow), 1 at and above the second (fast)."""
+        lo, hi = self.cfg.base_gain_schedule_mps
+        return min(1.0, max(0.0, (speed - lo) / (hi - lo)))
+
     def _scheduled_gains(self, speed: float) -> WbcGains:
         """The QP's gains for a gait of commanded ``speed`` [m/s] (``slow_base_gains``)."""
         cfg = self.cfg
-        lo, hi = cfg.base_gain_schedule_mps
-        if cfg.slow_base_gains is None or speed >= hi:
+        s = self._schedule_fraction(speed)
+        if cfg.slow_base_gains is None or s >= 1.0:
             return cfg.gains
-        s = max(0.0, (speed - lo) / (hi - lo))
         w_s, kp_s, kd_s = cfg.slow_base_gains
         g = cfg.gains
         return dataclasses.replace(

@@ -220,8 +220,9 @@ class WholeBodyQP:
             G[r + 1, [c, c + 2]] = [-1.0, -mu]
             G[r + 2, [c + 1, c + 2]] = [1.0, -mu]
             G[r + 3, [c + 1, c + 2]] = [-1.0, -mu]
-            G[r + 4, [c + 4, c + 2]] = [-1.0, -xmax]  # -My - xmax Fz <= 0  (cop_x <= xmax)
-            G[r + 5, [c + 4, c + 2]] = [1.0, xmin]  # My + xmin Fz <= 0   (cop_x >= xmin)
+            G[r + 4, c + 4] = -1.0  # -My - xmax Fz <= 0  (cop_x <= xmax; set_foot_cop_x)
+            G[r + 5, c + 4] = 1.0  # My + xmin Fz <= 0   (cop_x >= xmin)
+            self.set_foot_cop_x(i, xmin, xmax)
             G[r + 6, [c + 3, c + 2]] = [1.0, -ymax]  # Mx - ymax Fz <= 0   (cop_y <= ymax)
             G[r + 7, [c + 3, c + 2]] = [-1.0, ymin]  # -Mx + ymin Fz <= 0  (cop_y >= ymin)
             # |Mz| <= mu * r_yaw * Fz: torsional friction of the corner contacts

@@ -70,7 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="biped-gym", description="BipedWBC-v0: evaluate, train, bench and render."
     )
     sub = parser.add_subparsers(
-        dest="command", metavar="{evaluate,train,bench,render,pushmap,robustness}"
+        dest="command", metavar="{evaluate,train,bench,render,readme-table,pushmap,robustness}"
     )
 
     ev = sub.add_parser(
@@ -168,6 +168,15 @@ def build_parser() -> argparse.ArgumentParser:
     re_.add_argument("--width", type=_positive_int, default=640)
     re_.add_argument("--height", type=_positive_int, default=480)
     re_.add_argument("--max-steps", type=_positive_int, default=None)
+
+    rt = sub.add_parser(
+        "readme-table",
+        help="write the results table of a main-job report into the README",
+        description="Replace the block between <!-- results:begin --> and "
+        "<!-- results:end --> of the README with the report's experiment table.",
+    )
+    rt.add_argument("--report", default="reports/baseline", help="report folder of the main job")
+    rt.add_argument("--readme", default="README.md", help="README to update")
 
     from biped_gym import push_map, robustness  # beyond the paper: pushmap, robustness
 
@@ -300,10 +309,13 @@ def run_evaluate(
         }
         for e, o in results
     ]
+    from biped_gym.provenance import provenance
+
     (outp / "experiments.json").write_text(json.dumps(_jsonable(exp_json), indent=2))
+    (outp / "provenance.json").write_text(json.dumps(provenance(), indent=2))
     (outp / "table.md").write_text(format_table(results, markdown=True) + "\n")
     (outp / "table.txt").write_text(table + "\n")
-    files += [outp / "experiments.json", outp / "table.md", outp / "table.txt"]
+    files += [outp / x for x in ("experiments.json", "provenance.json", "table.md", "table.txt")]
     if plots:
         from biped_gym.plots import plot_report
 
@@ -585,6 +597,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                 + (f", {res['gif']}" if res["gif"] else "")
                 + (f", {res['strip']}" if res["strip"] else "")
             )
+        elif args.command == "readme-table":
+            from biped_gym.experiments import write_readme_table
+
+            write_readme_table(args.report, args.readme)
+            print(f"wrote the results of {args.report} into {args.readme}")
         elif args.command in ("pushmap", "robustness"):
             return int(args.run(args))
     except ValueError as exc:

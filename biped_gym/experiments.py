@@ -671,7 +671,67 @@ def format_table(results: Sequence[tuple[Experiment, Outcome]], markdown: bool =
     return "\n".join(lines)
 
 
+#: Lines of the README between which :func:`write_readme_table` writes the results.
+README_BEGIN = "<!-- results:begin -->"
+README_END = "<!-- results:end -->"
+
+
+def results_markdown(experiments: Sequence[Mapping[str, Any]], prov: Mapping[str, Any]) -> str:
+    """The README's results block from a report's ``experiments.json`` and ``provenance.json``.
+
+    Args:
+        experiments: Rows with ``experiment``, ``claim``, ``measured``, ``verdict``.
+        prov: :func:`biped_gym.provenance.provenance` of the run.
+    """
+    head = ("experiment", "paper's claim", "our measured figure", "pass/fail")
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for e in experiments:
+        cells = (e["experiment"], e["claim"], e["measured"], e["verdict"])
+        lines.append("| " + " | ".join(str(c).replace("|", "/") for c in cells) + " |")
+    n_pass = sum(1 for e in experiments if e["verdict"] == "PASS")
+    pk = prov.get("packages", {})
+    code = prov.get("code", {}) or {}
+    commit = (code.get("commit") or "unknown")[:7] + ("+dirty" if code.get("dirty") else "")
+    lines += [
+        "",
+        f"{n_pass}/{len(experiments)} pass. Measured at commit {commit} with mujoco "
+        f"{pk.get('mujoco')}, pin {pk.get('pin')}, numpy {pk.get('numpy')}, daqp {pk.get('daqp')}, "
+        f"Python {prov.get('python')}.",
+    ]
+    return "\n".join(lines)
+
+
+def write_readme_table(report: str | os.PathLike, readme: str | os.PathLike) -> str:
+    """Replace the README's results block with the one of the report folder ``report``.
+
+    Returns:
+        The new block. Raises ``ValueError`` if the markers or the report files are missing.
+    """
+    import json
+    from pathlib import Path
+
+    rep = Path(report)
+    try:
+        exps = json.loads((rep / "experiments.json").read_text(encoding="utf-8"))
+        prov = json.loads((rep / "provenance.json").read_text(encoding="utf-8"))
+    except FileNotFoundError as exc:
+        raise ValueError(f"report folder {rep}: {exc.filename} is missing (run the main job)") from exc
+    path = Path(readme)
+    text = path.read_text(encoding="utf-8")
+    i, j = text.find(README_BEGIN), text.find(README_END)
+    if i < 0 or j < i:
+        raise ValueError(f"{path}: no {README_BEGIN} ... {README_END} block")
+    block = results_markdown(exps, prov)
+    new = text[: i + len(README_BEGIN)] + "\n" + block + "\n" + text[j:]
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(new, encoding="utf-8")
+    os.replace(tmp, path)
+    return block
+
+
 __all__ = [
+    "README_BEGIN",
+    "README_END",
     "Experiment",
     "Outcome",
     "Run",
@@ -688,4 +748,6 @@ __all__ = [
     "select_experiments",
     "settle_time",
     "verdict",
+    "write_readme_table",
+    "results_markdown",
 ]

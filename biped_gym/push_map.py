@@ -71,6 +71,7 @@ import yaml
 
 from biped_gym.envs.scenario import INITIAL_STAND_S, load_scenario, scenario_dir
 from biped_gym.evaluate import episode_success, evaluate, make_policy, parse_policy_config
+from biped_gym.provenance import code_version
 
 #: Default push directions [deg]: 0 = forward (+x), 90 = left (+y).
 DIRECTIONS_DEG: tuple[float, ...] = (0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0)
@@ -349,27 +350,6 @@ def push_scenario(
 
 
 # --------------------------------------------------------------------------- running
-
-
-def code_version() -> dict[str, Any]:
-    """``{"commit": str | None, "dirty": bool | None}`` of the source checkout (git)."""
-    import subprocess
-
-    root = Path(__file__).resolve().parents[1]
-    try:
-        commit = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10
-        ).stdout.strip()
-        status = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
-            cwd=root,
-            capture_output=True,
-            text=True,
-            timeout=10,
-        ).stdout
-    except (OSError, subprocess.SubprocessError):
-        return {"commit": None, "dirty": None}
-    return {"commit": commit or None, "dirty": bool(status.strip()) if commit else None}
 
 
 _POLICY_CACHE: dict[str, Any] = {}
@@ -821,7 +801,6 @@ __all__ = [
     "add_cli_parser",
     "bisect_limit",
     "cli_main",
-    "code_version",
     "format_push_map_table",
     "parse_policy_spec",
     "policy_from_spec",

@@ -439,7 +439,8 @@ def sweep_and_write(
     t0 = time.perf_counter()
     records = run_sweep(policy, scenario, episodes, seed, workers=workers, progress=progress)
     wall = time.perf_counter() - t0
-    from biped_gym.push_map import code_version, policy_spec_label
+    from biped_gym.provenance import code_version
+    from biped_gym.push_map import policy_spec_label
 
     meta = {
         "policy": policy_spec_label(policy),

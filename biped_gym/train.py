@@ -49,6 +49,8 @@ from typing import Any
 
 import yaml
 
+from biped_gym.provenance import code_version_label
+
 #: Env id of the top-level key of an RL config file.
 ENV_ID: str = "BipedWBC-v0"
 #: Folder of the shipped RL configs.
@@ -255,34 +257,6 @@ def _scen_text(s: Any) -> Any:
     if s is None or isinstance(s, (str, os.PathLike)):
         return None if s is None else os.fspath(s)
     return dict(s)
-
-
-def code_version() -> str | None:
-    """Git commit of the biped_gym source (``$BIPED_GYM_GIT_COMMIT`` for a copy without .git)."""
-    env = os.environ.get("BIPED_GYM_GIT_COMMIT")
-    if env:
-        return env
-    import subprocess
-
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
-            cwd=Path(__file__).resolve().parent,
-            capture_output=True,
-            text=True,
-            timeout=10,
-            check=True,
-        )
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
-            cwd=Path(__file__).resolve().parent,
-            capture_output=True,
-            text=True,
-            timeout=10,
-        ).stdout.strip()
-        return out.stdout.strip() + ("+dirty" if dirty else "")
-    except (OSError, subprocess.SubprocessError):
-        return None
 
 
 def save_agent(model: Any, out: str | os.PathLike, meta: Mapping[str, Any]) -> Path:
@@ -507,7 +481,7 @@ def train(
             except ImportError:
                 use_bar = False
         cbs = _callbacks(cfg, run_dir, outp.stem, meta, seed)
-        version = code_version()  # the source the agent trains with (not the one at save time)
+        version = code_version_label()  # the source the agent trains with (not the one at save time)
         t0 = time.perf_counter()
         n0 = int(model.num_timesteps)
         model.learn(

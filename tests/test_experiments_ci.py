@@ -1,58 +1,61 @@
-"""CI subset of the paper's experiments (issue 4, §4): real episodes with WBCPolicy.
+"""The paper's experiments under the locked versions: every verdict as committed.
 
-The full set is the main job (``python scripts/evaluate_baseline.py``). Here, the
-experiments the baseline passes in the paper's terms are asserted to pass, and
-those it currently fails are ``xfail(strict=True)`` with the measured reason, so
-the day one of them passes the test suite says so (XPASS fails the run) and the
-marker must be removed.
+``tests/data/paper_verdicts.json`` is the expected table (experiment -> PASS/FAIL).
+The full set is the main job (``python scripts/evaluate_baseline.py``, about 5 min
+on 2 cores); a verdict that differs from the committed one fails, whichever way
+it flips, so a new engine release or a controller change that moves a row is seen.
+The README's results block must show the same verdicts.
 """
 
 from __future__ import annotations
 
+import json
+import re
+from pathlib import Path
+
 import pytest
 
-from biped_gym.experiments import default_experiments, jobs_for, measure_all, run_jobs
-
-#: Asserted to pass: the baseline passes these today (README table).
-PASSING: tuple[str, ...] = (
-    "standing",
-    "flat_walk",
-    "friction sweep",
-    "slope up",
-    "slope down",
-    "rocking (Fig. 12)",
-    "stairs",
+from biped_gym.experiments import (
+    README_BEGIN,
+    README_END,
+    default_experiments,
+    run_experiments,
+    verdict,
 )
-#: Failing today, with what the main job measured.
-FAILING: dict[str, str] = {
-    "push (Fig. 8, 9)": "the baseline falls after the paper's 400/20/300 N × 0.1 s push "
-    "(measured 2026-12-13: tilt at 1.78 s, 0.28 s after the push ends)",
-}
 
-
-def _exp(name):
-    hit = [e for e in default_experiments() if e.name == name]
-    assert hit, f"no experiment named {name!r}"
-    return hit[0]
-
-
-@pytest.fixture(scope="module")
-def outcomes():
-    exps = [_exp(n) for n in (*PASSING, *FAILING)]
-    rows = run_jobs(jobs_for(exps), "wbc", workers=2, progress=False)
-    return {e.name: o for e, o in measure_all(exps, rows)}
-
-
-@pytest.mark.parametrize("name", PASSING)
-def test_baseline_passes(outcomes, name):
-    o = outcomes[name]
-    assert o.passed is True, f"{name}: {o.measured}"
-
-
-@pytest.mark.parametrize(
-    "name",
-    [pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=r)) for n, r in FAILING.items()],
+ROOT = Path(__file__).resolve().parents[1]
+EXPECTED: dict[str, str] = json.loads(
+    (ROOT / "tests" / "data" / "paper_verdicts.json").read_text(encoding="utf-8")
 )
-def test_baseline_fails_today(outcomes, name):
-    o = outcomes[name]
-    assert o.passed is True, f"{name}: {o.measured}"
+
+
+def test_expected_table_names_every_experiment():
+    assert list(EXPECTED) == [e.name for e in default_experiments()]
+    assert set(EXPECTED.values()) <= {"PASS", "FAIL"}
+
+
+def test_readme_block_shows_the_expected_verdicts():
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    i, j = text.find(README_BEGIN), text.find(README_END)
+    assert 0 <= i < j, "README has no results block"
+    shown = {}
+    for line in text[i:j].splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 4 and cells[3] in ("PASS", "FAIL", "n/a"):
+            shown[cells[0]] = cells[3]
+    assert shown == EXPECTED, "README results block differs: run the main job, then readme-table"
+    assert re.search(r"mujoco \d", text[i:j]), "the block names the engine version"
+
+
+@pytest.mark.slow
+def test_paper_verdicts_as_committed():
+    results, _ = run_experiments(workers=2, progress=False)
+    got = {e.name: verdict(o.passed) for e, o in results}
+    diff = {
+        e.name: f"expected {EXPECTED.get(e.name)}, got {got[e.name]}: {o.measured}"
+        for e, o in results
+        if got[e.name] != EXPECTED.get(e.name)
+    }
+    assert not diff, "verdicts differ from tests/data/paper_verdicts.json:\n" + "\n".join(
+        f"- {k}: {v}" for k, v in diff.items()
+    )

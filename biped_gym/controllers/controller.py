@@ -70,9 +70,7 @@ class ControllerConfig:
     dt: float = 0.001  #: control period [s]
     qp_solver: str = "daqp"  #: "daqp" or "piqp"
     mpc_enabled: bool = True
-    #: MPC input weight R (paper tests 1e-2 … 1e-8). 1e-2 and a 1 m/s^2 bound: with
-    #: R = 1e-6 and 5 m/s^2 the MPC's extra COM acceleration chattered between its
-    #: bounds while standing (CoP swinging ±0.15 m, 1.2 cm CoM drift in 10 s).
+    #: MPC input weight R [-] (the paper tests 1e-2 … 1e-8); see docs/controller.md.
     mpc_R: float = 1e-2
     mpc_horizon: int = 12  #: N knots
     mpc_knot_dt: float = 0.004  #: h [s]
@@ -81,193 +79,85 @@ class ControllerConfig:
     preview_time_s: float = 1.6  #: preview window [s] (N_L = 1600 at 1 ms, see preview.py)
     swing_height_m: float = 0.07  #: swing apex [m] (clears unknown 4 cm stairs)
     #: Swing height profile (``GaitParams.swing_height_window``): ``None``, the symmetric
-    #: sixth-order profile; ``(a, b)``: rise over [0, a], apex held over [a, b], descent
-    #: over [b, 1] of the swing time.
+    #: sixth-order profile; ``(a, b)`` with 0.1 <= a <= b <= 0.9: apex held over [a, b].
     swing_height_window: tuple[float, float] | None = None
-    #: The walk's CoM height is the initial one minus this [m]; the CoM lowers to it with a
-    #: smooth (quintic) profile during the initial stand. A lower CoM keeps the trailing
-    #: knee off its straight-leg limit at lift-off on long steps.
-    #: 0.07 m: on 0.5 m steps the trailing knee hit its straight limit at the initial height.
+    #: The walk's CoM height is the initial one minus this [m], reached during the stand.
     com_lowering_m: float = 0.07
     step_width_m: float = 0.16  #: lateral distance between the feet [m] (W_hip)
-    #: Normalised part of the swing time in which the swing foot moves horizontally.
-    #: Normalised swing-time window of the horizontal foot motion (``GaitParams``). ``None``:
-    #: ``(a, 1 - a)`` with the widest margin ``a`` in [0.02, 0.1] whose min-jerk peak
-    #: horizontal foot acceleration 5.77 (2L) / ((1 - 2a) T_swing)^2 stays within
-    #: ``swing_acc_budget_mps2``. The paper's gait gets (0.1, 0.9) (peak 16 m/s^2, less
-    #: slip at touch-down); the 6 km/h gait (1 m per 0.3 s swing) gets (0.02, 0.98):
-    #: with (0.1, 0.9) its 100 m/s^2 peak was not tracked and it fell.
+    #: Normalised swing-time window (a, b) of the horizontal foot motion; ``None``:
+    #: ``(a, 1 - a)``, a in [0.02, 0.1] chosen by ``swing_acc_budget_mps2``.
     swing_xy_window: tuple[float, float] | None = None
-    swing_acc_budget_mps2: float = 60.0  #: [m/s^2]
-    #: Single-support ZMP sweep along the sole (``GaitParams.zmp_sweep_m``) [m].
-    #: ``None``: the rule of ``zmp_sweep_acc_mps2`` (``_zmp_sweep``).
+    swing_acc_budget_mps2: float = 60.0  #: peak horizontal swing-foot acceleration [m/s^2]
+    #: Single-support ZMP sweep (heel, toe) along the sole [m, sole frame];
+    #: ``None``: the rule of ``zmp_sweep_acc_mps2``.
     zmp_sweep_m: tuple[float, float] | None = None
-    #: Heel-to-toe ZMP sweep rule (used when ``zmp_sweep_m`` is ``None``). With the ZMP
-    #: fixed at the sole centre the LIPM plan needs a peak horizontal CoM acceleration
-    #: a0 = omega^2 L / 2 at each support switch (L = speed x period, omega^2 = g / z_com),
-    #: which the ground must supply by friction. Sweeping the single-support ZMP from
-    #: the heel to the toe by d [m] lowers it to omega^2 (L - d) / 2. The sweep is the
-    #: fraction s = clip((a0 - lo) / (hi - lo), 0, 1) of the sole's length less
-    #: ``zmp_sweep_margin_m`` at each end (s = 1: -0.089 -> +0.12 m in the sole frame).
-    #: Measured (seed 0, friction scenarios 0.7/0.4/0.3/0.27/0.25; the controller keeps
-    #: assuming mu = 0.7): the 6 km/h gait (L = 0.5 m, z = 0.583 m: a0 = 0.43 g, with the
-    #: full sweep 0.25 g) walked 0.7 and 0.4 only without the sweep; with the full sweep it
-    #: walks all five (also 0.3/0.27/0.25 on seeds 1 and 2), the measured horizontal
-    #: ground force then peaks (99th pct.) at 0.57/0.45/0.38/0.32/0.31 m g instead of
-    #: 0.54/0.52/0.78 (fall) at 0.7/0.4/0.3. Partial sweeps (-0.08, 0.10) or
-    #: (-0.094, 0.115) still fell at 0.3 (+-0.04: fell at 0.3, 0.27, 0.25); (-0.08, 0.11)
-    #: and (-0.079, 0.125) walked all five: the margin is small.
-    #: (lo, hi) = (3, 4) m/s^2: every 1.44 km/h scenario (a0 = 1.7) and the randomized
-    #: walks (<= 2 km/h, <= 0.6 s steps: a0 <= 2.8) keep the fixed ZMP (the full sweep on
-    #: the 1.44 km/h gait raised the flat walk's foot slip from 0.92 to 1.24-1.37 cm, its
-    #: true ZMP margin from 0 to -8..-17 mm, and lost stairs seeds 0 and 1),
-    #: and the 6 km/h gait (a0 = 4.2) gets the full sweep.
+    #: (lo, hi) [m/s^2], 0 <= lo < hi: plan CoM acceleration at a support switch below
+    #: which the ZMP stays fixed and above which it sweeps the whole sole.
     zmp_sweep_acc_mps2: tuple[float, float] = (3.0, 4.0)
     zmp_sweep_margin_m: float = 0.03  #: sole length kept free at heel and toe [m]
-    #: Effective swing-leg mass [kg] of the multi-body ZMP correction of the CoM plan
-    #: (``GaitParams.swing_zmp_mass_kg``; 0: the plain point-mass plan). The point-mass
-    #: plan ignores the swing leg's angular momentum: on the paper's flat walk its rate
-    #: moved the true CoP from the toe (swing foot accelerating) to the heel
-    #: (decelerating) in every single support, within 1 cm of the sole's ends, with the
-    #: ZMP reference at the sole centre; the unloaded corner spheres then slid at the
-    #: friction limit and the foot rocked (measured foot slip 1.17/1.22 cm per foot).
-    #: The plan now moves the CoM against the swing foot's planned motion. The leg's
-    #: links weighted by their share of the foot's motion give about 3 kg; measured
-    #: (flat walk, seed 0) slip per foot 1.17/1.22 cm at 0, 1.08 at 3.2 kg, 0.96 at 6,
-    #: 0.92/0.93 at 8, 1.07/1.04 at 10 kg. 8 kg also kept the 6 km/h walk upright
-    #: (max tilt 6° instead of 20–45°, seed 2 no longer falls) at a 6.3 km/h peak.
+    #: Effective swing-leg mass of the plan's ZMP correction [kg] (0: point-mass plan).
     swing_zmp_mass_kg: float = 8.0
-    #: Acceleration and deceleration steps of the plan (``GaitParams.ramp_steps``);
-    #: ``None``: the fewest that keep the speed change per step within
-    #: ``max_speed_change_per_step_mps``, i.e. ``ceil(v / dv_max) - 1``.
+    #: Acceleration and deceleration steps of the plan; ``None``: the fewest that keep
+    #: the speed change per step within ``max_speed_change_per_step_mps``.
     ramp_steps: int | None = None
     max_speed_change_per_step_mps: float = 0.6  #: [m/s] (0.4 m/s walks need no ramp)
     contact_ramp_s: float = 0.01  #: wrench bounds ramp at lift-off / touch-down [s]
     touchdown_force_n: float = 60.0  #: F/T normal force that confirms a touch-down [N]
-    #: For this long after a foot's contact begins [s] its ankle torques are bounded to
-    #: ``touchdown_ankle_torque_frac`` of their limits, so that the sole settles onto the
-    #: ground it found (0: off). On the stairs the foot that straddles a riser landed
-    #: heel first and stayed pitched toe-up by 12-26 deg on its heel spheres alone (the
-    #: riser's geometry is 8.5 deg), while the QP assumed the whole sole: the walk
-    #: succeeded on 10 of seeds 0-29. Measured (seeds 0-29, fraction 0.05): 0.03 s: 11,
-    #: 0.04: 13, 0.05: 21, 0.06: 22, 0.075: 20, 0.1: 14, 0.15: 19 of 30; 0.05 s with
-    #: fraction 0: 18, 0.15: 9; at 0.06 s, fraction 0.01/0.02/0.03: 20/26/22 (0.02 on
-    #: held-out seeds 30-59: 22, as 0.05). 0.06 s on seeds 30-59: 22 of 30 (off: 9). Cost:
-    #: flat-walk foot slip 0.92/0.93 -> 0.94/0.96 cm, push_eval 22 -> 20 of 50.
+    #: Time after a foot's touch-down during which its ankle torques are bounded [s], >= 0
+    #: (0: off).
     touchdown_ankle_free_s: float = 0.06
+    #: The bound, as a fraction of the ankle torque limits, in [0, 1].
     touchdown_ankle_torque_frac: float = 0.05
     early_touchdown_swing_s: float = 0.7  #: early contact accepted after this swing fraction
     late_touchdown_speed: float = 0.3  #: descent speed of a foot that has not touched down [m/s]
     mu: float = 0.7  #: friction coefficient assumed by the QP (paper: 0.7)
-    #: Time constant [s] with which the vertical references (CoM and feet, planned on flat
-    #: ground at the initial sole height) follow the force-weighted height of the soles in
-    #: planned contact whose F/T normal force exceeds ``touchdown_force_n`` (first-order
-    #: filter; 0: keep the initial ground).
-    #: 0.1 s: the 10° slope up is walked (fell at 6.1 s with 0); flat, fast and
-    #: rocking-ground walks unchanged.
+    #: Time constant [s] with which the vertical references follow the height of the
+    #: loaded stance soles (0: keep the initial ground).
     ground_follow_tau_s: float = 0.1
-    #: Slope following: the ground's slope along x is read from the loaded stance soles'
-    #: pitch (the soles follow the ground) and low-passed with ``ground_follow_tau_s``;
-    #: the CoM's and the feet's height references then lie on that sloped ground (they
-    #: rise by slope x (x - the stance x)), so that a swing foot lands where planned
-    #: instead of hitting a rising slope early. Between the two angles of
-    #: ``slope_deadband_deg`` the slope fades in; below the first it is 0 (on flat ground
-    #: the stance soles pitched up to 1.6 deg). ``None``: off.
+    #: Slope following: (a, b) [deg], 0 <= a < b <= 45; the sensed slope is 0 below a and
+    #: fades in up to b. ``None``: off.
     slope_deadband_deg: tuple[float, float] | None = (3.0, 5.0)
-    #: Arm swing [rad per m of planned foot separation x_R - x_L]: the right arm goes
-    #: back (+pitch) as the right foot goes forward, the left arm the other way, which
-    #: cancels the legs' yaw angular momentum (0: arms hold their initial angles).
+    #: Arm swing [rad per m of planned foot separation x_R - x_L] (0: arms hold still).
     arm_swing_gain: float = 1.5
-    #: Footstep adjustment (not in the paper; off for its experiments): when the measured
-    #: DCM leaves the plan's by more than ``step_adjust_threshold_m``, the next foothold
-    #: and all later ones move by the DCM error predicted at its touch-down
-    #: (:mod:`biped_gym.controllers.footstep`), at most once per step. (Moving a step again
-    #: as the error grew chattered: the QP holds the CoP at the toe during a push, so
-    #: the DCM grows slower than the free LIPM predicts and the next step over-corrected.)
+    #: Footstep adjustment on a DCM error (not in the paper; off for its experiments).
     footstep_adjustment: bool = False
-    #: DCM error that triggers a re-plan [m] (the paper gait's normal tracking error
-    #: reaches 0.03 m; 0.03 moved every step of an undisturbed walk by -0.15 m).
-    step_adjust_threshold_m: float = 0.06
+    step_adjust_threshold_m: float = 0.06  #: DCM error that triggers a re-plan [m]
     step_adjust_max_m: tuple[float, float] = (0.3, 0.15)  #: largest |dx|, |dy| of a shift [m]
     step_adjust_min_width_m: float = 0.1  #: smallest lateral gap kept between the feet [m]
     step_adjust_min_time_s: float = 0.12  #: a step is moved only this long before touch-down [s]
     step_adjust_min_shift_m: float = 0.02  #: smaller shifts are not made [m]
-    #: Fraction of the predicted DCM error the shift takes (< 1: the whole-body QP keeps
-    #: pulling the CoM back to the plan, so the free-LIPM prediction overshoots).
+    #: Fraction of the predicted DCM error a shift takes [-].
     step_adjust_gain: float = 0.5
     gains: WbcGains = field(default_factory=WbcGains)
-    #: Base-orientation task of slow gaits and stands: ``(weight, kp (roll, pitch, yaw)
-    #: [1/s^2], kd [1/s])``; ``gains`` keeps Table 2's base task for fast gaits. The paper
-    #: tunes its gains by speed ("at high speed ... the feedback gain is reduced to improve
-    #: the flexibility"); this schedule does it by the commanded speed (below). ``None``:
-    #: Table 2's base task at every speed. Default :data:`STIFF_SLOW_BASE`, which yields to
-    #: disturbances (``base_relax_tilt_deg``).
-    #: Measured: Table 2's base task leaves the body swinging +-0.6 deg in roll and
-    #: +-1.0 deg in pitch at every step of the flat walk (seed 0) and 1.35-1.50 / 1.32-1.35
-    #: deg on the rocking ground (seeds 0-9), against the paper's < 0.5 deg; weight 1.5,
-    #: kp 10/50/50, damping ratio 1 gives 0.12/0.16 deg and 0.27-0.37 / 0.21-0.22 deg.
-    #: Without the relaxation it costs push robustness (push_eval, seeds 0-49: 13 of 50
-    #: walked against 22 with Table 2's). The same stiff base task at 6 km/h lost the
-    #: mu = 0.25 walk on 9 of 10 seeds (Table 2's: 0 of 10); the stiff roll axis is what
-    #: costs it (roll factor 0.4: 10 of 10, rocking roll 0.96 deg).
+    #: Base task of slow gaits and stands: ``(weight, kp (roll, pitch, yaw) [1/s^2],
+    #: kd [1/s])``, all >= 0; ``None``: Table 2's base task (``gains``) at every speed.
     slow_base_gains: tuple[float, tuple[float, float, float], tuple[float, float, float]] | None = (
         STIFF_SLOW_BASE
     )
-    #: Commanded speeds [m/s] between which the base task blends linearly from
-    #: ``slow_base_gains`` (at and below the first) to ``gains`` (at and above the second).
-    #: The paper's gaits: 1.44 km/h = 0.4 m/s (slow), 6 km/h = 1.67 m/s (fast).
+    #: Commanded speeds (lo, hi) [m/s], 0 <= lo < hi, over which the base task blends
+    #: from ``slow_base_gains`` to ``gains``.
     base_gain_schedule_mps: tuple[float, float] = (0.6, 1.2)
-    #: Yielding base task (not in the paper): while the IMU's body tilt exceeds
-    #: ``base_relax_tilt_deg`` [deg] or its roll/pitch rate exceeds ``base_relax_rate_dps``
-    #: [deg/s], and for ``base_relax_hold_s`` [s] after, the base task is ``gains``'s
-    #: (Table 2's) instead of ``slow_base_gains``; it blends over ``base_relax_attack_s``
-    #: and back over ``base_relax_return_s`` [s]. While relaxed or returning, only
-    #: ``base_relax_keep_factor`` times both thresholds extend the hold: Table 2's base
-    #: task itself swings the body up to 1.56 deg and 16.5 deg/s on the flat walk (2.35
-    #: deg on the slope up), and with the entry thresholds a 15 N*s push kept it relaxed
-    #: to the end of the walk. ``None``: never relaxes. A stiff trunk
-    #: holds the rocking ground's tilt but fights the hip motion that recovers from a push.
-    #: Measured with the stiff base (sensors "paper", after 1 s): flat walk tilt <= 0.34
-    #: deg, rate <= 2.5 deg/s; rocking ground <= 0.53 deg, <= 2.7 deg/s; after a
-    #: push_eval push 4-45 deg, 36-644 deg/s. push_eval walked, seeds 0-49: 19 of 50
-    #: (Table 2's base task: 20, stiff without relaxing: 13); held-out seeds 50-99: 16 and
-    #: 16 (the same seeds). Hold 2 s or 10 s, return 1 s, or thresholds 0.8 deg / 6 deg/s
-    #: gave the same 19 of seeds 0-49 (measured with keep factor 1).
+    #: Yielding base task: IMU body tilt [deg] in (0, 90) above which the stiff base task
+    #: relaxes to ``gains``'s; ``None``: never relaxes.
     base_relax_tilt_deg: float | None = 1.0
-    base_relax_rate_dps: float = 8.0
-    base_relax_keep_factor: float = 3.0
-    base_relax_hold_s: float = 1.0
-    base_relax_attack_s: float = 0.01
-    base_relax_return_s: float = 0.5
+    base_relax_rate_dps: float = 8.0  #: roll/pitch rate that also relaxes it [deg/s], > 0
+    base_relax_keep_factor: float = 3.0  #: thresholds x this extend a relaxation [-], >= 1
+    base_relax_hold_s: float = 1.0  #: relaxed this long after the last reading [s], > 0
+    base_relax_attack_s: float = 0.01  #: blend time to the relaxed task [s], >= 0
+    base_relax_return_s: float = 0.5  #: blend time back to the stiff task [s], >= 0
     #: Forward CoP bound of the QP in the sole frame [m] (``WbcLimits.cop_x_max``);
     #: ``None``: the toe edge less ``limits.cop_margin``.
     cop_x_max: float | None = None
     #: Backward CoP bound of the QP in the sole frame [m] (``WbcLimits.cop_x_min``).
     cop_x_min: float | None = None
-    #: Uneven-ground CoP range (not in the paper): while both soles carry more than
-    #: ``touchdown_force_n`` and are tilted more than ``uneven_tilt_deg`` [deg] against
-    #: each other or stand more than ``uneven_step_m`` [m] apart in height, and for
-    #: ``uneven_hold_s`` [s] after, the QP's CoP x range in each sole frame is
-    #: ``uneven_cop_x_m`` [m] (blending over ``uneven_blend_s`` [s]); ``None``: off. Slow
-    #: gaits only: it blends out between the two speeds of ``base_gain_schedule_mps``.
-    #: Counted in ``diagnostics()["n_uneven"]``.
-    #:
-    #: Why: a blind foothold on stairs leaves part of the sole unsupported (a foot
-    #: straddling an edge rests on its heel and the edge; one on a tread may overhang it),
-    #: and a CoP commanded there tips the foot about the edge. Kept within 5 cm of the
-    #: ankle, the stairs walk 60/60 seeds (6/10 with the whole sole) and 73/80 over eight
-    #: placements of the stairs (19/80); held out, eight other placements and seeds 10-19:
-    #: 57/80 (25/80). The whole-sole range is what a push needs: the same +-5 cm at every
-    #: tick walked 1/50 push_eval episodes (19/50) and fell standing; this switch: 19/50.
+    #: Uneven-ground CoP range: the QP's CoP x range (min, max) [m, sole frame] while the
+    #: loaded soles disagree (slow gaits only); ``None``: off.
     uneven_cop_x_m: tuple[float, float] | None = (-0.05, 0.05)
-    uneven_tilt_deg: float = 8.0
-    uneven_step_m: float = 0.025
-    uneven_hold_s: float = 1.5
-    uneven_blend_s: float = 0.02
-    #: Switch the range on only while the base task is stiff (``base_relax_*`` has not
-    #: sensed a disturbance); once on, any disagreement extends it. A push tips the feet:
-    #: without this, backward pushes survived 2.5 N*s less in 3 of 4 phases of the push
-    #: map and ``push_eval`` walked 18/50 instead of 19/50.
+    uneven_tilt_deg: float = 8.0  #: sole-to-sole tilt that counts as uneven [deg], (0, 90)
+    uneven_step_m: float = 0.025  #: sole-to-sole height that counts as uneven [m], >= 0
+    uneven_hold_s: float = 1.5  #: the range stays this long after the last reading [s], >= 0
+    uneven_blend_s: float = 0.02  #: blend time of the range [s], >= 0
+    #: Switch the range on only while the base task is stiff (no IMU-sensed disturbance).
     uneven_calm_only: bool = True
     limits: WbcLimits = field(default_factory=WbcLimits)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)

@@ -54,11 +54,11 @@ def test_doc_links_resolve():
             assert resolved.exists(), f"{path.name}: {target} does not exist"
 
 
-@pytest.mark.parametrize("code", [c for _, c in BLOCKS], ids=[n for n, _ in BLOCKS])
-def test_python_block_runs(code, tmp_path, monkeypatch, capsys):
-    monkeypatch.setenv("MUJOCO_GL", os.environ.get("MUJOCO_GL", "egl"))
+@pytest.mark.parametrize(("name", "code"), BLOCKS, ids=[n for n, _ in BLOCKS])
+def test_python_block_runs(name, code, tmp_path, monkeypatch):
+    monkeypatch.setenv("MUJOCO_GL", os.environ.get("MUJOCO_GL", "egl"))  # headless rendering
     monkeypatch.chdir(tmp_path)
-    exec(compile(code, "<doc block>", "exec"), {"__name__": "__doc_block__"})
+    exec(compile(code, name, "exec"), {"__name__": "__doc_block__"})
 
 
 def test_yaml_scenario_blocks_validate():

@@ -100,7 +100,9 @@ class ControllerConfig:
     #: Acceleration and deceleration steps of the plan; ``None``: the fewest that keep
     #: the speed change per step within ``max_speed_change_per_step_mps``.
     ramp_steps: int | None = None
-    max_speed_change_per_step_mps: float = 0.6  #: [m/s] (0.4 m/s walks need no ramp)
+    #: [m/s]; bounds the LIPM's horizontal force demand while speeding up and stopping
+    #: (0.4: 4 ramp steps at 6 km/h; 1.44 km/h = 0.4 m/s walks need none).
+    max_speed_change_per_step_mps: float = 0.4
     contact_ramp_s: float = 0.01  #: wrench bounds ramp at lift-off / touch-down [s]
     touchdown_force_n: float = 60.0  #: F/T normal force that confirms a touch-down [N]
     #: Time after a foot's touch-down during which its ankle torques are bounded [s], >= 0

@@ -100,13 +100,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     tr = sub.add_parser(
         "train",
-        help="train a residual (or pure) RL agent with SB3 PPO/SAC (configs/rl/*.yaml)",
+        help="train a residual (or pure) RL agent with SB3 PPO/SAC (biped_gym/configs/rl)",
         description="Train through biped_gym.wrappers.ResidualWBC with the hyperparameters "
-        "of an RL-Zoo-style YAML in configs/rl/ (ppo_residual, sac_residual, ppo_pure).",
+        "of an RL-Zoo-style YAML: a packaged config (ppo_residual, sac_residual, ppo_pure; "
+        "biped_gym/configs/rl/) or a path.",
     )
-    tr.add_argument(
-        "--config", default="ppo_residual", help="RL config name in configs/rl/ or YAML path"
-    )
+    tr.add_argument("--config", default="ppo_residual", help="packaged RL config name or YAML path")
     tr.add_argument("--scenario", default=None, help="override the training scenario")
     tr.add_argument(
         "--timesteps",
@@ -435,7 +434,7 @@ def run_train(
 
     Args:
         scenario: Override of the config's training scenario (``None``: the config's).
-        config: RL config name in ``configs/rl/``, YAML path or mapping.
+        config: Packaged RL config name (``biped_gym/configs/rl/``), YAML path or mapping.
         timesteps: Agent steps (``None``: the config's ``n_timesteps``).
         residual_scale: Override of the config's ``residual_scale``.
         seed: Seed.

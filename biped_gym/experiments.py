@@ -46,7 +46,7 @@ class Run:
     """Episodes of one scenario that an experiment needs.
 
     Attributes:
-        scenario: Scenario name (file in ``configs/scenarios``), path or mapping.
+        scenario: Scenario name (see ``scenario_dir()``), path or mapping.
         seeds: Reset seeds, one episode each.
     """
 

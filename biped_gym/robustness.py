@@ -3,7 +3,7 @@
 :func:`run_sweep` runs episodes with seeds ``seed .. seed + episodes - 1`` of a
 scenario whose values are drawn at each reset (default ``randomized``: pushes,
 terrain kind and parameters, friction, model error, sensor noise; see
-``configs/scenarios/randomized.yaml``). Every episode gets a fresh environment,
+``biped_gym/configs/scenarios/randomized.yaml``). Every episode gets a fresh environment,
 so an episode depends only on its seed (and the policy), not on the worker that
 ran it or on the number of workers.
 

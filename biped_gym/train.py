@@ -1,6 +1,7 @@
 """Train residual (or pure) RL agents with Stable-Baselines3 on ``BipedWBC-v0``.
 
-Hyperparameters live in RL-Zoo-style YAML files (``configs/rl/*.yaml``): one top-level
+Hyperparameters live in RL-Zoo-style YAML files (``biped_gym/configs/rl/*.yaml``, package
+data; :data:`RL_CONFIG_DIR`): one top-level
 key, the env id ``BipedWBC-v0``, holding
 
 ==================  ===========================================================
@@ -44,6 +45,7 @@ import json
 import os
 import time
 from collections.abc import Mapping
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -51,8 +53,8 @@ import yaml
 
 #: Env id of the top-level key of an RL config file.
 ENV_ID: str = "BipedWBC-v0"
-#: Folder of the shipped RL configs.
-RL_CONFIG_DIR: Path = Path(__file__).resolve().parent.parent / "configs" / "rl"
+#: Folder of the shipped RL configs (package data, ``biped_gym/configs/rl``).
+RL_CONFIG_DIR: Path = Path(str(resources.files("biped_gym") / "configs" / "rl"))
 #: Training env ``rank`` is first reset with ``TRAIN_SEED_OFFSET + seed + rank``.
 TRAIN_SEED_OFFSET: int = 10_000
 #: The EvalCallback env is first reset with ``EVAL_SEED_OFFSET + seed``.
@@ -77,15 +79,16 @@ ACTIVATIONS: tuple[str, ...] = ("tanh", "relu", "elu", "leaky_relu")
 
 
 def resolve_config(config: str | os.PathLike) -> Path:
-    """A config name (``ppo_residual``) or path -> the YAML file; ``ValueError`` lists names."""
+    """A config name (``ppo_residual``: the file in :data:`RL_CONFIG_DIR`) or a path to a
+    YAML file -> the YAML file; ``ValueError`` lists the names."""
     text = os.fspath(config)
     p = Path(text)
     if p.is_file():
         return p
+    # a bare name ("ppo_residual" or "ppo_residual.yaml") is the packaged file
     fname = text if text.endswith((".yaml", ".yml")) else text + ".yaml"
-    for folder in (RL_CONFIG_DIR, Path.cwd() / "configs" / "rl"):
-        if (folder / fname).is_file():
-            return folder / fname
+    if os.sep not in text and "/" not in text and (RL_CONFIG_DIR / fname).is_file():
+        return RL_CONFIG_DIR / fname
     names = sorted(f.stem for f in RL_CONFIG_DIR.glob("*.yaml"))
     raise ValueError(f"config: unknown RL config {text!r}; allowed: a YAML path or one of {names}")
 
@@ -385,7 +388,7 @@ def train(
     """Train an SB3 agent through :class:`~biped_gym.wrappers.ResidualWBC` and save it.
 
     Args:
-        config: RL config name in ``configs/rl/``, YAML path or mapping.
+        config: RL config name (a file in :data:`RL_CONFIG_DIR`), YAML path or mapping.
         timesteps: Override ``n_timesteps`` (agent steps). With ``resume`` it is the
             total, counting the checkpoint's steps.
         out: Output ``.zip`` (see the module docstring for the files written).

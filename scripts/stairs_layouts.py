@@ -14,15 +14,15 @@ from __future__ import annotations
 
 import argparse
 import copy
-from pathlib import Path
 from typing import Any
 
 import yaml
 
+from biped_gym.envs.scenario import SCENARIO_DIR
 from biped_gym.evaluate import episode_success, evaluate, make_policy
 from biped_gym.experiments import run_jobs
 
-STAIRS = Path(__file__).resolve().parents[1] / "configs" / "scenarios" / "stairs.yaml"
+STAIRS = SCENARIO_DIR / "stairs.yaml"
 OFFSETS_M = (0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35)
 
 

@@ -1,6 +1,7 @@
 """Scenarios of ``BipedWBC-v0``: schema, validation, loading and sampling.
 
-A scenario is a mapping (usually a YAML file in ``configs/scenarios/``); every
+A scenario is a mapping (usually a YAML file in ``biped_gym/configs/scenarios/``,
+package data; see :func:`scenario_dir`); every
 key is optional::
 
     duration_s: 8.0                 # episode length [s]; default 0.4 + n_steps*step_period + 1.5
@@ -38,6 +39,7 @@ import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -54,6 +56,8 @@ from biped_gym.envs.terrain import (
     Terrain,
 )
 
+#: The named scenarios shipped as package data (``biped_gym/configs/scenarios``).
+SCENARIO_DIR: Path = Path(str(resources.files("biped_gym") / "configs" / "scenarios"))
 #: Time [s] the gait plan stands in double support before the first step.
 INITIAL_STAND_S: float = 0.4
 #: Time [s] added after the last step in the default episode duration.
@@ -529,19 +533,13 @@ class Scenario:
 def scenario_dir() -> Path:
     """Folder of the named scenario files.
 
-    ``$BIPED_GYM_SCENARIO_DIR`` if set, else ``configs/scenarios`` of the source
-    checkout (editable install: ``Path(biped_gym.__file__).parents[1]``), else
-    ``./configs/scenarios``.
+    ``$BIPED_GYM_SCENARIO_DIR`` if set, else :data:`SCENARIO_DIR` (the scenarios
+    shipped inside the package, ``biped_gym/configs/scenarios``).
     """
     env = os.environ.get("BIPED_GYM_SCENARIO_DIR")
     if env:
         return Path(env)
-    import biped_gym
-
-    repo = Path(biped_gym.__file__).resolve().parents[1] / "configs" / "scenarios"
-    if repo.is_dir():
-        return repo
-    return Path.cwd() / "configs" / "scenarios"
+    return SCENARIO_DIR
 
 
 def list_scenarios() -> list[str]:
@@ -633,5 +631,6 @@ __all__ = [
     "list_scenarios",
     "load_scenario",
     "scenario_dir",
+    "SCENARIO_DIR",
     "validate_scenario",
 ]

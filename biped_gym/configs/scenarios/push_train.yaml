@@ -1,4 +1,4 @@
-# Residual-RL training distribution (configs/rl/*.yaml): the paper's walk (10 steps, 1.44 km/h,
+# Residual-RL training distribution (biped_gym/configs/rl/*.yaml): the paper's walk (10 steps, 1.44 km/h,
 # 0.5 s steps) with one 0.1 s push on the waist, drawn at each reset. The forward component spans
 # 150-400 N, up to the paper's 400 N. WBCPolicy alone (commit daa5d89, forward-only push,
 # seed 0) survives 200 N and falls at 250 N at t = 1.4 s, falls at 250 N at t = 1.9 s,

@@ -1,0 +1,73 @@
+"""Packaging: configs as package data, version, optional extras, submodule names."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+import yaml
+
+import biped_gym
+from biped_gym.envs.scenario import SCENARIO_DIR, list_scenarios, load_scenario, scenario_dir
+from biped_gym.train import RL_CONFIG_DIR, load_rl_config, resolve_config
+
+PKG = Path(biped_gym.__file__).resolve().parent
+
+
+def test_configs_are_package_data():
+    # both folders live inside the package, so a wheel carries them
+    for d in (SCENARIO_DIR, RL_CONFIG_DIR):
+        assert d.is_dir() and PKG in d.resolve().parents
+    assert {"flat_walk", "push_train", "randomized"} <= set(list_scenarios())
+    assert sorted(p.stem for p in RL_CONFIG_DIR.glob("*.yaml")) == [
+        "ppo_pure",
+        "ppo_residual",
+        "sac_residual",
+    ]
+    # no second copy beside the package (the old checkout layout)
+    assert not list((PKG.parent / "configs").glob("**/*.yaml"))
+
+
+def test_names_resolve_to_the_packaged_files(tmp_path, monkeypatch):
+    monkeypatch.delenv("BIPED_GYM_SCENARIO_DIR", raising=False)
+    # a ./configs folder in the working directory does not shadow the packaged files
+    (tmp_path / "configs" / "scenarios").mkdir(parents=True)
+    (tmp_path / "configs" / "rl").mkdir()
+    (tmp_path / "configs" / "scenarios" / "flat_walk.yaml").write_text("friction: 0.1\n")
+    (tmp_path / "configs" / "scenarios" / "only_here.yaml").write_text("friction: 0.1\n")
+    (tmp_path / "configs" / "rl" / "ppo_residual.yaml").write_text("{}\n")
+    monkeypatch.chdir(tmp_path)
+    s = load_scenario("flat_walk")
+    assert Path(s.source) == SCENARIO_DIR / "flat_walk.yaml"
+    assert s.sample().friction != 0.1
+    with pytest.raises(ValueError, match="unknown scenario 'only_here'"):
+        load_scenario("only_here")
+    assert resolve_config("ppo_residual") == RL_CONFIG_DIR / "ppo_residual.yaml"
+    assert resolve_config("ppo_residual.yaml") == RL_CONFIG_DIR / "ppo_residual.yaml"
+    # a path is a path: the local file, not the packaged one
+    assert resolve_config("configs/rl/ppo_residual.yaml") == Path("configs/rl/ppo_residual.yaml")
+    assert load_scenario("configs/scenarios/flat_walk.yaml").sample().friction == 0.1
+    with pytest.raises(ValueError, match="unknown RL config 'configs/rl/nope.yaml'"):
+        resolve_config("configs/rl/nope.yaml")
+
+
+def test_scenario_dir_env_var(tmp_path, monkeypatch):
+    (tmp_path / "mine.yaml").write_text(yaml.safe_dump({"friction": 0.55}))
+    monkeypatch.setenv("BIPED_GYM_SCENARIO_DIR", str(tmp_path))
+    assert scenario_dir() == tmp_path
+    assert list_scenarios() == ["mine"]
+    assert load_scenario("mine").sample().friction == 0.55
+    where = re.escape(str(tmp_path))
+    with pytest.raises(ValueError, match=f"valid names: mine .*looked in {where}"):
+        load_scenario("flat_walk")
+    monkeypatch.delenv("BIPED_GYM_SCENARIO_DIR")
+    assert scenario_dir() == SCENARIO_DIR
+
+
+def test_rl_config_path_forms(tmp_path):
+    f = tmp_path / "my.yaml"
+    f.write_text((RL_CONFIG_DIR / "ppo_residual.yaml").read_text())
+    assert load_rl_config(f) == load_rl_config("ppo_residual")
+    with pytest.raises(ValueError, match=r"allowed: a YAML path or one of \['ppo_pure'"):
+        load_rl_config("nope")

@@ -7,8 +7,8 @@ a hand-written object. It receives observations only (a batch of one, as SB3's
 ``evaluate_policy`` passes them), never ``info``.
 
 Example:
-    >>> import biped_gym
-    >>> rows = biped_gym.evaluate("wbc", "flat_walk", episodes=1, seed=0)
+    >>> from biped_gym.evaluate import evaluate
+    >>> rows = evaluate("wbc", "flat_walk", episodes=1, seed=0)
     >>> rows[0]["survived"], rows[0]["distance_m"]
 
 Each episode gives one *row*: a flat ``dict`` with the scenario, seed, step

@@ -2,7 +2,7 @@
 
 Each :class:`Experiment` names the scenario runs it needs, the paper's claim,
 and a ``measure`` function that turns the per-episode rows of
-:func:`biped_gym.evaluate` (with traces) into our measured figure and a
+:func:`biped_gym.evaluate.evaluate` (with traces) into our measured figure and a
 pass/fail verdict in the paper's own terms. :func:`run_experiments` runs the
 needed episodes (in parallel, one env and one policy per worker process) and
 :func:`format_table` prints the result table.

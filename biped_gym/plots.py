@@ -1,6 +1,6 @@
 """PNG plots analogous to the paper's figures, from evaluation rows with traces.
 
-Every function takes rows of :func:`biped_gym.evaluate` (``record=True``) and an
+Every function takes rows of :func:`biped_gym.evaluate.evaluate` (``record=True``) and an
 output path, writes one PNG with matplotlib's ``Agg`` backend (headless) and
 returns the path. Missing data (e.g. no controller diagnostics for an RL
 policy) leaves the corresponding curve out instead of raising.

@@ -35,7 +35,7 @@ episode gets ``episode_start=True``). With the same seed, the same agent actions
 give the same trajectory (the env and ``WBCPolicy`` are deterministic).
 
 :class:`ResidualPolicy` runs a trained agent the other way round: as one 1 kHz
-SB3-style policy on the bare env (for :func:`biped_gym.evaluate`), holding the
+SB3-style policy on the bare env (for :func:`biped_gym.evaluate.evaluate`), holding the
 agent's action for ``decimation`` ticks exactly as :class:`ResidualWBC` does.
 
 Example:
@@ -353,7 +353,7 @@ class ResidualPolicy:
     ``include_base_action``, the base action of that tick), normalized by
     ``obs_normalizer`` when given, and its action is held in between. This
     reproduces ``ResidualWBC`` + the agent exactly, so trained agents run through
-    :func:`biped_gym.evaluate` like ``WBCPolicy``.
+    :func:`biped_gym.evaluate.evaluate` like ``WBCPolicy``.
 
     Args:
         agent: The trained SB3 model (or anything with ``predict``).

@@ -33,7 +33,15 @@ class SpyPolicy:
 
 
 def test_public_entry_point():
-    assert biped_gym.evaluate is evaluate
+    import importlib
+    import types
+
+    import biped_gym.evaluate as ev
+
+    # the package attribute is the submodule (the function used to shadow it)
+    assert isinstance(ev, types.ModuleType) and ev is biped_gym.evaluate
+    assert importlib.import_module("biped_gym.evaluate") is ev
+    assert ev.evaluate is evaluate and callable(evaluate)
 
 
 def test_any_predict_object_gets_sb3_style_calls():

@@ -301,7 +301,10 @@ def bench_residual(
         agent steps × decimation), ``decimation``, ``wrapper``, ``n_envs``,
         ``worker_max_rss_mib`` (largest peak RSS of a worker process, NaN if unknown).
     """
-    from stable_baselines3.common.vec_env import SubprocVecEnv
+    from biped_gym._optional import optional_import
+
+    with optional_import("rl"):
+        from stable_baselines3.common.vec_env import SubprocVecEnv
 
     cls = residual_wrapper_class()
     has_dec = "decimation" in inspect.signature(cls).parameters

@@ -23,6 +23,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from biped_gym._optional import MissingExtraError
+
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must precede `import mujoco`
 
 #: QP solvers timed by ``biped-gym bench``.
@@ -53,11 +55,21 @@ def _nonneg_int(text: str) -> int:
     return v
 
 
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Appends ``(default: ...)`` to every option's help, unless the help already says
+    what its default is (options whose ``None`` default means "computed", e.g. "the config's")."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if "(default" in (action.help or ""):
+            return action.help
+        return super()._get_help_string(action)
+
+
 def _policy_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--policy",
         default="wbc",
-        help="'wbc' (the paper's controller, default), a JSON WBCPolicy config such as "
+        help="'wbc' (the paper's controller), a JSON WBCPolicy config such as "
         "'{\"footstep_adjustment\": true}', 'zero', or a path to an SB3 .zip; "
         "with evaluate, an agent saved by 'train' gives the head-to-head table "
         "(WBC alone vs the agent, on the agent's eval scenario unless scenarios are given)",
@@ -66,9 +78,14 @@ def _policy_arg(p: argparse.ArgumentParser) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``biped-gym`` (exposed for tests and docs)."""
+    from biped_gym import __version__
+
     parser = argparse.ArgumentParser(
-        prog="biped-gym", description="BipedWBC-v0: evaluate, train, bench and render."
+        prog="biped-gym",
+        description="BipedWBC-v0: evaluate, train, bench and render.",
+        formatter_class=HelpFormatter,
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(
         dest="command", metavar="{evaluate,train,bench,render,pushmap,robustness}"
     )
@@ -85,7 +102,10 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--out", default="reports/baseline", help="report folder")
     _policy_arg(ev)
     ev.add_argument(
-        "--experiments", nargs="+", default=None, help="only these experiments (name prefixes)"
+        "--experiments",
+        nargs="+",
+        default=None,
+        help="only these experiments (name prefixes) (default: all)",
     )
     ev.add_argument("--workers", type=_positive_int, default=2, help="parallel processes")
     ev.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
@@ -106,22 +126,30 @@ def build_parser() -> argparse.ArgumentParser:
         "biped_gym/configs/rl/) or a path.",
     )
     tr.add_argument("--config", default="ppo_residual", help="packaged RL config name or YAML path")
-    tr.add_argument("--scenario", default=None, help="override the training scenario")
+    tr.add_argument("--scenario", default=None, help="training scenario (default: the config's)")
     tr.add_argument(
         "--timesteps",
         type=_positive_int,
         default=None,
-        help="agent steps; overrides the config's n_timesteps (with --resume: the total)",
+        help="agent steps, with --resume the total (default: the config's n_timesteps)",
     )
     tr.add_argument(
-        "--residual-scale", type=float, default=None, help="override the scale of the RL action"
+        "--residual-scale",
+        type=float,
+        default=None,
+        help="scale of the RL action (default: the config's residual_scale)",
     )
-    tr.add_argument("--n-envs", type=_positive_int, default=None, help="override n_envs")
-    tr.add_argument("--seed", type=_nonneg_int, default=0)
+    tr.add_argument(
+        "--n-envs", type=_positive_int, default=None, help="parallel envs (default: the config's)"
+    )
+    tr.add_argument("--seed", type=_nonneg_int, default=0, help="seed of the run")
     tr.add_argument("--out", default="models/residual_ppo.zip", help="output .zip")
     tr.add_argument("--resume", default=None, help="continue from this agent/checkpoint .zip")
     tr.add_argument(
-        "--max-wall-s", type=float, default=None, help="stop and save after this wall time [s]"
+        "--max-wall-s",
+        type=float,
+        default=None,
+        help="stop and save after this wall time [s] (default: the config's max_wall_s)",
     )
     tr.add_argument("--no-tensorboard", action="store_true", help="no tensorboard logs")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -135,43 +163,74 @@ def build_parser() -> argparse.ArgumentParser:
     )
     be.add_argument("--scenario", default="flat_walk", help="scenario of every run")
     be.add_argument(
-        "--steps", type=_positive_int, default=None, help="closed-loop ticks per solver (2000)"
+        "--steps",
+        type=_positive_int,
+        default=None,
+        help="closed-loop ticks per solver (default: 2000, 60 with --quick)",
     )
     be.add_argument(
-        "--solvers", nargs="+", default=list(BENCH_SOLVERS), choices=list(BENCH_SOLVERS)
+        "--solvers",
+        nargs="+",
+        default=list(BENCH_SOLVERS),
+        choices=list(BENCH_SOLVERS),
+        help="QP solvers to time",
     )
     be.add_argument("--quick", action="store_true", help="tiny sizes (a smoke test)")
     be.add_argument(
-        "--cpu", type=_nonneg_int, default=None, help="pin to this core (os.sched_setaffinity)"
+        "--cpu",
+        type=_nonneg_int,
+        default=None,
+        help="pin to this core, os.sched_setaffinity (default: not pinned)",
     )
     be.add_argument(
         "--sections",
         nargs="+",
         default=list(BENCH_SECTIONS),
         choices=list(BENCH_SECTIONS),
-        help="sections to run (default: all)",
+        help="sections to run",
     )
     be.add_argument(
-        "--env-steps", type=_positive_int, default=None, help="steps of each env-alone run"
+        "--env-steps",
+        type=_positive_int,
+        default=None,
+        help="steps of each env-alone run (default: 20000, 300 with --quick)",
     )
-    be.add_argument("--json", default=None, help="also write the numbers to this JSON file")
+    be.add_argument(
+        "--json", default=None, help="also write the numbers to this JSON file (default: none)"
+    )
 
     re_ = sub.add_parser("render", help="MP4 + GIF + PNG strip of an episode (headless)")
-    re_.add_argument("scenario", nargs="?", default="push_walk")
+    re_.add_argument("scenario", nargs="?", default="push_walk", help="scenario name or YAML")
     _policy_arg(re_)
-    re_.add_argument("--out", default=None, help="output .mp4 (default reports/render/<s>.mp4)")
-    re_.add_argument("--strip", default=None, help="PNG strip path ('' to skip)")
-    re_.add_argument("--gif", default=None, help="GIF path ('' to skip)")
-    re_.add_argument("--seed", type=_nonneg_int, default=0)
-    re_.add_argument("--fps", type=_positive_int, default=30)
-    re_.add_argument("--width", type=_positive_int, default=640)
-    re_.add_argument("--height", type=_positive_int, default=480)
-    re_.add_argument("--max-steps", type=_positive_int, default=None)
+    re_.add_argument(
+        "--out",
+        default=None,
+        help="output .mp4 or .gif (default: reports/render/<scenario>.mp4)",
+    )
+    re_.add_argument(
+        "--strip", default=None, help="PNG strip path, '' to skip (default: OUT_strip.png)"
+    )
+    re_.add_argument("--gif", default=None, help="GIF path, '' to skip (default: OUT.gif)")
+    re_.add_argument("--seed", type=_nonneg_int, default=0, help="reset seed")
+    re_.add_argument(
+        "--fps", type=_positive_int, default=30, help="video frames per second of sim time"
+    )
+    re_.add_argument("--width", type=_positive_int, default=640, help="frame width [px]")
+    re_.add_argument("--height", type=_positive_int, default=480, help="frame height [px]")
+    re_.add_argument(
+        "--max-steps",
+        type=_positive_int,
+        default=None,
+        help="cap on control steps (default: the whole episode)",
+    )
+    re_.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     from biped_gym import push_map, robustness  # beyond the paper: pushmap, robustness
 
     push_map.add_cli_parser(sub)
     robustness.add_cli_parser(sub)
+    for p in sub.choices.values():  # every sub-command's --help shows the defaults
+        p.formatter_class = HelpFormatter
     return parser
 
 
@@ -578,6 +637,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 strip=args.strip,
                 gif=args.gif,
                 max_steps=args.max_steps,
+                progress=not args.no_progress,
             )
             print(
                 f"wrote {res['video']} ({res['n_frames']} frames)"
@@ -586,7 +646,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
         elif args.command in ("pushmap", "robustness"):
             return int(args.run(args))
-    except ValueError as exc:
+    except (ValueError, MissingExtraError) as exc:
         print(f"biped-gym {args.command}: error: {exc}", file=sys.stderr)
         return 2
     return 0

@@ -731,8 +731,7 @@ def add_cli_parser(sub: Any) -> Any:
     p.add_argument(
         "--policy",
         default="wbc",
-        help="'wbc' (default), 'zero', an SB3 .zip, or a JSON WBCPolicy config "
-        "such as '{\"mpc_R\": 1e-4}'",
+        help="'wbc', 'zero', an SB3 .zip, or a JSON WBCPolicy config such as '{\"mpc_R\": 1e-4}'",
     )
     p.add_argument("--label", default="paper-faithful", help="name of the first map")
     p.add_argument(
@@ -740,13 +739,23 @@ def add_cli_parser(sub: Any) -> Any:
         default=None,
         help="a second policy (same forms as --policy), mapped beside the first",
     )
-    p.add_argument("--compare-label", default=None, help="name of the second map")
+    p.add_argument(
+        "--compare-label",
+        default=None,
+        help="name of the second map (default: 'footstep adjustment' or 'compare')",
+    )
     p.add_argument(
         "--footstep-adjustment",
         action="store_true",
         help="shorthand for --compare '{\"footstep_adjustment\": true}'",
     )
-    p.add_argument("--directions", type=float, nargs="+", default=list(DIRECTIONS_DEG))
+    p.add_argument(
+        "--directions",
+        type=float,
+        nargs="+",
+        default=list(DIRECTIONS_DEG),
+        help="push directions [deg] (0 = forward, 90 = left)",
+    )
     p.add_argument(
         "--phases", type=float, nargs="+", default=list(PHASES), help="fractions of a step"
     )
@@ -761,11 +770,11 @@ def add_cli_parser(sub: Any) -> Any:
         "--criterion",
         choices=list(CRITERIA),
         default="walk",
-        help="walk: no fall and >= 90%% of the planned distance (default); survive: no fall",
+        help="walk: no fall and >= 90%% of the planned distance; survive: no fall",
     )
     p.add_argument("--workers", type=int, default=2, help="worker processes")
     p.add_argument("--out", default="reports/push_map", help="report folder")
-    p.add_argument("--plot", default=None, help="polar plot path (default OUT/push_map.png)")
+    p.add_argument("--plot", default=None, help="polar plot path (default: OUT/push_map.png)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(run=cli_main)
     return p

@@ -468,7 +468,7 @@ def add_cli_parser(sub: Any) -> Any:
     p.add_argument(
         "--policy",
         default="wbc",
-        help="'wbc' (default), 'zero', an SB3 .zip, or a JSON WBCPolicy config",
+        help="'wbc', 'zero', an SB3 .zip, or a JSON WBCPolicy config",
     )
     p.add_argument("--workers", type=int, default=2, help="worker processes")
     p.add_argument("--out", default="reports/robustness", help="report folder")

@@ -51,6 +51,8 @@ from typing import Any
 
 import yaml
 
+from biped_gym._optional import optional_import
+
 #: Env id of the top-level key of an RL config file.
 ENV_ID: str = "BipedWBC-v0"
 #: Folder of the shipped RL configs (package data, ``biped_gym/configs/rl``).
@@ -155,20 +157,17 @@ def load_rl_config(config: str | os.PathLike | Mapping[str, Any]) -> dict[str, A
 
 
 def _algo_class(algo: str) -> Any:
-    if algo == "sac":
-        from stable_baselines3 import SAC
-
-        return SAC
-    from stable_baselines3 import PPO
-
-    return PPO
+    with optional_import("rl"):
+        from stable_baselines3 import PPO, SAC
+    return SAC if algo == "sac" else PPO
 
 
 def _policy_kwargs(pk: Mapping[str, Any] | None) -> dict[str, Any]:
     out = dict(pk or {})
     act = out.get("activation_fn")
     if isinstance(act, str):
-        import torch.nn as nn
+        with optional_import("rl"):
+            import torch.nn as nn
 
         table = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}
         key = act.lower().removeprefix("nn.")
@@ -207,13 +206,15 @@ class _EnvFactory:
             torch.set_num_threads(1)
         except ImportError:  # pragma: no cover - torch comes with SB3
             pass
-        from stable_baselines3.common.monitor import Monitor
+        with optional_import("rl"):
+            from stable_baselines3.common.monitor import Monitor
 
         return Monitor(make_wrapped_env(self.scenario, self.wrapper_kwargs, self.env_kwargs))
 
 
 def _make_vec(cfg: Mapping[str, Any], scenario: Any, n_envs: int, kind: str) -> Any:
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+    with optional_import("rl"):
+        from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     fns = [_EnvFactory(scenario, cfg["wrapper_kwargs"], cfg["env_kwargs"]) for _ in range(n_envs)]
     if kind == "subproc" and n_envs > 1:
@@ -309,8 +310,13 @@ def save_agent(model: Any, out: str | os.PathLike, meta: Mapping[str, Any]) -> P
 
 
 def _callbacks(cfg: Mapping[str, Any], run_dir: Path, name: str, meta: dict, seed: int) -> list:
-    from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
-    from stable_baselines3.common.vec_env import VecNormalize
+    with optional_import("rl"):
+        from stable_baselines3.common.callbacks import (
+            BaseCallback,
+            CheckpointCallback,
+            EvalCallback,
+        )
+        from stable_baselines3.common.vec_env import VecNormalize
 
     n_envs = cfg["n_envs"]
     cbs: list = []
@@ -409,8 +415,9 @@ def train(
     Raises:
         ValueError: Bad config, arguments or resume file.
     """
-    import torch
-    from stable_baselines3.common.vec_env import VecNormalize
+    with optional_import("rl"):
+        import torch
+        from stable_baselines3.common.vec_env import VecNormalize
 
     torch.set_num_threads(1)
     cfg = load_rl_config(config)
@@ -460,7 +467,7 @@ def train(
 
             tb_dir = str(run_dir / "tb")
         except ImportError:
-            print("tensorboard is not installed: no tensorboard logs (pip install tensorboard)")
+            print("tensorboard is not installed: no tensorboard logs (install biped_gym[rl])")
 
     venv = _make_vec(cfg, cfg["env_kwargs"].get("scenario"), nenv, cfg["vec_env"])
     probe = make_wrapped_env(cfg["env_kwargs"].get("scenario"), cfg["wrapper_kwargs"])

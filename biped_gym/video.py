@@ -42,6 +42,7 @@ def render_episode(
     gif: str | os.PathLike | None = None,
     strip_frames: int = 6,
     max_steps: int | None = None,
+    progress: bool = True,
 ) -> dict[str, Any]:
     """Run one episode with rendering and write the video (and a GIF / PNG strip).
 
@@ -57,6 +58,7 @@ def render_episode(
         gif: GIF path (default: ``out`` with ``.gif``, at half size); ``""`` disables it.
         strip_frames: Number of frames in the strip.
         max_steps: Cap on episode steps.
+        progress: Show a tqdm bar over the episode's control steps.
 
     Returns:
         ``{"video": path, "gif": path|None, "strip": path|None, "row": episode row}``.
@@ -72,7 +74,10 @@ def render_episode(
         raise ValueError(f"fps must be an integer in [1, 120], got {fps!r}")
     if width < 16 or height < 16:
         raise ValueError(f"width and height must be >= 16 px, got {width}x{height}")
-    import imageio.v2 as imageio
+    from biped_gym._optional import optional_import
+
+    with optional_import("video"):
+        import imageio.v2 as imageio
 
     from biped_gym.evaluate import make_env, make_policy, run_episode
 
@@ -83,17 +88,29 @@ def render_episode(
     dt = float(env.unwrapped.dt)
     every = max(1, int(round(1.0 / (fps * dt))))
     counter = {"n": 0}
+    bar: Any = None
 
     def grab(e: Any, info: dict[str, Any]) -> None:
+        nonlocal bar
+        if progress and bar is None:  # the episode length is known once reset has run
+            from tqdm.auto import tqdm
+
+            n = int(round(e.unwrapped.scenario.duration_s / dt))
+            total = min(n, max_steps) if max_steps else n
+            bar = tqdm(total=total, desc=f"render {outp.name}", unit="step", unit_scale=True)
         if counter["n"] % every == 0:
             frames.append(np.asarray(e.render()).copy())
             times.append(float(info.get("sim_time", counter["n"] * dt)))
         counter["n"] += 1
+        if bar is not None:
+            bar.update(1)
 
     try:
         row = run_episode(env, pol, seed, max_steps=max_steps, step_callback=grab)
     finally:
         env.close()
+        if bar is not None:
+            bar.close()
     outp.parent.mkdir(parents=True, exist_ok=True)
     if outp.suffix.lower() == ".mp4":
         imageio.mimwrite(outp, frames, fps=fps, codec="libx264", quality=7, macro_block_size=8)

@@ -2,13 +2,46 @@
 
 from __future__ import annotations
 
+import argparse
+import importlib.metadata
 import io
 import json
 
 import pytest
 import yaml
 
-from biped_gym.cli import build_parser, main, run_bench, run_evaluate
+import biped_gym
+from biped_gym.cli import HelpFormatter, build_parser, main, run_bench, run_evaluate
+
+SUBCOMMANDS = ("evaluate", "train", "bench", "render", "pushmap", "robustness")
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"biped-gym {biped_gym.__version__}"
+    # one version: pyproject reads it from biped_gym.__version__
+    assert importlib.metadata.version("biped_gym") == biped_gym.__version__
+
+
+@pytest.mark.parametrize("cmd", SUBCOMMANDS)
+def test_every_help_shows_the_defaults(cmd, capsys):
+    (subs,) = [a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
+    assert set(subs.choices) == set(SUBCOMMANDS)
+    with pytest.raises(SystemExit) as exc:
+        main([cmd, "--help"])
+    assert exc.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())  # undo the line wrapping
+    fmt = HelpFormatter(cmd)
+    for a in subs.choices[cmd]._actions:
+        if isinstance(a, argparse._HelpAction):
+            continue
+        assert a.help, f"{cmd} {a.dest}: no help text"
+        if a.default is None:  # the help says what None stands for, or shows "None"
+            assert "(default" in fmt._get_help_string(a), f"{cmd} {a.dest}"
+        else:
+            assert f"(default: {a.default})" in text, f"{cmd} {a.dest}"
 
 
 def test_parser_defaults_and_subcommands():

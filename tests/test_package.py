@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import builtins
 import re
 from pathlib import Path
 
@@ -9,6 +10,8 @@ import pytest
 import yaml
 
 import biped_gym
+from biped_gym._optional import MissingExtraError, optional_import
+from biped_gym.cli import main
 from biped_gym.envs.scenario import SCENARIO_DIR, list_scenarios, load_scenario, scenario_dir
 from biped_gym.train import RL_CONFIG_DIR, load_rl_config, resolve_config
 
@@ -71,3 +74,61 @@ def test_rl_config_path_forms(tmp_path):
     assert load_rl_config(f) == load_rl_config("ppo_residual")
     with pytest.raises(ValueError, match=r"allowed: a YAML path or one of \['ppo_pure'"):
         load_rl_config("nope")
+
+
+@pytest.fixture
+def block_imports(monkeypatch):
+    """``block_imports("stable_baselines3", ...)``: those packages fail to import."""
+
+    def block(*names: str) -> None:
+        real = builtins.__import__
+
+        def fake(name, globals=None, locals=None, fromlist=(), level=0):
+            if level == 0 and name.partition(".")[0] in names:
+                raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+            return real(name, globals, locals, fromlist, level)
+
+        monkeypatch.setattr(builtins, "__import__", fake)
+
+    return block
+
+
+def test_optional_import_names_the_extra(block_imports):
+    block_imports("stable_baselines3", "imageio", "some_other_pkg")
+    with pytest.raises(
+        MissingExtraError, match=r"this needs stable-baselines3: install biped_gym\[rl\]"
+    ):
+        with optional_import("rl"):
+            from stable_baselines3.common.vec_env import VecNormalize  # noqa: F401
+    with pytest.raises(MissingExtraError, match=r"this needs imageio: install biped_gym\[video\]"):
+        with optional_import("video"):
+            import imageio.v2  # noqa: F401
+    # a module that is no part of the extra is not dressed up as one
+    with pytest.raises(ModuleNotFoundError) as exc:
+        with optional_import("rl"):
+            import some_other_pkg  # noqa: F401
+    assert not isinstance(exc.value, MissingExtraError)
+    with pytest.raises(ValueError, match=r"extra: unknown extra 'gpu'; allowed: \['rl', 'video'\]"):
+        with optional_import("gpu"):
+            pass
+
+
+def test_missing_extras_at_the_call_sites(block_imports, tmp_path, capsys):
+    block_imports("stable_baselines3", "imageio")
+    from biped_gym.evaluate import make_policy
+    from biped_gym.train import load_rl_config
+    from biped_gym.video import render_episode
+
+    with pytest.raises(MissingExtraError, match="install biped_gym"):
+        load_rl_config("ppo_residual")
+    zips = sorted((PKG.parent / "models").glob("*.zip"))
+    if zips:  # the checkout's trained agents (not part of the package)
+        with pytest.raises(MissingExtraError, match="stable-baselines3"):
+            make_policy(str(zips[0]))
+    with pytest.raises(MissingExtraError, match=r"imageio: install biped_gym\[video\]"):
+        render_episode("zero", "standing", tmp_path / "v.mp4")
+    # the console script prints the message, not a traceback, and exits with 2
+    assert main(["train", "--timesteps", "8", "--out", str(tmp_path / "a.zip")]) == 2
+    err = capsys.readouterr().err
+    assert "biped-gym train: error: this needs stable-baselines3: install biped_gym[rl]" in err
+    assert not (tmp_path / "a_run").exists()

@@ -97,7 +97,7 @@ def render_episode(
 
             n = int(round(e.unwrapped.scenario.duration_s / dt))
             total = min(n, max_steps) if max_steps else n
-            bar = tqdm(total=total, desc=f"render {outp.name}", unit="step", unit_scale=True)
+            bar = tqdm(total=total, desc=f"render {outp.name}", unit="step")
         if counter["n"] % every == 0:
             frames.append(np.asarray(e.render()).copy())
             times.append(float(info.get("sim_time", counter["n"] * dt)))

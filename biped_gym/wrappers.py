@@ -19,7 +19,11 @@ lower rate than the 1 kHz control loop:
   step of an episode carries ``info["episode_metrics"]``) plus ``n_ticks``,
   ``residual_action`` and ``base_action`` (the last tick's);
 * an episode that ends inside the window (a fall, or the scenario's time limit)
-  ends the agent step at that tick: ``terminated``/``truncated`` are the env's.
+  ends the agent step at that tick: ``terminated``/``truncated`` are the env's;
+* ``metadata["render_fps"]`` is the **agent rate** ``1/(dt * decimation)`` (50 Hz by
+  default): recorders that take one ``render()`` frame per step (Gymnasium's
+  ``RecordVideo``, SB3's ``VecVideoRecorder``) then play in real time with the inner
+  env in ``render_mode="rgb_array"``.
 
 **Agent observation** (:data:`AGENT_OBS_FIELDS`, float64): the env's observation
 at the first tick of the agent step (:data:`biped_gym.envs.observation.OBS_FIELDS`:
@@ -227,6 +231,11 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._state: Any = None
         self.last_base_action = np.zeros(N_ACT, dtype=np.float32)
         self.n_ticks = 0
+        dt = getattr(env.unwrapped, "dt", None)
+        if dt:  # one frame per agent step: the video's rate is the agent rate
+            rate = 1.0 / (float(dt) * self.decimation)
+            fps = int(round(rate)) if abs(rate - round(rate)) <= 1e-9 * rate else rate
+            self.metadata = {**env.metadata, "render_fps": fps}
 
     # ------------------------------------------------------------------ internals
 

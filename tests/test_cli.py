@@ -157,7 +157,7 @@ def test_bench_cli_json(tmp_path, capsys):
     assert main(["bench", "--quick", "--sections", "env", "--cpu", "4096"]) == 2
 
 
-def test_render_writes_video_and_strip(tmp_path):
+def test_render_writes_video_and_strip(tmp_path, capsys):
     pytest.importorskip("imageio_ffmpeg")
     out = tmp_path / "v.mp4"
     scen = tmp_path / "p.yaml"
@@ -190,6 +190,7 @@ def test_render_writes_video_and_strip(tmp_path):
     assert out.stat().st_size > 0
     assert out.with_suffix(".gif").is_file()
     assert (tmp_path / "v_strip.png").is_file()
+    assert "render v.mp4" in capsys.readouterr().err  # the tqdm bar over the 150 steps
 
 
 def test_train_saves_zip(tmp_path):

@@ -60,13 +60,13 @@ def test_sb3_check_env():
 def test_registered_and_made_by_id():
     env = gym.make("biped_gym:BipedWBC-v0", scenario="standing", record_trace=True)
     assert env.unwrapped.dt == pytest.approx(0.001)
-    assert env.metadata["render_fps"] == 1000
+    assert env.metadata["render_fps"] == 50  # video frames per sim second, not 1/dt
     assert env.spec.max_episode_steps is None
     obs, _ = env.reset(seed=0)
     assert obs.shape == (OBS_DIM,) and obs.dtype == np.float64
     env2 = gym.make("BipedWBC-v0", frame_skip=2)
     assert env2.unwrapped.dt == pytest.approx(0.002)
-    assert env2.metadata["render_fps"] == 500
+    assert env2.metadata["render_fps"] == 50
 
 
 def _rollout(env, seed, n, hold=None):

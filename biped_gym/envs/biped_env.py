@@ -65,6 +65,28 @@ PEAK_SPEED_FILTER_S: float = 0.05
 MAX_SANE_VELOCITY: float = 1.0e3
 
 
+def _check_render_fps(render_fps: Any, dt: float, rendering: bool) -> int:
+    """Control steps per frame, ``1/(dt*render_fps)``; ``ValueError`` names the allowed values.
+
+    The divisibility check only applies when rendering, so that a headless env with an odd
+    control rate (e.g. ``frame_skip=3``) keeps the default ``render_fps``.
+    """
+    if isinstance(render_fps, bool) or not isinstance(render_fps, (int, np.integer)):
+        raise ValueError(f"render_fps: must be a positive integer [Hz], got {render_fps!r}")
+    rate = 1.0 / dt
+    steps = rate / int(render_fps) if render_fps >= 1 else 0.0
+    exact = steps >= 1.0 and abs(steps - round(steps)) <= 1e-9 * steps
+    if render_fps < 1 or (rendering and not exact):
+        n = int(math.floor(rate + 1e-9))
+        allowed = [f for f in range(1, n + 1) if abs(rate / f - round(rate / f)) <= 1e-9 * rate]
+        raise ValueError(
+            f"render_fps: must be a positive integer that divides the control rate "
+            f"1/dt = {rate:g} Hz (a frame every 1/(dt*render_fps) control steps); "
+            f"allowed: {', '.join(map(str, allowed)) or 'none at this dt'}; got {render_fps!r}"
+        )
+    return max(1, int(round(steps)))
+
+
 def build_model(terrain: terrain_mod.Terrain, sim_timestep: float = 0.001) -> mujoco.MjModel:
     """Compile the robot (``biped.xml``) plus ``terrain`` into one ``MjModel``."""
     spec = mujoco.MjSpec.from_file(str(robot.MODEL_PATH))
@@ -141,7 +163,8 @@ class BipedWBCEnv(gym.Env):
     | Parameter | Default | Description |
     |---|---|---|
     | ``scenario`` | ``None`` | name, YAML path, mapping or ``Scenario``; ``None`` = defaults |
-    | ``render_mode`` | ``None`` | ``"rgb_array"`` or ``"human"`` |
+    | ``render_mode`` | ``None`` | ``"rgb_array"``, ``"rgb_array_list"`` or ``"human"`` (below) |
+    | ``render_fps`` | ``50`` | frames per second of simulated time (below) |
     | ``record_trace`` | ``False`` | keep a per-step trace in ``env.unwrapped.trace`` |
     | ``sim_timestep`` | ``0.001`` | physics step [s] |
     | ``frame_skip`` | ``1`` | physics steps per control step; ``dt = sim_timestep*frame_skip`` |
@@ -157,16 +180,40 @@ class BipedWBCEnv(gym.Env):
     | ``camera_distance_m`` | ``2.5`` | tracking camera distance [m] |
     | ``model_cache_size`` | ``8`` | compiled terrain models kept |
 
+    ## Rendering
+    ``render_fps`` must divide the control rate ``1/dt`` (1000 Hz by default): a frame is
+    due every ``1/(dt*render_fps)`` control steps (20 at the defaults), counted from reset,
+    and ``metadata["render_fps"]`` is ``render_fps``, so a video of the due frames plays in
+    real time.
+
+    * ``"rgb_array"``: ``render()`` draws the current state, an (height, width, 3) uint8
+      frame, whenever it is called (one frame per ``render()`` call).
+    * ``"rgb_array_list"``: the env draws the due frames itself (at reset and every
+      ``1/(dt*render_fps)`` steps) and ``render()`` returns the list drawn since the last
+      ``render()`` or reset (often empty). This is the mode for Gymnasium's
+      ``RecordVideo`` on this 1 kHz env: it keeps the last frame of each non-empty list
+      (warning once about the empty ones), i.e. ``render_fps`` frames per simulated
+      second. (``RecordVideo`` also keeps every list frame in its ``render_history``
+      until its own ``render()`` is called.)
+    * ``"human"``: a passive MuJoCo viewer, synced on the due steps (needs a display).
+
+    Recorders that take one ``"rgb_array"`` frame per step (``RecordVideo``, SB3's
+    ``VecVideoRecorder``) play in real time on :class:`~biped_gym.wrappers.ResidualWBC`,
+    whose ``metadata["render_fps"]`` is its agent rate (one frame per agent step). On the
+    bare env with ``"rgb_array"`` they get one frame per control step, which is real time
+    only with ``render_fps = 1/dt``.
+
     ## Version History
     * v0: initial version.
     """
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 1000}
+    metadata = {"render_modes": ["human", "rgb_array", "rgb_array_list"], "render_fps": 50}
 
     def __init__(
         self,
         scenario: str | os.PathLike | Mapping[str, Any] | Scenario | None = None,
         render_mode: str | None = None,
+        render_fps: int = 50,
         record_trace: bool = False,
         sim_timestep: float = 0.001,
         frame_skip: int = 1,
@@ -192,6 +239,10 @@ class BipedWBCEnv(gym.Env):
             raise ValueError(f"sim_timestep: must be a positive time [s], got {sim_timestep}")
         if int(frame_skip) != frame_skip or frame_skip < 1:
             raise ValueError(f"frame_skip: must be a positive integer, got {frame_skip}")
+        self._render_every = _check_render_fps(
+            render_fps, float(sim_timestep) * int(frame_skip), render_mode is not None
+        )
+        self.render_fps = int(render_fps)
         self.render_mode = render_mode
         self.record_trace = bool(record_trace)
         self.sim_timestep = float(sim_timestep)
@@ -208,7 +259,7 @@ class BipedWBCEnv(gym.Env):
         self.height = int(height)
         self.camera_distance_m = float(camera_distance_m)
         self.model_cache_size = int(model_cache_size)
-        self.metadata = {**type(self).metadata, "render_fps": int(round(1.0 / self.dt))}
+        self.metadata = {**type(self).metadata, "render_fps": self.render_fps}
 
         self._base_scenario: Scenario = load_scenario(scenario)
         self._models: OrderedDict[Any, mujoco.MjModel] = OrderedDict()
@@ -216,6 +267,8 @@ class BipedWBCEnv(gym.Env):
         self._nominals: dict[Any, tuple[np.ndarray, np.ndarray]] = {}
         self._renderer: mujoco.Renderer | None = None
         self._viewer: Any = None
+        self._frames: list[np.ndarray] = []  # "rgb_array_list": drawn since the last render()
+        self._ctrl_step = 0  # control steps since reset (which ones are due for a frame)
         self.trace: dict[str, list] = {}
 
         self.action_space = spaces.Box(-1.0, 1.0, (robot.N_JOINTS,), np.float32)
@@ -527,8 +580,10 @@ class BipedWBCEnv(gym.Env):
             self.trace = {k: [] for k in _TRACE_KEYS}
         obs = self._observe()
         info, _ = self._step_info(obs, np.zeros(robot.N_JOINTS), {}, reset=True)
-        if self.render_mode == "human":
-            self.render()
+        self._ctrl_step = 0
+        if self.render_mode is not None and self.render_mode != "rgb_array":
+            self._frames = []
+            self._render_due()
         return obs, info
 
     def _set_platform(self, t: float) -> None:
@@ -600,8 +655,13 @@ class BipedWBCEnv(gym.Env):
         if terminated or truncated:
             info["episode_metrics"] = self._episode_metrics(events["fall_reason"])
             self._done = True
-        if self.render_mode == "human":
-            self.render()
+        self._ctrl_step += 1
+        if (
+            self.render_mode is not None
+            and self.render_mode != "rgb_array"
+            and self._ctrl_step % self._render_every == 0
+        ):
+            self._render_due()
         return obs, reward, terminated, truncated, info
 
     @staticmethod
@@ -862,26 +922,45 @@ class BipedWBCEnv(gym.Env):
 
     # ------------------------------------------------------------------ rendering
 
-    def render(self) -> np.ndarray | None:
-        """``rgb_array``: an (height, width, 3) uint8 frame; ``human``: sync the viewer."""
+    def render(self) -> np.ndarray | list[np.ndarray] | None:
+        """``rgb_array``: an (height, width, 3) uint8 frame of the current state;
+        ``rgb_array_list``: the frames drawn since the last call (see *Rendering*);
+        ``human``: sync the viewer."""
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode=...")
             return None
         if self.render_mode == "rgb_array":
-            if self._renderer is None:
-                self._renderer = mujoco.Renderer(self.model, self.height, self.width)
-                cam = mujoco.MjvCamera()
-                cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-                cam.trackbodyid = self._waist
-                cam.distance = self.camera_distance_m
-                cam.azimuth = 120.0
-                cam.elevation = -15.0
-                self._camera = cam
-            r = self._renderer
-            r.update_scene(self.data, camera=self._camera)
-            self._draw_push(r.scene)
-            return r.render()
-        # human
+            return self._draw()
+        if self.render_mode == "rgb_array_list":
+            frames, self._frames = self._frames, []
+            return frames
+        self._sync_viewer()
+        return None
+
+    def _render_due(self) -> None:
+        """A due frame (reset, every ``1/(dt*render_fps)`` steps): draw it or sync the viewer."""
+        if self.render_mode == "rgb_array_list":
+            self._frames.append(self._draw())
+        elif self.render_mode == "human":
+            self._sync_viewer()
+
+    def _draw(self) -> np.ndarray:
+        """Draw the current state with the tracking camera: (height, width, 3) uint8."""
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.model, self.height, self.width)
+            cam = mujoco.MjvCamera()
+            cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+            cam.trackbodyid = self._waist
+            cam.distance = self.camera_distance_m
+            cam.azimuth = 120.0
+            cam.elevation = -15.0
+            self._camera = cam
+        r = self._renderer
+        r.update_scene(self.data, camera=self._camera)
+        self._draw_push(r.scene)
+        return r.render()
+
+    def _sync_viewer(self) -> None:
         if self._viewer is None:
             if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
                 raise RuntimeError(
@@ -893,7 +972,6 @@ class BipedWBCEnv(gym.Env):
             self._viewer = mj_viewer.launch_passive(self.model, self.data)
         if self._viewer.is_running():
             self._viewer.sync()
-        return None
 
     def _draw_push(self, scene: mujoco.MjvScene) -> None:
         f = self._push_force
@@ -929,6 +1007,7 @@ class BipedWBCEnv(gym.Env):
         state = self.__dict__.copy()
         state["_renderer"] = None
         state["_viewer"] = None
+        state["_frames"] = []
         state["_models"] = OrderedDict()
         state["_nominals"] = {}
         for k in _VIEW_ATTRS:  # views into data and buffers: rebuilt on unpickling

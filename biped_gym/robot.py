@@ -14,6 +14,9 @@ import numpy as np
 
 #: Path of the robot's MJCF file (package data).
 MODEL_PATH: Path = Path(str(resources.files("biped_gym") / "assets" / "biped.xml"))
+#: The robot on the env's flat ground with a ``home`` keyframe (:func:`nominal_qpos`), for
+#: opening in MuJoCo directly; it includes :data:`MODEL_PATH`.
+SCENE_PATH: Path = Path(str(resources.files("biped_gym") / "assets" / "scene.xml"))
 
 #: Actuated joints, in MuJoCo/Pinocchio joint order (= actuator order).
 JOINT_NAMES: tuple[str, ...] = (

@@ -3,7 +3,7 @@
 :func:`run_sweep` runs episodes with seeds ``seed .. seed + episodes - 1`` of a
 scenario whose values are drawn at each reset (default ``randomized``: pushes,
 terrain kind and parameters, friction, model error, sensor noise; see
-``configs/scenarios/randomized.yaml``). Every episode gets a fresh environment,
+``biped_gym/configs/scenarios/randomized.yaml``). Every episode gets a fresh environment,
 so an episode depends only on its seed (and the policy), not on the worker that
 ran it or on the number of workers.
 
@@ -469,7 +469,7 @@ def add_cli_parser(sub: Any) -> Any:
     p.add_argument(
         "--policy",
         default="wbc",
-        help="'wbc' (default), 'zero', an SB3 .zip, or a JSON WBCPolicy config",
+        help="'wbc', 'zero', an SB3 .zip, or a JSON WBCPolicy config",
     )
     p.add_argument("--workers", type=int, default=2, help="worker processes")
     p.add_argument("--out", default="reports/robustness", help="report folder")

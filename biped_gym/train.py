@@ -1,6 +1,7 @@
 """Train residual (or pure) RL agents with Stable-Baselines3 on ``BipedWBC-v0``.
 
-Hyperparameters live in RL-Zoo-style YAML files (``configs/rl/*.yaml``): one top-level
+Hyperparameters live in RL-Zoo-style YAML files (``biped_gym/configs/rl/*.yaml``, package
+data; :data:`RL_CONFIG_DIR`): one top-level
 key, the env id ``BipedWBC-v0``, holding
 
 ==================  ===========================================================
@@ -44,17 +45,19 @@ import json
 import os
 import time
 from collections.abc import Mapping
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from biped_gym._optional import optional_import
 from biped_gym.provenance import code_version_label
 
 #: Env id of the top-level key of an RL config file.
 ENV_ID: str = "BipedWBC-v0"
-#: Folder of the shipped RL configs.
-RL_CONFIG_DIR: Path = Path(__file__).resolve().parent.parent / "configs" / "rl"
+#: Folder of the shipped RL configs (package data, ``biped_gym/configs/rl``).
+RL_CONFIG_DIR: Path = Path(str(resources.files("biped_gym") / "configs" / "rl"))
 #: Training env ``rank`` is first reset with ``TRAIN_SEED_OFFSET + seed + rank``.
 TRAIN_SEED_OFFSET: int = 10_000
 #: The EvalCallback env is first reset with ``EVAL_SEED_OFFSET + seed``.
@@ -79,15 +82,16 @@ ACTIVATIONS: tuple[str, ...] = ("tanh", "relu", "elu", "leaky_relu")
 
 
 def resolve_config(config: str | os.PathLike) -> Path:
-    """A config name (``ppo_residual``) or path -> the YAML file; ``ValueError`` lists names."""
+    """A config name (``ppo_residual``: the file in :data:`RL_CONFIG_DIR`) or a path to a
+    YAML file -> the YAML file; ``ValueError`` lists the names."""
     text = os.fspath(config)
     p = Path(text)
     if p.is_file():
         return p
+    # a bare name ("ppo_residual" or "ppo_residual.yaml") is the packaged file
     fname = text if text.endswith((".yaml", ".yml")) else text + ".yaml"
-    for folder in (RL_CONFIG_DIR, Path.cwd() / "configs" / "rl"):
-        if (folder / fname).is_file():
-            return folder / fname
+    if os.sep not in text and "/" not in text and (RL_CONFIG_DIR / fname).is_file():
+        return RL_CONFIG_DIR / fname
     names = sorted(f.stem for f in RL_CONFIG_DIR.glob("*.yaml"))
     raise ValueError(f"config: unknown RL config {text!r}; allowed: a YAML path or one of {names}")
 
@@ -154,20 +158,17 @@ def load_rl_config(config: str | os.PathLike | Mapping[str, Any]) -> dict[str, A
 
 
 def _algo_class(algo: str) -> Any:
-    if algo == "sac":
-        from stable_baselines3 import SAC
-
-        return SAC
-    from stable_baselines3 import PPO
-
-    return PPO
+    with optional_import("rl"):
+        from stable_baselines3 import PPO, SAC
+    return SAC if algo == "sac" else PPO
 
 
 def _policy_kwargs(pk: Mapping[str, Any] | None) -> dict[str, Any]:
     out = dict(pk or {})
     act = out.get("activation_fn")
     if isinstance(act, str):
-        import torch.nn as nn
+        with optional_import("rl"):
+            import torch.nn as nn
 
         table = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}
         key = act.lower().removeprefix("nn.")
@@ -206,13 +207,15 @@ class _EnvFactory:
             torch.set_num_threads(1)
         except ImportError:  # pragma: no cover - torch comes with SB3
             pass
-        from stable_baselines3.common.monitor import Monitor
+        with optional_import("rl"):
+            from stable_baselines3.common.monitor import Monitor
 
         return Monitor(make_wrapped_env(self.scenario, self.wrapper_kwargs, self.env_kwargs))
 
 
 def _make_vec(cfg: Mapping[str, Any], scenario: Any, n_envs: int, kind: str) -> Any:
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+    with optional_import("rl"):
+        from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     fns = [_EnvFactory(scenario, cfg["wrapper_kwargs"], cfg["env_kwargs"]) for _ in range(n_envs)]
     if kind == "subproc" and n_envs > 1:
@@ -280,8 +283,13 @@ def save_agent(model: Any, out: str | os.PathLike, meta: Mapping[str, Any]) -> P
 
 
 def _callbacks(cfg: Mapping[str, Any], run_dir: Path, name: str, meta: dict, seed: int) -> list:
-    from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
-    from stable_baselines3.common.vec_env import VecNormalize
+    with optional_import("rl"):
+        from stable_baselines3.common.callbacks import (
+            BaseCallback,
+            CheckpointCallback,
+            EvalCallback,
+        )
+        from stable_baselines3.common.vec_env import VecNormalize
 
     n_envs = cfg["n_envs"]
     cbs: list = []
@@ -359,7 +367,7 @@ def train(
     """Train an SB3 agent through :class:`~biped_gym.wrappers.ResidualWBC` and save it.
 
     Args:
-        config: RL config name in ``configs/rl/``, YAML path or mapping.
+        config: RL config name (a file in :data:`RL_CONFIG_DIR`), YAML path or mapping.
         timesteps: Override ``n_timesteps`` (agent steps). With ``resume`` it is the
             total, counting the checkpoint's steps.
         out: Output ``.zip`` (see the module docstring for the files written).
@@ -380,8 +388,9 @@ def train(
     Raises:
         ValueError: Bad config, arguments or resume file.
     """
-    import torch
-    from stable_baselines3.common.vec_env import VecNormalize
+    with optional_import("rl"):
+        import torch
+        from stable_baselines3.common.vec_env import VecNormalize
 
     torch.set_num_threads(1)
     cfg = load_rl_config(config)
@@ -431,7 +440,7 @@ def train(
 
             tb_dir = str(run_dir / "tb")
         except ImportError:
-            print("tensorboard is not installed: no tensorboard logs (pip install tensorboard)")
+            print("tensorboard is not installed: no tensorboard logs (install biped_gym[rl])")
 
     venv = _make_vec(cfg, cfg["env_kwargs"].get("scenario"), nenv, cfg["vec_env"])
     probe = make_wrapped_env(cfg["env_kwargs"].get("scenario"), cfg["wrapper_kwargs"])

@@ -261,7 +261,7 @@ def bench_humanoid(steps: int, seed: int = 0) -> dict[str, Any]:
         probe = gym.make("Humanoid-v5")
     except Exception as exc:  # noqa: BLE001 - any missing dependency makes it unavailable
         return {"error": f"{type(exc).__name__}: {exc}"}
-    u = probe.unwrapped
+    u: Any = probe.unwrapped  # MujocoEnv: frame_skip, model
     note = f"{u.frame_skip} physics steps of {u.model.opt.timestep * 1e3:g} ms per env step"
     probe.close()
     res = bench_env_steps(lambda: gym.make("Humanoid-v5"), steps, seed)
@@ -311,7 +311,9 @@ def bench_residual(
         vec.seed(seed)
         vec.reset()
         rng = np.random.default_rng(seed)
-        shape = (n_envs, *vec.action_space.shape)
+        space_shape = vec.action_space.shape
+        assert space_shape is not None  # a Box
+        shape = (n_envs, *space_shape)
         for _ in range(warmup):
             vec.step(rng.uniform(-1.0, 1.0, shape).astype(np.float32))
         actions = rng.uniform(-1.0, 1.0, (agent_steps, *shape)).astype(np.float32)

@@ -183,10 +183,9 @@ def load_agent_policy(zip_path: str | os.PathLike) -> SupportsPredict:
     algo = str((info or {}).get("algo", "ppo")).lower()
     if algo not in AGENT_ALGOS:
         raise ValueError(f"{residual_meta_path(zpath)}: algo {algo!r}; allowed: {AGENT_ALGOS}")
-    if algo == "sac":
-        from stable_baselines3 import SAC as Algo
-    else:
-        from stable_baselines3 import PPO as Algo
+    from stable_baselines3 import PPO, SAC
+
+    Algo = SAC if algo == "sac" else PPO
     agent = Algo.load(str(zpath), device="cpu")
     if info is None:
         return agent

@@ -519,7 +519,7 @@ def select_experiments(names: Sequence[str] | None) -> list[Experiment]:
     exps = default_experiments()
     if not names:
         return exps
-    out = []
+    out: list[Experiment] = []
     for n in names:
         hit = [e for e in exps if e.name.split()[0] == n or e.name.startswith(n)]
         if not hit:

@@ -242,11 +242,12 @@ def plot_push_map(
         ax.set_theta_direction(1)
         th = np.radians(dirs + dirs[:1])
         for i, ph in enumerate(phases):
-            cells = [
+            found = [
                 next((c for c in m["cells"] if c["direction_deg"] == d and c["phase"] == ph), None)
                 for d in dirs
             ]
-            if any(c is None for c in cells):
+            cells = [c for c in found if c is not None]
+            if len(cells) < len(found):
                 continue
             r = [float(c["limit_ns"]) for c in cells]
             col = colors(i / max(1, len(phases) - 1) * 0.85)
@@ -257,7 +258,7 @@ def plot_push_map(
         mins = m.get("min_over_phases_ns") or {}
         rmin = [mins.get(f"{d:g}") for d in dirs]
         if rmin and all(v is not None for v in rmin):
-            rr = [float(v) for v in rmin]
+            rr = [float(v) for v in rmin if v is not None]
             ax.plot(th, rr + rr[:1], lw=2.2, color="black", label="min over phases")
             ax.fill(th, rr + rr[:1], color="black", alpha=0.08)
         else:

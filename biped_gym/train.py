@@ -43,7 +43,7 @@ import inspect
 import json
 import os
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -212,7 +212,9 @@ class _EnvFactory:
 def _make_vec(cfg: Mapping[str, Any], scenario: Any, n_envs: int, kind: str) -> Any:
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-    fns = [_EnvFactory(scenario, cfg["wrapper_kwargs"], cfg["env_kwargs"]) for _ in range(n_envs)]
+    fns: list[Callable[[], Any]] = [
+        _EnvFactory(scenario, cfg["wrapper_kwargs"], cfg["env_kwargs"]) for _ in range(n_envs)
+    ]
     if kind == "subproc" and n_envs > 1:
         return SubprocVecEnv(fns)
     return DummyVecEnv(fns)

@@ -9,7 +9,7 @@ a red arrow (2 mm per N, pointing at the pushed body). Set ``MUJOCO_GL=egl``
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -84,7 +84,7 @@ def render_episode(
     every = max(1, int(round(1.0 / (fps * dt))))
     counter = {"n": 0}
 
-    def grab(e: Any, info: dict[str, Any]) -> None:
+    def grab(e: Any, info: Mapping[str, Any]) -> None:
         if counter["n"] % every == 0:
             frames.append(np.asarray(e.render()).copy())
             times.append(float(info.get("sim_time", counter["n"] * dt)))
@@ -96,7 +96,7 @@ def render_episode(
         env.close()
     outp.parent.mkdir(parents=True, exist_ok=True)
     if outp.suffix.lower() == ".mp4":
-        imageio.mimwrite(outp, frames, fps=fps, codec="libx264", quality=7, macro_block_size=8)
+        imageio.mimwrite(outp, frames, fps=fps, codec="libx264", quality=7, macro_block_size=8)  # type: ignore[arg-type]  # imageio: ims is typed list (invariant), not Sequence
     else:
         imageio.mimwrite(outp, [f[::2, ::2] for f in frames], duration=1000.0 / fps, loop=0)
     gif_path = None

@@ -13,6 +13,7 @@ import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -314,7 +315,11 @@ class ControllerConfig:
                 raise ValueError(
                     f"{name}: expected None or a sole-frame x in ({lo}, {hi}) m, got {v!r}"
                 )
-        if None not in (self.cop_x_min, self.cop_x_max) and self.cop_x_min >= self.cop_x_max:
+        if (
+            self.cop_x_min is not None
+            and self.cop_x_max is not None
+            and self.cop_x_min >= self.cop_x_max
+        ):
             raise ValueError(
                 f"cop_x_min, cop_x_max: expected min < max, got {self.cop_x_min!r}, "
                 f"{self.cop_x_max!r}"
@@ -330,7 +335,7 @@ class ControllerConfig:
                     f"uneven_cop_x_m: expected None or (x_min, x_max) with {lo} < x_min < "
                     f"x_max < {hi} [m, sole frame], got {u!r}"
                 )
-        tilt = self.uneven_tilt_deg
+        tilt: float | None = self.uneven_tilt_deg
         if not (isinstance(tilt, (int, float)) and 0.0 < tilt < 90.0):
             raise ValueError(f"uneven_tilt_deg: expected a tilt in (0, 90) deg, got {tilt!r}")
         for name in ("uneven_step_m", "uneven_hold_s", "uneven_blend_s"):
@@ -458,8 +463,10 @@ class WBCController:
         # stiff and relaxed values they blend between.
         self._base_view = self.qp.base_gains_view()
         self._base_stiff = self._base_view.copy()
-        g = cfg.gains
-        self._base_delta = np.concatenate([[g.w_base], g.kp_base, g.kd_base]) - self._base_stiff
+        gains = cfg.gains
+        self._base_delta = (
+            np.concatenate([[gains.w_base], gains.kp_base, gains.kd_base]) - self._base_stiff
+        )
         # Uneven-ground CoP range: the whole sole's (limits) and the narrowed one.
         full = self.qp.cop_x_range()
         self._cop_full = np.array(full)
@@ -493,7 +500,9 @@ class WBCController:
             step_width_m=cfg.step_width_m,
             swing_height_m=cfg.swing_height_m,
             swing_height_window=(
-                None if cfg.swing_height_window is None else tuple(cfg.swing_height_window)
+                None
+                if cfg.swing_height_window is None
+                else cast("tuple[float, float]", tuple(cfg.swing_height_window))  # a valid pair
             ),
             swing_xy_window=self._window,
             ramp_steps=int(ramp),
@@ -561,8 +570,8 @@ class WBCController:
         self.n_qp_failures = 0
         self.n_mpc_failures = 0
         self.n_step_adjustments = 0
-        self.step_adjustments: list[tuple[float, int, float, float]] = []
-        self._step_shift: dict[int, np.ndarray] = {}  # total shift of each moved step [m]
+        self.step_adjustments = []
+        self._step_shift = {}  # total shift of each moved step [m]
         self._timing_sum[:] = 0.0
         n = self.plan.n
         # Float diagnostics share one packed (n, DIAG_WIDTH) array written by a kernel;
@@ -778,6 +787,7 @@ class WBCController:
         if cfg.footstep_adjustment:
             self._adjust_footsteps(k, t)
             plan = self.plan
+            assert plan is not None
         contact = self._contact
         if cfg.ground_follow_tau_s > 0.0:
             self._ground = ground_follow(

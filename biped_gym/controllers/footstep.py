@@ -89,7 +89,7 @@ def adjust_plan(
     t_lo, t_td, t_end = (float(x) for x in times[step])
     t_a = max(tk, t_lo + a_w * (t_td - t_lo))
     t_b = max(t_a + 0.02, t_lo + b_w * (t_td - t_lo))
-    prof = [None, None]
+    prof: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}  # per foot
     prof[foot] = _min_jerk(t, t_a, min(t_b, t_td))
     later = [j for j in range(step + 1, n_steps) if sides[j] == other]
     if later:

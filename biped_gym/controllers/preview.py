@@ -107,7 +107,7 @@ def solve_dare(
         a_k = a_k @ w_inv_a
         h_next = 0.5 * (h_next + h_next.T)
         g_k = 0.5 * (g_k + g_k.T)
-        if np.linalg.norm(h_next - h_k) <= tol * max(1.0, np.linalg.norm(h_next)):
+        if np.linalg.norm(h_next - h_k) <= tol * max(1.0, float(np.linalg.norm(h_next))):
             return h_next
         h_k = h_next
     raise ValueError(f"solve_dare: doubling did not converge in max_iter={max_iter} iterations")

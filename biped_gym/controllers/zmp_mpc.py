@@ -554,7 +554,9 @@ def simulate_error_response(
     n = int(round(t_end_s / dt)) + 1
     i_inj = int(round(t_inject_s / dt))
     x = np.zeros((3, 2))  # columns: axes
-    rec = {k: np.zeros(n) for k in ("dp_rel", "dx", "dxd", "u", "dp_cal", "solve_time_s")}
+    rec: dict[str, np.ndarray] = {
+        k: np.zeros(n) for k in ("dp_rel", "dx", "dxd", "u", "dp_cal", "solve_time_s")
+    }
     rec["t"] = np.arange(n) * dt
     if mpc is not None:
         mpc.reset()

@@ -404,7 +404,7 @@ class BipedWBCEnv(gym.Env):
         self._zmp_in_flat = self._zmp_in.reshape(24)
         self._zmp_out_flat = self._zmp_out.reshape(24)
         self._zmp_out5 = self._zmp_out.reshape(2, 2, 2, 3, 1)
-        self._v: dict[str, np.ndarray | None] = {
+        self._v: dict[str, Any] = {  # arrays (views); "joint_qvel" may be None
             "qpos": d.qpos,
             "qvel": d.qvel,
             "ctrl": d.ctrl,
@@ -534,6 +534,7 @@ class BipedWBCEnv(gym.Env):
     def _set_platform(self, t: float) -> None:
         if self._platform_qadr >= 0:
             ter = self._terrain
+            assert isinstance(ter, terrain_mod.RockingTerrain)  # the only one with a platform
             self.data.qpos[self._platform_qadr] = ter.angle_at(t)
             self.data.qvel[self._platform_dadr] = ter.rate_at(t)
 

@@ -341,7 +341,7 @@ class _Terrain(_Node):
 
 class _Sensors(_Node):
     def __init__(self) -> None:
-        fields_ = {"preset": _Str(tuple(SENSOR_PRESETS))}
+        fields_: dict[str, _Node] = {"preset": _Str(tuple(SENSOR_PRESETS))}
         for k in SENSOR_KEYS:
             fields_[k] = _Num(0.0, 10.0 if k.endswith("_s") else 1000.0)
         self.map = _Map(fields_)

@@ -32,6 +32,7 @@ def test_sections_and_solvers_match_the_cli():
     assert cli.BENCH_SOLVERS == bench.BENCH_SOLVERS
 
 
+@pytest.mark.slow
 def test_quick_run_has_every_figure():
     buf = io.StringIO()
     res = bench.run_bench("flat_walk", quick=True, stream=buf)

@@ -159,6 +159,7 @@ def test_render_writes_video_and_strip(tmp_path):
     assert (tmp_path / "v_strip.png").is_file()
 
 
+@pytest.mark.slow
 def test_train_saves_zip(tmp_path):
     pytest.importorskip("stable_baselines3")
     out = tmp_path / "agent.zip"
@@ -194,6 +195,7 @@ def test_train_saves_zip(tmp_path):
     assert rows[0]["n_steps"] > 0
 
 
+@pytest.mark.slow
 def test_stairs_layouts_script_moves_the_stairs(capsys):
     """scripts/stairs_layouts.py: a bad policy config is refused before any episode runs;
     seed 1 walks the experiment's layout (10 of seeds 0-9 walk) and seed 10 falls with the

@@ -14,6 +14,8 @@ import biped_gym  # noqa: F401  (registers the env)
 from biped_gym import robot
 from biped_gym.controllers import WBCPolicy
 
+pytestmark = pytest.mark.slow  # whole episodes of the closed loop
+
 
 def _run(scenario, seed: int = 0, config=None):
     env = gym.make("BipedWBC-v0", scenario=scenario, record_trace=True)

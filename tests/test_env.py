@@ -152,6 +152,7 @@ def test_options_scenario_replaces_for_one_episode():
         env.reset(options={"scenari": "flat_walk"})
 
 
+@pytest.mark.slow
 def test_subproc_vec_env_steps():
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import SubprocVecEnv

@@ -13,6 +13,8 @@ import pytest
 
 from biped_gym.experiments import default_experiments, jobs_for, measure_all, run_jobs
 
+pytestmark = pytest.mark.slow  # the closed-loop experiments (tens of episodes)
+
 #: Asserted to pass: the baseline passes these today (README table).
 PASSING: tuple[str, ...] = (
     "standing",

@@ -97,6 +97,7 @@ def _episode(scenario, config):
     return info["episode_metrics"], policy.diagnostics()
 
 
+@pytest.mark.slow
 def test_mode_is_off_by_default_and_quiet_on_an_undisturbed_walk():
     m, diag = _episode("flat_walk", {"footstep_adjustment": True})
     assert m["survived"] and abs(m["distance_m"] - 2.0) <= 0.1
@@ -104,6 +105,7 @@ def test_mode_is_off_by_default_and_quiet_on_an_undisturbed_walk():
     assert WBCPolicy().config.footstep_adjustment is False
 
 
+@pytest.mark.slow
 def test_mode_moves_the_next_step_forward_after_a_forward_push():
     # 200 N x 0.1 s: with the swing-leg ZMP correction of the CoM plan a 150 N push
     # no longer takes the DCM error past the 6 cm threshold (no step is moved).

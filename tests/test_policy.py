@@ -47,6 +47,7 @@ def test_evaluate_policy_dummy_vec_env():
     assert np.isfinite(mean) and std < 1e-6  # same start, same deterministic episode
 
 
+@pytest.mark.slow
 def test_evaluate_policy_subproc_vec_env():
     venv = make_vec_env(
         "biped_gym:BipedWBC-v0", n_envs=2, env_kwargs={"scenario": STAND}, vec_env_cls=SubprocVecEnv
@@ -138,6 +139,7 @@ def _walk_base_gains(scenario, ticks, config=None):
     return out, pol
 
 
+@pytest.mark.slow
 def test_base_task_yields_to_a_push_and_stiffens_again():
     """The stiff slow-gait base task stays on through an undisturbed walk; a push (sensed
     by the IMU, not told) switches it to Table 2's within the attack time, and it returns
@@ -170,6 +172,7 @@ def test_base_task_yields_to_a_push_and_stiffens_again():
         WBCPolicy({"base_relax_keep_factor": 0.5})
 
 
+@pytest.mark.slow
 def test_ankle_torques_are_bounded_right_after_a_touch_down():
     """For touchdown_ankle_free_s after a foot's contact begins, its two ankle torques are
     bounded to touchdown_ankle_torque_frac of their limits in the QP; then restored."""
@@ -207,6 +210,7 @@ def test_ankle_torques_are_bounded_right_after_a_touch_down():
         ControllerConfig(touchdown_ankle_free_s=-0.1)
 
 
+@pytest.mark.slow
 def test_predict_does_not_grow_memory_per_tick():
     """tracemalloc over 1,000 walking ticks: no per-tick growth (a leak) in WBCPolicy.predict."""
     import tracemalloc

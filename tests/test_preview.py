@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
@@ -95,14 +93,22 @@ def test_preview_time_controls_tracking_error() -> None:
     assert errs[0.5].max() > 10 * errs[1.6].max()
 
 
-def test_run_is_fast_for_a_ten_second_plan() -> None:
+def test_run_tracks_a_ten_second_plan() -> None:
+    """A 10 s two-axis reference (x ramp, y square wave): finite outputs of its shape, the
+    cart-table ZMP on the ramp and, away from the jumps, on the square wave, the CoM
+    swaying inside it. (Speed is ``biped-gym bench``'s to measure, not a test's.)"""
     pc = PreviewController(0.001, ZC)
     ref = np.zeros((10_000, 2))
     ref[2000:, 0] = np.linspace(0, 3.0, 8000)
     ref[2000:, 1] = 0.08 * np.sign(np.sin(np.arange(8000) * 0.001 * np.pi / 0.5))
-    t = time.perf_counter()
-    pc.run(ref)
-    assert time.perf_counter() - t < 1.0
+    out = pc.run(ref)
+    for arr in out:
+        assert arr.shape == ref.shape and np.all(np.isfinite(arr))
+    pos, _vel, _acc, zmp = out
+    err = np.abs(zmp - ref)
+    assert err[:, 0].max() < 1e-3  # 0.5 mm
+    assert err[:, 1].mean() < 1e-3  # 0.5 mm; up to 55 mm just after a jump
+    assert np.abs(pos[:, 1]).max() < 0.08  # 69 mm
 
 
 @pytest.mark.parametrize(

@@ -228,6 +228,7 @@ def tiny_maps():
     return run_push_maps({"paper-faithful": "wbc"}, TINY, workers=2, progress=False)
 
 
+@pytest.mark.slow
 def test_tiny_map_runs_and_is_deterministic(tiny_maps):
     m = tiny_maps["paper-faithful"]
     assert m["unpushed"]["success"]
@@ -247,6 +248,7 @@ def test_tiny_map_runs_and_is_deterministic(tiny_maps):
     assert _strip(serial["paper-faithful"]) == _strip(m)
 
 
+@pytest.mark.slow
 def test_tables_files_and_plot(tiny_maps, tmp_path):
     two = {"paper-faithful": tiny_maps["paper-faithful"], "other": tiny_maps["paper-faithful"]}
     txt = format_push_map_table(two)

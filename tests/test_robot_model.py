@@ -76,6 +76,7 @@ def test_every_colliding_foot_geom_hangs_below_the_ft_sensor():
         assert all(m.geom_bodyid[g] == sid for g in colliding), foot
 
 
+@pytest.mark.slow
 def test_ft_sensor_measures_a_foot_standing_on_a_stair_edge():
     """Closed loop on the stairs (the left foot straddles each riser): while the foot's box
     rests on a riser edge, the F/T force equals the sum of the contact forces on the foot."""

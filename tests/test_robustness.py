@@ -151,6 +151,7 @@ TINY = {
 }
 
 
+@pytest.mark.slow
 def test_tiny_sweep_matches_the_env_and_is_deterministic():
     par = run_sweep("wbc", TINY, episodes=3, seed=5, workers=2, progress=False)
     ser = run_sweep("wbc", TINY, episodes=3, seed=5, workers=1, progress=False)

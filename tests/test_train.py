@@ -88,6 +88,7 @@ def _rollout(pol, seed=0):
     return rows[0]
 
 
+@pytest.mark.slow
 def test_ppo_residual_train_save_load_evaluate_resume(tmp_path):
     out = train(tiny_config("ppo"), out=tmp_path / "ppo.zip", seed=1, progress=False)
     assert out.is_file() and vecnormalize_path(out).is_file()
@@ -125,6 +126,7 @@ def test_ppo_residual_train_save_load_evaluate_resume(tmp_path):
     assert meta2["timesteps"] >= 96 and meta2["resumed_from"] == str(ckpt)
 
 
+@pytest.mark.slow
 def test_sac_residual_and_seed_offsets(tmp_path):
     out = train(tiny_config("sac"), out=tmp_path / "sac.zip", progress=False, tensorboard=False)
     meta = read_agent_meta(out)
@@ -138,6 +140,7 @@ def test_sac_residual_and_seed_offsets(tmp_path):
     assert TRAIN_SEED_OFFSET >= 10_000 and EVAL_SEED_OFFSET >= 10_000
 
 
+@pytest.mark.slow
 def test_cli_pure_rl_and_head_to_head_table(tmp_path):
     scen = tmp_path / "tiny.yaml"
     scen.write_text(yaml.safe_dump(TINY))

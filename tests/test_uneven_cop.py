@@ -65,6 +65,7 @@ def _qp_cops(config: dict, scenario, ticks: int, seed: int = 0):
     return cops, bounds, pol.diagnostics()
 
 
+@pytest.mark.slow
 def test_cop_x_bounds_hold_in_the_qp_solution():
     """``cop_x_min`` / ``cop_x_max`` bound the QP's CoP; the whole sole's range is used
     beyond them on the same walk, so the bound is what keeps it in."""
@@ -75,6 +76,7 @@ def test_cop_x_bounds_hold_in_the_qp_solution():
     assert np.nanmax(np.abs(cops)) <= 0.06 + 1e-6
 
 
+@pytest.mark.slow
 def test_flat_ground_never_narrows_the_cop_range():
     """On flat ground the detector stays off and the actions equal those without it."""
     acts = []
@@ -95,6 +97,7 @@ def test_flat_ground_never_narrows_the_cop_range():
     assert np.array_equal(acts[0], acts[1])
 
 
+@pytest.mark.slow
 def test_stairs_narrow_the_cop_range_and_the_qp_keeps_it():
     """The first stairs edge switches the range on (a straddling or overhanging sole);
     while on, every loaded sole's QP CoP lies within 5 cm of the ankle."""

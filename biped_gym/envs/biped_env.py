@@ -923,7 +923,7 @@ class BipedWBCEnv(gym.Env):
 
     # ------------------------------------------------------------------ rendering
 
-    def render(self) -> np.ndarray | list[np.ndarray] | None:
+    def render(self) -> np.ndarray | list[Any] | None:  # list: frames (ndarrays)
         """``rgb_array``: an (height, width, 3) uint8 frame of the current state;
         ``rgb_array_list``: the frames drawn since the last call (see *Rendering*);
         ``human``: sync the viewer."""

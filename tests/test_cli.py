@@ -13,7 +13,7 @@ import yaml
 import biped_gym
 from biped_gym.cli import HelpFormatter, build_parser, main, run_bench, run_evaluate
 
-SUBCOMMANDS = ("evaluate", "train", "bench", "render", "pushmap", "robustness")
+SUBCOMMANDS = ("evaluate", "train", "bench", "render", "readme-table", "pushmap", "robustness")
 
 
 def test_version(capsys):
@@ -248,3 +248,31 @@ def test_stairs_layouts_script_moves_the_stairs(capsys):
     assert mod.walks(mod.layout(0.0), 1) is True
     assert mod.layout(0.075)["terrain"]["start_x_m"] == 0.545
     assert mod.walks(mod.layout(0.075), 10) is False
+
+
+def test_readme_table_writes_the_report_block(tmp_path):
+    from biped_gym.experiments import README_BEGIN, README_END
+    from biped_gym.provenance import provenance
+
+    rep = tmp_path / "rep"
+    rep.mkdir()
+    rows = [
+        {"experiment": "standing", "claim": "stands", "measured": "survived", "verdict": "PASS"},
+        {"experiment": "push", "claim": "a|b", "measured": "fell", "verdict": "FAIL"},
+    ]
+    (rep / "experiments.json").write_text(json.dumps(rows))
+    (rep / "provenance.json").write_text(json.dumps(provenance()))
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# x\n{README_BEGIN}\nold table\n{README_END}\nafter\n")
+    assert main(["readme-table", "--report", str(rep), "--readme", str(readme)]) == 0
+    text = readme.read_text()
+    block = text[text.index(README_BEGIN) : text.index(README_END)]
+    assert "old table" not in block and text.endswith(f"{README_END}\nafter\n")
+    assert "| standing | stands | survived | PASS |" in block
+    assert "| push | a/b | fell | FAIL |" in block  # a cell's '|' cannot break the table
+    assert "1/2 pass" in block and "mujoco " in block
+    # no block, or no report: a clear error, the README untouched
+    readme.write_text("# no block\n")
+    assert main(["readme-table", "--report", str(rep), "--readme", str(readme)]) == 2
+    assert main(["readme-table", "--report", str(tmp_path / "none"), "--readme", str(readme)]) == 2
+    assert readme.read_text() == "# no block\n"

@@ -16,7 +16,7 @@ Footsteps.
     there are ``n + r`` footholds, the first and last ``r`` of them shorter
     (``L j / (r + 1)``), so the CoM speed ramps over ``r + 1`` steps and the
     walk still covers ``n L`` (the controller picks ``r`` from the commanded
-    speed: 0 at the paper's 1.44 km/h, 2 at 6 km/h). Footholds are at
+    speed: 0 at the paper's 1.44 km/h, 4 at 6 km/h). Footholds are at
     ``centre_y -/+ step_width_m/2`` (right/left), where ``centre`` is the mean of
     the initial foot centres. Walking is straight along +x.
 

@@ -636,14 +636,23 @@ def verdict(passed: bool | None) -> str:
     return "n/a" if passed is None else ("PASS" if passed else "FAIL")
 
 
+#: Columns of the result table.
+TABLE_HEAD: tuple[str, ...] = ("experiment", "paper's claim", "our measured figure", "pass/fail")
+
+
+def _markdown_table(body: Sequence[Sequence[str]]) -> str:
+    """A Markdown table of :data:`TABLE_HEAD` and ``body``; a ``|`` in a cell is escaped."""
+    lines = ["| " + " | ".join(TABLE_HEAD) + " |", "|" + "---|" * len(TABLE_HEAD)]
+    lines += ["| " + " | ".join(str(c).replace("|", "\\|") for c in row) + " |" for row in body]
+    return "\n".join(lines)
+
+
 def format_table(results: Sequence[tuple[Experiment, Outcome]], markdown: bool = False) -> str:
     """The result table: experiment | paper's claim | our measured figure | pass/fail."""
-    head = ("experiment", "paper's claim", "our measured figure", "pass/fail")
+    head = TABLE_HEAD
     body = [(e.name, e.claim, o.measured, verdict(o.passed)) for e, o in results]
     if markdown:
-        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-        lines += ["| " + " | ".join(c.replace("|", "/") for c in row) + " |" for row in body]
-        return "\n".join(lines)
+        return _markdown_table(body)
     import textwrap
 
     widths = (24, 44, 58, 9)
@@ -683,11 +692,8 @@ def results_markdown(experiments: Sequence[Mapping[str, Any]], prov: Mapping[str
         experiments: Rows with ``experiment``, ``claim``, ``measured``, ``verdict``.
         prov: :func:`biped_gym.provenance.provenance` of the run.
     """
-    head = ("experiment", "paper's claim", "our measured figure", "pass/fail")
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for e in experiments:
-        cells = (e["experiment"], e["claim"], e["measured"], e["verdict"])
-        lines.append("| " + " | ".join(str(c).replace("|", "/") for c in cells) + " |")
+    body = [(e["experiment"], e["claim"], e["measured"], e["verdict"]) for e in experiments]
+    lines = [_markdown_table(body)]
     n_pass = sum(1 for e in experiments if e["verdict"] == "PASS")
     pk = prov.get("packages", {})
     code = prov.get("code", {}) or {}

@@ -269,7 +269,7 @@ def test_readme_table_writes_the_report_block(tmp_path):
     block = text[text.index(README_BEGIN) : text.index(README_END)]
     assert "old table" not in block and text.endswith(f"{README_END}\nafter\n")
     assert "| standing | stands | survived | PASS |" in block
-    assert "| push | a/b | fell | FAIL |" in block  # a cell's '|' cannot break the table
+    assert "| push | a\\|b | fell | FAIL |" in block  # a cell's "|" is escaped
     assert "1/2 pass" in block and "mujoco " in block
     # no block, or no report: a clear error, the README untouched
     readme.write_text("# no block\n")

@@ -40,7 +40,7 @@ def test_readme_block_shows_the_expected_verdicts():
     assert 0 <= i < j, "README has no results block"
     shown = {}
     for line in text[i:j].splitlines():
-        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        cells = [c.strip() for c in re.split(r"(?<!\\)\|", line.strip().strip("|"))]
         if len(cells) == 4 and cells[3] in ("PASS", "FAIL", "n/a"):
             shown[cells[0]] = cells[3]
     assert shown == EXPECTED, "README results block differs: run the main job, then readme-table"

@@ -8,8 +8,8 @@ The actuated torques are eliminated exactly: with the dynamics (eq. 10)
 ``M q̈ + h = Sᵀτ + Σ J_iᵀ w_i`` the six floating-base rows are the equality
 constraint and the twelve actuated rows *define* ``τ = M_a q̈ + h_a − Σ J_{a,i}ᵀ w_i``;
 torque limits become the two-sided inequality rows ``−τ_max ≤ τ ≤ τ_max``.
-This is the paper's 48-variable problem with τ substituted (same optimum,
-DESIGN.md §4), 30 variables instead of 42.
+This is the paper's 48-variable problem with τ substituted (the same optimum),
+30 variables instead of 42.
 
 Cost (eq. 22): ``½ Σ_k w_k² ‖A_k x − b_k‖²`` over the tasks
 * COM→foot relative position, both feet (eq. 13/14, Table 2 gains),

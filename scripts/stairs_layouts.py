@@ -3,8 +3,8 @@
 
 The experiment's stairs start at x = 0.47 m; the paper gives no tread or position. This runs
 the same stairs shifted by each offset [m] for seeds 0..N-1 (the seed draws the sensor noise)
-and prints how many walks succeed (no fall, >= 90 % of the planned 2 m) per offset. README,
-"Notes on the fails", stairs, quotes a run of it:
+and prints how many walks succeed (no fall, >= 90 % of the planned 2 m) per offset.
+docs/results.md, "Stairs", quotes a run of it:
 
     python scripts/stairs_layouts.py --seeds 10 --workers 2
     python scripts/stairs_layouts.py --policy '{"swing_height_window": [0.3, 0.65]}'

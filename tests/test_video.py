@@ -41,6 +41,16 @@ def _video_frames(folder, fps):
     return frames
 
 
+def _run_episode(env, act) -> tuple[int, bool, bool]:
+    """Step ``env`` with ``act()`` until the episode ends: (steps, terminated, truncated)."""
+    n = 0
+    while True:
+        *_, term, trunc, _ = env.step(act())
+        n += 1
+        if term or trunc:
+            return n, term, trunc
+
+
 def test_render_fps_metadata_and_validation():
     assert BipedWBCEnv().metadata["render_fps"] == 50
     assert BipedWBCEnv(render_fps=200).metadata["render_fps"] == 200
@@ -121,12 +131,7 @@ def test_record_video_of_the_env_is_real_time(tmp_path, hold_pd):
     env = gym.wrappers.RecordVideo(env, str(tmp_path / "v"), episode_trigger=lambda e: True)
     hold = hold_pd(env)
     env.reset(seed=0)
-    n = 0
-    while True:
-        *_, term, trunc, _ = env.step(hold())
-        n += 1
-        if term or trunc:
-            break
+    n, term, trunc = _run_episode(env, hold)
     assert trunc and not term and n == 1000  # 1 s of 1 ms steps
     env.close()  # writes the video
     assert _video_frames(tmp_path / "v", 20) in (20, 21)  # reset + one every 50 steps
@@ -139,12 +144,7 @@ def test_record_video_of_the_wrapper_is_real_time(tmp_path, hold_pd):
     env = ResidualWBC(inner, base_policy=HoldBase(hold_pd(inner)), decimation=50)
     env = gym.wrappers.RecordVideo(env, str(tmp_path / "v"), episode_trigger=lambda e: True)
     env.reset(seed=0)
-    n = 0
-    while True:
-        *_, term, trunc, _ = env.step(np.zeros(12))
-        n += 1
-        if term or trunc:
-            break
+    n, term, trunc = _run_episode(env, lambda: np.zeros(12))
     assert trunc and n == 20  # 20 agent steps of 50 ms
     env.close()
     assert _video_frames(tmp_path / "v", 20) in (20, 21)  # reset + one per agent step

@@ -17,5 +17,14 @@ if ENV_ID not in registry:
 
 # The submodule itself (not its function, which used to shadow it), imported as before.
 from biped_gym import evaluate as evaluate  # noqa: E402
+from biped_gym.errors import BipedGymError, ConfigError, PolicySpecError, ScenarioError  # noqa: E402
 
-__all__ = ["ENV_ID", "__version__", "evaluate"]
+__all__ = [
+    "ENV_ID",
+    "BipedGymError",
+    "ConfigError",
+    "PolicySpecError",
+    "ScenarioError",
+    "__version__",
+    "evaluate",
+]

@@ -115,7 +115,7 @@ def test_base_task_follows_the_commanded_speed():
     pol = WBCPolicy({"slow_base_gains": [1.2, [10, 50, 50], [6.32, 14.14, 14.14]]})
     pol.predict(obs)
     assert pol.controllers[0].qp.gains.w_base == 1.2
-    assert pol.controllers[0].qp.base_gains_view()[0] == 1.2
+    assert pol.controllers[0].qp.base_gains()[0] == 1.2
     pol0 = WBCPolicy({"slow_base_gains": None})
     pol0.predict(obs)
     assert pol0.controllers[0].qp.gains.w_base == 0.6
@@ -133,7 +133,7 @@ def _walk_base_gains(scenario, ticks, config=None):
     out = np.zeros((ticks, 7))
     for k in range(ticks):
         act, _ = pol.predict(obs)
-        out[k] = pol.controllers[0].qp.base_gains_view()
+        out[k] = pol.controllers[0].qp.base_gains()
         obs, _, term, trunc, _ = env.step(act)
         assert not (term or trunc), k
     return out, pol
@@ -188,7 +188,7 @@ def test_ankle_torques_are_bounded_right_after_a_touch_down():
     for _ in range(2000):  # the first touch-downs of both feet
         act, _ = pol.predict(obs)
         ctrl = pol.controllers[0]
-        lim, tmax = ctrl.qp.tau_lim, ctrl.qp.tau_max
+        lim, tmax = ctrl.qp.torque_limits, ctrl.qp.tau_max
         for i, (a, b) in enumerate(((3, 4), (8, 9))):
             free = lim[a] < tmax[a]
             seen_free[i].append(free)

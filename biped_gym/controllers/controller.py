@@ -351,10 +351,10 @@ class WBCController:
         self._window = self._swing_window(speed, period, ds)
         self.qp.gains = self._scheduled_gains(speed)
         self.qp.refresh()
-        # Yielding base task: the packed base gains (w, kp[3], kd[3]) the QP reads, and the
+        # Yielding base task: the base gains (w, kp[3], kd[3]) the QP reads, and the
         # stiff and relaxed values they blend between.
-        self._base_view = self.qp.base_gains_view()
-        self._base_stiff = self._base_view.copy()
+        self._base_stiff = self.qp.base_gains()
+        self._base_now = self._base_stiff.copy()
         gains = cfg.gains
         self._base_delta = (
             np.concatenate([[gains.w_base], gains.kp_base, gains.kd_base]) - self._base_stiff
@@ -457,7 +457,8 @@ class WBCController:
         self._late_start = np.full(2, np.nan)
         self._was_on = [True, True]  # both feet start on the ground
         self._on_since = [-1e9, -1e9]
-        self.qp.tau_lim[:] = self.qp.tau_max
+        self._tau_lim = self.qp.tau_max.copy()
+        self.qp.set_torque_limits(self._tau_lim)
         self.n_ticks = 0
         self.n_qp_failures = 0
         self.n_mpc_failures = 0
@@ -525,9 +526,10 @@ class WBCController:
         )
         if s != s0:
             self._relax_s = s
-            view = self._base_view
-            np.multiply(self._base_delta, s, out=view)
-            view += self._base_stiff
+            now = self._base_now
+            np.multiply(self._base_delta, s, out=now)
+            now += self._base_stiff
+            self.qp.set_base_gains(now)
 
     def _uneven_ground(self, t: float) -> None:
         """Uneven-ground CoP range (``uneven_cop_x_m``): narrow the QP's CoP range while
@@ -558,9 +560,9 @@ class WBCController:
 
     def _ankle_settle(self, t: float) -> None:
         """Bound the ankle torques of a foot whose contact began less than
-        ``touchdown_ankle_free_s`` ago (``WholeBodyQP.tau_lim``, in place)."""
+        ``touchdown_ankle_free_s`` ago (``WholeBodyQP.set_torque_limits``)."""
         cfg, c = self.cfg, self.ref.contact
-        lim, tmax = self.qp.tau_lim, self.qp.tau_max
+        lim, tmax = self._tau_lim, self.qp.tau_max
         for i in range(2):
             on = c[i] > 0.0
             if on and not self._was_on[i]:
@@ -572,6 +574,7 @@ class WBCController:
             j = 5 * i + 3  # ankle pitch, ankle roll of this leg (actuated order)
             lim[j] = frac * tmax[j]
             lim[j + 1] = frac * tmax[j + 1]
+        self.qp.set_torque_limits(lim)
 
     def _schedule_fraction(self, speed: float) -> float:
         """Where a gait of commanded ``speed`` [m/s] lies in ``base_gain_schedule_mps``:

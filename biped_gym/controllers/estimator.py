@@ -18,25 +18,12 @@ No simulator state is read. The floating base is estimated as on a real robot:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pinocchio as pin
 
 from biped_gym.controllers._kernels import estimator_post, estimator_pre, sole_kinematics
+from biped_gym.controllers.config import EstimatorConfig
 from biped_gym.controllers.dynamics import NV, RobotDynamics
-
-
-@dataclass(kw_only=True)
-class EstimatorConfig:
-    """Estimator parameters."""
-
-    dt: float = 0.001  #: control period [s]
-    joint_vel_cutoff_hz: float = 150.0  #: low-pass cut-off on encoder velocities [Hz] (<= 0: none)
-    base_vel_cutoff_hz: float = 100.0  #: low-pass cut-off on the odometry velocity [Hz]
-    contact_force_lo: float = 15.0  #: F/T normal force at which contact weight starts [N]
-    contact_force_hi: float = 60.0  #: F/T normal force of full contact weight [N]
-    zmp_min_force: float = 20.0  #: below this total normal force there is no ZMP [N]
 
 
 def _alpha(cutoff_hz: float, dt: float) -> float:

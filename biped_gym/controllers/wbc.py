@@ -38,68 +38,14 @@ import pinocchio as pin
 from biped_gym import robot
 from biped_gym.controllers._kernels import build_wbc_qp, wbc_torques
 from biped_gym.controllers.dynamics import NA, NV, RobotDynamics
+from biped_gym.controllers.config import WbcGains, WbcLimits
 from biped_gym.controllers.qp_solvers import INF, QpResult, make_solver
 
 NX = NV + 12  # q̈, two wrenches
 N_EQ = 6
 N_FOOT_INEQ = 10
 N_INEQ = NA + 2 * N_FOOT_INEQ
-
-
-def _vec(values) -> np.ndarray:
-    return np.asarray(values, dtype=float)
-
-
-@dataclass(kw_only=True)
-class WbcGains:
-    """Task weights and PD gains (paper Table 2 unless marked).
-
-    Table 2 lists two "Kp" columns; the second is the derivative gain Kd
-    (eq. 14 as printed repeats k_p).
-    """
-
-    w_com_foot: float = 1.0  #: weight of each COM→foot task
-    kp_com_foot: np.ndarray = field(default_factory=lambda: _vec([1000, 1000, 700]))  # 1/s^2
-    kd_com_foot: np.ndarray = field(default_factory=lambda: _vec([40, 40, 65]))  # 1/s
-    w_base: float = 0.6
-    kp_base: np.ndarray = field(default_factory=lambda: _vec([10, 50, 50]))  # roll, pitch, yaw
-    kd_base: np.ndarray = field(default_factory=lambda: _vec([3.2, 5.5, 5.5]))
-    w_foot_rot: float = 1.0
-    kp_foot_rot: np.ndarray = field(default_factory=lambda: _vec([150, 150, 90]))
-    kd_foot_rot: np.ndarray = field(default_factory=lambda: _vec([33.9, 33.9, 24]))
-    w_arm: float = 0.5
-    kp_arm: np.ndarray = field(default_factory=lambda: _vec([50, 50]))
-    kd_arm: np.ndarray = field(default_factory=lambda: _vec([5.5, 5.5]))
-    w_zmp: float = 0.003
-    w_force: float = 0.001
-    #: Not in Table 2: weight of the soft stance-foot zero-acceleration task (eq. 15).
-    w_contact: float = 10.0
-    #: Not in Table 2: per-axis factors (roll, pitch, yaw; world frame) on ``w_base``.
-    w_base_axis: np.ndarray = field(default_factory=lambda: _vec([1.0, 1.0, 1.0]))
-    #: Not in Table 2: regularisation weights (squared into the Hessian).
-    reg_qdd: float = 1e-2
-    reg_wrench: float = 1e-4
-
-
-@dataclass(kw_only=True)
-class WbcLimits:
-    """Constraint parameters (eq. 20–21)."""
-
-    mu: float = 0.7  #: friction coefficient assumed by the controller [-]
-    mz_max: float = 10.0  #: |Mz| limit per foot [N*m] (paper: yaw torque kept ≤ 10 N*m)
-    fz_max: float = 2000.0  #: normal force bound per foot [N]
-    m_max: float = 200.0  #: |Mx|, |My| bounds [N*m] (the CoP rows are the real limit)
-    f_xy_max: float = 1000.0  #: |Fx|, |Fy| bounds [N] (the pyramid rows are the real limit)
-    qdd_max: float = 500.0  #: |q̈| bound [m/s^2, rad/s^2]
-    cop_margin: float = 0.01  #: CoP kept this far inside the sole rectangle [m]
-    #: Forward CoP bound in the sole frame [m] (x from the ankle's vertical), ``None``:
-    #: the sole's toe edge less ``cop_margin``.
-    cop_x_max: float | None = None
-    #: Backward CoP bound in the sole frame [m], ``None``: the heel edge plus ``cop_margin``.
-    cop_x_min: float | None = None
-    #: Lever of the torsional friction |Mz| <= mu * r * Fz [m]; the corner spheres sit
-    #: 0.12-0.16 m from the sole centre, 0.1 is a conservative effective radius.
-    yaw_friction_radius: float = 0.1
+_BASE_GAINS = slice(7, 14)  # base task's (w, kp[3], kd[3]) in the packed gains
 
 
 @dataclass(kw_only=True)
@@ -154,9 +100,8 @@ class WholeBodyQP:
             if tau_max is not None
             else robot.torque_limits(robot.load_model())
         )
-        #: Torque bounds the QP uses this tick [N*m] (``tau_max`` unless the controller
-        #: lowers some, e.g. a freshly landed foot's ankle); written in place.
-        self.tau_lim = self.tau_max.copy()
+        # Torque bounds the QP uses [N*m]: ``tau_max`` unless lowered by set_torque_limits.
+        self._tau_lim = self.tau_max.copy()
         # Task rows: com->foot 6, contact 12, base 3, foot rot 6, arms 2, zmp 4, force 12.
         self._rows = {
             "com_foot": slice(0, 6),
@@ -302,11 +247,27 @@ class WholeBodyQP:
         r = NA + N_FOOT_INEQ * foot
         return float(self.G[r + 5, c]), float(-self.G[r + 4, c])
 
-    def base_gains_view(self) -> np.ndarray:
-        """Writable view (7,) of the base task's packed gains the compiled build reads:
-        weight, kp (roll, pitch, yaw) [1/s^2], kd [1/s]. Both builds read it; writing it
-        changes the base task from the next build on. Valid until :meth:`refresh`."""
-        return self._gains[7:14]
+    def base_gains(self) -> np.ndarray:
+        """Copy (7,) of the base task's gains the next build uses: weight, kp (roll, pitch,
+        yaw) [1/s^2], kd [1/s]."""
+        return self._gains[_BASE_GAINS].copy()
+
+    def set_base_gains(self, values: np.ndarray) -> None:
+        """Set the base task's (weight, kp (3), kd (3)) for the next builds (copied, no
+        allocation). :meth:`refresh` restores the values of ``gains``."""
+        self._gains[_BASE_GAINS] = values
+
+    @property
+    def torque_limits(self) -> np.ndarray:
+        """Read-only view (12,) of the torque bounds the next solve applies [N*m]."""
+        v = self._tau_lim.view()
+        v.flags.writeable = False
+        return v
+
+    def set_torque_limits(self, values: np.ndarray) -> None:
+        """Set the torque bounds [N*m] (12,) for the next solves (copied, no allocation);
+        each must lie in [0, ``tau_max``]."""
+        self._tau_lim[:] = values
 
     def set_friction(self, mu: float) -> None:
         """Change the friction coefficient the constraints assume [-]."""
@@ -330,8 +291,8 @@ class WholeBodyQP:
             self.A_eq[:, c : c + 6] = -jl[:, :6].T
             ga[:NA, c : c + 6] = -jl[:, 6:].T
         self.b_eq[:] = -dyn.h[:6]
-        self.h_u[:NA] = self.tau_lim - dyn.h[6:]
-        self.h_l[:NA] = -self.tau_lim - dyn.h[6:]
+        self.h_u[:NA] = self._tau_lim - dyn.h[6:]
+        self.h_l[:NA] = -self._tau_lim - dyn.h[6:]
 
         # COM -> foot relative position tasks (both feet).
         com_vel = dyn.com_vel
@@ -357,7 +318,7 @@ class WholeBodyQP:
         A[r, :NV] = dyn.J_base_ang
         err = pin.log3(ref.base_rot @ dyn.base_rot.T)
         omega = dyn.J_base_ang @ v
-        bg = self._gains[7:14]  # the packed base gains (see base_gains_view)
+        bg = self._gains[_BASE_GAINS]  # the packed base gains (set_base_gains)
         b[r] = bg[1:4] * err - bg[4:7] * omega - dyn.dJv_base_ang
         w[r] = bg[0] * gn.w_base_axis
         # Swing-foot orientation (stance feet are held by the contact task).
@@ -441,7 +402,7 @@ class WholeBodyQP:
             ref.com_pos, ref.com_vel, ref.com_acc, ref.foot_pos, ref.foot_vel, ref.foot_acc,
             ref.foot_rot, ref.base_rot, ref.arm_pos, ref.arm_vel, ref.arm_acc, ref.contact,
             ref.cop, ref.force_z,
-            q_arm, v_arm, self._gains, self._reg, self.tau_lim, self._wrench_ub,
+            q_arm, v_arm, self._gains, self._reg, self._tau_lim, self._wrench_ub,
             self.limits.qdd_max, self._A_dense, self._b_dense, self._w_dense, self._err,
             self._rot, self.H, self.g, self.A_eq, self.b_eq, self.G, self.h_l, self.h_u,
             self.x_l, self.x_u,

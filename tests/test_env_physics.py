@@ -85,7 +85,7 @@ def test_push_impulse_balance_standing(hold_pd):
     for _ in range(250):
         _, _, _, _, info = env.step(hold())
         f = np.zeros(3)
-        for site, key in zip(env._sole_sites, ("right", "left"), strict=True):
+        for site, key in zip(env._ix.sole_sites, ("right", "left"), strict=True):
             r = env.data.site_xmat[site].reshape(3, 3)
             f += r @ info[f"foot_wrench_{key}_true"][:3]
         impulse += (f + mass * g + info["push_force"]) * env.dt
@@ -93,7 +93,7 @@ def test_push_impulse_balance_standing(hold_pd):
     # weight impulse over the window is ~100 N*s, the push 6/2/4 N*s; balance to 0.01 N*s
     np.testing.assert_allclose(p1 - p0, impulse, atol=0.01)
     assert np.abs(p1 - p0).max() > 0.5  # the push really moved the robot
-    em_push = env._pushes[0][4]
+    em_push = env._push.windows[0][4]
     assert em_push.impulse_ns == pytest.approx(tuple(force * 0.1))
 
 
@@ -111,7 +111,7 @@ def test_contact_friction_equals_configured_mu(mu, hold_pd):
 def test_model_error_scales_masses_by_drawn_factors(hold_pd):
     env = BipedWBCEnv(scenario="fast_walk_model_error")
     env.reset(seed=2)
-    bodies = env._robot_bodies
+    bodies = env._ix.robot_bodies
     fm = env._mass_factors[bodies]
     fi = env._inertia_factors[bodies]
     assert np.all((fm >= 0.85) & (fm <= 1.15)) and np.all((fi >= 0.85) & (fi <= 1.15))

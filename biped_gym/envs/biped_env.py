@@ -1,10 +1,18 @@
-"""``BipedWBC-v0``: the torque-controlled biped of Sun et al. (Sensors 2020) in MuJoCo."""
+"""``BipedWBC-v0``: the torque-controlled biped of Sun et al. (Sensors 2020) in MuJoCo.
+
+:class:`BipedWBCEnv` holds the Gymnasium API, the simulation loop (actions, physics steps,
+the rocking platform, the stability check) and the observation, and composes:
+
+* :mod:`biped_gym.envs.model`: model building and caching, robot index tables, model error;
+* :mod:`biped_gym.envs.pushes`: the push schedule and its application;
+* :mod:`biped_gym.envs.episode`: per-step info, reward, falls, episode metrics, trace;
+* :mod:`biped_gym.envs.render`: renderer, viewer, frame schedule, push arrow.
+"""
 
 from __future__ import annotations
 
 import math
 import os
-from collections import OrderedDict
 from collections.abc import Mapping
 from typing import Any
 
@@ -16,87 +24,27 @@ from gymnasium import spaces
 from biped_gym import robot
 from biped_gym.envs import _kernels as _K
 from biped_gym.envs import terrain as terrain_mod
-from biped_gym.envs.observation import OBS_DIM, obs_slice
+from biped_gym.envs.episode import PEAK_SPEED_FILTER_S, EpisodeRecorder
+from biped_gym.envs.model import ModelCache, RobotIndex, apply_model_error, build_model
+from biped_gym.envs.observation import N_RAW, OBS_DIM, obs_slice, raw_sensor_index
+from biped_gym.envs.pushes import PushSchedule
+from biped_gym.envs.render import EnvRenderer, check_render_fps
 from biped_gym.envs.scenario import Scenario, ScenarioInstance, load_scenario
 from biped_gym.envs.sensors import SensorModel
 
-#: Sensors read into the observation, in observation order: (sensor name, sign).
-#: The MuJoCo force/torque sensors at the sole sites measure the wrench the sole
-#: receives from the foot, i.e. minus the ground reaction: they are negated.
-_RAW_SENSORS: tuple[tuple[str, float], ...] = (
-    ("imu_quat", 1.0),
-    ("imu_gyro", 1.0),
-    ("imu_acc", 1.0),
-    ("imu_vel", 1.0),
-    *((f"{j}_pos", 1.0) for j in robot.JOINT_NAMES),
-    *((f"{j}_vel", 1.0) for j in robot.JOINT_NAMES),
-    ("r_ft_force", -1.0),
-    ("r_ft_torque", -1.0),
-    ("l_ft_force", -1.0),
-    ("l_ft_torque", -1.0),
-)
-_N_RAW = 4 + 3 + 3 + 3 + 12 + 12 + 12  # sensor part of the observation
+__all__ = ["MAX_SANE_VELOCITY", "PEAK_SPEED_FILTER_S", "BipedWBCEnv", "build_model"]
+
 _CLOCK = obs_slice("clock")
 _COMMAND = obs_slice("command")
-_FT_R = obs_slice("ft_right")
-_FT_L = obs_slice("ft_left")
 _WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQACC,
     mujoco.mjtWarning.mjWARN_BADQPOS,
     mujoco.mjtWarning.mjWARN_BADQVEL,
 )
 #: Attributes made by ``BipedWBCEnv._bind_views`` (views; never pickled).
-_VIEW_ATTRS: tuple[str, ...] = (
-    "_v",
-    "_raw_head",
-    "_sole_rot",
-    "_raw_ft",
-    "_obs_ft",
-    "_zmp_in_meas",
-    "_zmp_in_true",
-    "_zmp_in5",
-    "_zmp_out5",
-    "_zmp_in_flat",
-    "_zmp_out_flat",
-)
-#: Time constant [s] of the low-pass on the forward CoM speed used for ``peak_speed_mps``.
-PEAK_SPEED_FILTER_S: float = 0.05
+_VIEW_ATTRS: tuple[str, ...] = ("_v", "_raw_head")
 #: Joint/base speeds above this [rad/s or m/s] count as a simulator blow-up.
 MAX_SANE_VELOCITY: float = 1.0e3
-
-
-def _check_render_fps(render_fps: Any, dt: float, rendering: bool) -> int:
-    """Control steps per frame, ``1/(dt*render_fps)``; ``ValueError`` names the allowed values.
-
-    The divisibility check only applies when rendering, so that a headless env with an odd
-    control rate (e.g. ``frame_skip=3``) keeps the default ``render_fps``.
-    """
-    if isinstance(render_fps, bool) or not isinstance(render_fps, (int, np.integer)):
-        raise ValueError(f"render_fps: must be a positive integer [Hz], got {render_fps!r}")
-    rate = 1.0 / dt
-    steps = rate / int(render_fps) if render_fps >= 1 else 0.0
-    exact = steps >= 1.0 and abs(steps - round(steps)) <= 1e-9 * steps
-    if render_fps < 1 or (rendering and not exact):
-        n = int(math.floor(rate + 1e-9))
-        allowed = [f for f in range(1, n + 1) if abs(rate / f - round(rate / f)) <= 1e-9 * rate]
-        raise ValueError(
-            f"render_fps: must be a positive integer that divides the control rate "
-            f"1/dt = {rate:g} Hz (a frame every 1/(dt*render_fps) control steps); "
-            f"allowed: {', '.join(map(str, allowed)) or 'none at this dt'}; got {render_fps!r}"
-        )
-    return max(1, int(round(steps)))
-
-
-def build_model(terrain: terrain_mod.Terrain, sim_timestep: float = 0.001) -> mujoco.MjModel:
-    """Compile the robot (``biped.xml``) plus ``terrain`` into one ``MjModel``."""
-    spec = mujoco.MjSpec.from_file(str(robot.MODEL_PATH))
-    terrain_mod.add_visuals(spec)
-    terrain.add_to_spec(spec)
-    spec.visual.global_.offwidth = 1920
-    spec.visual.global_.offheight = 1080
-    model = spec.compile()
-    model.opt.timestep = sim_timestep
-    return model
 
 
 class BipedWBCEnv(gym.Env):
@@ -209,6 +157,7 @@ class BipedWBCEnv(gym.Env):
 
     metadata = {"render_modes": ["human", "rgb_array", "rgb_array_list"], "render_fps": 50}
 
+
     def __init__(
         self,
         scenario: str | os.PathLike | Mapping[str, Any] | Scenario | None = None,
@@ -239,7 +188,7 @@ class BipedWBCEnv(gym.Env):
             raise ValueError(f"sim_timestep: must be a positive time [s], got {sim_timestep}")
         if int(frame_skip) != frame_skip or frame_skip < 1:
             raise ValueError(f"frame_skip: must be a positive integer, got {frame_skip}")
-        self._render_every = _check_render_fps(
+        render_every = check_render_fps(
             render_fps, float(sim_timestep) * int(frame_skip), render_mode is not None
         )
         self.render_fps = int(render_fps)
@@ -262,14 +211,23 @@ class BipedWBCEnv(gym.Env):
         self.metadata = {**type(self).metadata, "render_fps": self.render_fps}
 
         self._base_scenario: Scenario = load_scenario(scenario)
-        self._models: OrderedDict[Any, mujoco.MjModel] = OrderedDict()
-        #: per cached model: nominal (body_mass, body_inertia), before any model error
-        self._nominals: dict[Any, tuple[np.ndarray, np.ndarray]] = {}
-        self._renderer: mujoco.Renderer | None = None
-        self._viewer: Any = None
-        self._frames: list[np.ndarray] = []  # "rgb_array_list": drawn since the last render()
-        self._ctrl_step = 0  # control steps since reset (which ones are due for a frame)
-        self.trace: dict[str, list] = {}
+        self._models = ModelCache(self.model_cache_size)
+        self._view = EnvRenderer(
+            render_mode, render_every, self.width, self.height, self.camera_distance_m
+        )
+        self._ep = EpisodeRecorder(
+            sim_timestep=self.sim_timestep,
+            frame_skip=self.frame_skip,
+            forward_reward_weight=self.forward_reward_weight,
+            tracking_sigma_mps=self.tracking_sigma_mps,
+            healthy_reward=self.healthy_reward,
+            ctrl_cost_weight=self.ctrl_cost_weight,
+            tilt_cost_weight=self.tilt_cost_weight,
+            min_base_height_m=self.min_base_height_m,
+            max_tilt_rad=self.max_tilt_rad,
+            record_trace=self.record_trace,
+        )
+        self._push = PushSchedule()  # this episode's pushes (none before the first reset)
 
         self.action_space = spaces.Box(-1.0, 1.0, (robot.N_JOINTS,), np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float64)
@@ -294,6 +252,11 @@ class BipedWBCEnv(gym.Env):
         return self._base_scenario
 
     @property
+    def trace(self) -> dict[str, list]:
+        """Per-step trace lists by key (``record_trace=True``; else empty), first = reset."""
+        return self._ep.trace
+
+    @property
     def model_error_factors(self) -> dict[str, tuple[float, float]]:
         """This episode's ``{body: (mass factor, inertia factor)}`` of the robot links."""
         m = self.model
@@ -302,161 +265,55 @@ class BipedWBCEnv(gym.Env):
                 float(self._mass_factors[b]),
                 float(self._inertia_factors[b]),
             )
-            for b in self._robot_bodies
+            for b in self._ix.robot_bodies
         }
 
     @property
     def robot_mass(self) -> float:
         """Total simulated robot mass [kg] (with the episode's model error)."""
-        return float(self.model.body_subtreemass[self._waist])
+        return float(self.model.body_subtreemass[self._ix.waist])
+
+    @property
+    def _waist(self) -> int:
+        """Body id of the base (the robot's root link)."""
+        return self._ix.waist
 
     # ------------------------------------------------------------------ model binding
 
-    def _get_model(self, terrain: terrain_mod.Terrain) -> mujoco.MjModel:
-        key = (terrain, self.sim_timestep)
-        if key in self._models:
-            self._models.move_to_end(key)
-            return self._models[key]
-        model = build_model(terrain, self.sim_timestep)
-        self._models[key] = model
-        self._nominals[key] = (model.body_mass.copy(), model.body_inertia.copy())
-        while len(self._models) > max(1, self.model_cache_size):
-            old, _ = self._models.popitem(last=False)
-            self._nominals.pop(old, None)
-        return model
-
     def _set_model(self, terrain: terrain_mod.Terrain) -> None:
-        model = self._get_model(terrain)
+        model = self._models.get(terrain, self.sim_timestep)
         if getattr(self, "model", None) is model:
             return
         self.model = model
         self.data = mujoco.MjData(model)
         self._terrain = terrain
         self._bind()
-        self._close_renderer()
+        self._view.close()
 
     def _bind(self) -> None:
-        """Precompute ids and index arrays for the current model."""
+        """Precompute ids, index arrays and buffers for the current model."""
         m = self.model
-        name2id = mujoco.mj_name2id
-        obj = mujoco.mjtObj
-        idx: list[int] = []
-        sign: list[float] = []
-        for name, sg in _RAW_SENSORS:
-            sid = name2id(m, obj.mjOBJ_SENSOR, name)
-            if sid < 0:
-                raise RuntimeError(f"robot model lacks sensor {name!r}")
-            adr, dim = int(m.sensor_adr[sid]), int(m.sensor_dim[sid])
-            idx.extend(range(adr, adr + dim))
-            sign.extend([sg] * dim)
-        self._raw_idx = np.array(idx, dtype=np.intp)
-        self._raw_sign = np.array(sign)
-        assert self._raw_idx.size == _N_RAW
-        # actuators -> joint order
-        self._tau_max = robot.torque_limits(m)
-        self._act_to_joint = np.zeros(m.nu, dtype=np.intp)
-        for a in range(m.nu):
-            j = int(m.actuator_trnid[a, 0])
-            self._act_to_joint[a] = robot.JOINT_NAMES.index(
-                mujoco.mj_id2name(m, obj.mjOBJ_JOINT, j)
-            )
-        self._ctrl_scale = self._tau_max[self._act_to_joint]
-        jids = [name2id(m, obj.mjOBJ_JOINT, j) for j in robot.JOINT_NAMES]
-        self._joint_dof = np.array([m.jnt_dofadr[j] for j in jids], dtype=np.intp)
-        self._waist = name2id(m, obj.mjOBJ_BODY, robot.BASE_BODY)
-        self._sole_sites = [name2id(m, obj.mjOBJ_SITE, s) for s in robot.SOLE_SITES]
-        # robot bodies: subtree of the waist
-        self._robot_bodies = np.array(
-            [b for b in range(m.nbody) if self._in_subtree(b, self._waist)], dtype=np.intp
-        )
+        self._raw_idx, self._raw_sign = raw_sensor_index(m)
+        self._ix = RobotIndex(m)
         self._mass_factors = np.ones(m.nbody)
         self._inertia_factors = np.ones(m.nbody)
         # a cached model may still carry the previous episode's model error
-        self._nominal_mass, self._nominal_inertia = self._nominals[
-            (self._terrain, self.sim_timestep)
-        ]
-        # geoms
-        self._terrain_geoms = terrain_mod.terrain_geom_ids(m)
-        is_terrain = np.zeros(m.ngeom, dtype=bool)
-        is_terrain[self._terrain_geoms] = True
-        self._geom_is_terrain = is_terrain
-        self._geom_sphere = np.full(m.ngeom, -1, dtype=np.intp)
-        self._sphere_geoms = []
-        for side, names in enumerate(robot.FOOT_GEOMS):
-            for k, gname in enumerate(names):
-                g = name2id(m, obj.mjOBJ_GEOM, gname)
-                self._geom_sphere[g] = side * 4 + k
-                self._sphere_geoms.append(g)
-        foot_bodies = {
-            name2id(m, obj.mjOBJ_BODY, b) for b in ("r_foot", "l_foot", *robot.SOLE_BODIES)
-        }
-        robot_set = set(self._robot_bodies.tolist())
-        self._geom_nonfoot = np.array(
-            [
-                (int(m.geom_bodyid[g]) in robot_set) and (int(m.geom_bodyid[g]) not in foot_bodies)
-                for g in range(m.ngeom)
-            ]
+        self._nominal_mass, self._nominal_inertia = self._models.nominal(
+            self._terrain, self.sim_timestep
         )
-        pj = name2id(m, obj.mjOBJ_JOINT, terrain_mod.PLATFORM_JOINT)
-        self._platform_qadr = int(m.jnt_qposadr[pj]) if pj >= 0 else -1
-        self._platform_dadr = int(m.jnt_dofadr[pj]) if pj >= 0 else -1
         self._nominal_qpos_cache: dict[float, np.ndarray] = {}
-        # buffers
-        self._raw = np.zeros(OBS_DIM)
+        self._raw = np.zeros(OBS_DIM)  # true sensor readings, observation layout
         self._obs = np.zeros(OBS_DIM)
-        # per-step lookups as plain Python lists (cheaper to index than numpy arrays)
-        dof = self._joint_dof
-        self._joint_dof_slice = (
-            slice(int(dof[0]), int(dof[0]) + dof.size)
-            if np.array_equal(dof, np.arange(dof[0], dof[0] + dof.size))
-            else None
-        )
-        # ZMP: R @ f and R @ m of both soles in one broadcast matmul, measured and true
-        s_r, s_l = self._sole_sites
-        self._soles_adjacent = s_l == s_r + 1
-        self._sole_idx = np.array([s_r, s_l], dtype=np.intp)
-        self._sole_rot_buf = np.zeros((2, 9))
-        # [measured/true, right/left, force/moment, xyz]: wrenches in, rotated out
-        self._zmp_in = np.zeros((2, 2, 2, 3))
-        self._zmp_out = np.zeros((2, 2, 2, 3))
-        if self._tau_max.size != 12:  # sum12 (reward and energy) sums 12 joints
-            raise RuntimeError(f"robot model has {self._tau_max.size} joints, expected 12")
-        # the step kernel's lookups and buffers
-        self._k_lut = np.stack(
-            [
-                self._geom_is_terrain.astype(np.int64),
-                self._geom_sphere.astype(np.int64),
-                self._geom_nonfoot.astype(np.int64),
-                m.geom_bodyid.astype(np.int64),
-            ],
-            axis=1,
-        )
-        self._k_ids = np.array([s_r, s_l, *self._sphere_geoms], dtype=np.int64)
-        assert self._k_ids.size == _K.N_IDS
-        self._k_par = np.zeros(_K.N_PAR)
-        self._k_out = np.zeros(_K.N_OUT)
-        self._k_mt = np.zeros(_K.N_MT)
-        self._k_slip_body = np.full(8, -1, dtype=np.int64)
-        self._k_work = np.zeros(_K.N_WORK)
+        self._ep.bind(m, self._ix)
         self._bind_views()
 
     def _bind_views(self) -> None:
         """Cache numpy views into ``self.data`` and the buffers (rebuilt on unpickling)."""
         d = self.data
-        self._raw_head = self._raw[:_N_RAW]
-        s_r = self._sole_sites[0]
-        # sole rotations (1, 2, 1, 3, 3), broadcast over (measured, true) and (force, moment)
-        self._sole_rot = (
-            d.site_xmat[s_r : s_r + 2] if self._soles_adjacent else self._sole_rot_buf
-        ).reshape(1, 2, 1, 3, 3)
-        self._raw_ft = self._raw[_FT_R.start : _FT_L.stop]
-        self._obs_ft = self._obs[_FT_R.start : _FT_L.stop]
-        self._zmp_in_meas = self._zmp_in[0].reshape(12)
-        self._zmp_in_true = self._zmp_in[1].reshape(12)
-        self._zmp_in5 = self._zmp_in.reshape(2, 2, 2, 3, 1)
-        self._zmp_in_flat = self._zmp_in.reshape(24)
-        self._zmp_out_flat = self._zmp_out.reshape(24)
-        self._zmp_out5 = self._zmp_out.reshape(2, 2, 2, 3, 1)
+        ix = self._ix
+        self._raw_head = self._raw[:N_RAW]
+        s_r, s_l = ix.sole_sites
+        dofs = ix.joint_dof_slice
         self._v: dict[str, Any] = {  # arrays (views); "joint_qvel" may be None
             "qpos": d.qpos,
             "qvel": d.qvel,
@@ -465,26 +322,18 @@ class BipedWBCEnv(gym.Env):
             "warning": d.warning.number,
             "xpos": d.xpos,
             "xmat": d.xmat,
-            "waist_xpos": d.xpos[self._waist],
-            "waist_xmat": d.xmat[self._waist],
-            "com": d.subtree_com[self._waist],
-            "com_vel": d.subtree_linvel[self._waist],
+            "waist_xpos": d.xpos[ix.waist],
+            "waist_xmat": d.xmat[ix.waist],
+            "com": d.subtree_com[ix.waist],
+            "com_vel": d.subtree_linvel[ix.waist],
             "site_xpos": d.site_xpos,
             "site_xmat": d.site_xmat,
-            "sole_xpos_r": d.site_xpos[self._sole_sites[0]],
-            "sole_xpos_l": d.site_xpos[self._sole_sites[1]],
+            "sole_xpos_r": d.site_xpos[s_r],
+            "sole_xpos_l": d.site_xpos[s_l],
             "geom_xpos": d.geom_xpos,
-            "joint_qvel": (
-                d.qvel[self._joint_dof_slice] if self._joint_dof_slice is not None else None
-            ),
+            "joint_qvel": d.qvel[dofs] if dofs is not None else None,
         }
-
-    def _in_subtree(self, body: int, root: int) -> bool:
-        while body > 0:
-            if body == root:
-                return True
-            body = int(self.model.body_parentid[body])
-        return root == 0
+        self._ep.bind_views(d, self._v, self._raw, self._obs)
 
     # ------------------------------------------------------------------ reset
 
@@ -517,19 +366,10 @@ class BipedWBCEnv(gym.Env):
 
         # friction and model error (the controller keeps the nominal model)
         terrain_mod.set_friction(m, inst.friction)
-        m.body_mass[:] = self._nominal_mass
-        m.body_inertia[:] = self._nominal_inertia
-        me = inst.model_error
-        self._mass_factors = np.ones(m.nbody)
-        self._inertia_factors = np.ones(m.nbody)
-        for b in self._robot_bodies:
-            # one factor per link ~ U(1 - pct/100, 1 + pct/100), mass then inertia
-            fm = 1.0 + rng.uniform(-1.0, 1.0) * me.mass_pct / 100.0 if me.mass_pct else 1.0
-            fi = 1.0 + rng.uniform(-1.0, 1.0) * me.inertia_pct / 100.0 if me.inertia_pct else 1.0
-            self._mass_factors[b] = fm
-            self._inertia_factors[b] = fi
-        m.body_mass[:] = self._nominal_mass * self._mass_factors
-        m.body_inertia[:] = self._nominal_inertia * self._inertia_factors[:, None]
+        self._mass_factors, self._inertia_factors = apply_model_error(
+            m, self._ix.robot_bodies, (self._nominal_mass, self._nominal_inertia),
+            inst.model_error, rng,
+        )  # fmt: skip
         mujoco.mj_resetData(m, d)
         mujoco.mj_setConst(m, d)
         mujoco.mj_resetData(m, d)
@@ -546,20 +386,9 @@ class BipedWBCEnv(gym.Env):
         self._set_platform(0.0)
         mujoco.mj_forward(m, d)
 
-        # pushes: integer step windows so that the applied impulse is exact
-        ts = self.sim_timestep
-        self._pushes = []
-        for p in inst.pushes:
-            bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, p.body)
-            k0 = int(round(p.t_s / ts))
-            k1 = k0 + max(1, int(round(p.duration_s / ts)))
-            self._pushes.append((bid, k0, k1, np.array(p.force_n, dtype=float), p))
-        self._push_bodies = sorted({b for b, *_ in self._pushes})
-        self._push_steps = [0] * len(self._pushes)
-        self._push_force = np.zeros(3)
-
+        self._push = PushSchedule(m, inst.pushes, self.sim_timestep)
         self._sim_step = 0
-        self._n_sim_steps = max(1, int(round(inst.duration_s / ts)))
+        self._n_sim_steps = max(1, int(round(inst.duration_s / self.sim_timestep)))
         self._warn_idx = np.array([int(w) for w in _WARNINGS], dtype=np.int64)
         self._warn0 = d.warning.number[self._warn_idx].astype(np.int64)
         c = inst.command
@@ -567,31 +396,25 @@ class BipedWBCEnv(gym.Env):
         self._command_obs = np.array(
             (c.speed_mps, c.step_period_s, c.double_support_ratio, float(c.n_steps))
         )
-        # == c.speed_at(t), precomputed: (walking at all, start [s], end [s], speed [m/s])
-        self._walk = (c.n_steps > 0, c.walk_start_s, c.walk_end_s, c.speed_mps)
-        self._height_at = self._terrain.height_at
         self._sensors = SensorModel(inst.sensors, self.dt)
         self._read_raw()
         self._sensors.reset(self._raw)
         self._episode_started = True
         self._done = False
-        self._init_metrics()
-        if self.record_trace:
-            self.trace = {k: [] for k in _TRACE_KEYS}
+        self._ep.begin(d, inst, self._terrain.height_at, self._push)
         obs = self._observe()
-        info, _ = self._step_info(obs, np.zeros(robot.N_JOINTS), {}, reset=True)
-        self._ctrl_step = 0
-        if self.render_mode is not None and self.render_mode != "rgb_array":
-            self._frames = []
-            self._render_due()
+        info, _ = self._ep.step_info(m, d, 0, obs, np.zeros(robot.N_JOINTS), {}, reset=True)
+        if self._view.auto:
+            self._view.reset(m, d, self._ix.waist, self._push)
         return obs, info
 
     def _set_platform(self, t: float) -> None:
-        if self._platform_qadr >= 0:
+        ix = self._ix
+        if ix.platform_qadr >= 0:
             ter = self._terrain
             assert isinstance(ter, terrain_mod.RockingTerrain)  # the only one with a platform
-            self.data.qpos[self._platform_qadr] = ter.angle_at(t)
-            self.data.qvel[self._platform_dadr] = ter.rate_at(t)
+            self.data.qpos[ix.platform_qadr] = ter.angle_at(t)
+            self.data.qvel[ix.platform_dadr] = ter.rate_at(t)
 
     # ------------------------------------------------------------------ step
 
@@ -619,16 +442,18 @@ class BipedWBCEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         m, d = self.model, self.data
         v = self._v
+        ix = self._ix
         # clip in place (== np.clip(a, -1, 1)) and write the actuator torques
-        if not _K.prep_action(a, self._act_to_joint, self._ctrl_scale, v["ctrl"]):
+        if not _K.prep_action(a, ix.act_to_joint, ix.ctrl_scale, v["ctrl"]):
             self._check_finite(a)
 
         unstable = False
-        pushes = bool(self._pushes)
-        platform = self._platform_qadr >= 0
+        push = self._push
+        pushes = bool(push.windows)
+        platform = ix.platform_qadr >= 0
         for _ in range(self.frame_skip):
             if pushes:
-                self._apply_pushes()
+                push.apply(d.xfrc_applied, self._sim_step)
             mujoco.mj_step2(m, d)
             self._sim_step += 1
             if platform:
@@ -649,20 +474,15 @@ class BipedWBCEnv(gym.Env):
             self._fill_clock(buf)
             obs = buf.copy()
         events: dict[str, Any] = {"unstable": unstable, "obs_is_buffer": not unstable}
-        info, reward = self._step_info(obs, a, events)
+        info, reward = self._ep.step_info(m, d, self._sim_step, obs, a, events)
         fell = events["fall_reason"] is not None
         terminated = bool(fell)
         truncated = (not terminated) and self._sim_step >= self._n_sim_steps
         if terminated or truncated:
             info["episode_metrics"] = self._episode_metrics(events["fall_reason"])
             self._done = True
-        self._ctrl_step += 1
-        if (
-            self.render_mode is not None
-            and self.render_mode != "rgb_array"
-            and self._ctrl_step % self._render_every == 0
-        ):
-            self._render_due()
+        if self._view.auto:
+            self._view.step(m, d, ix.waist, push)
         return obs, reward, terminated, truncated, info
 
     @staticmethod
@@ -670,20 +490,6 @@ class BipedWBCEnv(gym.Env):
         if not np.all(np.isfinite(a)):
             bad = np.flatnonzero(~np.isfinite(a)).tolist()
             raise ValueError(f"action: non-finite entries at indices {bad}; actions must be finite")
-
-    def _apply_pushes(self) -> None:
-        """Set ``xfrc_applied`` for the physics step starting at ``self._sim_step``."""
-        if not self._pushes:
-            return
-        d = self.data
-        k = self._sim_step
-        d.xfrc_applied[self._push_bodies, :3] = 0.0
-        self._push_force[:] = 0.0
-        for i, (bid, k0, k1, f, _p) in enumerate(self._pushes):
-            if k0 <= k < k1:
-                d.xfrc_applied[bid, :3] += f
-                self._push_force += f
-                self._push_steps[i] += 1
 
     def _is_unstable(self) -> bool:
         """A MuJoCo bad-qacc/qpos/qvel warning since reset, a non-finite ``qpos`` or speeds
@@ -725,203 +531,17 @@ class BipedWBCEnv(gym.Env):
         obs[i + 2] = math.cos(ph)
         obs[_COMMAND] = self._command_obs
 
-    # ------------------------------------------------------------------ info, reward, metrics
-
-    def _step_info(
-        self, obs: np.ndarray, a: np.ndarray, events: dict[str, Any], reset: bool = False
-    ) -> tuple[dict[str, Any], float]:
-        """The step's ``info`` and reward; updates the metrics (and the trace).
-
-        Per-step cost matters here (it runs at 1 kHz): the numbers come from one compiled
-        kernel (:func:`biped_gym.envs._kernels.step_info`) that repeats the floating-point
-        operations of the plain helpers of :mod:`biped_gym.envs.metrics`.
-        """
-        m, d = self.model, self.data
-        v = self._v
-        t = self._sim_step * self.sim_timestep
-        com = v["com"].copy()
-        mujoco.mj_subtreeVel(m, d)
-        com_vel = v["com_vel"].copy()
-        # sole wrenches, measured and true, rotated to the world in one broadcast matmul
-        # (bit for bit each R @ w[:3], R @ w[3:] of zmp_world)
-        if not self._soles_adjacent:
-            v["site_xmat"].take(self._sole_idx, 0, self._sole_rot_buf, "clip")
-        # obs is a copy of self._obs unless the step was unstable (then NaN-cleaned)
-        ft = self._obs_ft if events.get("obs_is_buffer") else obs[_FT_R.start : _FT_L.stop]
-        np.copyto(self._zmp_in_meas, ft)
-        np.copyto(self._zmp_in_true, self._raw_ft)
-        np.matmul(self._sole_rot, self._zmp_in5, out=self._zmp_out5)
-        walks, t0, t1, speed = self._walk
-        v_cmd = speed if walks and t0 <= t < t1 else 0.0  # == scenario.command.speed_at(t)
-        par = self._k_par
-        par[_K.P_VX] = com_vel[0]
-        par[_K.P_VCMD] = v_cmd
-        qd = v["joint_qvel"]
-        _K.step_info(
-            v["waist_xmat"], self._zmp_in_flat, self._zmp_out_flat, v["site_xpos"],
-            v["geom_xpos"], v["xpos"], v["xmat"], d.contact.geom, self._k_lut, self._k_ids,
-            a, qd if qd is not None else v["qvel"][self._joint_dof], self._tau_max, par,
-            self._k_out, self._k_mt, self._k_slip_body, self._k_work, not reset,
-        )  # fmt: skip
-        o = self._k_out.copy()
-        roll, pitch, _yaw, tilt = o[:4].tolist()
-        bad = int(o[_K.O_BAD_GEOM])
-
-        # falls
-        fall: str | None = None
-        if events.get("unstable"):
-            fall = "sim_unstable"
-        elif not reset:
-            bx, by, bz = v["waist_xpos"].tolist()
-            if bz - self._height_at(bx, by, t) < self.min_base_height_m:
-                fall = "base_height"
-            elif tilt > self.max_tilt_rad:
-                fall = "tilt"
-            elif bad >= 0:
-                fall = "non_foot_contact:" + (
-                    mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, bad) or str(bad)
-                )
-        events["fall_reason"] = fall
-
-        # == rpy_from_matrix and the plain reward terms (x ** 2 is pow(x, 2), as there)
-        r_track = self.forward_reward_weight * math.exp(
-            -(((float(com_vel[0]) - v_cmd) / self.tracking_sigma_mps) ** 2)
-        )
-        r_ctrl = float(o[_K.O_R_CTRL])
-        r_tilt = -self.tilt_cost_weight * float(roll**2 + pitch**2)
-        r_alive = self.healthy_reward if fall is None else 0.0
-        reward = r_track + r_alive + r_ctrl + r_tilt
-        contact = (o[_K.O_CONTACT_R] > 0.0, o[_K.O_CONTACT_L] > 0.0)
-        zin = self._zmp_in_flat.copy()
-        w_meas = (zin[0:6], zin[6:12])
-        w_true = (zin[12:18], zin[18:24])
-        zmp = o[_K.O_ZMP : _K.O_ZMP + 2]
-        info: dict[str, Any] = {
-            "sim_time": t,
-            "zmp": zmp,
-            "zmp_true": o[_K.O_ZMP_TRUE : _K.O_ZMP_TRUE + 2],
-            "cop_right": o[_K.O_COP_R : _K.O_COP_R + 2],
-            "cop_left": o[_K.O_COP_L : _K.O_COP_L + 2],
-            "foot_wrench_right": w_meas[0],
-            "foot_wrench_left": w_meas[1],
-            "foot_wrench_right_true": w_true[0],
-            "foot_wrench_left_true": w_true[1],
-            "foot_contact": np.array(contact),
-            "base_rpy": o[:3],
-            "com": com,
-            "com_vel": com_vel,
-            "push_force": self._push_force.copy() if not reset else np.zeros(3),
-            "command_speed_mps": v_cmd,
-            "reward_tracking": r_track,
-            "reward_alive": r_alive,
-            "reward_ctrl": r_ctrl,
-            "reward_tilt": r_tilt,
-        }
-        if not reset:
-            self._return += reward
-        if self.record_trace:
-            tr = self.trace
-            tr["time"].append(t)
-            tr["com"].append(com)
-            tr["com_vel"].append(com_vel)
-            tr["zmp"].append(zmp)
-            tr["zmp_true"].append(info["zmp_true"])
-            tr["base_pos"].append(v["waist_xpos"].copy())
-            tr["base_rpy"].append(info["base_rpy"])
-            tr["foot_pos_right"].append(v["sole_xpos_r"].copy())
-            tr["foot_pos_left"].append(v["sole_xpos_l"].copy())
-            tr["contact_right"].append(contact[0])
-            tr["contact_left"].append(contact[1])
-            tr["ft_right"].append(w_meas[0])
-            tr["ft_left"].append(w_meas[1])
-            tr["push_force"].append(info["push_force"])
-            tr["command_speed"].append(v_cmd)
-            tr["reward"].append(0.0 if reset else reward)
-        return info, reward
-
-    def _init_metrics(self) -> None:
-        d = self.data
-        self._com_x0 = float(d.subtree_com[self._waist][0])
-        _K.init_metrics(self._k_mt, self._k_slip_body)
-        self._return = 0.0
-        par = self._k_par
-        par[_K.P_CTRL_W] = self.ctrl_cost_weight
-        par[_K.P_ALPHA_V] = self.dt / (PEAK_SPEED_FILTER_S + self.dt)
-        par[_K.P_DT] = self.dt
+    # ------------------------------------------------------------------ metrics, trace
 
     def _episode_metrics(self, fall_reason: str | None) -> dict[str, Any]:
-        d = self.data
-        mt = self._metrics()
-        t = self._sim_step * self.sim_timestep
-        com_x = float(d.subtree_com[self._waist][0])
-        dist = com_x - self._com_x0
-        mass = self.robot_mass
-        pushes = []
-        for (_b, _k0, _k1, f, p), n in zip(self._pushes, self._push_steps, strict=True):
-            dur = n * self.sim_timestep
-            imp = [float(x) * dur for x in f]
-            pushes.append(
-                {
-                    "t_s": p.t_s,
-                    "body": p.body,
-                    "force_n": [float(x) for x in f],
-                    "duration_s": dur,
-                    "impulse_ns": imp,
-                    "delta_v_mps": [x / mass for x in imp],
-                }
-            )
-
-        def fin(x: float) -> float:
-            return float(x) if math.isfinite(x) else math.nan
-
-        return {
-            "scenario": self.scenario.name,
-            "terrain": self.scenario.terrain.kind,
-            "friction": self.scenario.friction,
-            "survived": fall_reason is None,
-            "fall_reason": fall_reason,
-            "sim_unstable": fall_reason == "sim_unstable",
-            "sim_time_s": t,
-            "steps": self._sim_step // self.frame_skip,
-            "distance_m": dist,
-            "mean_speed_mps": dist / t if t > 0 else 0.0,
-            "peak_speed_mps": fin(mt["peak_speed_mps"]),
-            "peak_speed_raw_mps": fin(mt["peak_speed_raw_mps"]),
-            "max_tilt_rad": mt["max_tilt_rad"],
-            "max_abs_roll_rad": mt["max_abs_roll_rad"],
-            "max_abs_pitch_rad": mt["max_abs_pitch_rad"],
-            "min_zmp_margin_m": fin(mt["min_zmp_margin_m"]),
-            "min_zmp_margin_true_m": fin(mt["min_zmp_margin_true_m"]),
-            "foot_slip_m": {"right": mt["slip_right_m"], "left": mt["slip_left_m"]},
-            "energy_j": mt["energy_j"],
-            "max_abs_foot_yaw_torque_nm": mt["max_abs_foot_yaw_torque_nm"],
-            "pushes": pushes,
-            "robot_mass_kg": mass,
-            "return": self._return,
-        }
-
-    def _metrics(self) -> dict[str, float]:
-        """The running episode metrics of the kernel, by name."""
-        k = self._k_mt.tolist()
-        return {
-            "peak_speed_mps": k[_K.M_PEAK_SPEED],
-            "peak_speed_raw_mps": k[_K.M_PEAK_SPEED_RAW],
-            "max_tilt_rad": k[_K.M_MAX_TILT],
-            "max_abs_roll_rad": k[_K.M_MAX_ROLL],
-            "max_abs_pitch_rad": k[_K.M_MAX_PITCH],
-            "min_zmp_margin_m": k[_K.M_MIN_MARGIN],
-            "min_zmp_margin_true_m": k[_K.M_MIN_MARGIN_TRUE],
-            "energy_j": k[_K.M_ENERGY],
-            "max_abs_foot_yaw_torque_nm": k[_K.M_MAX_YAW_TORQUE],
-            "slip_right_m": k[_K.M_SLIP_R],
-            "slip_left_m": k[_K.M_SLIP_L],
-        }
+        """``info["episode_metrics"]`` of the episode so far."""
+        return self._ep.episode_metrics(self.data, self._sim_step, self.robot_mass, fall_reason)
 
     def trace_arrays(self) -> dict[str, np.ndarray]:
         """The per-step trace as numpy arrays (``record_trace=True``), first row = reset."""
-        return {k: np.asarray(v) for k, v in self.trace.items()}
+        return self._ep.trace_arrays()
 
-    # ------------------------------------------------------------------ rendering
+    # ------------------------------------------------------------------ rendering, pickling
 
     def render(self) -> np.ndarray | list[Any] | None:  # list: frames (ndarrays)
         """``rgb_array``: an (height, width, 3) uint8 frame of the current state;
@@ -930,114 +550,21 @@ class BipedWBCEnv(gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode=...")
             return None
-        if self.render_mode == "rgb_array":
-            return self._draw()
-        if self.render_mode == "rgb_array_list":
-            frames, self._frames = self._frames, []
-            return frames
-        self._sync_viewer()
-        return None
-
-    def _render_due(self) -> None:
-        """A due frame (reset, every ``1/(dt*render_fps)`` steps): draw it or sync the viewer."""
-        if self.render_mode == "rgb_array_list":
-            self._frames.append(self._draw())
-        elif self.render_mode == "human":
-            self._sync_viewer()
-
-    def _draw(self) -> np.ndarray:
-        """Draw the current state with the tracking camera: (height, width, 3) uint8."""
-        if self._renderer is None:
-            self._renderer = mujoco.Renderer(self.model, self.height, self.width)
-            cam = mujoco.MjvCamera()
-            cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-            cam.trackbodyid = self._waist
-            cam.distance = self.camera_distance_m
-            cam.azimuth = 120.0
-            cam.elevation = -15.0
-            self._camera = cam
-        r = self._renderer
-        r.update_scene(self.data, camera=self._camera)
-        self._draw_push(r.scene)
-        return r.render()
-
-    def _sync_viewer(self) -> None:
-        if self._viewer is None:
-            if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-                raise RuntimeError(
-                    "render_mode='human' needs a display (DISPLAY/WAYLAND_DISPLAY unset); "
-                    "use render_mode='rgb_array' on a headless machine"
-                )
-            from mujoco import viewer as mj_viewer
-
-            self._viewer = mj_viewer.launch_passive(self.model, self.data)
-        if self._viewer.is_running():
-            self._viewer.sync()
-
-    def _draw_push(self, scene: mujoco.MjvScene) -> None:
-        f = self._push_force
-        if not np.any(f) or scene.ngeom >= scene.maxgeom or not self._push_bodies:
-            return
-        to = self.data.xipos[self._push_bodies[0]]
-        frm = to - f * 0.002  # 2 mm per N
-        g = scene.geoms[scene.ngeom]
-        mujoco.mjv_initGeom(
-            g,
-            mujoco.mjtGeom.mjGEOM_ARROW,
-            np.zeros(3),
-            np.zeros(3),
-            np.eye(3).flatten(),
-            np.array([1.0, 0.1, 0.1, 1.0], dtype=np.float32),
-        )
-        mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_ARROW, 0.02, frm, to)
-        scene.ngeom += 1
-
-    def _close_renderer(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-        if self._viewer is not None:
-            self._viewer.close()
-            self._viewer = None
+        return self._view.render(self.model, self.data, self._ix.waist, self._push)
 
     def close(self) -> None:
         """Release the renderer and the viewer."""
-        self._close_renderer()
+        self._view.close()
 
     def __getstate__(self) -> dict[str, Any]:
+        # the renderer, viewer, frames and model cache drop their own state (see theirs)
         state = self.__dict__.copy()
-        state["_renderer"] = None
-        state["_viewer"] = None
-        state["_frames"] = []
-        state["_models"] = OrderedDict()
-        state["_nominals"] = {}
         for k in _VIEW_ATTRS:  # views into data and buffers: rebuilt on unpickling
             state.pop(k, None)
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        key = (self._terrain, self.sim_timestep)
-        self._models[key] = self.model
-        self._nominals[key] = (self._nominal_mass, self._nominal_inertia)
+        nominal = (self._nominal_mass, self._nominal_inertia)
+        self._models.put(self._terrain, self.sim_timestep, self.model, nominal)
         self._bind_views()
-
-
-_TRACE_KEYS: tuple[str, ...] = (
-    "time",
-    "com",
-    "com_vel",
-    "zmp",
-    "zmp_true",
-    "base_pos",
-    "base_rpy",
-    "foot_pos_right",
-    "foot_pos_left",
-    "contact_right",
-    "contact_left",
-    "ft_right",
-    "ft_left",
-    "push_force",
-    "command_speed",
-    "reward",
-)

@@ -26,23 +26,24 @@ from biped_gym.envs import _kernels as _K
 from biped_gym.envs import terrain as terrain_mod
 from biped_gym.envs.episode import PEAK_SPEED_FILTER_S, EpisodeRecorder
 from biped_gym.envs.model import ModelCache, RobotIndex, apply_model_error, build_model
-from biped_gym.envs.observation import N_RAW, OBS_DIM, obs_slice, raw_sensor_index
+from biped_gym.envs.observation import OBS_DIM
 from biped_gym.envs.pushes import PushSchedule
 from biped_gym.envs.render import EnvRenderer, check_render_fps
 from biped_gym.envs.scenario import Scenario, ScenarioInstance, load_scenario
-from biped_gym.envs.sensors import SensorModel
+from biped_gym.envs.sensors import Readout
 
 __all__ = ["MAX_SANE_VELOCITY", "PEAK_SPEED_FILTER_S", "BipedWBCEnv", "build_model"]
 
-_CLOCK = obs_slice("clock")
-_COMMAND = obs_slice("command")
 _WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQACC,
     mujoco.mjtWarning.mjWARN_BADQPOS,
     mujoco.mjtWarning.mjWARN_BADQVEL,
 )
 #: Attributes made by ``BipedWBCEnv._bind_views`` (views; never pickled).
-_VIEW_ATTRS: tuple[str, ...] = ("_v", "_raw_head")
+_VIEW_ATTRS: tuple[str, ...] = ("_v",)
+#: Entries of the floating base (3 position + 4 quaternion) before the joints in ``qpos``
+#: and (3 linear + 3 angular) in ``qvel``.
+_BASE_NQ, _BASE_NV = 7, 6
 #: Joint/base speeds above this [rad/s or m/s] count as a simulator blow-up.
 MAX_SANE_VELOCITY: float = 1.0e3
 
@@ -156,7 +157,6 @@ class BipedWBCEnv(gym.Env):
     """
 
     metadata = {"render_modes": ["human", "rgb_array", "rgb_array_list"], "render_fps": 50}
-
 
     def __init__(
         self,
@@ -293,8 +293,8 @@ class BipedWBCEnv(gym.Env):
     def _bind(self) -> None:
         """Precompute ids, index arrays and buffers for the current model."""
         m = self.model
-        self._raw_idx, self._raw_sign = raw_sensor_index(m)
         self._ix = RobotIndex(m)
+        self._readout = Readout(m, self.sim_timestep)
         self._mass_factors = np.ones(m.nbody)
         self._inertia_factors = np.ones(m.nbody)
         # a cached model may still carry the previous episode's model error
@@ -302,38 +302,15 @@ class BipedWBCEnv(gym.Env):
             self._terrain, self.sim_timestep
         )
         self._nominal_qpos_cache: dict[float, np.ndarray] = {}
-        self._raw = np.zeros(OBS_DIM)  # true sensor readings, observation layout
-        self._obs = np.zeros(OBS_DIM)
         self._ep.bind(m, self._ix)
         self._bind_views()
 
     def _bind_views(self) -> None:
         """Cache numpy views into ``self.data`` and the buffers (rebuilt on unpickling)."""
         d = self.data
-        ix = self._ix
-        self._raw_head = self._raw[:N_RAW]
-        s_r, s_l = ix.sole_sites
-        dofs = ix.joint_dof_slice
-        self._v: dict[str, Any] = {  # arrays (views); "joint_qvel" may be None
-            "qpos": d.qpos,
-            "qvel": d.qvel,
-            "ctrl": d.ctrl,
-            "sensordata": d.sensordata,
-            "warning": d.warning.number,
-            "xpos": d.xpos,
-            "xmat": d.xmat,
-            "waist_xpos": d.xpos[ix.waist],
-            "waist_xmat": d.xmat[ix.waist],
-            "com": d.subtree_com[ix.waist],
-            "com_vel": d.subtree_linvel[ix.waist],
-            "site_xpos": d.site_xpos,
-            "site_xmat": d.site_xmat,
-            "sole_xpos_r": d.site_xpos[s_r],
-            "sole_xpos_l": d.site_xpos[s_l],
-            "geom_xpos": d.geom_xpos,
-            "joint_qvel": d.qvel[dofs] if dofs is not None else None,
-        }
-        self._ep.bind_views(d, self._v, self._raw, self._obs)
+        self._v: dict[str, Any] = self._ix.data_views(d)
+        self._readout.bind_views(d.sensordata)
+        self._ep.bind_views(d, self._v, self._readout.raw, self._readout.obs)
 
     # ------------------------------------------------------------------ reset
 
@@ -366,10 +343,9 @@ class BipedWBCEnv(gym.Env):
 
         # friction and model error (the controller keeps the nominal model)
         terrain_mod.set_friction(m, inst.friction)
-        self._mass_factors, self._inertia_factors = apply_model_error(
-            m, self._ix.robot_bodies, (self._nominal_mass, self._nominal_inertia),
-            inst.model_error, rng,
-        )  # fmt: skip
+        nominal = (self._nominal_mass, self._nominal_inertia)
+        factors = apply_model_error(m, self._ix.robot_bodies, nominal, inst.model_error, rng)
+        self._mass_factors, self._inertia_factors = factors
         mujoco.mj_resetData(m, d)
         mujoco.mj_setConst(m, d)
         mujoco.mj_resetData(m, d)
@@ -381,8 +357,8 @@ class BipedWBCEnv(gym.Env):
         d.qpos[:] = self._nominal_qpos_cache[ground]
         s = self.reset_noise_scale
         if s > 0.0:
-            d.qpos[7 : 7 + robot.N_JOINTS] += rng.uniform(-s, s, robot.N_JOINTS)
-            d.qvel[: 6 + robot.N_JOINTS] += rng.uniform(-s, s, 6 + robot.N_JOINTS)
+            d.qpos[_BASE_NQ : _BASE_NQ + robot.N_JOINTS] += rng.uniform(-s, s, robot.N_JOINTS)
+            d.qvel[: _BASE_NV + robot.N_JOINTS] += rng.uniform(-s, s, _BASE_NV + robot.N_JOINTS)
         self._set_platform(0.0)
         mujoco.mj_forward(m, d)
 
@@ -391,18 +367,11 @@ class BipedWBCEnv(gym.Env):
         self._n_sim_steps = max(1, int(round(inst.duration_s / self.sim_timestep)))
         self._warn_idx = np.array([int(w) for w in _WARNINGS], dtype=np.int64)
         self._warn0 = d.warning.number[self._warn_idx].astype(np.int64)
-        c = inst.command
-        self._step_period = c.step_period_s
-        self._command_obs = np.array(
-            (c.speed_mps, c.step_period_s, c.double_support_ratio, float(c.n_steps))
-        )
-        self._sensors = SensorModel(inst.sensors, self.dt)
-        self._read_raw()
-        self._sensors.reset(self._raw)
+        self._readout.begin(inst.sensors, self.dt, inst.command)
         self._episode_started = True
         self._done = False
         self._ep.begin(d, inst, self._terrain.height_at, self._push)
-        obs = self._observe()
+        obs = self._readout.observe(0, self.np_random)
         info, _ = self._ep.step_info(m, d, 0, obs, np.zeros(robot.N_JOINTS), {}, reset=True)
         if self._view.auto:
             self._view.reset(m, d, self._ix.waist, self._push)
@@ -464,15 +433,10 @@ class BipedWBCEnv(gym.Env):
                 break
 
         if unstable:
-            obs = np.nan_to_num(self._observe_safe(), nan=0.0, posinf=0.0, neginf=0.0)
-        else:  # == self._read_raw(); obs = self._observe(), inlined
-            head = self._raw_head
-            v["sensordata"].take(self._raw_idx, 0, head, "clip")
-            np.multiply(head, self._raw_sign, out=head)
-            buf = self._obs
-            self._sensors.apply(self._raw, self.np_random, buf)
-            self._fill_clock(buf)
-            obs = buf.copy()
+            obs = self._readout.observe_safe(self._sim_step)
+            obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
+        else:
+            obs = self._readout.observe(self._sim_step, self.np_random)
         events: dict[str, Any] = {"unstable": unstable, "obs_is_buffer": not unstable}
         info, reward = self._ep.step_info(m, d, self._sim_step, obs, a, events)
         fell = events["fall_reason"] is not None
@@ -502,34 +466,6 @@ class BipedWBCEnv(gym.Env):
             return r == 1
         # sum(qpos) finite: certain when sum(qpos^2) < 1e300 (every |q| < 1e150)
         return not math.isfinite(float(np.add.reduce(v["qpos"])))
-
-    # ------------------------------------------------------------------ observation
-
-    def _read_raw(self) -> None:
-        """True sensor readings (observation layout) into ``self._raw``."""
-        head = self._raw_head
-        self._v["sensordata"].take(self._raw_idx, 0, head, "clip")  # indices valid: no buffering
-        np.multiply(head, self._raw_sign, out=head)
-
-    def _observe(self) -> np.ndarray:
-        obs = self._obs
-        self._sensors.apply(self._raw, self.np_random, obs)
-        self._fill_clock(obs)
-        return obs.copy()
-
-    def _observe_safe(self) -> np.ndarray:
-        obs = self._obs.copy()
-        self._fill_clock(obs)
-        return obs
-
-    def _fill_clock(self, obs: np.ndarray) -> None:
-        t = self._sim_step * self.sim_timestep
-        ph = 2.0 * math.pi * t / (2.0 * self._step_period)
-        i = _CLOCK.start
-        obs[i] = t
-        obs[i + 1] = math.sin(ph)
-        obs[i + 2] = math.cos(ph)
-        obs[_COMMAND] = self._command_obs
 
     # ------------------------------------------------------------------ metrics, trace
 

@@ -1,9 +1,10 @@
 """The MuJoCo model behind ``BipedWBC-v0``.
 
 Owns: compiling the robot plus a terrain (:func:`build_model`), the LRU cache of compiled
-models with their nominal inertial parameters (:class:`ModelCache`), the robot's ids and
-index tables in one compiled model (:class:`RobotIndex`), and the per-episode model-error
-randomisation of link masses and inertias (:func:`apply_model_error`).
+models with their nominal inertial parameters (:class:`ModelCache`), the robot's ids, index
+tables and named ``MjData`` views in one compiled model (:class:`RobotIndex`), and the
+per-episode model-error randomisation of link masses and inertias
+(:func:`apply_model_error`).
 """
 
 from __future__ import annotations
@@ -102,7 +103,8 @@ class RobotIndex:
 
     Actuators to joints, joint dofs, the base body and sole sites, the robot's bodies (the
     waist subtree), geom classes (terrain, contact spheres, non-foot robot geoms) and the
-    rocking platform's joint addresses (-1 without one).
+    rocking platform's joint addresses (-1 without one); :meth:`data_views` names the
+    ``MjData`` arrays read per step.
     """
 
     def __init__(self, m: mujoco.MjModel) -> None:
@@ -159,6 +161,31 @@ class RobotIndex:
         pj = name2id(m, obj.mjOBJ_JOINT, terrain_mod.PLATFORM_JOINT)
         self.platform_qadr = int(m.jnt_qposadr[pj]) if pj >= 0 else -1
         self.platform_dadr = int(m.jnt_dofadr[pj]) if pj >= 0 else -1
+
+    def data_views(self, d: mujoco.MjData) -> dict[str, Any]:
+        """Named numpy views into ``d`` that the env reads per step (rebuilt on unpickling);
+        ``"joint_qvel"`` is None unless the joint dofs are contiguous."""
+        s_r, s_l = self.sole_sites
+        dofs = self.joint_dof_slice
+        return {
+            "qpos": d.qpos,
+            "qvel": d.qvel,
+            "ctrl": d.ctrl,
+            "sensordata": d.sensordata,
+            "warning": d.warning.number,
+            "xpos": d.xpos,
+            "xmat": d.xmat,
+            "waist_xpos": d.xpos[self.waist],
+            "waist_xmat": d.xmat[self.waist],
+            "com": d.subtree_com[self.waist],
+            "com_vel": d.subtree_linvel[self.waist],
+            "site_xpos": d.site_xpos,
+            "site_xmat": d.site_xmat,
+            "sole_xpos_r": d.site_xpos[s_r],
+            "sole_xpos_l": d.site_xpos[s_l],
+            "geom_xpos": d.geom_xpos,
+            "joint_qvel": d.qvel[dofs] if dofs is not None else None,
+        }
 
 
 def apply_model_error(

@@ -12,10 +12,7 @@ Example:
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
-
-from biped_gym import robot
 
 #: Observation fields in order: (name, size). Frames and units:
 #:
@@ -99,38 +96,3 @@ def join_obs(parts: dict[str, np.ndarray]) -> np.ndarray:
     for name, sl in _SLICES.items():
         out[sl] = parts[name]
     return out
-
-
-#: MuJoCo sensors read into the observation, in observation order: (sensor name, sign).
-#: The force/torque sensors at the sole sites measure the wrench the sole receives from
-#: the foot, i.e. minus the ground reaction: they are negated.
-RAW_SENSORS: tuple[tuple[str, float], ...] = (
-    ("imu_quat", 1.0),
-    ("imu_gyro", 1.0),
-    ("imu_acc", 1.0),
-    ("imu_vel", 1.0),
-    *((f"{j}_pos", 1.0) for j in robot.JOINT_NAMES),
-    *((f"{j}_vel", 1.0) for j in robot.JOINT_NAMES),
-    ("r_ft_force", -1.0),
-    ("r_ft_torque", -1.0),
-    ("l_ft_force", -1.0),
-    ("l_ft_torque", -1.0),
-)
-#: Length of the sensor part of the observation (everything before ``clock``).
-N_RAW: int = 4 + 3 + 3 + 3 + 12 + 12 + 12
-
-
-def raw_sensor_index(m: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
-    """``(index into sensordata, sign)`` per entry of the sensor part of the observation."""
-    idx: list[int] = []
-    sign: list[float] = []
-    for name, sg in RAW_SENSORS:
-        sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, name)
-        if sid < 0:
-            raise RuntimeError(f"robot model lacks sensor {name!r}")
-        adr, dim = int(m.sensor_adr[sid]), int(m.sensor_dim[sid])
-        idx.extend(range(adr, adr + dim))
-        sign.extend([sg] * dim)
-    raw_idx = np.array(idx, dtype=np.intp)
-    assert raw_idx.size == N_RAW
-    return raw_idx, np.array(sign)

@@ -7,16 +7,23 @@ reading is ``y_k = y_{k-1} + alpha * (x_k + n_k - y_{k-1})`` with
 of time constant ``lag`` [s]; ``lag = 0`` means no filtering). The orientation
 quaternion gets a small random rotation of ``quat_std_rad`` per axis and is
 not filtered. The filter state starts at the true reading at reset.
+
+Also here: which MuJoCo sensors give the true readings (:data:`RAW_SENSORS`) and
+:class:`Readout`, which assembles each step's observation (true readings, this model,
+then the gait clock and the command).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields
+from typing import Any
 
+import mujoco
 import numpy as np
 from numba import njit
 
+from biped_gym import robot
 from biped_gym.envs.observation import OBS_DIM, obs_slice
 
 
@@ -145,6 +152,117 @@ class SensorModel:
             raw, self._draw, self._std, self._fidx, self._falpha, self._fstate, self._quat.start,
             norm, self._noisy, quat, out,
         )  # fmt: skip
+
+
+#: MuJoCo sensors read into the observation, in observation order: (sensor name, sign).
+#: The force/torque sensors at the sole sites measure the wrench the sole receives from
+#: the foot, i.e. minus the ground reaction: they are negated.
+RAW_SENSORS: tuple[tuple[str, float], ...] = (
+    ("imu_quat", 1.0),
+    ("imu_gyro", 1.0),
+    ("imu_acc", 1.0),
+    ("imu_vel", 1.0),
+    *((f"{j}_pos", 1.0) for j in robot.JOINT_NAMES),
+    *((f"{j}_vel", 1.0) for j in robot.JOINT_NAMES),
+    ("r_ft_force", -1.0),
+    ("r_ft_torque", -1.0),
+    ("l_ft_force", -1.0),
+    ("l_ft_torque", -1.0),
+)
+#: Length of the sensor part of the observation (everything before ``clock``).
+N_RAW: int = 4 + 3 + 3 + 3 + 12 + 12 + 12
+_CLOCK = obs_slice("clock")
+_COMMAND = obs_slice("command")
+
+
+def raw_sensor_index(m: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    """``(index into sensordata, sign)`` per entry of the sensor part of the observation."""
+    idx: list[int] = []
+    sign: list[float] = []
+    for name, sg in RAW_SENSORS:
+        sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, name)
+        if sid < 0:
+            raise RuntimeError(f"robot model lacks sensor {name!r}")
+        adr, dim = int(m.sensor_adr[sid]), int(m.sensor_dim[sid])
+        idx.extend(range(adr, adr + dim))
+        sign.extend([sg] * dim)
+    raw_idx = np.array(idx, dtype=np.intp)
+    assert raw_idx.size == N_RAW
+    return raw_idx, np.array(sign)
+
+
+class Readout:
+    """Each step's observation of one model: true readings into :attr:`raw`, the
+    episode's :class:`SensorModel` into :attr:`obs`, then clock and command.
+
+    ``bind_views`` (per ``MjData``, again on unpickling), ``begin`` per episode, then
+    ``observe`` per step. Hot path: nothing is allocated but the returned copy.
+    """
+
+    def __init__(self, m: mujoco.MjModel, sim_timestep: float) -> None:
+        self.sim_timestep = sim_timestep
+        self._raw_idx, self._raw_sign = raw_sensor_index(m)
+        self.raw = np.zeros(OBS_DIM)  # true readings, observation layout
+        self.obs = np.zeros(OBS_DIM)  # measured readings, clock and command
+
+    def bind_views(self, sensordata: np.ndarray) -> None:
+        """Views into ``sensordata`` (of the env's ``MjData``) and :attr:`raw`."""
+        self._sensordata = sensordata
+        self._raw_head = self.raw[:N_RAW]
+
+    def begin(self, config: SensorConfig, dt: float, command: Any) -> None:
+        """Episode start: sensor model of ``config`` started at the current true readings,
+        ``command`` (a scenario ``Command``) for the clock and the command fields."""
+        self._step_period = command.step_period_s
+        self._command_obs = np.array(
+            (
+                command.speed_mps,
+                command.step_period_s,
+                command.double_support_ratio,
+                float(command.n_steps),
+            )
+        )
+        self._sensors = SensorModel(config, dt)
+        self.read_raw()
+        self._sensors.reset(self.raw)
+
+    def read_raw(self) -> None:
+        """True sensor readings (observation layout) into :attr:`raw`."""
+        head = self._raw_head
+        self._sensordata.take(self._raw_idx, 0, head, "clip")  # indices valid: no buffering
+        np.multiply(head, self._raw_sign, out=head)
+
+    def observe(self, sim_step: int, rng: np.random.Generator) -> np.ndarray:
+        """The observation after physics step ``sim_step`` (a copy of :attr:`obs`)."""
+        head = self._raw_head
+        self._sensordata.take(self._raw_idx, 0, head, "clip")  # == self.read_raw(), inlined
+        np.multiply(head, self._raw_sign, out=head)
+        buf = self.obs
+        self._sensors.apply(self.raw, rng, buf)
+        self._fill_clock(buf, sim_step)
+        return buf.copy()
+
+    def observe_safe(self, sim_step: int) -> np.ndarray:
+        """The last measured readings with this step's clock (after a blow-up: no new
+        readings, no draws)."""
+        obs = self.obs.copy()
+        self._fill_clock(obs, sim_step)
+        return obs
+
+    def _fill_clock(self, obs: np.ndarray, sim_step: int) -> None:
+        t = sim_step * self.sim_timestep
+        ph = 2.0 * math.pi * t / (2.0 * self._step_period)
+        i = _CLOCK.start
+        obs[i] = t
+        obs[i + 1] = math.sin(ph)
+        obs[i + 2] = math.cos(ph)
+        obs[_COMMAND] = self._command_obs
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state.pop("_sensordata", None)  # views: rebuilt by the env on unpickling
+        state.pop("_raw_head", None)
+        return state
 
 
 @njit(cache=True, nogil=True)

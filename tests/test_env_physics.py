@@ -200,3 +200,30 @@ def test_zmp_and_polygon_helpers():
     assert support_margin(np.array([0.5, 0.4]), square) == pytest.approx(0.4)
     assert support_margin(np.array([1.5, 0.5]), square) == pytest.approx(-0.5)
     assert support_margin(np.array([0.5, 0.1]), np.array([[0, 0], [1, 0]])) == pytest.approx(-0.1)
+
+
+def test_push_schedule_windows_are_whole_physics_steps():
+    """A push from t to t + T acts on steps round(t/dt) .. round(t/dt) + round(T/dt) - 1."""
+    from biped_gym.envs.pushes import PushSchedule
+    from biped_gym.envs.scenario import Push
+
+    env = BipedWBCEnv()
+    m = env.model
+    push = Push(t_s=0.0104, duration_s=0.0026, force_n=(10.0, -2.0, 1.0))
+    sched = PushSchedule(m, [push, Push(t_s=0.012, duration_s=0.0001, force_n=(1.0, 0, 0))])
+    ((b0, k0, k1, f, p), (b1, k2, k3, _, _)) = sched.windows
+    assert (k0, k1, k2, k3) == (10, 13, 12, 13)  # rounded to steps; at least one step
+    assert b0 == b1 == env._waist and sched.bodies == [env._waist] and p is push
+    xfrc = np.zeros((m.nbody, 6))
+    for k in range(20):
+        sched.apply(xfrc, k)
+        expect = (f if 10 <= k < 13 else 0.0) + (np.array([1.0, 0, 0]) if k == 12 else 0.0)
+        np.testing.assert_array_equal(xfrc[env._waist, :3], expect)
+        np.testing.assert_array_equal(sched.force, expect)
+    assert sched.steps == [3, 1]
+    (rec, _) = sched.records(0.001, 40.0)
+    assert rec["duration_s"] == pytest.approx(0.003)
+    assert rec["impulse_ns"] == pytest.approx([0.03, -0.006, 0.003])
+    empty = PushSchedule()
+    empty.apply(xfrc, 11)  # no pushes: xfrc_applied untouched
+    np.testing.assert_array_equal(xfrc[env._waist, :3], [0.0, 0.0, 0.0])

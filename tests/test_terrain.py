@@ -135,3 +135,26 @@ def test_models_are_cached_by_terrain():
     assert env.model is not flat_model
     env.reset(seed=0, options={"scenario": "push_walk"})
     assert env.model is flat_model
+
+
+def test_model_cache_drops_the_least_recently_used_and_pickles_empty():
+    import pickle
+
+    from biped_gym.envs.model import ModelCache
+    from biped_gym.envs.terrain import FlatTerrain, SlopeTerrain
+
+    cache = ModelCache(size=1)
+    flat, slope = FlatTerrain(), SlopeTerrain()
+    m_flat = cache.get(flat, 0.001)
+    assert cache.get(flat, 0.001) is m_flat
+    mass, inertia = cache.nominal(flat, 0.001)
+    np.testing.assert_array_equal(mass, m_flat.body_mass)
+    assert mass is not m_flat.body_mass and inertia.shape == m_flat.body_inertia.shape
+    cache.get(slope, 0.001)  # size 1: the flat model goes
+    with pytest.raises(KeyError):
+        cache.nominal(flat, 0.001)
+    assert cache.get(flat, 0.001) is not m_flat
+    clone = pickle.loads(pickle.dumps(cache))
+    assert clone.size == 1
+    with pytest.raises(KeyError):
+        clone.nominal(flat, 0.001)

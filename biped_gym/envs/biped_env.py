@@ -1,9 +1,10 @@
 """``BipedWBC-v0``: the torque-controlled biped of Sun et al. (Sensors 2020) in MuJoCo.
 
 :class:`BipedWBCEnv` holds the Gymnasium API, the simulation loop (actions, physics steps,
-the rocking platform, the stability check) and the observation, and composes:
+the rocking platform, the stability check), and composes:
 
 * :mod:`biped_gym.envs.model`: model building and caching, robot index tables, model error;
+* :mod:`biped_gym.envs.sensors`: the observation (true readings, sensor model, clock);
 * :mod:`biped_gym.envs.pushes`: the push schedule and its application;
 * :mod:`biped_gym.envs.episode`: per-step info, reward, falls, episode metrics, trace;
 * :mod:`biped_gym.envs.render`: renderer, viewer, frame schedule, push arrow.

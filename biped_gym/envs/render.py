@@ -48,9 +48,7 @@ def check_render_fps(render_fps: Any, dt: float, rendering: bool) -> int:
     return max(1, int(round(steps)))
 
 
-def draw_push(
-    scene: mujoco.MjvScene, data: mujoco.MjData, pushes: PushSchedule
-) -> None:
+def draw_push(scene: mujoco.MjvScene, data: mujoco.MjData, pushes: PushSchedule) -> None:
     """Add an arrow of the current push force, ending at the first pushed body's CoM."""
     f = pushes.force
     if not np.any(f) or scene.ngeom >= scene.maxgeom or not pushes.bodies:

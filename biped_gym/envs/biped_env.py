@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 import gymnasium as gym
 import mujoco
@@ -47,6 +47,27 @@ _VIEW_ATTRS: tuple[str, ...] = ("_v",)
 _BASE_NQ, _BASE_NV = 7, 6
 #: Joint/base speeds above this [rad/s or m/s] count as a simulator blow-up.
 MAX_SANE_VELOCITY: float = 1.0e3
+
+_T = TypeVar("_T")
+
+
+class _Part(Generic[_T]):
+    """An env attribute kept by one of its parts: ``env.x`` reads and writes ``env.<part>.x``
+    (one copy, so that setting it after construction still takes effect)."""
+
+    def __init__(self, part: str) -> None:
+        self.part = part
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj: Any, objtype: Any = None) -> _T:
+        if obj is None:  # on the class: the descriptor itself
+            return self  # type: ignore[return-value]
+        return getattr(getattr(obj, self.part), self.name)  # type: ignore[no-any-return]
+
+    def __set__(self, obj: Any, value: _T) -> None:
+        setattr(getattr(obj, self.part), self.name, value)
 
 
 class BipedWBCEnv(gym.Env):
@@ -159,6 +180,20 @@ class BipedWBCEnv(gym.Env):
 
     metadata = {"render_modes": ["human", "rgb_array", "rgb_array_list"], "render_fps": 50}
 
+    # reward, fall and trace settings live on the episode recorder, frame settings on the
+    # renderer
+    forward_reward_weight = _Part[float]("_ep")
+    tracking_sigma_mps = _Part[float]("_ep")
+    healthy_reward = _Part[float]("_ep")
+    ctrl_cost_weight = _Part[float]("_ep")
+    tilt_cost_weight = _Part[float]("_ep")
+    min_base_height_m = _Part[float]("_ep")
+    max_tilt_rad = _Part[float]("_ep")
+    record_trace = _Part[bool]("_ep")
+    width = _Part[int]("_view")
+    height = _Part[int]("_view")
+    camera_distance_m = _Part[float]("_view")
+
     def __init__(
         self,
         scenario: str | os.PathLike | Mapping[str, Any] | Scenario | None = None,
@@ -194,39 +229,28 @@ class BipedWBCEnv(gym.Env):
         )
         self.render_fps = int(render_fps)
         self.render_mode = render_mode
-        self.record_trace = bool(record_trace)
         self.sim_timestep = float(sim_timestep)
         self.frame_skip = int(frame_skip)
         self.reset_noise_scale = float(reset_noise_scale)
-        self.forward_reward_weight = float(forward_reward_weight)
-        self.tracking_sigma_mps = float(tracking_sigma_mps)
-        self.healthy_reward = float(healthy_reward)
-        self.ctrl_cost_weight = float(ctrl_cost_weight)
-        self.tilt_cost_weight = float(tilt_cost_weight)
-        self.min_base_height_m = float(min_base_height_m)
-        self.max_tilt_rad = float(max_tilt_rad)
-        self.width = int(width)
-        self.height = int(height)
-        self.camera_distance_m = float(camera_distance_m)
         self.model_cache_size = int(model_cache_size)
         self.metadata = {**type(self).metadata, "render_fps": self.render_fps}
 
         self._base_scenario: Scenario = load_scenario(scenario)
         self._models = ModelCache(self.model_cache_size)
         self._view = EnvRenderer(
-            render_mode, render_every, self.width, self.height, self.camera_distance_m
+            render_mode, render_every, int(width), int(height), float(camera_distance_m)
         )
         self._ep = EpisodeRecorder(
             sim_timestep=self.sim_timestep,
             frame_skip=self.frame_skip,
-            forward_reward_weight=self.forward_reward_weight,
-            tracking_sigma_mps=self.tracking_sigma_mps,
-            healthy_reward=self.healthy_reward,
-            ctrl_cost_weight=self.ctrl_cost_weight,
-            tilt_cost_weight=self.tilt_cost_weight,
-            min_base_height_m=self.min_base_height_m,
-            max_tilt_rad=self.max_tilt_rad,
-            record_trace=self.record_trace,
+            forward_reward_weight=float(forward_reward_weight),
+            tracking_sigma_mps=float(tracking_sigma_mps),
+            healthy_reward=float(healthy_reward),
+            ctrl_cost_weight=float(ctrl_cost_weight),
+            tilt_cost_weight=float(tilt_cost_weight),
+            min_base_height_m=float(min_base_height_m),
+            max_tilt_rad=float(max_tilt_rad),
+            record_trace=bool(record_trace),
         )
         self._push = PushSchedule()  # this episode's pushes (none before the first reset)
 

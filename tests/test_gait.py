@@ -251,7 +251,7 @@ def test_left_first_swing_mirrors() -> None:
 
 
 def test_ramp_steps_space_the_first_and_last_footholds():
-    from biped_gym.controllers.gait import _schedule
+    from biped_gym.controllers.walk_planner import _schedule
 
     params = GaitParams(speed_mps=0.5 / 0.3, step_period_s=0.3, double_support_ratio=0.0,
                         n_steps=10, ramp_steps=2)  # fmt: skip

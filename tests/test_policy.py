@@ -64,26 +64,34 @@ def test_gait_rules_from_the_command():
     from biped_gym.controllers.controller import ControllerConfig, WBCController
 
     c = WBCController(ControllerConfig())
-    assert c._swing_window(0.4, 0.5, 0.05) == (0.1, 0.9)  # paper gait: peak 16 m/s^2
-    a, b = c._swing_window(6 / 3.6, 0.3, 0.0)  # 6 km/h: 1 m per 0.3 s swing
+    assert c.planner.swing_window(0.4, 0.5, 0.05) == (0.1, 0.9)  # paper gait: peak 16 m/s^2
+    a, b = c.planner.swing_window(6 / 3.6, 0.3, 0.0)  # 6 km/h: 1 m per 0.3 s swing
     assert (a, b) == (0.02, 0.98)
     c2 = WBCController(ControllerConfig(swing_xy_window=(0.2, 0.7)))
-    assert c2._swing_window(6 / 3.6, 0.3, 0.0) == (0.2, 0.7)
+    assert c2.planner.swing_window(6 / 3.6, 0.3, 0.0) == (0.2, 0.7)
     # Heel-to-toe ZMP sweep (initial CoM 0.653 m above the soles, lowered 0.07 m):
     # none for the paper's 0.2 m steps (a0 = 1.7 m/s^2), nor the randomized walks'
     # longest 0.33 m ones (2.8), the full sole less 3 cm for 6 km/h's 0.5 m (4.2).
     z0 = 0.653
-    assert c._zmp_sweep(0.2, z0) == (0.0, 0.0)
-    assert c._zmp_sweep(2 / 3.6 * 0.6, z0) == (0.0, 0.0)
-    lo, hi = c._zmp_sweep(6 / 3.6 * 0.3, z0)
+    assert c.planner.zmp_sweep(0.2, z0) == (0.0, 0.0)
+    assert c.planner.zmp_sweep(2 / 3.6 * 0.6, z0) == (0.0, 0.0)
+    lo, hi = c.planner.zmp_sweep(6 / 3.6 * 0.3, z0)
     assert lo == pytest.approx(-0.089) and hi == pytest.approx(0.12)
-    lo, hi = c._zmp_sweep(0.4, z0)  # a0 = 3.36: a partial sweep
+    lo, hi = c.planner.zmp_sweep(0.4, z0)  # a0 = 3.36: a partial sweep
     assert -0.089 < lo < 0.0 < hi < 0.12
-    assert c2._zmp_sweep(0.2, z0) == (0.0, 0.0)
+    assert c2.planner.zmp_sweep(0.2, z0) == (0.0, 0.0)
     c3 = WBCController(ControllerConfig(zmp_sweep_m=(-0.05, 0.08)))
-    assert c3._zmp_sweep(6 / 3.6 * 0.3, z0) == (-0.05, 0.08)
+    assert c3.planner.zmp_sweep(6 / 3.6 * 0.3, z0) == (-0.05, 0.08)
     with pytest.raises(ValueError, match="zmp_sweep_acc_mps2"):
         ControllerConfig(zmp_sweep_acc_mps2=(4.0, 3.0))
+
+
+def _sched(c, speed):
+    """The QP gains controller ``c`` schedules for a gait of commanded ``speed`` [m/s]."""
+    from biped_gym.controllers.adaptations import scheduled_gains
+
+    cfg = c.cfg
+    return scheduled_gains(cfg.gains, cfg.slow_base_gains, cfg.base_gain_schedule_mps, speed)
 
 
 def test_base_task_follows_the_commanded_speed():
@@ -94,18 +102,18 @@ def test_base_task_follows_the_commanded_speed():
 
     assert ControllerConfig().slow_base_gains == STIFF_SLOW_BASE
     table2 = WBCController(ControllerConfig(slow_base_gains=None))
-    assert table2._scheduled_gains(0.4) is table2.cfg.gains
+    assert _sched(table2, 0.4) is table2.cfg.gains
     cfg = ControllerConfig()
     c = WBCController(cfg)
     t2 = WbcGains()
-    slow = c._scheduled_gains(0.4)  # the paper's 1.44 km/h
+    slow = _sched(c, 0.4)  # the paper's 1.44 km/h
     assert slow.w_base == 1.5
     np.testing.assert_allclose(slow.kp_base, [10, 50, 50])
     np.testing.assert_allclose(slow.kd_base, [6.32, 14.14, 14.14])
-    assert c._scheduled_gains(0.0).w_base == 1.5  # stands
-    assert c._scheduled_gains(6 / 3.6) is cfg.gains  # 6 km/h: Table 2 unchanged
+    assert _sched(c, 0.0).w_base == 1.5  # stands
+    assert _sched(c, 6 / 3.6) is cfg.gains  # 6 km/h: Table 2 unchanged
     assert cfg.gains.w_base == t2.w_base == 0.6
-    mid = c._scheduled_gains(0.9)  # halfway between 0.6 and 1.2 m/s
+    mid = _sched(c, 0.9)  # halfway between 0.6 and 1.2 m/s
     assert mid.w_base == pytest.approx(0.5 * (1.5 + 0.6))
     np.testing.assert_allclose(mid.kd_base, 0.5 * (np.array([6.32, 14.14, 14.14]) + t2.kd_base))
     assert mid.kp_com_foot is cfg.gains.kp_com_foot  # only the base task is scheduled

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from biped_gym.controllers._kernels import slope_follow
+from biped_gym.controllers.reference import slope_follow
 
 
 def _pitched(deg: float) -> np.ndarray:

@@ -10,7 +10,7 @@ import pytest
 
 import biped_gym  # noqa: F401
 from biped_gym.controllers import WBCPolicy
-from biped_gym.controllers._kernels import soles_disagree
+from biped_gym.controllers.adaptations import soles_disagree
 from biped_gym.controllers.controller import ControllerConfig, WBCController
 
 SHORT_WALK = {

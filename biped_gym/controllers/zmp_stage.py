@@ -1,0 +1,129 @@
+"""The ZMP stage: the paper's ZMP MPC on top of the reference stage's CoM reference.
+
+:class:`ZmpStage` compares the measured ZMP with the plan's, both through the F/T sensor
+lag, lets :class:`~biped_gym.controllers.zmp_mpc.ZmpMpc` turn the error into CoM offsets,
+adds them to the QP's CoM reference, and sets the desired CoP of each sole from the
+plan's ZMP.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from biped_gym.controllers.estimator import StateEstimator
+from biped_gym.controllers.gait import WalkPlan
+from biped_gym.controllers.wbc import WbcReference
+from biped_gym.controllers.zmp_mpc import ZmpMpc
+
+
+@njit(cache=True, nogil=True)
+def zmp_error(
+    zmp_ref: np.ndarray,  # (2,) planned ZMP [m]
+    zmp_ref_lag: np.ndarray,  # in/out (2,) the reference through the sensor lag
+    alpha: float,  # lag filter coefficient
+    zmp_meas: np.ndarray,  # (2,) measured ZMP (NaN without contact force)
+    err: np.ndarray,  # out (2,) measured minus lagged reference
+) -> bool:
+    """Lag the reference like the F/T sensors; True when the measured ZMP is finite."""
+    for a in range(2):
+        zmp_ref_lag[a] += alpha * (zmp_ref[a] - zmp_ref_lag[a])
+        err[a] = zmp_meas[a] - zmp_ref_lag[a]
+    return math.isfinite(zmp_meas[0]) and math.isfinite(zmp_meas[1])
+
+
+@njit(cache=True, nogil=True)
+def add_com_offsets(
+    dx: np.ndarray,  # (2,) [m]
+    dv: np.ndarray,  # (2,) [m/s]
+    da: np.ndarray,  # (2,) [m/s^2]
+    com_pos: np.ndarray,  # in/out (3,)
+    com_vel: np.ndarray,
+    com_acc: np.ndarray,
+    log: np.ndarray,  # out (2,) diagnostics row for dx
+) -> None:
+    """Add the MPC's CoM offsets to the reference (x, y)."""
+    for a in range(2):
+        com_pos[a] += dx[a]
+        com_vel[a] += dv[a]
+        com_acc[a] += da[a]
+        log[a] = dx[a]
+
+
+@njit(cache=True, nogil=True)
+def cop_reference(
+    zmp_ref: np.ndarray,  # (2,) world xy
+    sole_pos: np.ndarray,  # (2, 3)
+    sole_rot: np.ndarray,  # (2, 3, 3)
+    box: np.ndarray,  # x_min, x_max, y_min, y_max in the sole frame [m]
+    cop: np.ndarray,  # out (2, 2)
+) -> None:
+    """The reference ZMP seen from each sole frame (z = 0 offset), clamped to ``box``."""
+    for i in range(2):
+        dx = zmp_ref[0] - sole_pos[i, 0]
+        dy = zmp_ref[1] - sole_pos[i, 1]
+        R = sole_rot[i]  # noqa: N806
+        cx = R[0, 0] * dx + R[1, 0] * dy
+        cy = R[0, 1] * dx + R[1, 1] * dy
+        cop[i, 0] = min(max(cx, box[0]), box[1])
+        cop[i, 1] = min(max(cy, box[2]), box[3])
+
+
+class ZmpStage:
+    """ZMP error -> MPC CoM offsets -> desired CoP per sole.
+
+    Reads: plan sample ``k`` (ZMP reference, support box), the measured ZMP, the sole
+    poses, the desired-CoP box. Writes: ``ref.com_*`` (x, y offsets added), ``ref.cop``,
+    the logged offset row, ``n_failures``. With ``mpc_enabled`` false only the CoP is set.
+    """
+
+    def __init__(self, cfg, ref: WbcReference) -> None:  # noqa: ANN001
+        self.cfg, self.ref = cfg, ref
+        self.mpc: ZmpMpc | None = None
+        self._zmp_ref_lag = np.zeros(2)
+        self._zmp_err = np.zeros(2)
+        lag = cfg.sensor_lag_s
+        self._lag_alpha = cfg.dt / (cfg.dt + lag) if lag > 0 else 1.0
+        self.n_failures = 0
+
+    def reset(self, plan: WalkPlan) -> None:
+        """New episode on ``plan`` (a new MPC for its CoM height)."""
+        cfg = self.cfg
+        self.mpc = (
+            ZmpMpc(
+                dt=cfg.dt,
+                horizon=cfg.mpc_horizon,
+                knot_dt=cfg.mpc_knot_dt,
+                sensor_lag_s=cfg.sensor_lag_s,
+                com_height_m=plan.com_height_m,
+                R=cfg.mpc_R,
+                acc_bound=cfg.mpc_acc_bound,
+            )
+            if cfg.mpc_enabled
+            else None
+        )
+        self._zmp_ref_lag[:] = plan.zmp_ref[0]
+        self.n_failures = 0
+
+    def step(
+        self, k: int, plan: WalkPlan, est: StateEstimator, cop_box: np.ndarray, dx_log: np.ndarray
+    ) -> np.ndarray:
+        """One tick on plan sample ``k``; row ``k`` of ``dx_log`` (n, 2) gets the CoM offset.
+        Returns the plan's ZMP reference (2,) [m]."""
+        ref = self.ref
+        # measured (lagged) ZMP against the reference passed through the same lag
+        zr = plan.zmp_ref[k]
+        err = self._zmp_err
+        finite = zmp_error(zr, self._zmp_ref_lag, self._lag_alpha, est.zmp, err)
+        if self.mpc is not None and finite:
+            dx, dv, da = self.mpc.step(err, zr, plan.support_lo[k], plan.support_hi[k])
+            if self.mpc.last_status != "ok":
+                self.n_failures += 1
+            add_com_offsets(
+                dx, dv, da, ref.com_pos, ref.com_vel, ref.com_acc, dx_log[min(k, plan.n - 1)]
+            )
+        # Desired CoP per foot: the reference ZMP seen from each sole, clamped to the sole.
+        cop_reference(zr, est.sole_pos, est.sole_rot, cop_box, ref.cop)
+        return zr

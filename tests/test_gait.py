@@ -344,7 +344,7 @@ def test_swing_height_profile_with_a_held_apex(window: tuple[float, float]) -> N
                    swing_height_window=(0.6, 0.5))  # fmt: skip
     from biped_gym.controllers.controller import ControllerConfig
 
-    with pytest.raises(ValueError, match="swing_height_window"):
-        ControllerConfig(swing_height_window=(0.05, 0.5))
-    with pytest.raises(ValueError, match="swing_height_window"):
-        ControllerConfig(swing_height_window="late")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"gait\.swing_height_window"):
+        ControllerConfig(gait={"swing_height_window": (0.05, 0.5)})
+    with pytest.raises(ValueError, match=r"gait\.swing_height_window"):
+        ControllerConfig(gait={"swing_height_window": "late"})

@@ -11,6 +11,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 import biped_gym  # noqa: F401
 from biped_gym.controllers import WBCPolicy
+from biped_gym.errors import ConfigError
 
 STAND = {"duration_s": 0.3, "command": {"speed_kmh": 0.0, "n_steps": 0}}
 
@@ -67,7 +68,7 @@ def test_gait_rules_from_the_command():
     assert c.planner.swing_window(0.4, 0.5, 0.05) == (0.1, 0.9)  # paper gait: peak 16 m/s^2
     a, b = c.planner.swing_window(6 / 3.6, 0.3, 0.0)  # 6 km/h: 1 m per 0.3 s swing
     assert (a, b) == (0.02, 0.98)
-    c2 = WBCController(ControllerConfig(swing_xy_window=(0.2, 0.7)))
+    c2 = WBCController(ControllerConfig(gait={"swing_xy_window": (0.2, 0.7)}))
     assert c2.planner.swing_window(6 / 3.6, 0.3, 0.0) == (0.2, 0.7)
     # Heel-to-toe ZMP sweep (initial CoM 0.653 m above the soles, lowered 0.07 m):
     # none for the paper's 0.2 m steps (a0 = 1.7 m/s^2), nor the randomized walks'
@@ -80,18 +81,18 @@ def test_gait_rules_from_the_command():
     lo, hi = c.planner.zmp_sweep(0.4, z0)  # a0 = 3.36: a partial sweep
     assert -0.089 < lo < 0.0 < hi < 0.12
     assert c2.planner.zmp_sweep(0.2, z0) == (0.0, 0.0)
-    c3 = WBCController(ControllerConfig(zmp_sweep_m=(-0.05, 0.08)))
+    c3 = WBCController(ControllerConfig(gait={"zmp_sweep_m": (-0.05, 0.08)}))
     assert c3.planner.zmp_sweep(6 / 3.6 * 0.3, z0) == (-0.05, 0.08)
-    with pytest.raises(ValueError, match="zmp_sweep_acc_mps2"):
-        ControllerConfig(zmp_sweep_acc_mps2=(4.0, 3.0))
+    with pytest.raises(ValueError, match=r"gait\.zmp_sweep_acc_mps2"):
+        ControllerConfig(gait={"zmp_sweep_acc_mps2": (4.0, 3.0)})
 
 
 def _sched(c, speed):
     """The QP gains controller ``c`` schedules for a gait of commanded ``speed`` [m/s]."""
     from biped_gym.controllers.adaptations import scheduled_gains
 
-    cfg = c.cfg
-    return scheduled_gains(cfg.gains, cfg.slow_base_gains, cfg.base_gain_schedule_mps, speed)
+    q = c.cfg.qp
+    return scheduled_gains(q.gains, q.slow_base_gains, q.base_gain_schedule_mps, speed)
 
 
 def test_base_task_follows_the_commanded_speed():
@@ -100,9 +101,9 @@ def test_base_task_follows_the_commanded_speed():
     from biped_gym.controllers.controller import STIFF_SLOW_BASE, ControllerConfig, WBCController
     from biped_gym.controllers.wbc import WbcGains
 
-    assert ControllerConfig().slow_base_gains == STIFF_SLOW_BASE
-    table2 = WBCController(ControllerConfig(slow_base_gains=None))
-    assert _sched(table2, 0.4) is table2.cfg.gains
+    assert ControllerConfig().qp.slow_base_gains == STIFF_SLOW_BASE
+    table2 = WBCController(ControllerConfig(qp={"slow_base_gains": None}))
+    assert _sched(table2, 0.4) is table2.cfg.qp.gains
     cfg = ControllerConfig()
     c = WBCController(cfg)
     t2 = WbcGains()
@@ -111,26 +112,26 @@ def test_base_task_follows_the_commanded_speed():
     np.testing.assert_allclose(slow.kp_base, [10, 50, 50])
     np.testing.assert_allclose(slow.kd_base, [6.32, 14.14, 14.14])
     assert _sched(c, 0.0).w_base == 1.5  # stands
-    assert _sched(c, 6 / 3.6) is cfg.gains  # 6 km/h: Table 2 unchanged
-    assert cfg.gains.w_base == t2.w_base == 0.6
+    assert _sched(c, 6 / 3.6) is cfg.qp.gains  # 6 km/h: Table 2 unchanged
+    assert cfg.qp.gains.w_base == t2.w_base == 0.6
     mid = _sched(c, 0.9)  # halfway between 0.6 and 1.2 m/s
     assert mid.w_base == pytest.approx(0.5 * (1.5 + 0.6))
     np.testing.assert_allclose(mid.kd_base, 0.5 * (np.array([6.32, 14.14, 14.14]) + t2.kd_base))
-    assert mid.kp_com_foot is cfg.gains.kp_com_foot  # only the base task is scheduled
+    assert mid.kp_com_foot is cfg.qp.gains.kp_com_foot  # only the base task is scheduled
     # an episode at 1.44 km/h runs the QP with the slow gains (a JSON-style config works)
     env = gym.make("BipedWBC-v0", scenario="flat_walk")
     obs, _ = env.reset(seed=0)
-    pol = WBCPolicy({"slow_base_gains": [1.2, [10, 50, 50], [6.32, 14.14, 14.14]]})
+    pol = WBCPolicy({"qp": {"slow_base_gains": [1.2, [10, 50, 50], [6.32, 14.14, 14.14]]}})
     pol.predict(obs)
     assert pol.controllers[0].qp.gains.w_base == 1.2
     assert pol.controllers[0].qp.base_gains()[0] == 1.2
-    pol0 = WBCPolicy({"slow_base_gains": None})
+    pol0 = WBCPolicy({"qp": {"slow_base_gains": None}})
     pol0.predict(obs)
     assert pol0.controllers[0].qp.gains.w_base == 0.6
-    with pytest.raises(ValueError, match="slow_base_gains"):
-        ControllerConfig(slow_base_gains=(1.0, (10.0, 50.0), (1.0, 1.0, 1.0)))
-    with pytest.raises(ValueError, match="base_gain_schedule_mps"):
-        ControllerConfig(base_gain_schedule_mps=(1.2, 0.6))
+    with pytest.raises(ValueError, match=r"qp\.slow_base_gains"):
+        ControllerConfig(qp={"slow_base_gains": (1.0, (10.0, 50.0), (1.0, 1.0, 1.0))})
+    with pytest.raises(ValueError, match=r"qp\.base_gain_schedule_mps"):
+        ControllerConfig(qp={"base_gain_schedule_mps": (1.2, 0.6)})
 
 
 def _walk_base_gains(scenario, ticks, config=None):
@@ -172,12 +173,9 @@ def test_base_task_yields_to_a_push_and_stiffens_again():
     assert len(relaxed) > 0 and relaxed[0] < 1400 + 60, relaxed[:3]  # within 60 ms
     assert pol.diagnostics()["n_base_relax"] >= 1
     np.testing.assert_allclose(gains[-1], stiff, rtol=0, atol=1e-12)  # stiff again at 3.9 s
-    with pytest.raises(ValueError, match="base_relax_tilt_deg"):
-        WBCPolicy({"base_relax_tilt_deg": -1.0})
-    with pytest.raises(ValueError, match="base_relax_hold_s"):
-        WBCPolicy({"base_relax_hold_s": 0.0})
-    with pytest.raises(ValueError, match="base_relax_keep_factor"):
-        WBCPolicy({"base_relax_keep_factor": 0.5})
+    for name, bad in (("tilt_deg", -1.0), ("hold_s", 0.0), ("keep_factor", 0.5)):
+        with pytest.raises(ConfigError, match=rf"adaptations\.base_relax\.{name}"):
+            WBCPolicy({"adaptations": {"base_relax": {name: bad}}})
 
 
 @pytest.mark.slow
@@ -186,8 +184,8 @@ def test_ankle_torques_are_bounded_right_after_a_touch_down():
     bounded to touchdown_ankle_torque_frac of their limits in the QP; then restored."""
     from biped_gym.controllers.controller import ControllerConfig
 
-    cfg = ControllerConfig()
-    assert cfg.touchdown_ankle_free_s == 0.06 and cfg.touchdown_ankle_torque_frac == 0.05
+    cfg = ControllerConfig().adaptations.ankle_settle
+    assert cfg.free_s == 0.06 and cfg.torque_frac == 0.05
     env = gym.make("BipedWBC-v0", scenario="flat_walk")
     obs, _ = env.reset(seed=0)
     pol = WBCPolicy()
@@ -212,10 +210,10 @@ def test_ankle_torques_are_bounded_right_after_a_touch_down():
         runs = np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)
         assert len(runs) >= 1, i  # the foot touched down at least once in 2 s
         assert np.all(runs <= 61), runs  # each window lasts 0.06 s (60 ticks)
-    with pytest.raises(ValueError, match="touchdown_ankle_torque_frac"):
-        ControllerConfig(touchdown_ankle_torque_frac=1.5)
-    with pytest.raises(ValueError, match="touchdown_ankle_free_s"):
-        ControllerConfig(touchdown_ankle_free_s=-0.1)
+    with pytest.raises(ConfigError, match=r"adaptations\.ankle_settle\.torque_frac"):
+        ControllerConfig(adaptations={"ankle_settle": {"torque_frac": 1.5}})
+    with pytest.raises(ConfigError, match=r"adaptations\.ankle_settle\.free_s"):
+        ControllerConfig(adaptations={"ankle_settle": {"free_s": -0.1}})
 
 
 @pytest.mark.slow

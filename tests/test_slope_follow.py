@@ -1,4 +1,4 @@
-"""Slope following (``ControllerConfig.slope_deadband_deg``): the kernel and its effect."""
+"""Slope following (``adaptations.slope_follow``): the kernel and its effect."""
 
 from __future__ import annotations
 
@@ -65,5 +65,5 @@ def test_deadband_fades_in():
 def test_bad_deadband_is_named(band):
     from biped_gym.controllers.controller import ControllerConfig
 
-    with pytest.raises(ValueError, match="slope_deadband_deg"):
-        ControllerConfig(slope_deadband_deg=band)
+    with pytest.raises(ValueError, match=r"adaptations\.slope_follow\.deadband_deg"):
+        ControllerConfig(adaptations={"slope_follow": {"deadband_deg": band}})

@@ -1,4 +1,4 @@
-"""Uneven-ground CoP range (``ControllerConfig.uneven_cop_x_m``) and the QP's CoP bounds."""
+"""Uneven-ground CoP range (``adaptations.uneven_cop``) and the QP's CoP bounds."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ import biped_gym  # noqa: F401
 from biped_gym.controllers import WBCPolicy
 from biped_gym.controllers.adaptations import soles_disagree
 from biped_gym.controllers.controller import ControllerConfig, WBCController
+from biped_gym.errors import ConfigError
 
 SHORT_WALK = {
     "duration_s": 1.5,
@@ -69,9 +70,11 @@ def _qp_cops(config: dict, scenario, ticks: int, seed: int = 0):
 def test_cop_x_bounds_hold_in_the_qp_solution():
     """``cop_x_min`` / ``cop_x_max`` bound the QP's CoP; the whole sole's range is used
     beyond them on the same walk, so the bound is what keeps it in."""
-    free, _, _ = _qp_cops({"uneven_cop_x_m": None}, SHORT_WALK, 1500)
+    free, _, _ = _qp_cops({"adaptations": {"uneven_cop": {"cop_x_m": None}}}, SHORT_WALK, 1500)
     assert np.nanmax(np.abs(free)) > 0.06
-    cops, bounds, _ = _qp_cops({"cop_x_min": -0.06, "cop_x_max": 0.06}, SHORT_WALK, 1500)
+    cops, bounds, _ = _qp_cops(
+        {"qp": {"limits": {"cop_x_min": -0.06, "cop_x_max": 0.06}}}, SHORT_WALK, 1500
+    )
     assert np.allclose(bounds[~np.isnan(bounds)].reshape(-1, 2), [-0.06, 0.06])
     assert np.nanmax(np.abs(cops)) <= 0.06 + 1e-6
 
@@ -80,7 +83,7 @@ def test_cop_x_bounds_hold_in_the_qp_solution():
 def test_flat_ground_never_narrows_the_cop_range():
     """On flat ground the detector stays off and the actions equal those without it."""
     acts = []
-    for cfg in ({}, {"uneven_cop_x_m": None}):
+    for cfg in ({}, {"adaptations": {"uneven_cop": {"cop_x_m": None}}}):
         env = gym.make("BipedWBC-v0", scenario=SHORT_WALK)
         pol = WBCPolicy(cfg)
         obs, _ = env.reset(seed=3)
@@ -113,22 +116,25 @@ def test_stairs_narrow_the_cop_range_and_the_qp_keeps_it():
 def test_an_empty_cop_range_is_rejected():
     """cop_x_max behind the heel's usable edge (heel + cop_margin) leaves no CoP range."""
     with pytest.raises(ValueError, match="CoP x range is empty"):
-        WBCController(ControllerConfig(cop_x_max=-0.115))
+        WBCController(ControllerConfig(qp={"limits": {"cop_x_max": -0.115}}))
 
 
 @pytest.mark.parametrize(
-    "kw",
+    ("key", "kw"),
     [
-        {"uneven_cop_x_m": (0.05, -0.05)},
-        {"uneven_cop_x_m": (-0.2, 0.05)},
-        {"uneven_cop_x_m": "narrow"},
-        {"uneven_tilt_deg": 0.0},
-        {"uneven_step_m": -0.01},
-        {"uneven_hold_s": math.inf},
-        {"cop_x_max": 0.2},
-        {"cop_x_min": 0.05, "cop_x_max": 0.04},
+        ("adaptations.uneven_cop.cop_x_m", {"cop_x_m": (0.05, -0.05)}),
+        ("adaptations.uneven_cop.cop_x_m", {"cop_x_m": (-0.2, 0.05)}),
+        ("adaptations.uneven_cop.cop_x_m", {"cop_x_m": "narrow"}),
+        ("adaptations.uneven_cop.tilt_deg", {"tilt_deg": 0.0}),
+        ("adaptations.uneven_cop.step_m", {"step_m": -0.01}),
+        ("adaptations.uneven_cop.hold_s", {"hold_s": math.inf}),
+        ("qp.limits.cop_x_max", {"cop_x_max": 0.2}),
+        ("qp.limits.cop_x_min", {"cop_x_min": 0.05, "cop_x_max": 0.04}),
     ],
 )
-def test_bad_cop_settings_are_rejected_by_name(kw):
-    with pytest.raises(ValueError, match=next(iter(kw)).split("_x")[0]):
-        ControllerConfig(**kw)
+def test_bad_cop_settings_are_rejected_by_name(key, kw):
+    qp = key.startswith("qp")
+    section = {"qp": {"limits": kw}} if qp else {"adaptations": {"uneven_cop": kw}}
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")) as e:
+        ControllerConfig(**section)
+    assert e.value.key == key

@@ -22,7 +22,13 @@ import numpy as np
 from numba import njit
 
 from biped_gym import robot
-from biped_gym.controllers.config import WbcGains
+from biped_gym.controllers.config import (
+    AnkleSettleConfig,
+    BaseRelaxConfig,
+    Pair,
+    UnevenCopConfig,
+    WbcGains,
+)
 from biped_gym.controllers.estimator import StateEstimator
 from biped_gym.controllers.wbc import WholeBodyQP
 
@@ -73,11 +79,11 @@ class BaseRelax:
 
     Reads: the estimated base rotation and angular velocity, the time.
     Writes: the QP's base gains (``set_base_gains``); ``s`` (0 stiff … 1 relaxed),
-    ``n_events`` (relaxations this episode). Off (``enabled`` false) when ``tilt_deg`` is
-    ``None`` or the stiff and relaxed gains are equal.
+    ``n_events`` (relaxations this episode). Config ``adaptations.base_relax``; off
+    (``enabled`` false) when ``tilt_deg`` is ``None`` or the stiff and relaxed gains are equal.
     """
 
-    def __init__(self, cfg, qp: WholeBodyQP, dt: float) -> None:  # noqa: ANN001
+    def __init__(self, cfg: BaseRelaxConfig, qp: WholeBodyQP, dt: float) -> None:
         self.cfg, self.qp, self.dt = cfg, qp, dt
         self.enabled = False
         self.s = 0.0
@@ -93,11 +99,11 @@ class BaseRelax:
         self._delta = (
             np.concatenate([[relaxed.w_base], relaxed.kp_base, relaxed.kd_base]) - self._stiff
         )
-        self.enabled = cfg.base_relax_tilt_deg is not None and bool(np.any(self._delta))
-        f = cfg.base_relax_keep_factor
-        tilt0 = cfg.base_relax_tilt_deg or 0.0
+        self.enabled = cfg.tilt_deg is not None and bool(np.any(self._delta))
+        f = cfg.keep_factor
+        tilt0 = cfg.tilt_deg or 0.0
         self._cos = (math.cos(math.radians(tilt0)), math.cos(math.radians(f * tilt0)))
-        rate0 = math.radians(cfg.base_relax_rate_dps)
+        rate0 = math.radians(cfg.rate_dps)
         self._rate2 = (rate0 * rate0, (f * rate0) ** 2)
         self.s = 0.0
         self._until = -math.inf
@@ -112,8 +118,8 @@ class BaseRelax:
         if tilted or est.v[3] * est.v[3] + est.v[4] * est.v[4] > self._rate2[i]:
             if t >= self._until:
                 self.n_events += 1
-            self._until = t + cfg.base_relax_hold_s
-        s = ramp(s, t < self._until, cfg.base_relax_attack_s, cfg.base_relax_return_s, self.dt)
+            self._until = t + cfg.hold_s
+        s = ramp(s, t < self._until, cfg.attack_s, cfg.return_s, self.dt)
         if s != s0:
             self.s = s
             now = self._now
@@ -144,9 +150,9 @@ def soles_disagree(
 
 
 class UnevenCop:
-    """Uneven-ground CoP range: narrow the QP's CoP x range to ``uneven_cop_x_m`` while the
-    two loaded soles disagree in tilt or height, and for ``uneven_hold_s`` after (slow gaits
-    only: the range fades out over the base-gain speed schedule).
+    """Uneven-ground CoP range (``adaptations.uneven_cop``): narrow the QP's CoP x range to
+    ``cop_x_m`` while the two loaded soles disagree in tilt or height, and for ``hold_s``
+    after (slow gaits only: the range fades out over the base-gain speed schedule).
 
     Owns the desired-CoP box (``cop_box``, sole frame [m]: x_min, x_max, y_min, y_max) the
     ZMP stage clamps the CoP reference to: :data:`COP_BOX_MARGIN_M` inside the sole and
@@ -154,14 +160,24 @@ class UnevenCop:
 
     Reads: the measured wrenches, the estimated sole poses, :class:`BaseRelax`'s ``s``.
     Writes: the QP's CoP x range (``set_cop_x``), ``cop_box``, ``s``, ``n_events``.
-    Off (``enabled`` false) when ``uneven_cop_x_m`` is ``None`` or at fast gaits.
+    Off (``enabled`` false) when ``cop_x_m`` is ``None`` or at fast gaits.
     """
 
-    def __init__(self, cfg, qp: WholeBodyQP, dt: float) -> None:  # noqa: ANN001
+    def __init__(
+        self, cfg: UnevenCopConfig, qp: WholeBodyQP, dt: float, force_n: float, schedule: Pair
+    ) -> None:
+        # force_n: F/T normal force of a loaded sole [N]; schedule: the base-gain speed
+        # schedule (lo, hi) [m/s] the range fades out over
         self.cfg, self.qp, self.dt = cfg, qp, dt
+        self.force_n, self.schedule = force_n, schedule
         m = COP_BOX_MARGIN_M
         self.cop_box = np.array(
-            [robot.SOLE_X_MIN + m, robot.SOLE_X_MAX - m, -robot.SOLE_Y_HALF + m, robot.SOLE_Y_HALF - m]
+            [
+                robot.SOLE_X_MIN + m,
+                robot.SOLE_X_MAX - m,
+                -robot.SOLE_Y_HALF + m,
+                robot.SOLE_Y_HALF - m,
+            ]
         )
         self.enabled = False
         self.s = 0.0
@@ -174,13 +190,13 @@ class UnevenCop:
         full = self.qp.cop_x_range()
         self._full = np.array(full)
         self._narrow = self._full.copy()
-        if cfg.uneven_cop_x_m is not None:
-            # slow gaits only, like slow_base_gains
-            sp = schedule_fraction(cfg.base_gain_schedule_mps, speed)
-            narrow = (max(full[0], cfg.uneven_cop_x_m[0]), min(full[1], cfg.uneven_cop_x_m[1]))
+        if cfg.cop_x_m is not None:
+            # slow gaits only, like qp.slow_base_gains
+            sp = schedule_fraction(self.schedule, speed)
+            narrow = (max(full[0], cfg.cop_x_m[0]), min(full[1], cfg.cop_x_m[1]))
             self._narrow[:] = (1.0 - sp) * np.array(narrow) + sp * self._full
         self.enabled = bool(np.any(self._narrow != self._full))
-        self._cos = math.cos(math.radians(cfg.uneven_tilt_deg))
+        self._cos = math.cos(math.radians(cfg.tilt_deg))
         self.s = 0.0
         self._until = -math.inf
         self.n_events = 0
@@ -190,16 +206,16 @@ class UnevenCop:
         """One tick at time ``t`` [s]; ``base_relax_s``: :class:`BaseRelax`'s blend weight."""
         cfg = self.cfg
         # a push tips the feet: while the base task yields, only an active range is held
-        pushed = cfg.uneven_calm_only and base_relax_s > 0.0 and self.s == 0.0
+        pushed = cfg.calm_only and base_relax_s > 0.0 and self.s == 0.0
         if not pushed and soles_disagree(
-            est.wrench, est.sole_pos, est.sole_rot, cfg.touchdown_force_n, self._cos,
-            cfg.uneven_step_m,
+            est.wrench, est.sole_pos, est.sole_rot, self.force_n, self._cos,
+            cfg.step_m,
         ):  # fmt: skip
             if t >= self._until:
                 self.n_events += 1
-            self._until = t + cfg.uneven_hold_s
+            self._until = t + cfg.hold_s
         s0 = self.s
-        s = ramp(s0, t < self._until, cfg.uneven_blend_s, cfg.uneven_blend_s, self.dt)
+        s = ramp(s0, t < self._until, cfg.blend_s, cfg.blend_s, self.dt)
         if s != s0:
             self.s = s
             lo, hi = self._full, self._narrow
@@ -214,17 +230,17 @@ class UnevenCop:
 
 
 class AnkleSettle:
-    """Ankle settle: bound the ankle torques of a foot whose contact began less than
-    ``touchdown_ankle_free_s`` ago to ``touchdown_ankle_torque_frac`` of their limits.
+    """Ankle settle (``adaptations.ankle_settle``): bound the ankle torques of a foot whose
+    contact began less than ``free_s`` ago to ``torque_frac`` of their limits.
 
     Reads: the reference contact weights (after the touch-down rules), the time.
     Writes: the QP's torque limits (``set_torque_limits``). Off (``enabled`` false) when
-    ``touchdown_ankle_free_s`` is 0 (the limits stay the QP's ``tau_max``).
+    ``free_s`` is 0 (the limits stay the QP's ``tau_max``).
     """
 
-    def __init__(self, cfg, qp: WholeBodyQP) -> None:  # noqa: ANN001
+    def __init__(self, cfg: AnkleSettleConfig, qp: WholeBodyQP) -> None:
         self.cfg, self.qp = cfg, qp
-        self.enabled = cfg.touchdown_ankle_free_s > 0.0
+        self.enabled = cfg.free_s > 0.0
         self._lim = qp.tau_max.copy()
         self._was_on = [True, True]
         self._on_since = [-1e9, -1e9]
@@ -246,8 +262,8 @@ class AnkleSettle:
                 self._on_since[i] = t
             self._was_on[i] = on
             frac = 1.0
-            if on and t - self._on_since[i] < cfg.touchdown_ankle_free_s:
-                frac = cfg.touchdown_ankle_torque_frac
+            if on and t - self._on_since[i] < cfg.free_s:
+                frac = cfg.torque_frac
             j = 5 * i + 3  # ankle pitch, ankle roll of this leg (actuated order)
             lim[j] = frac * tmax[j]
             lim[j + 1] = frac * tmax[j + 1]

@@ -19,240 +19,25 @@ The plan assumes flat ground (Kajita preview control, offline as in the paper).
 from __future__ import annotations
 
 import copy
-import math
+import dataclasses
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from biped_gym import robot
 from biped_gym.controllers.adaptations import AnkleSettle, BaseRelax, UnevenCop, scheduled_gains
+from biped_gym.controllers.config import STIFF_SLOW_BASE, ControllerConfig
 from biped_gym.controllers.diagnostics import TIMING_KEYS, finish_tick, new_diagnostics
 from biped_gym.controllers.dynamics import RobotDynamics
-from biped_gym.controllers.estimator import EstimatorConfig, StateEstimator
-from biped_gym.controllers.gait import WalkPlan, valid_swing_height_window
+from biped_gym.controllers.estimator import StateEstimator
+from biped_gym.controllers.gait import WalkPlan
 from biped_gym.controllers.planner import GaitPlanner
 from biped_gym.controllers.reference import ReferenceStage
-from biped_gym.controllers.wbc import WbcGains, WbcLimits, WbcReference, WholeBodyQP
+from biped_gym.controllers.wbc import WbcReference, WholeBodyQP
 from biped_gym.controllers.zmp_mpc import ZmpMpc
 from biped_gym.controllers.zmp_stage import ZmpStage
 
 __all__ = ["STIFF_SLOW_BASE", "TIMING_KEYS", "ControllerConfig", "WBCController"]
-
-
-#: Stiff base task for ``ControllerConfig.slow_base_gains``: weight 1.5, kp 10/50/50 [1/s^2],
-#: damping ratio 1 (kd [1/s]).
-STIFF_SLOW_BASE: tuple[float, tuple[float, float, float], tuple[float, float, float]] = (
-    1.5,
-    (10.0, 50.0, 50.0),
-    (6.32, 14.14, 14.14),
-)
-
-
-@dataclass(kw_only=True)
-class ControllerConfig:
-    """Configuration of :class:`WBCController` (units in the field comments)."""
-
-    dt: float = 0.001  #: control period [s]
-    qp_solver: str = "daqp"  #: "daqp" or "piqp"
-    mpc_enabled: bool = True
-    #: MPC input weight R [-] (the paper tests 1e-2 … 1e-8); see docs/controller.md.
-    mpc_R: float = 1e-2
-    mpc_horizon: int = 12  #: N knots
-    mpc_knot_dt: float = 0.004  #: h [s]
-    mpc_acc_bound: float = 1.0  #: bound on the MPC's extra COM acceleration [m/s^2]
-    sensor_lag_s: float = 0.05  #: F/T lag assumed by the MPC [s] (paper: 50 ms)
-    preview_time_s: float = 1.6  #: preview window [s] (N_L = 1600 at 1 ms, see preview.py)
-    swing_height_m: float = 0.07  #: swing apex [m] (clears unknown 4 cm stairs)
-    #: Swing height profile (``GaitParams.swing_height_window``): ``None``, the symmetric
-    #: sixth-order profile; ``(a, b)`` with 0.1 <= a <= b <= 0.9: apex held over [a, b].
-    swing_height_window: tuple[float, float] | None = None
-    #: The walk's CoM height is the initial one minus this [m], reached during the stand.
-    com_lowering_m: float = 0.07
-    step_width_m: float = 0.16  #: lateral distance between the feet [m] (W_hip)
-    #: Normalised swing-time window (a, b) of the horizontal foot motion; ``None``:
-    #: ``(a, 1 - a)``, a in [0.02, 0.1] chosen by ``swing_acc_budget_mps2``.
-    swing_xy_window: tuple[float, float] | None = None
-    swing_acc_budget_mps2: float = 60.0  #: peak horizontal swing-foot acceleration [m/s^2]
-    #: Single-support ZMP sweep (heel, toe) along the sole [m, sole frame];
-    #: ``None``: the rule of ``zmp_sweep_acc_mps2``.
-    zmp_sweep_m: tuple[float, float] | None = None
-    #: (lo, hi) [m/s^2], 0 <= lo < hi: plan CoM acceleration at a support switch below
-    #: which the ZMP stays fixed and above which it sweeps the whole sole.
-    zmp_sweep_acc_mps2: tuple[float, float] = (3.0, 4.0)
-    zmp_sweep_margin_m: float = 0.03  #: sole length kept free at heel and toe [m]
-    #: Effective swing-leg mass of the plan's ZMP correction [kg] (0: point-mass plan).
-    swing_zmp_mass_kg: float = 8.0
-    #: Acceleration and deceleration steps of the plan; ``None``: the fewest that keep
-    #: the speed change per step within ``max_speed_change_per_step_mps``.
-    ramp_steps: int | None = None
-    #: [m/s]; bounds the LIPM's horizontal force demand while speeding up and stopping
-    #: (0.4: 4 ramp steps at 6 km/h; 1.44 km/h = 0.4 m/s walks need none).
-    max_speed_change_per_step_mps: float = 0.4
-    contact_ramp_s: float = 0.01  #: wrench bounds ramp at lift-off / touch-down [s]
-    touchdown_force_n: float = 60.0  #: F/T normal force that confirms a touch-down [N]
-    #: Time after a foot's touch-down during which its ankle torques are bounded [s], >= 0
-    #: (0: off).
-    touchdown_ankle_free_s: float = 0.06
-    #: The bound, as a fraction of the ankle torque limits, in [0, 1].
-    touchdown_ankle_torque_frac: float = 0.05
-    early_touchdown_swing_s: float = 0.7  #: early contact accepted after this swing fraction
-    late_touchdown_speed: float = 0.3  #: descent speed of a foot that has not touched down [m/s]
-    mu: float = 0.7  #: friction coefficient assumed by the QP (paper: 0.7)
-    #: Time constant [s] with which the vertical references follow the height of the
-    #: loaded stance soles (0: keep the initial ground).
-    ground_follow_tau_s: float = 0.1
-    #: Slope following: (a, b) [deg], 0 <= a < b <= 45; the sensed slope is 0 below a and
-    #: fades in up to b. ``None``: off.
-    slope_deadband_deg: tuple[float, float] | None = (3.0, 5.0)
-    #: Arm swing [rad per m of planned foot separation x_R - x_L] (0: arms hold still).
-    arm_swing_gain: float = 1.5
-    #: Footstep adjustment on a DCM error (not in the paper; off for its experiments).
-    footstep_adjustment: bool = False
-    step_adjust_threshold_m: float = 0.06  #: DCM error that triggers a re-plan [m]
-    step_adjust_max_m: tuple[float, float] = (0.3, 0.15)  #: largest |dx|, |dy| of a shift [m]
-    step_adjust_min_width_m: float = 0.1  #: smallest lateral gap kept between the feet [m]
-    step_adjust_min_time_s: float = 0.12  #: a step is moved only this long before touch-down [s]
-    step_adjust_min_shift_m: float = 0.02  #: smaller shifts are not made [m]
-    #: Fraction of the predicted DCM error a shift takes [-].
-    step_adjust_gain: float = 0.5
-    gains: WbcGains = field(default_factory=WbcGains)
-    #: Base task of slow gaits and stands: ``(weight, kp (roll, pitch, yaw) [1/s^2],
-    #: kd [1/s])``, all >= 0; ``None``: Table 2's base task (``gains``) at every speed.
-    slow_base_gains: tuple[float, tuple[float, float, float], tuple[float, float, float]] | None = (
-        STIFF_SLOW_BASE
-    )
-    #: Commanded speeds (lo, hi) [m/s], 0 <= lo < hi, over which the base task blends
-    #: from ``slow_base_gains`` to ``gains``.
-    base_gain_schedule_mps: tuple[float, float] = (0.6, 1.2)
-    #: Yielding base task: IMU body tilt [deg] in (0, 90) above which the stiff base task
-    #: relaxes to ``gains``'s; ``None``: never relaxes.
-    base_relax_tilt_deg: float | None = 1.0
-    base_relax_rate_dps: float = 8.0  #: roll/pitch rate that also relaxes it [deg/s], > 0
-    base_relax_keep_factor: float = 3.0  #: thresholds x this extend a relaxation [-], >= 1
-    base_relax_hold_s: float = 1.0  #: relaxed this long after the last reading [s], > 0
-    base_relax_attack_s: float = 0.01  #: blend time to the relaxed task [s], >= 0
-    base_relax_return_s: float = 0.5  #: blend time back to the stiff task [s], >= 0
-    #: Forward CoP bound of the QP in the sole frame [m] (``WbcLimits.cop_x_max``);
-    #: ``None``: the toe edge less ``limits.cop_margin``.
-    cop_x_max: float | None = None
-    #: Backward CoP bound of the QP in the sole frame [m] (``WbcLimits.cop_x_min``).
-    cop_x_min: float | None = None
-    #: Uneven-ground CoP range: the QP's CoP x range (min, max) [m, sole frame] while the
-    #: loaded soles disagree (slow gaits only); ``None``: off.
-    uneven_cop_x_m: tuple[float, float] | None = (-0.05, 0.05)
-    uneven_tilt_deg: float = 8.0  #: sole-to-sole tilt that counts as uneven [deg], (0, 90)
-    uneven_step_m: float = 0.025  #: sole-to-sole height that counts as uneven [m], >= 0
-    uneven_hold_s: float = 1.5  #: the range stays this long after the last reading [s], >= 0
-    uneven_blend_s: float = 0.02  #: blend time of the range [s], >= 0
-    #: Switch the range on only while the base task is stiff (no IMU-sensed disturbance).
-    uneven_calm_only: bool = True
-    limits: WbcLimits = field(default_factory=WbcLimits)
-    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
-
-    def __post_init__(self) -> None:
-        lo_hi = self.zmp_sweep_acc_mps2
-        if not (len(lo_hi) == 2 and 0.0 <= lo_hi[0] < lo_hi[1]):
-            raise ValueError(
-                f"zmp_sweep_acc_mps2: expected (lo, hi) with 0 <= lo < hi [m/s^2], got {lo_hi!r}"
-            )
-        for name in ("touchdown_ankle_free_s", "touchdown_ankle_torque_frac"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
-                raise ValueError(f"{name}: expected a finite number >= 0, got {v!r}")
-        if self.touchdown_ankle_torque_frac > 1.0:
-            raise ValueError(
-                "touchdown_ankle_torque_frac: expected a fraction in [0, 1], "
-                f"got {self.touchdown_ankle_torque_frac!r}"
-            )
-        lo_hi = self.base_gain_schedule_mps
-        if not (len(lo_hi) == 2 and 0.0 <= lo_hi[0] < lo_hi[1]):
-            raise ValueError(
-                f"base_gain_schedule_mps: expected (lo, hi) with 0 <= lo < hi [m/s], got {lo_hi!r}"
-            )
-        sb = self.slow_base_gains
-        if sb is not None:
-            try:
-                w, kp, kd = float(sb[0]), np.asarray(sb[1], float), np.asarray(sb[2], float)
-            except (TypeError, ValueError, IndexError):
-                w, kp, kd = math.nan, np.zeros(0), np.zeros(0)
-            if not (
-                math.isfinite(w) and w >= 0.0 and kp.shape == (3,) and kd.shape == (3,)
-                and np.all(np.isfinite(kp)) and np.all(np.isfinite(kd))
-                and np.all(kp >= 0.0) and np.all(kd >= 0.0)
-            ):  # fmt: skip
-                raise ValueError(
-                    "slow_base_gains: expected None or (weight >= 0, three kp >= 0 [1/s^2], "
-                    f"three kd >= 0 [1/s]), got {sb!r}"
-                )
-        lo, hi = robot.SOLE_X_MIN, robot.SOLE_X_MAX
-        for name in ("cop_x_min", "cop_x_max"):
-            v = getattr(self, name)
-            if v is not None and not (isinstance(v, (int, float)) and lo < v < hi):
-                raise ValueError(
-                    f"{name}: expected None or a sole-frame x in ({lo}, {hi}) m, got {v!r}"
-                )
-        if (
-            self.cop_x_min is not None
-            and self.cop_x_max is not None
-            and self.cop_x_min >= self.cop_x_max
-        ):
-            raise ValueError(
-                f"cop_x_min, cop_x_max: expected min < max, got {self.cop_x_min!r}, "
-                f"{self.cop_x_max!r}"
-            )
-        u = self.uneven_cop_x_m
-        if u is not None:
-            try:
-                ok = len(u) == 2 and lo < float(u[0]) < float(u[1]) < hi
-            except (TypeError, ValueError):
-                ok = False
-            if not ok:
-                raise ValueError(
-                    f"uneven_cop_x_m: expected None or (x_min, x_max) with {lo} < x_min < "
-                    f"x_max < {hi} [m, sole frame], got {u!r}"
-                )
-        tilt: float | None = self.uneven_tilt_deg
-        if not (isinstance(tilt, (int, float)) and 0.0 < tilt < 90.0):
-            raise ValueError(f"uneven_tilt_deg: expected a tilt in (0, 90) deg, got {tilt!r}")
-        for name in ("uneven_step_m", "uneven_hold_s", "uneven_blend_s"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
-                raise ValueError(f"{name}: expected a finite number >= 0, got {v!r}")
-        if not valid_swing_height_window(self.swing_height_window):
-            raise ValueError(
-                "swing_height_window: expected None or (a, b) with 0.1 <= a <= b <= 0.9, "
-                f"got {self.swing_height_window!r}"
-            )
-        tilt = self.base_relax_tilt_deg
-        if tilt is not None and not (isinstance(tilt, (int, float)) and 0.0 < tilt < 90.0):
-            raise ValueError(
-                f"base_relax_tilt_deg: expected None or an angle in (0, 90) [deg], got {tilt!r}"
-            )
-        if not (
-            isinstance(self.base_relax_keep_factor, (int, float))
-            and 1.0 <= self.base_relax_keep_factor < 1e6
-        ):
-            raise ValueError(
-                "base_relax_keep_factor: expected a number >= 1, "
-                f"got {self.base_relax_keep_factor!r}"
-            )
-        for name in ("base_relax_rate_dps", "base_relax_hold_s"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and v > 0.0 and not math.isnan(v)):
-                raise ValueError(f"{name}: expected a number > 0, got {v!r}")
-        for name in ("base_relax_attack_s", "base_relax_return_s"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
-                raise ValueError(f"{name}: expected a finite number >= 0 [s], got {v!r}")
-        band = self.slope_deadband_deg
-        if band is not None:
-            ok = len(band) == 2 and all(isinstance(x, (int, float)) for x in band)
-            if not (ok and 0.0 <= band[0] < band[1] <= 45.0):
-                raise ValueError(
-                    f"slope_deadband_deg: expected None or two angles 0 <= a < b <= 45 [deg], "
-                    f"got {band!r}"
-                )
 
 
 class WBCController:
@@ -262,22 +47,28 @@ class WBCController:
         self.cfg = config or ControllerConfig()
         cfg = self.cfg
         self.dyn = RobotDynamics()
-        self.est = StateEstimator(self.dyn, cfg.estimator)
-        limits = copy.copy(cfg.limits)  # the QP's own copy: the config is not changed
-        limits.mu = cfg.mu
-        if cfg.cop_x_max is not None:
-            limits.cop_x_max = cfg.cop_x_max
-        if cfg.cop_x_min is not None:
-            limits.cop_x_min = cfg.cop_x_min
-        self.qp = WholeBodyQP(self.dyn, gains=cfg.gains, limits=limits, solver=cfg.qp_solver)
+        # the estimator runs at the controller's period (dt is defined once, at the top)
+        self.est = StateEstimator(self.dyn, dataclasses.replace(cfg.estimator, dt=cfg.dt))
+        qp = cfg.qp
+        # the QP's own copies: the config is never changed (WholeBodyQP.set_friction would)
+        self.qp = WholeBodyQP(
+            self.dyn,
+            gains=copy.deepcopy(qp.gains),
+            limits=copy.deepcopy(qp.limits),
+            solver=cfg.qp_solver,
+        )
+        self._gains = self.qp.gains  # qp.gains (Table 2), the QP's copy
         self.tau_max = self.qp.tau_max
         self.ref = WbcReference()
+        ad = cfg.adaptations
         self.planner = GaitPlanner(cfg)
         self.reference = ReferenceStage(cfg, self.ref)
-        self.base_relax = BaseRelax(cfg, self.qp, cfg.dt)
-        self.ankle_settle = AnkleSettle(cfg, self.qp)
-        self.uneven_cop = UnevenCop(cfg, self.qp, cfg.dt)
-        self.zmp = ZmpStage(cfg, self.ref)
+        self.base_relax = BaseRelax(ad.base_relax, self.qp, cfg.dt)
+        self.ankle_settle = AnkleSettle(ad.ankle_settle, self.qp)
+        self.uneven_cop = UnevenCop(
+            ad.uneven_cop, self.qp, cfg.dt, cfg.touchdown.force_n, qp.base_gain_schedule_mps
+        )
+        self.zmp = ZmpStage(cfg.mpc, cfg.dt, self.ref)
         self.action = np.zeros(robot.N_JOINTS, dtype=np.float32)
         self.n_ticks = 0
         self.n_qp_failures = 0
@@ -338,11 +129,13 @@ class WBCController:
         est.reset(obs)
         self.dyn.update(est.q, est.v)
         speed = float(obs["command"][0])
+        # the base task of this gait's speed (stiff when slow), relaxing toward qp.gains's
+        q = cfg.qp
         self.qp.gains = scheduled_gains(
-            cfg.gains, cfg.slow_base_gains, cfg.base_gain_schedule_mps, speed
+            self._gains, q.slow_base_gains, q.base_gain_schedule_mps, speed
         )
         self.qp.refresh()
-        self.base_relax.reset(cfg.gains)
+        self.base_relax.reset(self._gains)
         self.uneven_cop.reset(speed)
         plan = self.planner.reset(obs["command"], est, self.dyn)
         self.reference.reset(plan, self.planner.contact_ramp, est, obs["joint_pos"][10:12])

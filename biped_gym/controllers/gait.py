@@ -80,6 +80,7 @@ from typing import Any
 
 import numpy as np
 
+from biped_gym.controllers.config import valid_swing_height_window
 from biped_gym.robot import SOLE_X_MAX, SOLE_X_MIN, SOLE_Y_HALF
 
 __all__ = [
@@ -316,17 +317,6 @@ def swing_profile(
     dz = c * (3 * s**2 - 12 * s**3 + 15 * s**4 - 6 * s**5)
     ddz = c * (6 * s - 36 * s**2 + 60 * s**3 - 30 * s**4)
     return sig, dsig, ddsig, z, dz, ddz
-
-
-def valid_swing_height_window(window: Any) -> bool:
-    """``None``, or ``(a, b)`` with 0.1 <= a <= b <= 0.9 (see :func:`swing_height_profile`)."""
-    if window is None:
-        return True
-    try:
-        a, b = (float(x) for x in window)
-    except (TypeError, ValueError):
-        return False
-    return 0.1 <= a <= b <= 0.9
 
 
 def swing_height_profile(

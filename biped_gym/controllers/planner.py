@@ -19,6 +19,7 @@ from typing import cast
 import numpy as np
 
 from biped_gym import robot
+from biped_gym.controllers.config import ControllerConfig
 from biped_gym.controllers.dynamics import RobotDynamics
 from biped_gym.controllers.estimator import StateEstimator
 from biped_gym.controllers.footstep import adjust_plan, clamp_shift, next_step
@@ -42,8 +43,9 @@ class GaitPlanner:
     replaced by the patched one and ``step_adjustments`` logs each move.
     """
 
-    def __init__(self, cfg) -> None:  # noqa: ANN001
+    def __init__(self, cfg: ControllerConfig) -> None:
         self.cfg = cfg
+        self.gait, self.fs = cfg.gait, cfg.footstep
         self.g = STANDARD_GRAVITY_MPS2
         self.plan: WalkPlan | None = None
         self.contact_ramp = np.zeros((0, 2))
@@ -56,43 +58,43 @@ class GaitPlanner:
     # ------------------------------------------------------------ gait rules
     def swing_window(self, speed: float, period: float, ds: float) -> tuple[float, float]:
         """The swing's horizontal window: the configured one, or the acceleration rule."""
-        cfg = self.cfg
-        if cfg.swing_xy_window is not None:
-            return (float(cfg.swing_xy_window[0]), float(cfg.swing_xy_window[1]))
+        gait = self.gait
+        if gait.swing_xy_window is not None:
+            return (float(gait.swing_xy_window[0]), float(gait.swing_xy_window[1]))
         t_swing = max(period, 1e-3) * (1.0 - ds)
         travel = 2.0 * speed * period  # a regular swing moves its foot two step lengths
-        need = math.sqrt(SWING_PEAK_ACC_FACTOR * travel / cfg.swing_acc_budget_mps2) / t_swing
+        need = math.sqrt(SWING_PEAK_ACC_FACTOR * travel / gait.swing_acc_budget_mps2) / t_swing
         a = min(0.1, max(0.02, 0.5 * (1.0 - need)))  # need = 1 - 2a
         return (a, 1.0 - a)
 
     def zmp_sweep(self, step_m: float, com_z0: float) -> tuple[float, float]:
         """The single-support ZMP sweep: the configured one, or the acceleration rule."""
-        cfg = self.cfg
-        if cfg.zmp_sweep_m is not None:
-            return (float(cfg.zmp_sweep_m[0]), float(cfg.zmp_sweep_m[1]))
-        z = com_z0 - cfg.com_lowering_m
-        lo, hi = cfg.zmp_sweep_acc_mps2
+        gait = self.gait
+        if gait.zmp_sweep_m is not None:
+            return (float(gait.zmp_sweep_m[0]), float(gait.zmp_sweep_m[1]))
+        z = com_z0 - gait.com_lowering_m
+        lo, hi = gait.zmp_sweep_acc_mps2
         a0 = self.g / max(z, 1e-3) * 0.5 * abs(step_m)
         s = min(1.0, max(0.0, (a0 - lo) / max(hi - lo, 1e-9)))
         if s == 0.0:
             return (0.0, 0.0)
-        m = cfg.zmp_sweep_margin_m
+        m = gait.zmp_sweep_margin_m
         return (s * (robot.SOLE_X_MIN + m), s * (robot.SOLE_X_MAX - m))
 
     def ramp_steps(self, speed: float) -> int:
         """Acceleration/deceleration steps: the configured number, or the fewest that keep
-        the speed change per step within ``max_speed_change_per_step_mps``."""
-        cfg = self.cfg
-        ramp = cfg.ramp_steps
+        the speed change per step within ``gait.max_speed_change_per_step_mps``."""
+        gait = self.gait
+        ramp = gait.ramp_steps
         if ramp is None:
-            ramp = max(0, math.ceil(speed / cfg.max_speed_change_per_step_mps - 1e-9) - 1)
+            ramp = max(0, math.ceil(speed / gait.max_speed_change_per_step_mps - 1e-9) - 1)
         return int(ramp)
 
     # ----------------------------------------------------------------- stage
     def reset(self, command: np.ndarray, est: StateEstimator, dyn: RobotDynamics) -> WalkPlan:
         """Plan the episode's walk from the ``command`` (speed [m/s], period [s], double
         support ratio, steps) and the initial state."""
-        cfg = self.cfg
+        cfg, gait = self.cfg, self.gait
         speed, period, ds, n_steps = (float(x) for x in command)
         ramp = self.ramp_steps(speed)
         self.window = self.swing_window(speed, period, ds)
@@ -103,33 +105,33 @@ class GaitPlanner:
             step_period_s=period if period > 0 else STAND_PERIOD_S,
             double_support_ratio=ds,
             n_steps=int(round(n_steps)) if speed > 0 else 0,
-            step_width_m=cfg.step_width_m,
-            swing_height_m=cfg.swing_height_m,
+            step_width_m=gait.step_width_m,
+            swing_height_m=gait.swing_height_m,
             swing_height_window=(
                 None
-                if cfg.swing_height_window is None
-                else cast("tuple[float, float]", tuple(cfg.swing_height_window))  # a valid pair
+                if gait.swing_height_window is None
+                else cast("tuple[float, float]", tuple(gait.swing_height_window))  # a valid pair
             ),
             swing_xy_window=self.window,
             ramp_steps=ramp,
             zmp_sweep_m=self.zmp_sweep(speed * period, float(com[2] - ground)),
-            swing_zmp_mass_kg=cfg.swing_zmp_mass_kg,
+            swing_zmp_mass_kg=gait.swing_zmp_mass_kg,
         )
         feet_xy = est.sole_pos[:, :2].copy()
         plan = plan_walk(
             params,
             init_feet_xy=feet_xy,
-            com_height_m=float(com[2] - ground) - cfg.com_lowering_m,
+            com_height_m=float(com[2] - ground) - gait.com_lowering_m,
             total_mass_kg=dyn.total_mass,
             dt=cfg.dt,
-            preview_time_s=cfg.preview_time_s,
+            preview_time_s=gait.preview_time_s,
             init_com_xy=com[:2].copy(),
             g=self.g,
         )
-        if cfg.com_lowering_m != 0.0:
+        if gait.com_lowering_m != 0.0:
             plan = lower_com(plan, float(com[2] - ground))
         self.plan = plan
-        self.contact_ramp = contact_ramps(plan.contact, cfg.contact_ramp_s, cfg.dt)
+        self.contact_ramp = contact_ramps(plan.contact, gait.contact_ramp_s, cfg.dt)
         self.n_step_adjustments = 0
         self.step_adjustments = []
         self._step_shift = {}
@@ -145,7 +147,7 @@ class GaitPlanner:
 
     def _adjust_footsteps(self, k: int, t: float, dyn: RobotDynamics, mpc: ZmpMpc | None) -> None:
         """Move the next footholds when the measured DCM leaves the plan's (see footstep.py)."""
-        cfg, plan = self.cfg, self.plan
+        fs, plan = self.fs, self.plan
         assert plan is not None
         omega = math.sqrt(plan.g / plan.com_height_m)
         # Error against the reference the QP tracks: the plan plus the MPC's offsets.
@@ -156,17 +158,17 @@ class GaitPlanner:
             dc -= mdx
             dv -= mdv
         err = dc + dv / omega
-        if not np.isfinite(err).all() or math.hypot(err[0], err[1]) < cfg.step_adjust_threshold_m:
+        if not np.isfinite(err).all() or math.hypot(err[0], err[1]) < fs.threshold_m:
             return
-        step = next_step(plan, t, cfg.step_adjust_min_time_s)
+        step = next_step(plan, t, fs.min_time_s)
         if step is None:
             return
         t_td = float(plan.step_times[step, 1])
-        delta = cfg.step_adjust_gain * err * math.exp(omega * (t_td - t))
+        delta = fs.gain * err * math.exp(omega * (t_td - t))
         if step in self._step_shift:  # each step moves at most once
             return
-        delta = clamp_shift(delta, plan, step, cfg.step_adjust_max_m, cfg.step_adjust_min_width_m)
-        if math.hypot(delta[0], delta[1]) < cfg.step_adjust_min_shift_m:
+        delta = clamp_shift(delta, plan, step, fs.max_shift_m, fs.min_width_m)
+        if math.hypot(delta[0], delta[1]) < fs.min_shift_m:
             return
         self._step_shift[step] = delta
         if mpc is not None:  # the shifted plan absorbs the measured offset: restart

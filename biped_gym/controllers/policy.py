@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import copy
+import os
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-from biped_gym.controllers.controller import ControllerConfig, WBCController
+from biped_gym.controllers.config import ControllerConfig, load_controller_config
+from biped_gym.controllers.controller import WBCController
 from biped_gym.envs.observation import OBS_DIM, obs_slices, split_obs
 
 _CLOCK_T = obs_slices()["clock"].start  #: index of the gait clock t [s] in the observation
@@ -22,24 +25,22 @@ class WBCPolicy:
     true for it, or when its gait clock reads t = 0.
 
     Args:
-        config: Controller configuration; ``None`` takes the paper's values.
-            A ``dict`` is applied as keyword overrides of :class:`ControllerConfig`.
+        config: Controller configuration; ``None`` takes the paper's values
+            (``configs/controller/paper.yaml``). A ``dict`` (the JSON of
+            ``biped-gym evaluate --policy``) overrides them: nested sections
+            (``{"qp": {"gains": {"kp_base": [...]}}}``) or the deprecated flat keys
+            (``{"mpc_R": 1e-8}``); a ``str`` names a packaged config or a YAML file.
+            Unknown keys raise :class:`~biped_gym.errors.ConfigError` naming the dotted key.
 
     Example:
         >>> policy = WBCPolicy()
         >>> action, _ = policy.predict(obs, deterministic=True)
     """
 
-    def __init__(self, config: ControllerConfig | dict[str, Any] | None = None) -> None:
-        if isinstance(config, dict):
-            unknown = set(config) - set(ControllerConfig.__dataclass_fields__)
-            if unknown:
-                raise ValueError(
-                    f"unknown WBCPolicy config keys {sorted(unknown)}; allowed: "
-                    f"{sorted(ControllerConfig.__dataclass_fields__)}"
-                )
-            config = ControllerConfig(**config)
-        self.config = config or ControllerConfig()
+    def __init__(
+        self, config: ControllerConfig | Mapping[str, Any] | str | os.PathLike[str] | None = None
+    ) -> None:
+        self.config = ControllerConfig() if config is None else load_controller_config(config)
         self.controllers: list[WBCController] = []
         self._buffers: list[tuple[np.ndarray, dict[str, np.ndarray]]] = []
 

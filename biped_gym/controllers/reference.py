@@ -20,16 +20,10 @@ import math
 import numpy as np
 from numba import njit
 
+from biped_gym.controllers.config import ControllerConfig
 from biped_gym.controllers.estimator import StateEstimator
 from biped_gym.controllers.gait import WalkPlan
 from biped_gym.controllers.wbc import WbcReference
-
-#: A late foot (planned contact, no force yet) keeps descending at most this long [s].
-LATE_TOUCHDOWN_WAIT_S = 0.3
-#: A planned contact is late while its F/T normal force is below this fraction of
-#: ``touchdown_force_n`` [-].
-LATE_TOUCHDOWN_FORCE_FRAC = 0.3
-
 
 @njit(cache=True, nogil=True)
 def plan_reference(
@@ -161,7 +155,7 @@ def touchdown_logic(
     wrench: np.ndarray,  # (2, 6) measured sole wrenches
     sole_pos: np.ndarray,  # (2, 3) estimated sole positions [m]
     contact_ramp: np.ndarray,  # (n, 2) planned contact weights
-    par: np.ndarray,  # TOUCHDOWN_PAR: early fraction, force [N], ramp [s], late speed, wait, force frac
+    par: np.ndarray,  # early frac, force [N], ramp [s], late speed [m/s], wait [s], force frac
     early: np.ndarray,  # in/out (2,) bool: landed before the planned touch-down
     hold: np.ndarray,  # in/out (2, 3) where an early foot landed [m]
     td_time: np.ndarray,  # in/out (2,) time of an early touch-down [s]
@@ -234,8 +228,12 @@ class ReferenceStage:
     touch-down state.
     """
 
-    def __init__(self, cfg, ref: WbcReference) -> None:  # noqa: ANN001
-        self.cfg, self.ref = cfg, ref
+    def __init__(self, cfg: ControllerConfig, ref: WbcReference) -> None:
+        self.ref = ref
+        td, ad = cfg.touchdown, cfg.adaptations
+        self.force_n = td.force_n  # a sole is loaded above this normal force [N]
+        self.ground_tau_s = ad.ground_follow.tau_s
+        self.arm_gain = ad.arm_swing.gain
         self.contact = np.zeros(2)
         self._early = np.zeros(2, dtype=bool)
         self._hold = np.zeros((2, 3))
@@ -244,17 +242,17 @@ class ReferenceStage:
         # touchdown_logic's parameters (see its ``par``)
         self._td_par = np.array(
             [
-                cfg.early_touchdown_swing_s,
-                cfg.touchdown_force_n,
-                cfg.contact_ramp_s,
-                cfg.late_touchdown_speed,
-                LATE_TOUCHDOWN_WAIT_S,
-                LATE_TOUCHDOWN_FORCE_FRAC,
+                td.early_swing_frac,
+                td.force_n,
+                cfg.gait.contact_ramp_s,
+                td.late_speed_mps,
+                td.late_wait_s,
+                td.late_force_frac,
             ]
         )
         self.ground = 0.0
-        self._ground_alpha = cfg.dt / (cfg.dt + cfg.ground_follow_tau_s)
-        band = cfg.slope_deadband_deg
+        self._ground_alpha = cfg.dt / (cfg.dt + self.ground_tau_s)
+        band = ad.slope_follow.deadband_deg
         self._slope_band = None if band is None else np.radians(np.asarray(band, dtype=float))
         self._slope = np.zeros(2)
 
@@ -263,7 +261,7 @@ class ReferenceStage:
     ) -> None:
         """New episode: ``contact_ramp`` (n, 2) of the plan, ``arm0`` the arms' initial
         angles (2,) [rad]; the ground starts at the mean sole height."""
-        cfg, ref = self.cfg, self.ref
+        ref = self.ref
         self._contact_ramp = contact_ramp
         self.ground = est.sole_pos[:, 2].mean()
         self._slope = np.array([0.0, float(np.mean(est.sole_pos[:, 0]))])
@@ -271,7 +269,7 @@ class ReferenceStage:
         ref.arm_pos[:] = arm0
         arm0 = ref.arm_pos.copy()
         # Arm swing reference (position, velocity, acceleration) from the planned feet.
-        g = cfg.arm_swing_gain
+        g = self.arm_gain
         fp, fv, fa = plan.foot_pos, plan.foot_vel, plan.foot_acc
         sep = fp[:, 0, 0] - fp[:, 1, 0]
         sep = sep - sep[0]
@@ -291,10 +289,10 @@ class ReferenceStage:
 
     def step(self, k: int, t: float, plan: WalkPlan, est: StateEstimator) -> None:
         """One tick: plan sample ``k`` at time ``t`` [s]."""
-        cfg, ref, contact = self.cfg, self.ref, self.contact
-        if cfg.ground_follow_tau_s > 0.0:
+        ref, contact = self.ref, self.contact
+        if self.ground_tau_s > 0.0:
             self.ground = ground_follow(
-                plan.contact[k], est.wrench, est.sole_pos, cfg.touchdown_force_n,
+                plan.contact[k], est.wrench, est.sole_pos, self.force_n,
                 self._ground_alpha, self.ground,
             )  # fmt: skip
         plan_reference(
@@ -305,7 +303,7 @@ class ReferenceStage:
         )  # fmt: skip
         if self._slope_band is not None:
             slope_follow(
-                plan.contact[k], est.wrench, est.sole_pos, est.sole_rot, cfg.touchdown_force_n,
+                plan.contact[k], est.wrench, est.sole_pos, est.sole_rot, self.force_n,
                 self._ground_alpha, self._slope_band, self._slope, ref.com_pos, ref.com_vel,
                 ref.com_acc, ref.foot_pos, ref.foot_vel, ref.foot_acc,
             )  # fmt: skip

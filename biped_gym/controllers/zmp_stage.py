@@ -13,6 +13,7 @@ import math
 import numpy as np
 from numba import njit
 
+from biped_gym.controllers.config import MpcConfig
 from biped_gym.controllers.estimator import StateEstimator
 from biped_gym.controllers.gait import WalkPlan
 from biped_gym.controllers.wbc import WbcReference
@@ -76,16 +77,17 @@ class ZmpStage:
 
     Reads: plan sample ``k`` (ZMP reference, support box), the measured ZMP, the sole
     poses, the desired-CoP box. Writes: ``ref.com_*`` (x, y offsets added), ``ref.cop``,
-    the logged offset row, ``n_failures``. With ``mpc_enabled`` false only the CoP is set.
+    the logged offset row, ``n_failures``. Config ``mpc``; with ``mpc.enabled`` false only
+    the CoP is set.
     """
 
-    def __init__(self, cfg, ref: WbcReference) -> None:  # noqa: ANN001
-        self.cfg, self.ref = cfg, ref
+    def __init__(self, cfg: MpcConfig, dt: float, ref: WbcReference) -> None:
+        self.cfg, self.dt, self.ref = cfg, dt, ref
         self.mpc: ZmpMpc | None = None
         self._zmp_ref_lag = np.zeros(2)
         self._zmp_err = np.zeros(2)
         lag = cfg.sensor_lag_s
-        self._lag_alpha = cfg.dt / (cfg.dt + lag) if lag > 0 else 1.0
+        self._lag_alpha = dt / (dt + lag) if lag > 0 else 1.0
         self.n_failures = 0
 
     def reset(self, plan: WalkPlan) -> None:
@@ -93,15 +95,15 @@ class ZmpStage:
         cfg = self.cfg
         self.mpc = (
             ZmpMpc(
-                dt=cfg.dt,
-                horizon=cfg.mpc_horizon,
-                knot_dt=cfg.mpc_knot_dt,
+                dt=self.dt,
+                horizon=cfg.horizon,
+                knot_dt=cfg.knot_dt_s,
                 sensor_lag_s=cfg.sensor_lag_s,
                 com_height_m=plan.com_height_m,
-                R=cfg.mpc_R,
-                acc_bound=cfg.mpc_acc_bound,
+                R=cfg.R,
+                acc_bound=cfg.acc_bound_mps2,
             )
-            if cfg.mpc_enabled
+            if cfg.enabled
             else None
         )
         self._zmp_ref_lag[:] = plan.zmp_ref[0]

@@ -36,109 +36,34 @@ import numpy as np
 import yaml
 
 from biped_gym import robot
+from biped_gym.controllers.config_aliases import FLAT_ALIASES
+from biped_gym.controllers.config_base import (
+    Pair,
+    Section,
+    Vec3,
+    as_vec,
+    build_section,
+    check_array,
+    check_bool,
+    check_int,
+    check_num,
+    check_pair,
+    config_error,
+    get_path,
+    is_number,
+    merge,
+    plain,
+    section_fields,
+)
 from biped_gym.errors import ConfigError
 
 #: The controller configs shipped as package data (``biped_gym/configs/controller``).
 CONTROLLER_CONFIG_DIR: Path = Path(str(resources.files("biped_gym") / "configs" / "controller"))
 
-Pair = tuple[float, float]
-Vec3 = tuple[float, float, float]
-
-
-def _vec(values: Any) -> np.ndarray:
-    return np.asarray(values, dtype=float)
-
-
-# ------------------------------------------------------------------ checks
-def _fail(key: str, expected: str, got: Any) -> ConfigError:
-    return ConfigError(f"{key}: expected {expected}, got {got!r}", key=key)
-
-
-def _is_num(v: Any) -> bool:
-    return isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool)
-
-
-def _num(
-    v: Any,
-    key: str,
-    lo: float = -math.inf,
-    hi: float = math.inf,
-    *,
-    lo_open: bool = False,
-    hi_open: bool = False,
-    none: bool = False,
-) -> None:
-    """``v`` a finite number in the range (``lo``/``hi`` open or closed), or ``None`` if allowed."""
-    if none and v is None:
-        return
-    ok = _is_num(v) and math.isfinite(float(v))
-    if ok:
-        x = float(v)
-        ok = (x > lo if lo_open else x >= lo) and (x < hi if hi_open else x <= hi)
-    if not ok:
-        left = "(" if lo_open or lo == -math.inf else "["
-        right = ")" if hi_open or hi == math.inf else "]"
-        rng = f"{left}{lo}, {hi}{right}"
-        raise _fail(key, f"{'None or ' if none else ''}a finite number in {rng}", v)
-
-
-def _int(v: Any, key: str, lo: int, *, none: bool = False) -> None:
-    if none and v is None:
-        return
-    if not (isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= lo):
-        raise _fail(key, f"{'None or ' if none else ''}an integer >= {lo}", v)
-
-
-def _bool(v: Any, key: str) -> None:
-    if not isinstance(v, (bool, np.bool_)):
-        raise _fail(key, "true or false", v)
-
-
-def _pair(
-    v: Any, key: str, lo: float, hi: float, *, strict: bool = True, none: bool = False
-) -> None:
-    """``v`` = (a, b) with lo <= a < b <= hi (``strict``) or a <= b."""
-    if none and v is None:
-        return
-    try:
-        a, b = (float(x) for x in v)
-        ok = all(_is_num(x) for x in v) and lo <= a and b <= hi and (a < b if strict else a <= b)
-    except (TypeError, ValueError):
-        ok = False
-    if not ok:
-        order = "a < b" if strict else "a <= b"
-        raise _fail(key, f"{'None or ' if none else ''}(a, b) with {lo} <= {order} <= {hi}", v)
-
-
-def _array(v: Any, key: str, n: int) -> None:
-    """``v`` an array of ``n`` finite numbers >= 0."""
-    a = np.asarray(v)
-    ok = a.shape == (n,) and a.dtype.kind in "fiu" and bool(np.all(np.isfinite(a)))
-    if not (ok and np.all(a >= 0.0)):
-        raise _fail(key, f"{n} finite numbers >= 0", v)
-
-
-class _Section:
-    """Base of the config sections: validation on creation, dotted key of the section."""
-
-    #: Dotted key of this section in :class:`ControllerConfig` ("" for the root).
-    KEY: ClassVar[str] = ""
-    #: Fields that are not keys of the nested config (set by another section).
-    DERIVED: ClassVar[tuple[str, ...]] = ()
-
-    def __post_init__(self) -> None:
-        self.validate()
-
-    def _k(self, name: str) -> str:
-        return f"{self.KEY}.{name}" if self.KEY else name
-
-    def validate(self) -> None:
-        """Raise :class:`ConfigError` (dotted key, allowed range, value) on a bad value."""
-
 
 # ---------------------------------------------------------------- sections
 @dataclass(kw_only=True)
-class EstimatorConfig(_Section):
+class EstimatorConfig(Section):
     """Estimator parameters (``estimator``)."""
 
     KEY: ClassVar[str] = "estimator"
@@ -153,17 +78,17 @@ class EstimatorConfig(_Section):
 
     def validate(self) -> None:
         k = self._k
-        _num(self.dt, k("dt"), 0.0, 0.1, lo_open=True)
-        _num(self.joint_vel_cutoff_hz, k("joint_vel_cutoff_hz"))
-        _num(self.base_vel_cutoff_hz, k("base_vel_cutoff_hz"))
-        _num(self.contact_force_lo, k("contact_force_lo"), 0.0)
-        _num(self.contact_force_hi, k("contact_force_hi"), float(self.contact_force_lo),
+        check_num(self.dt, k("dt"), 0.0, 0.1, lo_open=True)
+        check_num(self.joint_vel_cutoff_hz, k("joint_vel_cutoff_hz"))
+        check_num(self.base_vel_cutoff_hz, k("base_vel_cutoff_hz"))
+        check_num(self.contact_force_lo, k("contact_force_lo"), 0.0)
+        check_num(self.contact_force_hi, k("contact_force_hi"), float(self.contact_force_lo),
              lo_open=True)  # fmt: skip
-        _num(self.zmp_min_force, k("zmp_min_force"), 0.0)
+        check_num(self.zmp_min_force, k("zmp_min_force"), 0.0)
 
 
 @dataclass(kw_only=True)
-class WbcGains(_Section):
+class WbcGains(Section):
     """Task weights and PD gains (``qp.gains``; paper Table 2 unless marked).
 
     Table 2 lists two "Kp" columns; the second is the derivative gain Kd
@@ -173,23 +98,23 @@ class WbcGains(_Section):
     KEY: ClassVar[str] = "qp.gains"
 
     w_com_foot: float = 1.0  #: weight of each COM->foot task [-]
-    kp_com_foot: np.ndarray = field(default_factory=lambda: _vec([1000, 1000, 700]))  # 1/s^2
-    kd_com_foot: np.ndarray = field(default_factory=lambda: _vec([40, 40, 65]))  # 1/s
+    kp_com_foot: np.ndarray = field(default_factory=lambda: as_vec([1000, 1000, 700]))  # 1/s^2
+    kd_com_foot: np.ndarray = field(default_factory=lambda: as_vec([40, 40, 65]))  # 1/s
     w_base: float = 0.6  #: weight of the base (torso) orientation task [-]
-    kp_base: np.ndarray = field(default_factory=lambda: _vec([10, 50, 50]))  # roll, pitch, yaw
-    kd_base: np.ndarray = field(default_factory=lambda: _vec([3.2, 5.5, 5.5]))  # 1/s
+    kp_base: np.ndarray = field(default_factory=lambda: as_vec([10, 50, 50]))  # roll, pitch, yaw
+    kd_base: np.ndarray = field(default_factory=lambda: as_vec([3.2, 5.5, 5.5]))  # 1/s
     w_foot_rot: float = 1.0  #: weight of each foot orientation task [-]
-    kp_foot_rot: np.ndarray = field(default_factory=lambda: _vec([150, 150, 90]))  # 1/s^2
-    kd_foot_rot: np.ndarray = field(default_factory=lambda: _vec([33.9, 33.9, 24]))  # 1/s
+    kp_foot_rot: np.ndarray = field(default_factory=lambda: as_vec([150, 150, 90]))  # 1/s^2
+    kd_foot_rot: np.ndarray = field(default_factory=lambda: as_vec([33.9, 33.9, 24]))  # 1/s
     w_arm: float = 0.5  #: weight of the arm joint task [-]
-    kp_arm: np.ndarray = field(default_factory=lambda: _vec([50, 50]))  # 1/s^2
-    kd_arm: np.ndarray = field(default_factory=lambda: _vec([5.5, 5.5]))  # 1/s
+    kp_arm: np.ndarray = field(default_factory=lambda: as_vec([50, 50]))  # 1/s^2
+    kd_arm: np.ndarray = field(default_factory=lambda: as_vec([5.5, 5.5]))  # 1/s
     w_zmp: float = 0.003  #: weight of the desired-CoP task [-]
     w_force: float = 0.001  #: weight of the reference-force task [-]
     #: Not in Table 2: weight of the soft stance-foot zero-acceleration task (eq. 15) [-].
     w_contact: float = 10.0
     #: Not in Table 2: per-axis factors (roll, pitch, yaw; world frame) on ``w_base`` [-].
-    w_base_axis: np.ndarray = field(default_factory=lambda: _vec([1.0, 1.0, 1.0]))
+    w_base_axis: np.ndarray = field(default_factory=lambda: as_vec([1.0, 1.0, 1.0]))
     #: Not in Table 2: regularisation weights (squared into the Hessian) [-].
     reg_qdd: float = 1e-2
     reg_wrench: float = 1e-4
@@ -199,14 +124,14 @@ class WbcGains(_Section):
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
             if isinstance(v, (np.ndarray, list, tuple)):
-                _array(v, k(f.name), 2 if f.name.endswith("_arm") else 3)
-                setattr(self, f.name, _vec(v))
+                check_array(v, k(f.name), 2 if f.name.endswith("_arm") else 3)
+                setattr(self, f.name, as_vec(v))
             else:
-                _num(v, k(f.name), 0.0)
+                check_num(v, k(f.name), 0.0)
 
 
 @dataclass(kw_only=True)
-class WbcLimits(_Section):
+class WbcLimits(Section):
     """Constraint parameters (``qp.limits``; eq. 20-21)."""
 
     KEY: ClassVar[str] = "qp.limits"
@@ -228,20 +153,20 @@ class WbcLimits(_Section):
 
     def validate(self) -> None:
         k = self._k
-        _num(self.mu, k("mu"), 0.0, 2.0, lo_open=True)
-        _num(self.mz_max, k("mz_max"), 0.0)
+        check_num(self.mu, k("mu"), 0.0, 2.0, lo_open=True)
+        check_num(self.mz_max, k("mz_max"), 0.0)
         for name in ("fz_max", "m_max", "f_xy_max", "qdd_max"):
-            _num(getattr(self, name), k(name), 0.0, lo_open=True)
-        _num(self.cop_margin, k("cop_margin"), 0.0, 0.05)
+            check_num(getattr(self, name), k(name), 0.0, lo_open=True)
+        check_num(self.cop_margin, k("cop_margin"), 0.0, 0.05)
         lo, hi = robot.SOLE_X_MIN, robot.SOLE_X_MAX
         for name in ("cop_x_min", "cop_x_max"):
-            _num(getattr(self, name), k(name), lo, hi, lo_open=True, hi_open=True, none=True)
+            check_num(getattr(self, name), k(name), lo, hi, lo_open=True, hi_open=True, none=True)
         if self.cop_x_min is not None and self.cop_x_max is not None:
             if self.cop_x_min >= self.cop_x_max:
-                raise _fail(
+                raise config_error(
                     k("cop_x_min"), f"cop_x_min < cop_x_max = {self.cop_x_max!r}", self.cop_x_min
                 )
-        _num(self.yaw_friction_radius, k("yaw_friction_radius"), 0.0)
+        check_num(self.yaw_friction_radius, k("yaw_friction_radius"), 0.0)
 
 
 #: Stiff base task for ``qp.slow_base_gains``: weight 1.5, kp 10/50/50 [1/s^2], damping
@@ -250,7 +175,7 @@ STIFF_SLOW_BASE: tuple[float, Vec3, Vec3] = (1.5, (10.0, 50.0, 50.0), (6.32, 14.
 
 
 @dataclass(kw_only=True)
-class QpConfig(_Section):
+class QpConfig(Section):
     """The whole-body QP (``qp``): gains, limits and the speed schedule of the base task."""
 
     KEY: ClassVar[str] = "qp"
@@ -270,16 +195,16 @@ class QpConfig(_Section):
         if sb is not None:
             try:
                 w, kp, kd = sb
-                _num(w, k("slow_base_gains"), 0.0)
-                _array(kp, k("slow_base_gains"), 3)
-                _array(kd, k("slow_base_gains"), 3)
+                check_num(w, k("slow_base_gains"), 0.0)
+                check_array(kp, k("slow_base_gains"), 3)
+                check_array(kd, k("slow_base_gains"), 3)
             except (TypeError, ValueError):
-                raise _fail(
+                raise config_error(
                     k("slow_base_gains"),
                     "None or (weight >= 0, three kp >= 0 [1/s^2], three kd >= 0 [1/s])",
                     sb,
                 ) from None
-        _pair(self.base_gain_schedule_mps, k("base_gain_schedule_mps"), 0.0, math.inf)
+        check_pair(self.base_gain_schedule_mps, k("base_gain_schedule_mps"), 0.0, math.inf)
 
 
 def valid_swing_height_window(window: Any) -> bool:
@@ -295,7 +220,7 @@ def valid_swing_height_window(window: Any) -> bool:
 
 
 @dataclass(kw_only=True)
-class GaitConfig(_Section):
+class GaitConfig(Section):
     """The planner's gait rules (``gait``): from the command to the walk plan."""
 
     KEY: ClassVar[str] = "gait"
@@ -329,31 +254,31 @@ class GaitConfig(_Section):
 
     def validate(self) -> None:
         k = self._k
-        _num(self.preview_time_s, k("preview_time_s"), 0.0, 10.0, lo_open=True)
-        _num(self.swing_height_m, k("swing_height_m"), 0.0, 0.3)
+        check_num(self.preview_time_s, k("preview_time_s"), 0.0, 10.0, lo_open=True)
+        check_num(self.swing_height_m, k("swing_height_m"), 0.0, 0.3)
         if not valid_swing_height_window(self.swing_height_window):
-            raise _fail(
+            raise config_error(
                 k("swing_height_window"),
                 "None or (a, b) with 0.1 <= a <= b <= 0.9",
                 self.swing_height_window,
             )
-        _num(self.com_lowering_m, k("com_lowering_m"), 0.0, 0.3)
-        _num(self.step_width_m, k("step_width_m"), 0.0, 0.5, lo_open=True)
-        _pair(self.swing_xy_window, k("swing_xy_window"), 0.0, 1.0, none=True)
-        _num(self.swing_acc_budget_mps2, k("swing_acc_budget_mps2"), 0.0, lo_open=True)
+        check_num(self.com_lowering_m, k("com_lowering_m"), 0.0, 0.3)
+        check_num(self.step_width_m, k("step_width_m"), 0.0, 0.5, lo_open=True)
+        check_pair(self.swing_xy_window, k("swing_xy_window"), 0.0, 1.0, none=True)
+        check_num(self.swing_acc_budget_mps2, k("swing_acc_budget_mps2"), 0.0, lo_open=True)
         lo, hi = robot.SOLE_X_MIN, robot.SOLE_X_MAX
-        _pair(self.zmp_sweep_m, k("zmp_sweep_m"), lo, hi, strict=False, none=True)
-        _pair(self.zmp_sweep_acc_mps2, k("zmp_sweep_acc_mps2"), 0.0, math.inf)
-        _num(self.zmp_sweep_margin_m, k("zmp_sweep_margin_m"), 0.0, 0.1)
-        _num(self.swing_zmp_mass_kg, k("swing_zmp_mass_kg"), 0.0)
-        _int(self.ramp_steps, k("ramp_steps"), 0, none=True)
-        _num(self.max_speed_change_per_step_mps, k("max_speed_change_per_step_mps"), 0.0,
+        check_pair(self.zmp_sweep_m, k("zmp_sweep_m"), lo, hi, strict=False, none=True)
+        check_pair(self.zmp_sweep_acc_mps2, k("zmp_sweep_acc_mps2"), 0.0, math.inf)
+        check_num(self.zmp_sweep_margin_m, k("zmp_sweep_margin_m"), 0.0, 0.1)
+        check_num(self.swing_zmp_mass_kg, k("swing_zmp_mass_kg"), 0.0)
+        check_int(self.ramp_steps, k("ramp_steps"), 0, none=True)
+        check_num(self.max_speed_change_per_step_mps, k("max_speed_change_per_step_mps"), 0.0,
              lo_open=True)  # fmt: skip
-        _num(self.contact_ramp_s, k("contact_ramp_s"), 0.0, 0.5, lo_open=True)
+        check_num(self.contact_ramp_s, k("contact_ramp_s"), 0.0, 0.5, lo_open=True)
 
 
 @dataclass(kw_only=True)
-class MpcConfig(_Section):
+class MpcConfig(Section):
     """The paper's ZMP MPC (``mpc``)."""
 
     KEY: ClassVar[str] = "mpc"
@@ -367,16 +292,16 @@ class MpcConfig(_Section):
 
     def validate(self) -> None:
         k = self._k
-        _bool(self.enabled, k("enabled"))
-        _num(self.R, k("R"), 0.0, lo_open=True)
-        _int(self.horizon, k("horizon"), 1)
-        _num(self.knot_dt_s, k("knot_dt_s"), 0.0, lo_open=True)
-        _num(self.acc_bound_mps2, k("acc_bound_mps2"), 0.0)
-        _num(self.sensor_lag_s, k("sensor_lag_s"), 0.0, 1.0)
+        check_bool(self.enabled, k("enabled"))
+        check_num(self.R, k("R"), 0.0, lo_open=True)
+        check_int(self.horizon, k("horizon"), 1)
+        check_num(self.knot_dt_s, k("knot_dt_s"), 0.0, lo_open=True)
+        check_num(self.acc_bound_mps2, k("acc_bound_mps2"), 0.0)
+        check_num(self.sensor_lag_s, k("sensor_lag_s"), 0.0, 1.0)
 
 
 @dataclass(kw_only=True)
-class TouchdownConfig(_Section):
+class TouchdownConfig(Section):
     """Touch-down rules of the reference stage (``touchdown``)."""
 
     KEY: ClassVar[str] = "touchdown"
@@ -390,15 +315,15 @@ class TouchdownConfig(_Section):
 
     def validate(self) -> None:
         k = self._k
-        _num(self.force_n, k("force_n"), 0.0, lo_open=True)
-        _num(self.early_swing_frac, k("early_swing_frac"), 0.0, 1.0)
-        _num(self.late_speed_mps, k("late_speed_mps"), 0.0)
-        _num(self.late_wait_s, k("late_wait_s"), 0.0)
-        _num(self.late_force_frac, k("late_force_frac"), 0.0, 1.0)
+        check_num(self.force_n, k("force_n"), 0.0, lo_open=True)
+        check_num(self.early_swing_frac, k("early_swing_frac"), 0.0, 1.0)
+        check_num(self.late_speed_mps, k("late_speed_mps"), 0.0)
+        check_num(self.late_wait_s, k("late_wait_s"), 0.0)
+        check_num(self.late_force_frac, k("late_force_frac"), 0.0, 1.0)
 
 
 @dataclass(kw_only=True)
-class BaseRelaxConfig(_Section):
+class BaseRelaxConfig(Section):
     """Yielding base task (``adaptations.base_relax``): the stiff base task relaxes to
     ``qp.gains``'s while the IMU reads a disturbance."""
 
@@ -413,16 +338,16 @@ class BaseRelaxConfig(_Section):
 
     def validate(self) -> None:
         k = self._k
-        _num(self.tilt_deg, k("tilt_deg"), 0.0, 90.0, lo_open=True, hi_open=True, none=True)
-        _num(self.rate_dps, k("rate_dps"), 0.0, lo_open=True)
-        _num(self.keep_factor, k("keep_factor"), 1.0, 1e6, hi_open=True)
-        _num(self.hold_s, k("hold_s"), 0.0, lo_open=True)
-        _num(self.attack_s, k("attack_s"), 0.0)
-        _num(self.return_s, k("return_s"), 0.0)
+        check_num(self.tilt_deg, k("tilt_deg"), 0.0, 90.0, lo_open=True, hi_open=True, none=True)
+        check_num(self.rate_dps, k("rate_dps"), 0.0, lo_open=True)
+        check_num(self.keep_factor, k("keep_factor"), 1.0, 1e6, hi_open=True)
+        check_num(self.hold_s, k("hold_s"), 0.0, lo_open=True)
+        check_num(self.attack_s, k("attack_s"), 0.0)
+        check_num(self.return_s, k("return_s"), 0.0)
 
 
 @dataclass(kw_only=True)
-class UnevenCopConfig(_Section):
+class UnevenCopConfig(Section):
     """Uneven-ground CoP range (``adaptations.uneven_cop``): the QP's CoP x range narrows
     while the loaded soles disagree (slow gaits only)."""
 
@@ -442,21 +367,24 @@ class UnevenCopConfig(_Section):
         u = self.cop_x_m
         if u is not None:
             try:
-                ok = len(u) == 2 and all(_is_num(x) for x in u) and lo < u[0] < u[1] < hi
+                ok = len(u) == 2 and all(is_number(x) for x in u) and lo < u[0] < u[1] < hi
             except TypeError:
                 ok = False
             if not ok:
-                raise _fail(k("cop_x_m"), f"None or (x_min, x_max) with {lo} < x_min < x_max < "
-                            f"{hi} [m, sole frame]", u)  # fmt: skip
-        _num(self.tilt_deg, k("tilt_deg"), 0.0, 90.0, lo_open=True, hi_open=True)
-        _num(self.step_m, k("step_m"), 0.0)
-        _num(self.hold_s, k("hold_s"), 0.0)
-        _num(self.blend_s, k("blend_s"), 0.0)
-        _bool(self.calm_only, k("calm_only"))
+                raise config_error(
+                    k("cop_x_m"),
+                    f"None or (x_min, x_max) with {lo} < x_min < x_max < {hi} [m, sole frame]",
+                    u,
+                )
+        check_num(self.tilt_deg, k("tilt_deg"), 0.0, 90.0, lo_open=True, hi_open=True)
+        check_num(self.step_m, k("step_m"), 0.0)
+        check_num(self.hold_s, k("hold_s"), 0.0)
+        check_num(self.blend_s, k("blend_s"), 0.0)
+        check_bool(self.calm_only, k("calm_only"))
 
 
 @dataclass(kw_only=True)
-class AnkleSettleConfig(_Section):
+class AnkleSettleConfig(Section):
     """Ankle settle (``adaptations.ankle_settle``): bounded ankle torques after a touch-down."""
 
     KEY: ClassVar[str] = "adaptations.ankle_settle"
@@ -465,12 +393,12 @@ class AnkleSettleConfig(_Section):
     torque_frac: float = 0.05  #: the bound, as a fraction of the ankle torque limits, [0, 1]
 
     def validate(self) -> None:
-        _num(self.free_s, self._k("free_s"), 0.0)
-        _num(self.torque_frac, self._k("torque_frac"), 0.0, 1.0)
+        check_num(self.free_s, self._k("free_s"), 0.0)
+        check_num(self.torque_frac, self._k("torque_frac"), 0.0, 1.0)
 
 
 @dataclass(kw_only=True)
-class GroundFollowConfig(_Section):
+class GroundFollowConfig(Section):
     """Ground following (``adaptations.ground_follow``): vertical references follow the
     loaded stance soles' height."""
 
@@ -479,11 +407,11 @@ class GroundFollowConfig(_Section):
     tau_s: float = 0.1  #: filter time constant [s], >= 0 (0: keep the initial ground)
 
     def validate(self) -> None:
-        _num(self.tau_s, self._k("tau_s"), 0.0)
+        check_num(self.tau_s, self._k("tau_s"), 0.0)
 
 
 @dataclass(kw_only=True)
-class SlopeFollowConfig(_Section):
+class SlopeFollowConfig(Section):
     """Slope following (``adaptations.slope_follow``): heights on the sensed ground plane."""
 
     KEY: ClassVar[str] = "adaptations.slope_follow"
@@ -492,11 +420,11 @@ class SlopeFollowConfig(_Section):
     deadband_deg: Pair | None = (3.0, 5.0)
 
     def validate(self) -> None:
-        _pair(self.deadband_deg, self._k("deadband_deg"), 0.0, 45.0, none=True)
+        check_pair(self.deadband_deg, self._k("deadband_deg"), 0.0, 45.0, none=True)
 
 
 @dataclass(kw_only=True)
-class ArmSwingConfig(_Section):
+class ArmSwingConfig(Section):
     """Arm swing (``adaptations.arm_swing``) against the planned feet."""
 
     KEY: ClassVar[str] = "adaptations.arm_swing"
@@ -504,11 +432,11 @@ class ArmSwingConfig(_Section):
     gain: float = 1.5  #: [rad per m of planned foot separation x_R - x_L], >= 0 (0: still)
 
     def validate(self) -> None:
-        _num(self.gain, self._k("gain"), 0.0)
+        check_num(self.gain, self._k("gain"), 0.0)
 
 
 @dataclass(kw_only=True)
-class AdaptationsConfig(_Section):
+class AdaptationsConfig(Section):
     """The controller's adaptations to the sensed ground and disturbances (``adaptations``);
     each is switched off by its own value (see the sections)."""
 
@@ -523,7 +451,7 @@ class AdaptationsConfig(_Section):
 
 
 @dataclass(kw_only=True)
-class FootstepConfig(_Section):
+class FootstepConfig(Section):
     """Footstep adjustment on a DCM error (``footstep``; on with ``footstep_adjustment``)."""
 
     KEY: ClassVar[str] = "footstep"
@@ -537,25 +465,25 @@ class FootstepConfig(_Section):
 
     def validate(self) -> None:
         k = self._k
-        _num(self.threshold_m, k("threshold_m"), 0.0)
+        check_num(self.threshold_m, k("threshold_m"), 0.0)
         m = self.max_shift_m  # (|dx|, |dy|), not a range
         try:
-            ok = len(m) == 2 and all(_is_num(x) and 0.0 <= x <= 1.0 for x in m)
+            ok = len(m) == 2 and all(is_number(x) and 0.0 <= x <= 1.0 for x in m)
         except TypeError:
             ok = False
         if not ok:
-            raise _fail(k("max_shift_m"), "(dx, dy), each in [0, 1] [m]", m)
-        _num(self.min_width_m, k("min_width_m"), 0.0)
-        _num(self.min_time_s, k("min_time_s"), 0.0)
-        _num(self.min_shift_m, k("min_shift_m"), 0.0)
-        _num(self.gain, k("gain"), 0.0, 1.0)
+            raise config_error(k("max_shift_m"), "(dx, dy), each in [0, 1] [m]", m)
+        check_num(self.min_width_m, k("min_width_m"), 0.0)
+        check_num(self.min_time_s, k("min_time_s"), 0.0)
+        check_num(self.min_shift_m, k("min_shift_m"), 0.0)
+        check_num(self.gain, k("gain"), 0.0, 1.0)
 
 
 QP_SOLVERS = ("daqp", "piqp")
 
 
 @dataclass(kw_only=True, init=False)
-class ControllerConfig(_Section):
+class ControllerConfig(Section):
     """Configuration of :class:`~biped_gym.controllers.controller.WBCController`.
 
     ``ControllerConfig(**overrides)`` takes sections (instances or nested mappings) and the
@@ -577,15 +505,15 @@ class ControllerConfig(_Section):
     footstep: FootstepConfig = field(default_factory=FootstepConfig)
 
     def __init__(self, **overrides: Any) -> None:
-        built = _build(ControllerConfig, _nest(overrides), "", defaults=True)
+        built = build_section(ControllerConfig, _nest(overrides), "", defaults=True)
         self.__dict__.update(built)
         self.__post_init__()
 
     def validate(self) -> None:
-        _num(self.dt, "dt", 0.0, 0.1, lo_open=True)
+        check_num(self.dt, "dt", 0.0, 0.1, lo_open=True)
         if self.qp_solver not in QP_SOLVERS:
-            raise _fail("qp_solver", f"one of {list(QP_SOLVERS)}", self.qp_solver)
-        _bool(self.footstep_adjustment, "footstep_adjustment")
+            raise config_error("qp_solver", f"one of {list(QP_SOLVERS)}", self.qp_solver)
+        check_bool(self.footstep_adjustment, "footstep_adjustment")
 
     def __getattr__(self, name: str) -> Any:
         # only reached for names that are not attributes: the deprecated flat keys
@@ -599,88 +527,21 @@ class ControllerConfig(_Section):
 
     def to_dict(self) -> dict[str, Any]:
         """The nested config as plain data (lists for tuples and arrays), as in the YAML."""
-        return _plain(self)
-
-
-#: Each flat key of the earlier flat ``ControllerConfig`` -> its dotted key now.
-FLAT_ALIASES: dict[str, str] = {
-    "mpc_enabled": "mpc.enabled",
-    "mpc_R": "mpc.R",
-    "mpc_horizon": "mpc.horizon",
-    "mpc_knot_dt": "mpc.knot_dt_s",
-    "mpc_acc_bound": "mpc.acc_bound_mps2",
-    "sensor_lag_s": "mpc.sensor_lag_s",
-    "preview_time_s": "gait.preview_time_s",
-    "swing_height_m": "gait.swing_height_m",
-    "swing_height_window": "gait.swing_height_window",
-    "com_lowering_m": "gait.com_lowering_m",
-    "step_width_m": "gait.step_width_m",
-    "swing_xy_window": "gait.swing_xy_window",
-    "swing_acc_budget_mps2": "gait.swing_acc_budget_mps2",
-    "zmp_sweep_m": "gait.zmp_sweep_m",
-    "zmp_sweep_acc_mps2": "gait.zmp_sweep_acc_mps2",
-    "zmp_sweep_margin_m": "gait.zmp_sweep_margin_m",
-    "swing_zmp_mass_kg": "gait.swing_zmp_mass_kg",
-    "ramp_steps": "gait.ramp_steps",
-    "max_speed_change_per_step_mps": "gait.max_speed_change_per_step_mps",
-    "contact_ramp_s": "gait.contact_ramp_s",
-    "touchdown_force_n": "touchdown.force_n",
-    "early_touchdown_swing_s": "touchdown.early_swing_frac",
-    "late_touchdown_speed": "touchdown.late_speed_mps",
-    "touchdown_ankle_free_s": "adaptations.ankle_settle.free_s",
-    "touchdown_ankle_torque_frac": "adaptations.ankle_settle.torque_frac",
-    "mu": "qp.limits.mu",
-    "cop_x_max": "qp.limits.cop_x_max",
-    "cop_x_min": "qp.limits.cop_x_min",
-    "gains": "qp.gains",
-    "limits": "qp.limits",
-    "slow_base_gains": "qp.slow_base_gains",
-    "base_gain_schedule_mps": "qp.base_gain_schedule_mps",
-    "ground_follow_tau_s": "adaptations.ground_follow.tau_s",
-    "slope_deadband_deg": "adaptations.slope_follow.deadband_deg",
-    "arm_swing_gain": "adaptations.arm_swing.gain",
-    "base_relax_tilt_deg": "adaptations.base_relax.tilt_deg",
-    "base_relax_rate_dps": "adaptations.base_relax.rate_dps",
-    "base_relax_keep_factor": "adaptations.base_relax.keep_factor",
-    "base_relax_hold_s": "adaptations.base_relax.hold_s",
-    "base_relax_attack_s": "adaptations.base_relax.attack_s",
-    "base_relax_return_s": "adaptations.base_relax.return_s",
-    "uneven_cop_x_m": "adaptations.uneven_cop.cop_x_m",
-    "uneven_tilt_deg": "adaptations.uneven_cop.tilt_deg",
-    "uneven_step_m": "adaptations.uneven_cop.step_m",
-    "uneven_hold_s": "adaptations.uneven_cop.hold_s",
-    "uneven_blend_s": "adaptations.uneven_cop.blend_s",
-    "uneven_calm_only": "adaptations.uneven_cop.calm_only",
-    "step_adjust_threshold_m": "footstep.threshold_m",
-    "step_adjust_max_m": "footstep.max_shift_m",
-    "step_adjust_min_width_m": "footstep.min_width_m",
-    "step_adjust_min_time_s": "footstep.min_time_s",
-    "step_adjust_min_shift_m": "footstep.min_shift_m",
-    "step_adjust_gain": "footstep.gain",
-}
+        return plain(self)
 
 
 # ------------------------------------------------------------- loading
-def _section_fields(cls: type) -> dict[str, dataclasses.Field[Any]]:
-    derived = getattr(cls, "DERIVED", ())
-    return {f.name: f for f in dataclasses.fields(cls) if f.name not in derived}
 
-
-def _subsection(f: dataclasses.Field[Any]) -> type | None:
-    """The section class of a field holding a section, else None."""
-    factory = f.default_factory
-    return factory if isinstance(factory, type) and issubclass(factory, _Section) else None
-
-
+# ------------------------------------------------------------- loading
 def _nest(overrides: Mapping[str, Any]) -> dict[str, Any]:
     """Top-level ``overrides`` with the flat aliases moved to their dotted places."""
     out: dict[str, Any] = {}
-    top = _section_fields(ControllerConfig)
+    top = section_fields(ControllerConfig)
     for key, value in overrides.items():
         if not isinstance(key, str):
             raise ConfigError(f"config keys must be strings, got {key!r}", key=str(key))
         if key in top:
-            _merge(out, [key], value)
+            merge(out, [key], value)
         elif key in FLAT_ALIASES:
             path = FLAT_ALIASES[key]
             warnings.warn(
@@ -688,7 +549,7 @@ def _nest(overrides: Mapping[str, Any]) -> dict[str, Any]:
                 DeprecationWarning,
                 3,
             )
-            _merge(out, path.split("."), value)
+            merge(out, path.split("."), value)
         else:
             raise ConfigError(
                 f"{key}: unknown WBCPolicy config keys [{key!r}]; allowed: {sorted(top)} "
@@ -696,89 +557,6 @@ def _nest(overrides: Mapping[str, Any]) -> dict[str, Any]:
                 key=key,
             )
     return out
-
-
-def _merge(tree: dict[str, Any], path: list[str], value: Any) -> None:
-    """Set ``tree[path]``; mappings (and section instances) are merged key by key."""
-    node = tree
-    for p in path[:-1]:
-        cur = node.get(p)
-        if isinstance(cur, _Section):
-            cur = _fields_of(cur)
-        node[p] = cur = dict(cur) if isinstance(cur, Mapping) else {}
-        node = cur
-    last = path[-1]
-    old = node.get(last)
-    if isinstance(value, _Section) and old is None:
-        node[last] = value
-        return
-    if isinstance(value, (Mapping, _Section)) and isinstance(old, (Mapping, _Section)):
-        merged = dict(_fields_of(old)) if isinstance(old, _Section) else dict(old)
-        for k, v in (_fields_of(value) if isinstance(value, _Section) else value).items():
-            _merge(merged, [k], v)
-        node[last] = merged
-    else:
-        node[last] = value
-
-
-def _fields_of(section: _Section) -> dict[str, Any]:
-    return {name: getattr(section, name) for name in _section_fields(type(section))}
-
-
-def _value(v: Any) -> Any:
-    """JSON/YAML lists -> tuples (arrays are made by the sections that hold them)."""
-    if isinstance(v, list):
-        return tuple(_value(x) for x in v)
-    return v
-
-
-def _build(cls: type, data: Any, prefix: str, defaults: bool = False) -> Any:
-    """Section ``cls`` from a mapping (or an instance); ``defaults``: the root's field dict."""
-    if isinstance(data, cls) and not defaults:
-        return data
-    if not isinstance(data, Mapping):
-        raise ConfigError(
-            f"{prefix}: expected a mapping of {sorted(_section_fields(cls))}, got {data!r}",
-            key=prefix,
-        )
-    fields = _section_fields(cls)
-    kw: dict[str, Any] = {}
-    for name, value in data.items():
-        key = f"{prefix}.{name}" if prefix else str(name)
-        if name not in fields:
-            raise ConfigError(
-                f"{key}: unknown WBCPolicy config keys [{key!r}]; allowed in "
-                f"{prefix or 'the controller config'}: {sorted(fields)}",
-                key=key,
-            )
-        sub = _subsection(fields[name])
-        kw[name] = _build(sub, value, key) if sub is not None else _value(value)
-    if defaults:  # the root: every field, defaults where not given
-        for name, f in fields.items():
-            if name not in kw:
-                kw[name] = f.default_factory() if callable(f.default_factory) else f.default
-        return kw
-    try:
-        return cls(**kw)
-    except TypeError as e:  # e.g. a list where a section's array is expected
-        raise ConfigError(f"{prefix}: {e}", key=prefix) from None
-
-
-def _plain(v: Any) -> Any:
-    if isinstance(v, _Section):
-        return {name: _plain(getattr(v, name)) for name in _section_fields(type(v))}
-    if isinstance(v, np.ndarray):
-        return [float(x) for x in v]
-    if isinstance(v, (tuple, list)):
-        return [_plain(x) for x in v]
-    return v
-
-
-def get_path(cfg: Any, path: str) -> Any:
-    """The value at dotted ``path`` of a config (``get_path(cfg, "qp.limits.mu")``)."""
-    for p in path.split("."):
-        cfg = getattr(cfg, p)
-    return cfg
 
 
 def resolve_controller_config(name: str | os.PathLike[str]) -> Path:

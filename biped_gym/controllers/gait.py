@@ -81,7 +81,7 @@ from typing import Any
 import numpy as np
 
 from biped_gym.controllers.config import valid_swing_height_window
-from biped_gym.robot import SOLE_X_MAX, SOLE_X_MIN, SOLE_Y_HALF
+from biped_gym.robot import SOLE_X_MAX, SOLE_X_MIN
 
 __all__ = [
     "GaitParams",

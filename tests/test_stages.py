@@ -1,0 +1,51 @@
+"""WBCController as a pipeline of stages: the order, what the reference stage writes, and
+a replaced planner stage (the hook of a reactive stepping planner)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+
+import biped_gym  # noqa: F401
+from biped_gym.controllers import WBCPolicy
+from biped_gym.controllers.planner import GaitPlanner
+
+STAND = {"duration_s": 0.3, "command": {"speed_kmh": 0.0, "n_steps": 0}}
+
+
+def _first_ticks(policy: WBCPolicy, n: int):
+    env = gym.make("BipedWBC-v0", scenario=STAND)
+    obs, _ = env.reset(seed=0)
+    for _ in range(n):
+        act, _ = policy.predict(obs)
+        obs, *_ = env.step(act)
+    env.close()
+    return policy.controllers[0]
+
+
+def test_reference_stage_writes_the_plan_sample_on_the_ground():
+    ctrl = _first_ticks(WBCPolicy(), 5)
+    plan, ref, k = ctrl.plan, ctrl.ref, ctrl.n_ticks - 1
+    g = ctrl.reference.ground
+    assert abs(g) < 0.05  # the soles' height at the start
+    np.testing.assert_allclose(ref.foot_pos[:, :2], plan.foot_pos[k, :, :2], atol=0, rtol=0)
+    np.testing.assert_allclose(ref.foot_pos[:, 2], plan.foot_pos[k, :, 2] + g, atol=1e-12)
+    assert ref.com_pos[2] == plan.com_pos[k, 2] + g  # the MPC offsets only x, y
+    np.testing.assert_array_equal(ref.contact, ctrl.reference.contact)
+    np.testing.assert_allclose(ref.force_z, plan.force_ref_z[k] * ref.contact)
+
+
+def test_a_replaced_planner_stage_is_followed():
+    """A planner with its own gait rule (here a fixed swing window) drops in for GaitPlanner."""
+
+    class MyPlanner(GaitPlanner):
+        def swing_window(self, speed, period, ds):
+            return (0.2, 0.8)
+
+    pol = WBCPolicy()
+    ctrl = pol._controller(0)
+    ctrl.planner = MyPlanner(ctrl.cfg)
+    ctrl = _first_ticks(pol, 3)
+    assert isinstance(ctrl.planner, MyPlanner) and ctrl.planner.window == (0.2, 0.8)
+    assert ctrl.plan is ctrl.planner.plan and ctrl.plan.params.swing_xy_window == (0.2, 0.8)
+    assert ctrl.n_ticks == 3 and bool(ctrl.diag["qp_ok"][:3].all())

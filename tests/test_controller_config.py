@@ -150,3 +150,11 @@ def test_sections_validate_on_their_own():
     assert e.value.key == "qp.gains.kd_arm"
     g = WbcGains()
     assert dataclasses.replace(g, w_base=1.0).kp_base is g.kp_base  # no copies
+
+
+def test_a_config_pickles_and_copies():
+    import pickle
+
+    cfg = ControllerConfig(mpc={"R": 1e-4}, adaptations={"uneven_cop": {"cop_x_m": None}})
+    for again in (pickle.loads(pickle.dumps(cfg)), copy.deepcopy(cfg)):
+        assert again.to_dict() == cfg.to_dict() and again is not cfg

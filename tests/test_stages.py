@@ -49,3 +49,21 @@ def test_a_replaced_planner_stage_is_followed():
     assert isinstance(ctrl.planner, MyPlanner) and ctrl.planner.window == (0.2, 0.8)
     assert ctrl.plan is ctrl.planner.plan and ctrl.plan.params.swing_xy_window == (0.2, 0.8)
     assert ctrl.n_ticks == 3 and bool(ctrl.diag["qp_ok"][:3].all())
+
+
+def test_no_stage_kernel_has_the_leaky_argument_count():
+    """The kernels moved out of controllers/_kernels.py keep clear of Numba 0.68's leak at
+    exactly LEAKY_ARG_COUNT positional arguments (as tests/test_wbc.py checks there)."""
+    import inspect
+
+    from biped_gym.controllers import adaptations, diagnostics, reference, zmp_stage
+    from biped_gym.controllers._kernels import LEAKY_ARG_COUNT
+
+    counts = {
+        f"{mod.__name__}.{name}": len(inspect.signature(obj.py_func).parameters)
+        for mod in (adaptations, diagnostics, reference, zmp_stage)
+        for name, obj in vars(mod).items()
+        if hasattr(obj, "py_func")
+    }
+    assert len(counts) == 9, counts
+    assert not {n: c for n, c in counts.items() if c == LEAKY_ARG_COUNT}

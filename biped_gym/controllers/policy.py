@@ -40,7 +40,8 @@ class WBCPolicy:
     def __init__(
         self, config: ControllerConfig | Mapping[str, Any] | str | os.PathLike[str] | None = None
     ) -> None:
-        self.config = ControllerConfig() if config is None else load_controller_config(config)
+        # None: the packaged paper.yaml (equal to ControllerConfig()'s defaults, tested)
+        self.config = load_controller_config("paper" if config is None else config)
         self.controllers: list[WBCController] = []
         self._buffers: list[tuple[np.ndarray, dict[str, np.ndarray]]] = []
 

@@ -158,3 +158,20 @@ def test_a_config_pickles_and_copies():
     cfg = ControllerConfig(mpc={"R": 1e-4}, adaptations={"uneven_cop": {"cop_x_m": None}})
     for again in (pickle.loads(pickle.dumps(cfg)), copy.deepcopy(cfg)):
         assert again.to_dict() == cfg.to_dict() and again is not cfg
+
+
+def test_paper_yaml_is_package_data_and_names_resolve(tmp_path, monkeypatch):
+    from pathlib import Path
+
+    import biped_gym
+    from biped_gym.controllers.config import resolve_controller_config
+
+    pkg = Path(biped_gym.__file__).resolve().parent
+    assert CONTROLLER_CONFIG_DIR.resolve() == pkg / "configs" / "controller"
+    assert (CONTROLLER_CONFIG_DIR / "paper.yaml").is_file()
+    monkeypatch.chdir(tmp_path)  # a ./paper.yaml elsewhere does not shadow the name
+    (tmp_path / "configs").mkdir()
+    assert resolve_controller_config("paper") == CONTROLLER_CONFIG_DIR / "paper.yaml"
+    assert resolve_controller_config("paper.yaml") == CONTROLLER_CONFIG_DIR / "paper.yaml"
+    with pytest.raises(ConfigError, match="paper"):
+        resolve_controller_config("nope")

@@ -152,7 +152,7 @@ class WBCController:
     # ------------------------------------------------------------------- step
     def step(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         """One control tick: returns normalised torques (12,) in [-1, 1]."""
-        plan, ref, est = self.plan, self.ref, self.est
+        plan, ref, est = self.planner.plan, self.ref, self.est
         assert plan is not None
         st = self._stamps
         st[0] = time.perf_counter()

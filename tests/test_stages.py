@@ -42,9 +42,11 @@ def test_a_replaced_planner_stage_is_followed():
         def swing_window(self, speed, period, ds):
             return (0.2, 0.8)
 
+    from biped_gym.controllers.controller import WBCController
+
     pol = WBCPolicy()
-    ctrl = pol._controller(0)
-    ctrl.planner = MyPlanner(ctrl.cfg)
+    pol._controller(0)
+    pol.controllers[0] = WBCController(pol.config, planner=MyPlanner(pol.config))
     ctrl = _first_ticks(pol, 3)
     assert isinstance(ctrl.planner, MyPlanner) and ctrl.planner.window == (0.2, 0.8)
     assert ctrl.plan is ctrl.planner.plan and ctrl.plan.params.swing_xy_window == (0.2, 0.8)

@@ -14,6 +14,11 @@ Each 1 ms tick runs, in this order (each stage documents what it reads and write
 7. :func:`~biped_gym.controllers.diagnostics.finish_tick`: normalised torques, diagnostics.
 
 The plan assumes flat ground (Kajita preview control, offline as in the paper).
+
+Where later work plugs in: a different planner stage (footholds, step timing) is passed
+as ``WBCController(config, planner=...)``; offsets on the references (CoM, feet, arms,
+torso ``ref.base_rot``) belong right after :meth:`ReferenceStage.step`, before the ZMP
+stage adds the MPC's CoM offsets.
 """
 
 from __future__ import annotations
@@ -43,7 +48,10 @@ __all__ = ["STIFF_SLOW_BASE", "TIMING_KEYS", "ControllerConfig", "WBCController"
 class WBCController:
     """Stateful controller for one robot (one environment index): the stages in order."""
 
-    def __init__(self, config: ControllerConfig | None = None) -> None:
+    def __init__(
+        self, config: ControllerConfig | None = None, planner: GaitPlanner | None = None
+    ) -> None:
+        # planner: the planner stage (default: GaitPlanner of the config's gait rules)
         self.cfg = config or ControllerConfig()
         cfg = self.cfg
         self.dyn = RobotDynamics()
@@ -61,7 +69,7 @@ class WBCController:
         self.tau_max = self.qp.tau_max
         self.ref = WbcReference()
         ad = cfg.adaptations
-        self.planner = GaitPlanner(cfg)
+        self.planner = planner or GaitPlanner(cfg)
         self.reference = ReferenceStage(cfg, self.ref)
         self.base_relax = BaseRelax(ad.base_relax, self.qp, cfg.dt)
         self.ankle_settle = AnkleSettle(ad.ankle_settle, self.qp)

@@ -11,7 +11,8 @@ import pytest
 import biped_gym  # noqa: F401
 from biped_gym.controllers import WBCPolicy
 from biped_gym.controllers.footstep import adjust_plan, clamp_shift, next_step
-from biped_gym.controllers.gait import GaitParams, plan_walk
+from biped_gym.controllers.gait import GaitParams
+from biped_gym.controllers.walk_planner import plan_walk
 
 
 @pytest.fixture(scope="module")

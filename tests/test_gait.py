@@ -14,10 +14,10 @@ from biped_gym.controllers.gait import (
     GaitParams,
     WalkPlan,
     contact_forces_eq5,
-    plan_walk,
     swing_height_profile,
     swing_profile,
 )
+from biped_gym.controllers.walk_planner import plan_walk
 from biped_gym.robot import SOLE_X_MAX, SOLE_X_MIN, SOLE_Y_HALF
 
 ZC = 0.685
@@ -348,3 +348,12 @@ def test_swing_height_profile_with_a_held_apex(window: tuple[float, float]) -> N
         ControllerConfig(gait={"swing_height_window": (0.05, 0.5)})
     with pytest.raises(ValueError, match=r"gait\.swing_height_window"):
         ControllerConfig(gait={"swing_height_window": "late"})
+
+
+def test_plan_walk_still_resolves_from_gait():
+    """plan_walk lives in walk_planner.py; the old import path keeps working."""
+    from biped_gym.controllers import gait, walk_planner
+
+    assert gait.plan_walk is walk_planner.plan_walk
+    with pytest.raises(AttributeError):
+        _ = gait.no_such_name

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from biped_gym.controllers.gait import GaitParams, plan_walk
+from biped_gym.controllers.gait import GaitParams
+from biped_gym.controllers.walk_planner import plan_walk
 from biped_gym.controllers.preview import PreviewController, preview_gains, solve_dare
 
 ZC = 0.685

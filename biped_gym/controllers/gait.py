@@ -1,5 +1,7 @@
 """Footsteps, ZMP reference, swing-foot trajectories and reference forces (paper §2.1).
 
+This module holds the gait's data (:class:`GaitParams`, :class:`WalkPlan`) and profiles;
+:func:`~biped_gym.controllers.walk_planner.plan_walk` builds a plan as described here.
 The walk is planned once, offline, on flat ground (the planner is never told
 about stairs, slopes or rocking ground) and sampled every ``dt``:
 

@@ -14,10 +14,10 @@ from biped_gym.controllers.gait import (
     GaitParams,
     WalkPlan,
     contact_forces_eq5,
-    plan_walk,
     swing_height_profile,
     swing_profile,
 )
+from biped_gym.controllers.walk_planner import plan_walk
 from biped_gym.robot import SOLE_X_MAX, SOLE_X_MIN, SOLE_Y_HALF
 
 ZC = 0.685
@@ -251,7 +251,7 @@ def test_left_first_swing_mirrors() -> None:
 
 
 def test_ramp_steps_space_the_first_and_last_footholds():
-    from biped_gym.controllers.gait import _schedule
+    from biped_gym.controllers.walk_planner import _schedule
 
     params = GaitParams(speed_mps=0.5 / 0.3, step_period_s=0.3, double_support_ratio=0.0,
                         n_steps=10, ramp_steps=2)  # fmt: skip
@@ -344,7 +344,16 @@ def test_swing_height_profile_with_a_held_apex(window: tuple[float, float]) -> N
                    swing_height_window=(0.6, 0.5))  # fmt: skip
     from biped_gym.controllers.controller import ControllerConfig
 
-    with pytest.raises(ValueError, match="swing_height_window"):
-        ControllerConfig(swing_height_window=(0.05, 0.5))
-    with pytest.raises(ValueError, match="swing_height_window"):
-        ControllerConfig(swing_height_window="late")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"gait\.swing_height_window"):
+        ControllerConfig(gait={"swing_height_window": (0.05, 0.5)})
+    with pytest.raises(ValueError, match=r"gait\.swing_height_window"):
+        ControllerConfig(gait={"swing_height_window": "late"})
+
+
+def test_plan_walk_still_resolves_from_gait():
+    """plan_walk lives in walk_planner.py; the old import path keeps working."""
+    from biped_gym.controllers import gait, walk_planner
+
+    assert gait.plan_walk is walk_planner.plan_walk
+    with pytest.raises(AttributeError):
+        _ = gait.no_such_name

@@ -21,11 +21,16 @@ import numpy as np
 import pinocchio as pin
 
 from biped_gym import robot
-from biped_gym.controllers._kernels import dynamics_extract
+from biped_gym.controllers.dynamics_kernels import (
+    NA,
+    NQ,
+    NV,
+    DynTerms,
+    PinViews,
+    dynamics_extract,
+)
 
-NQ = 19
-NV = 18
-NA = robot.N_JOINTS
+__all__ = ["NA", "NQ", "NV", "RobotDynamics", "mj_to_pin"]
 
 
 def mj_to_pin(qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -97,21 +102,28 @@ class RobotDynamics:
         self.dJv_base_ang = np.zeros(3)
         self.q = pin.neutral(self.model)
         self.v = np.zeros(NV)
+        #: The arrays above as the kernels' bundle (the same objects, written in place).
+        self.terms = DynTerms(
+            M=self.M, h=self.h, v=self.v, com=self.com, com_vel=self.com_vel,
+            J_com=self.J_com, dJv_com=self.dJv_com, sole_pos=self.sole_pos,
+            sole_rot=self.sole_rot, sole_vel=self.sole_vel, J_sole=self.J_sole,
+            J_sole_local=self.J_sole_local, dJv_sole=self.dJv_sole, base_rot=self.base_rot,
+            J_base_ang=self.J_base_ang, dJv_base_ang=self.dJv_base_ang,
+        )  # fmt: skip
         self._bind_views()
 
     def _bind_views(self) -> None:
         """Views of the Pinocchio data this class reads each tick (stable buffers)."""
         data, model = self.data, self.model
-        self._v_M = data.M
-        self._v_nle = data.nle
-        self._v_Jcom = data.Jcom
-        self._v_com = data.com[0]
-        self._v_vcom = data.vcom[0]
-        self._v_acom = data.acom[0]
-        self._v_J = data.J
-        self._v_t = [data.oMf[f].translation for f in self.sole_frames]
-        self._v_R = [data.oMf[f].rotation for f in self.sole_frames]
-        self._v_Rbase = data.oMi[1].rotation
+        self._pin = PinViews(
+            M=data.M, nle=data.nle, Jcom=data.Jcom, com=data.com[0], vcom=data.vcom[0],
+            acom=data.acom[0], J=data.J,
+            t0=data.oMf[self.sole_frames[0]].translation,
+            t1=data.oMf[self.sole_frames[1]].translation,
+            R0=data.oMf[self.sole_frames[0]].rotation,
+            R1=data.oMf[self.sole_frames[1]].rotation,
+            R_base=data.oMi[1].rotation,
+        )  # fmt: skip
         # columns of each sole's supporting chain (free flyer and the leg's joints)
         self._masks = np.zeros((2, NV))
         for i, fid in enumerate(self.sole_frames):
@@ -131,48 +143,11 @@ class RobotDynamics:
         # COM drift and the frames' classical accelerations below are the J̇v terms.
         pin.centerOfMass(model, data, pin.KinematicLevel.ACCELERATION, False)
         pin.updateFramePlacements(model, data)
-        vt, vr = self._v_t, self._v_R
-        dynamics_extract(
-            self._v_M, self._v_nle, self.damping, v, self._v_Jcom, self._v_com, self._v_vcom,
-            self._v_acom, self._v_J, self._masks, vt[0], vt[1], vr[0], vr[1], self._v_Rbase,
-            self.M, self.h, self.J_com, self.com, self.com_vel, self.dJv_com, self.sole_pos,
-            self.sole_rot, self.J_sole, self.J_sole_local, self.sole_vel, self.base_rot,
-            self.J_base_ang,
-        )  # fmt: skip
+        dynamics_extract(self._pin, self.damping, self._masks, self.terms)
         lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         for i, fid in enumerate(self.sole_frames):
             self.dJv_sole[i] = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector
         # the base's angular drift is zero (a free flyer has no bias acceleration)
-
-    def update_reference(self, q: np.ndarray, v: np.ndarray) -> None:
-        """Plain Pinocchio/NumPy version of :meth:`update` (the reference for tests)."""
-        model, data = self.model, self.data
-        self.q[:] = q
-        self.v[:] = v
-        pin.computeAllTerms(model, data, q, v)
-        pin.centerOfMass(model, data, pin.KinematicLevel.ACCELERATION, False)
-        pin.updateFramePlacements(model, data)
-        M = np.triu(data.M)
-        self.M[:] = M + np.triu(M, 1).T
-        self.h[:] = data.nle + self.damping * v
-        self.J_com[:] = data.Jcom
-        self.com[:] = data.com[0]
-        self.com_vel[:] = data.vcom[0]
-        self.dJv_com[:] = data.acom[0]
-        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        local = pin.ReferenceFrame.LOCAL
-        for i, fid in enumerate(self.sole_frames):
-            self.sole_pos[i] = data.oMf[fid].translation
-            self.sole_rot[i] = data.oMf[fid].rotation
-            self.J_sole[i] = pin.getFrameJacobian(model, data, fid, lwa)
-            self.J_sole_local[i] = pin.getFrameJacobian(model, data, fid, local)
-            self.dJv_sole[i] = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector
-            self.sole_vel[i] = pin.getFrameVelocity(model, data, fid, lwa).vector
-        self.base_rot[:] = data.oMi[1].rotation
-        self.J_base_ang[:] = pin.getJointJacobian(model, data, 1, lwa)[3:]
-        self.dJv_base_ang[:] = pin.getFrameClassicalAcceleration(
-            model, data, self.base_frame, lwa
-        ).angular
 
     def forward_kinematics_soles(
         self, q: np.ndarray, v: np.ndarray

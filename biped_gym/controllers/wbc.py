@@ -33,24 +33,31 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import pinocchio as pin
 
 from biped_gym import robot
-from biped_gym.controllers._kernels import build_wbc_qp, wbc_torques
-from biped_gym.controllers.dynamics import NA, NV, RobotDynamics
 from biped_gym.controllers.config import WbcGains, WbcLimits
+from biped_gym.controllers.dynamics import NA, NV, RobotDynamics
 from biped_gym.controllers.qp_solvers import INF, QpResult, make_solver
+from biped_gym.controllers.wbc_kernels import (
+    BASE_GAINS,
+    QpArrays,
+    QpParams,
+    QpRef,
+    QpScratch,
+    build_wbc_qp,
+    wbc_torques,
+)
 
 NX = NV + 12  # q̈, two wrenches
 N_EQ = 6
 N_FOOT_INEQ = 10
 N_INEQ = NA + 2 * N_FOOT_INEQ
-_BASE_GAINS = slice(7, 14)  # base task's (w, kp[3], kd[3]) in the packed gains
 
 
-@dataclass(kw_only=True)
+@dataclass(kw_only=True, frozen=True)
 class WbcReference:
-    """Per-tick references for the QP (world frame, SI units). Preallocated; fill in place."""
+    """Per-tick references for the QP (world frame, SI units). Preallocated; fill in place
+    (frozen: the compiled build keeps views of these arrays)."""
 
     com_pos: np.ndarray = field(default_factory=lambda: np.zeros(3))
     com_vel: np.ndarray = field(default_factory=lambda: np.zeros(3))
@@ -102,22 +109,6 @@ class WholeBodyQP:
         )
         # Torque bounds the QP uses [N*m]: ``tau_max`` unless lowered by set_torque_limits.
         self._tau_lim = self.tau_max.copy()
-        # Task rows: com->foot 6, contact 12, base 3, foot rot 6, arms 2, zmp 4, force 12.
-        self._rows = {
-            "com_foot": slice(0, 6),
-            "contact": slice(6, 18),
-            "base": slice(18, 21),
-            "foot_rot": slice(21, 27),
-            "arm": slice(27, 29),
-            "zmp": slice(29, 33),
-            "force": slice(33, 45),
-        }
-        n_rows = 45
-        self.A_task = np.zeros((n_rows, NX))
-        self.b_task = np.zeros(n_rows)
-        self.w_task = np.zeros(n_rows)
-        self._Aw = np.zeros((n_rows, NX))
-        self._bw = np.zeros(n_rows)
         self.H = np.zeros((NX, NX))
         self.g = np.zeros(NX)
         views = self.solver.bind_buffers() if hasattr(self.solver, "bind_buffers") else None
@@ -136,14 +127,19 @@ class WholeBodyQP:
         self._reg = np.zeros(NX)
         self._reg[:NV] = self.gains.reg_qdd
         self._reg[NV:] = self.gains.reg_wrench
+        self._wrench_ub = np.zeros(6)
         self._build_constant_rows()
-        # Scratch of the compiled build (27 dense task rows on q̈).
-        self._A_dense = np.zeros((27, NV))
-        self._b_dense = np.zeros(27)
-        self._w_dense = np.zeros(27)
-        self._err = np.zeros(3)
-        self._rot = np.zeros((3, 3))
         self._gains = self._pack_gains()
+        # The compiled build's bundles (views of the arrays above, built once).
+        self._par = QpParams(self._gains, self._reg, self._tau_lim, self._wrench_ub)
+        self._scr = QpScratch(
+            np.zeros((27, NV)), np.zeros(27), np.zeros(27), np.zeros(3), np.zeros((3, 3))
+        )
+        self._out = QpArrays(
+            self.H, self.g, self.A_eq, self.b_eq, self.G, self.h_l, self.h_u, self.x_l, self.x_u
+        )
+        self._ref_src: WbcReference | None = None
+        self._ref = QpRef(*(np.zeros(0),) * len(QpRef._fields))
         self.x = np.zeros(NX)
         self.tau = np.zeros(NA)
         self.last: QpResult | None = None
@@ -176,13 +172,8 @@ class WholeBodyQP:
             G[r + 9, [c + 5, c + 2]] = [-1.0, -mu * r_yaw]
         self.h_u[base:] = 0.0
         self.h_l[base:] = -INF
-        # force-reference rows: identity on the wrenches; arm rows: identity on q̈_arm
-        rows = self._rows["force"]
-        self.A_task[rows, NV:] = np.eye(12)
-        self.A_task[self._rows["arm"], NV - 2 : NV] = np.eye(2)
-        self._wrench_ub = np.array(
-            [lim.f_xy_max, lim.f_xy_max, lim.fz_max, lim.m_max, lim.m_max, lim.mz_max]
-        )
+        ub = (lim.f_xy_max, lim.f_xy_max, lim.fz_max, lim.m_max, lim.m_max, lim.mz_max)
+        self._wrench_ub[:] = ub
 
     def _pack_gains(self) -> np.ndarray:
         """Gains as one flat array, in the order the compiled build reads them."""
@@ -203,7 +194,7 @@ class WholeBodyQP:
 
         The compiled build reads packed copies taken at construction (and here).
         """
-        self._gains = self._pack_gains()
+        self._gains[:] = self._pack_gains()
         self._reg[:NV] = self.gains.reg_qdd
         self._reg[NV:] = self.gains.reg_wrench
         self._build_constant_rows()
@@ -250,12 +241,12 @@ class WholeBodyQP:
     def base_gains(self) -> np.ndarray:
         """Copy (7,) of the base task's gains the next build uses: weight, kp (roll, pitch,
         yaw) [1/s^2], kd [1/s]."""
-        return self._gains[_BASE_GAINS].copy()
+        return self._gains[BASE_GAINS].copy()
 
     def set_base_gains(self, values: np.ndarray) -> None:
         """Set the base task's (weight, kp (3), kd (3)) for the next builds (copied, no
         allocation). :meth:`refresh` restores the values of ``gains``."""
-        self._gains[_BASE_GAINS] = values
+        self._gains[BASE_GAINS] = values
 
     @property
     def torque_limits(self) -> np.ndarray:
@@ -277,87 +268,6 @@ class WholeBodyQP:
         self._build_constant_rows()
 
     # ---------------------------------------------------------------- per tick
-    def _fill(self, ref: WbcReference, q_arm: np.ndarray, v_arm: np.ndarray) -> None:
-        dyn, gn, lim = self.dyn, self.gains, self.limits
-        A, b, w = self.A_task, self.b_task, self.w_task
-        v = dyn.v
-        # Dynamics: floating-base rows as equality, actuated rows define tau.
-        self.A_eq[:, :NV] = dyn.M[:6]
-        ga = self.G
-        ga[:NA, :NV] = dyn.M[6:]
-        for i in range(2):
-            c = NV + 6 * i
-            jl = dyn.J_sole_local[i]
-            self.A_eq[:, c : c + 6] = -jl[:, :6].T
-            ga[:NA, c : c + 6] = -jl[:, 6:].T
-        self.b_eq[:] = -dyn.h[:6]
-        self.h_u[:NA] = self._tau_lim - dyn.h[6:]
-        self.h_l[:NA] = -self._tau_lim - dyn.h[6:]
-
-        # COM -> foot relative position tasks (both feet).
-        com_vel = dyn.com_vel
-        for i in range(2):
-            r = slice(3 * i, 3 * i + 3)
-            A[r, :NV] = dyn.J_sole[i][:3] - dyn.J_com
-            p = dyn.sole_pos[i] - dyn.com
-            pd = dyn.J_sole[i][:3] @ v - com_vel
-            p_ref = ref.foot_pos[i] - ref.com_pos
-            v_ref = ref.foot_vel[i] - ref.com_vel
-            a_ref = ref.foot_acc[i] - ref.com_acc
-            acc = gn.kp_com_foot * (p_ref - p) + gn.kd_com_foot * (v_ref - pd) + a_ref
-            b[r] = acc - (dyn.dJv_sole[i][:3] - dyn.dJv_com)
-            w[r] = gn.w_com_foot
-        # Stance-foot zero acceleration (soft, eq. 15).
-        for i in range(2):
-            r = slice(6 + 6 * i, 12 + 6 * i)
-            A[r, :NV] = dyn.J_sole[i]
-            b[r] = -dyn.dJv_sole[i]
-            w[r] = gn.w_contact * ref.contact[i]
-        # Base orientation.
-        r = self._rows["base"]
-        A[r, :NV] = dyn.J_base_ang
-        err = pin.log3(ref.base_rot @ dyn.base_rot.T)
-        omega = dyn.J_base_ang @ v
-        bg = self._gains[_BASE_GAINS]  # the packed base gains (set_base_gains)
-        b[r] = bg[1:4] * err - bg[4:7] * omega - dyn.dJv_base_ang
-        w[r] = bg[0] * gn.w_base_axis
-        # Swing-foot orientation (stance feet are held by the contact task).
-        for i in range(2):
-            r = slice(21 + 3 * i, 24 + 3 * i)
-            A[r, :NV] = dyn.J_sole[i][3:]
-            err = pin.log3(ref.foot_rot[i] @ dyn.sole_rot[i].T)
-            omega = dyn.J_sole[i][3:] @ v
-            b[r] = gn.kp_foot_rot * err - gn.kd_foot_rot * omega - dyn.dJv_sole[i][3:]
-            w[r] = gn.w_foot_rot * (1.0 - ref.contact[i])
-        # Arms: joint-space PD.
-        r = self._rows["arm"]
-        b[r] = ref.arm_acc + gn.kp_arm * (ref.arm_pos - q_arm) + gn.kd_arm * (ref.arm_vel - v_arm)
-        w[r] = gn.w_arm
-        # ZMP per stance foot (eq. 19), in the sole frame.
-        for i in range(2):
-            c = NV + 6 * i
-            r0 = 29 + 2 * i
-            A[r0, c + 2] = ref.cop[i, 0]
-            A[r0, c + 4] = 1.0
-            A[r0 + 1, c + 2] = ref.cop[i, 1]
-            A[r0 + 1, c + 3] = -1.0
-            w[r0 : r0 + 2] = gn.w_zmp * ref.contact[i]
-        # Force reference (eq. 5).
-        r = self._rows["force"]
-        b[r] = 0.0
-        b[r.start + 2] = ref.force_z[0]
-        b[r.start + 8] = ref.force_z[1]
-        w[r] = gn.w_force
-        # Bounds: accelerations, and wrenches scaled by the contact ramp.
-        self.x_l[:NV] = -lim.qdd_max
-        self.x_u[:NV] = lim.qdd_max
-        for i in range(2):
-            c = NV + 6 * i
-            s = ref.contact[i]
-            np.multiply(self._wrench_ub, s, out=self.x_u[c : c + 6])
-            np.multiply(self._wrench_ub, -s, out=self.x_l[c : c + 6])
-            self.x_l[c + 2] = 0.0
-
     def solve(
         self, ref: WbcReference, q_arm: np.ndarray, v_arm: np.ndarray
     ) -> tuple[np.ndarray, QpResult]:
@@ -378,12 +288,8 @@ class WholeBodyQP:
             self.H, self.g, self.A_eq, self.b_eq, self.G, self.h_l, self.h_u, self.x_l, self.x_u
         )
         self.last = res
-        dyn = self.dyn
         # a finite solution sets x and the torques; otherwise fall back
-        if not (
-            res.ok
-            and wbc_torques(res.x, dyn.M, dyn.h, dyn.J_sole_local, self.x, self.tau_max, self.tau)
-        ):
+        if not (res.ok and wbc_torques(res.x, self.dyn.terms, self.x, self.tau_max, self.tau)):
             # Fallback: the previous tick's torques (clipped), counted in n_failures.
             self.n_failures += 1
             np.clip(self.tau, -self.tau_max, self.tau_max, out=self.tau)
@@ -392,31 +298,15 @@ class WholeBodyQP:
     def build(self, ref: WbcReference, q_arm: np.ndarray, v_arm: np.ndarray) -> None:
         """Write this tick's QP (H, g, A_eq, b_eq, G, h_l, h_u, x_l, x_u) in place.
 
-        Compiled (:func:`biped_gym.controllers._kernels.build_wbc_qp`); equal to
-        :meth:`build_reference` to rounding (checked to 1e-10 in the tests).
+        Compiled (:func:`biped_gym.controllers.wbc_kernels.build_wbc_qp`).
         """
-        d = self.dyn
+        if ref is not self._ref_src:  # views of a new reference object, once
+            self._ref_src = ref
+            self._ref = QpRef(**{k: getattr(ref, k) for k in QpRef._fields})
         build_wbc_qp(
-            d.M, d.h, d.v, d.J_sole, d.J_sole_local, d.dJv_sole, d.sole_pos, d.sole_rot,
-            d.J_com, d.dJv_com, d.com, d.com_vel, d.J_base_ang, d.dJv_base_ang, d.base_rot,
-            ref.com_pos, ref.com_vel, ref.com_acc, ref.foot_pos, ref.foot_vel, ref.foot_acc,
-            ref.foot_rot, ref.base_rot, ref.arm_pos, ref.arm_vel, ref.arm_acc, ref.contact,
-            ref.cop, ref.force_z,
-            q_arm, v_arm, self._gains, self._reg, self._tau_lim, self._wrench_ub,
-            self.limits.qdd_max, self._A_dense, self._b_dense, self._w_dense, self._err,
-            self._rot, self.H, self.g, self.A_eq, self.b_eq, self.G, self.h_l, self.h_u,
-            self.x_l, self.x_u,
-        )  # fmt: skip
-
-    def build_reference(self, ref: WbcReference, q_arm: np.ndarray, v_arm: np.ndarray) -> None:
-        """Plain NumPy build of the same QP as :meth:`build` (the reference for tests)."""
-        self._fill(ref, q_arm, v_arm)
-        np.multiply(self.A_task, self.w_task[:, None], out=self._Aw)
-        np.multiply(self.b_task, self.w_task, out=self._bw)
-        np.dot(self._Aw.T, self._Aw, out=self.H)
-        self.H[np.diag_indices(NX)] += self._reg
-        np.dot(self._Aw.T, self._bw, out=self.g)
-        np.negative(self.g, out=self.g)
+            self.dyn.terms, self._ref, q_arm, v_arm, self._par, self.limits.qdd_max, self._scr,
+            self._out,
+        )
 
     def snapshot(self) -> dict[str, np.ndarray]:
         """Copy of the last QP's numbers (H, g, A, b, G, h_l, h_u, x_l, x_u)."""

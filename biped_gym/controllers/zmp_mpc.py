@@ -51,12 +51,18 @@ import time
 
 import numpy as np
 
-from biped_gym.controllers._kernels import mpc_apply, mpc_prepare
+from biped_gym import robot
 from biped_gym.controllers.preview import solve_dare
+from biped_gym.controllers.zmp_mpc_kernels import MpcConst, MpcWork, mpc_apply, mpc_prepare
 
 __all__ = ["ZmpMpc", "expm", "discretize", "error_model", "benchmark", "simulate_error_response"]
 
 _STATUS_OK = "ok"
+# The sole rectangle in its own frame [m]: the default support bounds of the examples.
+_SOLE_LO = np.array([robot.SOLE_X_MIN, -robot.SOLE_Y_HALF])
+_SOLE_HI = np.array([robot.SOLE_X_MAX, robot.SOLE_Y_HALF])
+_SOLE_LO.setflags(write=False)
+_SOLE_HI.setflags(write=False)
 
 
 def expm(m: np.ndarray) -> np.ndarray:
@@ -305,6 +311,12 @@ class ZmpMpc:
         self._dxd = np.zeros(2)
         self._out = (np.zeros(2), np.zeros(2), np.zeros(2))
         self.last_solution = np.zeros((2, n))
+        # The kernels' bundles (views of the arrays above, built once).
+        self._const = MpcConst(self._F, self._S, self._KT, self._M1T)
+        self._work = MpcWork(
+            self._dx, self._dxd, self._u, self._x0, self._lo_off, self._hi_off, self._c2,
+            self._hl2, self._hu2, self._uu, self.last_solution, *self._out,
+        )  # fmt: skip
         if solver == "daqp":
             import daqp
 
@@ -359,45 +371,6 @@ class ZmpMpc:
         return self._dx.copy(), self._dxd.copy()
 
     # ------------------------------------------------------------------- step
-    def _prepare_reference(
-        self,
-        zmp_error: np.ndarray,
-        zmp_ref: np.ndarray,
-        zmp_lo: np.ndarray,
-        zmp_hi: np.ndarray,
-    ) -> tuple[int, dict[str, np.ndarray]]:
-        """Plain NumPy version of the compiled ``mpc_prepare`` (the reference for tests).
-
-        Returns the same flag (0 unconstrained optimum feasible, 1 solve, 2 non-finite
-        input) and copies of ``x0, lo_off, hi_off, c, h_l, h_u, U*``.
-        """
-        x0 = np.stack([zmp_error, self._dx, self._dxd], axis=1).astype(float)
-        lo_off = np.subtract(zmp_lo, zmp_ref)
-        hi_off = np.subtract(zmp_hi, zmp_ref)
-        ok_in = bool(np.isfinite(x0).all() and np.isfinite(lo_off).all())
-        ok_in = ok_in and bool(np.isfinite(hi_off).all())
-        if not ok_in:
-            np.nan_to_num(x0, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
-            np.nan_to_num(lo_off, copy=False, nan=-1.0, posinf=1e3, neginf=-1e3)
-            np.nan_to_num(hi_off, copy=False, nan=1.0, posinf=1e3, neginf=-1e3)
-        c = x0 @ self._F.T
-        sx = x0 @ self._S.T
-        hl = lo_off[:, None] - sx
-        hu = hi_off[:, None] - sx
-        bad = hl > hu
-        mid = 0.5 * (hl + hu)
-        hl[bad] = mid[bad]
-        hu[bad] = mid[bad]
-        uu = x0 @ self._KT
-        gu = uu @ self._M1T
-        feasible = bool(
-            np.abs(uu).max() <= self.acc_bound and (gu >= hl).all() and (gu <= hu).all()
-        )
-        flag = 2 if not ok_in else (0 if feasible else 1)
-        out = {"x0": x0, "lo_off": lo_off, "hi_off": hi_off, "c": c, "h_l": hl, "h_u": hu}
-        out["u_unconstrained"] = uu
-        return flag, out
-
     def step(
         self,
         zmp_error: np.ndarray,
@@ -430,12 +403,10 @@ class ZmpMpc:
         # Condensed data (c, h_l, h_u) and the unconstrained minimiser U* = -K x0.
         # When U* satisfies every constraint it is the QP's optimum (a convex QP whose
         # unconstrained minimiser is feasible), so the solver runs only when a
-        # constraint would be active. (NumPy reference: ``_prepare_reference``.)
+        # constraint would be active.
         flag = mpc_prepare(
-            zmp_error, self._dx, self._dxd, zmp_ref, zmp_lo, zmp_hi, self._F, self._S,
-            self._KT, self._M1T, self.acc_bound, x0, lo_off, hi_off, self._c2, self._hl2,
-            self._hu2, self._uu,
-        )  # fmt: skip
+            zmp_error, zmp_ref, zmp_lo, zmp_hi, self._const, self.acc_bound, self._work
+        )
         ok_in = flag != 2
         solved = False
         status = "failed"
@@ -499,10 +470,7 @@ class ZmpMpc:
         out_dx, out_dxd, out_u = self._out
         # Store the solution, output the offsets, integrate them over one tick with the
         # applied (constant) input.
-        mpc_apply(
-            sol, use_sol, self.last_solution, self._u, self._dx, self._dxd, self.dt,
-            out_dx, out_dxd, out_u,
-        )  # fmt: skip
+        mpc_apply(sol, use_sol, self._work, self.dt)
         return out_dx, out_dxd, out_u
 
 
@@ -536,8 +504,9 @@ def simulate_error_response(
         t_inject_s: Time of the error injection [s].
         amplitude_m: Injected ZMP error [m].
         zmp_ref: Desired ZMP [m] (default 0).
-        zmp_lo: Lower support bounds [m] (default the sole, ``(-0.119, -0.05)``).
-        zmp_hi: Upper support bounds [m] (default ``(0.15, 0.05)``).
+        zmp_lo: Lower support bounds [m] (default the sole,
+            ``(robot.SOLE_X_MIN, -robot.SOLE_Y_HALF)``).
+        zmp_hi: Upper support bounds [m] (default ``(robot.SOLE_X_MAX, robot.SOLE_Y_HALF)``).
         sensor_lag_s: Plant sensor lag T [s].
         com_height_m: Plant CoM height [m].
         g: Gravity [m/s^2].
@@ -548,8 +517,8 @@ def simulate_error_response(
         (x axis) and ``solve_time_s``.
     """
     ref = np.zeros(2) if zmp_ref is None else np.asarray(zmp_ref, dtype=float)
-    lo = np.array([-0.119, -0.05]) if zmp_lo is None else np.asarray(zmp_lo, dtype=float)
-    hi = np.array([0.15, 0.05]) if zmp_hi is None else np.asarray(zmp_hi, dtype=float)
+    lo = _SOLE_LO if zmp_lo is None else np.asarray(zmp_lo, dtype=float)
+    hi = _SOLE_HI if zmp_hi is None else np.asarray(zmp_hi, dtype=float)
     a1, b1 = discretize(*error_model(sensor_lag_s, com_height_m, g), dt)
     n = int(round(t_end_s / dt)) + 1
     i_inj = int(round(t_inject_s / dt))
@@ -597,8 +566,7 @@ def benchmark(
     """
     rng = np.random.default_rng(seed)
     mpc = ZmpMpc(com_height_m=0.685, R=R, solver=solver)
-    lo = np.array([-0.119, -0.05])
-    hi = np.array([0.15, 0.05])
+    lo, hi = _SOLE_LO, _SOLE_HI
     ref = np.zeros(2)
     times = np.empty(n_solves)
     for i in range(n_solves):

@@ -1,0 +1,194 @@
+"""Compiled (Numba) kernels of :class:`~biped_gym.controllers.estimator.StateEstimator`.
+
+The only implementation; ``tests/test_estimator.py`` checks them against MuJoCo's true
+state (sole poses and velocities, the base state, the ZMP of the F/T wrenches).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from biped_gym.controllers.dynamics_kernels import NA
+
+
+class EstState(NamedTuple):
+    """The estimator's arrays (those of ``StateEstimator``, written in place)."""
+
+    quat: np.ndarray  # (4,) normalised IMU quaternion, w x y z
+    joint_vel: np.ndarray  # (12,) low-passed encoder velocities
+    qk: np.ndarray  # (19,) Pinocchio q with the base at the origin
+    vk: np.ndarray  # (18,) Pinocchio v with zero base linear velocity
+    r: np.ndarray  # (2, 3) sole positions relative to the base, world axes
+    u: np.ndarray  # (2, 3) sole velocities relative to the base
+    sole_rot: np.ndarray  # (2, 3, 3)
+    base_rot: np.ndarray  # (3, 3)
+    wrench: np.ndarray  # (2, 6) measured sole wrenches
+    contact: np.ndarray  # (2,) contact weights
+    anchor: np.ndarray  # (2, 3) odometry anchors
+    base_pos: np.ndarray  # (3,)
+    base_vel: np.ndarray  # (3,) world frame
+    sole_pos: np.ndarray  # (2, 3)
+    q: np.ndarray  # (19,)
+    v: np.ndarray  # (18,)
+    zmp: np.ndarray  # (2,), NaN without enough normal force
+
+
+class KinViews(NamedTuple):
+    """Views of the estimator's ``pinocchio.Data`` after ``computeJointJacobians``."""
+
+    J: np.ndarray  # (6, 18) joint Jacobians, world frame at the origin
+    t0: np.ndarray  # (3,) right sole position
+    t1: np.ndarray  # (3,) left sole position
+    R0: np.ndarray  # (3, 3)
+    R1: np.ndarray  # (3, 3)
+    R_base: np.ndarray  # (3, 3)
+
+
+@njit(cache=True, nogil=True)
+def estimator_pre(
+    quat_obs: np.ndarray,  # (4,) w x y z
+    joint_pos: np.ndarray,  # (12,)
+    joint_vel_obs: np.ndarray,  # (12,)
+    gyro: np.ndarray,  # (3,)
+    a_jv: float,  # joint-velocity filter coefficient
+    st: EstState,  # quat, joint_vel, qk, vk written
+) -> None:
+    """Normalise the IMU quaternion, low-pass the joint velocities, fill the kinematics state."""
+    quat, joint_vel, qk, vk = st.quat, st.joint_vel, st.qk, st.vk
+    nrm = math.sqrt(quat_obs[0] ** 2 + quat_obs[1] ** 2 + quat_obs[2] ** 2 + quat_obs[3] ** 2)
+    for k in range(4):
+        quat[k] = quat_obs[k] / nrm
+    for k in range(NA):
+        joint_vel[k] += a_jv * (joint_vel_obs[k] - joint_vel[k])
+    for k in range(3):
+        qk[k] = 0.0
+        vk[k] = 0.0
+        vk[3 + k] = gyro[k]
+    qk[3] = quat[1]
+    qk[4] = quat[2]
+    qk[5] = quat[3]
+    qk[6] = quat[0]
+    for k in range(NA):
+        qk[7 + k] = joint_pos[k]
+        vk[6 + k] = joint_vel[k]
+
+
+@njit(cache=True, nogil=True)
+def sole_kinematics(p: KinViews, masks: np.ndarray, st: EstState) -> None:
+    """Sole placements and linear velocities (J moved to the sole) @ vk, for the estimator.
+
+    ``masks`` (2, 18): 1 on the columns of each sole's supporting chain.
+    """
+    J_world, t0, t1, R0, R1, R_base = p  # noqa: N806
+    vk, r, u, sole_rot, base_rot = st.vk, st.r, st.u, st.sole_rot, st.base_rot
+    for a in range(3):
+        r[0, a] = t0[a]
+        r[1, a] = t1[a]
+        for b in range(3):
+            sole_rot[0, a, b] = R0[a, b]
+            sole_rot[1, a, b] = R1[a, b]
+            base_rot[a, b] = R_base[a, b]
+    for i in range(2):
+        px = r[i, 0]
+        py = r[i, 1]
+        pz = r[i, 2]
+        ux = 0.0
+        uy = 0.0
+        uz = 0.0
+        for c in range(J_world.shape[1]):
+            if masks[i, c] == 0.0:
+                continue
+            wx = J_world[3, c]
+            wy = J_world[4, c]
+            wz = J_world[5, c]
+            vc = vk[c]
+            ux += (J_world[0, c] - (py * wz - pz * wy)) * vc
+            uy += (J_world[1, c] - (pz * wx - px * wz)) * vc
+            uz += (J_world[2, c] - (px * wy - py * wx)) * vc
+        u[i, 0] = ux
+        u[i, 1] = uy
+        u[i, 2] = uz
+
+
+@njit(cache=True, nogil=True)
+def estimator_post(
+    joint_pos: np.ndarray,  # (12,)
+    gyro: np.ndarray,  # (3,)
+    ft_right: np.ndarray,  # (6,)
+    ft_left: np.ndarray,  # (6,)
+    params: np.ndarray,  # a_bv, contact_force_lo, contact_force_hi, dt
+    zmp_min: float,  # below this total normal force there is no ZMP [N]
+    st: EstState,
+) -> None:
+    """Contact weights, leg odometry, the Pinocchio state and the measured ZMP."""
+    quat, joint_vel, r, u = st.quat, st.joint_vel, st.r, st.u
+    sole_rot, base_rot, wrench, contact = st.sole_rot, st.base_rot, st.wrench, st.contact
+    anchor, base_pos, base_vel = st.anchor, st.base_pos, st.base_vel
+    sole_pos, q, v, zmp = st.sole_pos, st.q, st.v, st.zmp
+    a_bv = params[0]
+    f_lo = params[1]
+    f_hi = params[2]
+    dt = params[3]
+    for k in range(6):
+        wrench[0, k] = ft_right[k]
+        wrench[1, k] = ft_left[k]
+    for i in range(2):
+        c = (wrench[i, 2] - f_lo) / (f_hi - f_lo)
+        contact[i] = min(max(c, 0.0), 1.0)
+    cs = contact[0] + contact[1]
+    if cs > 1e-6:
+        w0 = contact[0] / cs
+        w1 = contact[1] / cs
+        for k in range(3):
+            base_pos[k] = w0 * (anchor[0, k] - r[0, k]) + w1 * (anchor[1, k] - r[1, k])
+            vel = -(w0 * u[0, k] + w1 * u[1, k])
+            base_vel[k] += a_bv * (vel - base_vel[k])
+    else:  # ballistic: no foot on the ground
+        base_vel[2] -= 9.81 * dt
+        for k in range(3):
+            base_pos[k] += base_vel[k] * dt
+    for i in range(2):
+        if contact[i] < 0.5:
+            for k in range(3):
+                anchor[i, k] = base_pos[k] + r[i, k]
+    for i in range(2):
+        for k in range(3):
+            sole_pos[i, k] = base_pos[k] + r[i, k]
+    for k in range(3):
+        q[k] = base_pos[k]
+    q[3] = quat[1]
+    q[4] = quat[2]
+    q[5] = quat[3]
+    q[6] = quat[0]
+    for k in range(NA):
+        q[7 + k] = joint_pos[k]
+        v[6 + k] = joint_vel[k]
+    for k in range(3):
+        bv = base_vel
+        v[k] = base_rot[0, k] * bv[0] + base_rot[1, k] * bv[1] + base_rot[2, k] * bv[2]
+        v[3 + k] = gyro[k]
+    # measured ZMP (eq. 18 per foot, combined by normal force), world frame
+    tot = 0.0
+    zx = 0.0
+    zy = 0.0
+    for i in range(2):
+        fz = wrench[i, 2]
+        if fz > 1.0:
+            cx = -wrench[i, 4] / fz
+            cy = wrench[i, 3] / fz
+            R = sole_rot[i]  # noqa: N806
+            px = sole_pos[i, 0] + R[0, 0] * cx + R[0, 1] * cy
+            py = sole_pos[i, 1] + R[1, 0] * cx + R[1, 1] * cy
+            zx += fz * px
+            zy += fz * py
+            tot += fz
+    if tot > zmp_min:
+        zmp[0] = zx / tot
+        zmp[1] = zy / tot
+    else:
+        zmp[0] = np.nan
+        zmp[1] = np.nan

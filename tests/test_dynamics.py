@@ -106,24 +106,58 @@ def test_dynamics_agree_with_mujoco(models):
         assert val < 1e-8, (key, val)
 
 
-def test_compiled_update_equals_reference_update():
-    """RobotDynamics.update (Pinocchio + kernel) equals the plain Pinocchio/NumPy path."""
+def test_update_agrees_with_pinocchio_algorithms():
+    """RobotDynamics.update (Pinocchio + kernel) against Pinocchio's own algorithms: M = crba,
+    h = rnea(q, v, 0) + D v, sole placements, LOCAL_WORLD_ALIGNED and LOCAL frame Jacobians,
+    frame velocities, the CoM Jacobian, and the drifts J̇v by finite differences of J v."""
     import pinocchio as pin
 
-    fast, ref = RobotDynamics(), RobotDynamics()
+    dyn = RobotDynamics()
+    model = dyn.model
+    data = model.createData()
+    lwa, local = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED, pin.ReferenceFrame.LOCAL
     rng = np.random.default_rng(7)
-    names = (
-        "M", "h", "J_com", "com", "com_vel", "dJv_com", "sole_pos", "sole_rot", "J_sole",
-        "J_sole_local", "sole_vel", "dJv_sole", "base_rot", "J_base_ang", "dJv_base_ang",
-    )  # fmt: skip
-    worst = 0.0
+    worst: dict[str, float] = {}
+
+    def err(key: str, a, b) -> None:
+        worst[key] = max(worst.get(key, 0.0), float(np.abs(np.asarray(a) - b).max()))
+
+    def frame_jv(q, v):
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        jv = [pin.getFrameJacobian(model, data, f, lwa) @ v for f in dyn.sole_frames]
+        return np.concatenate(jv), pin.jacobianCenterOfMass(model, data, q) @ v
+
     for _ in range(20):
-        q = pin.randomConfiguration(fast.model, -np.ones(19), np.ones(19))
+        q = pin.randomConfiguration(model, -np.ones(19), np.ones(19))
         v = rng.normal(size=18)
-        fast.update(q, v)
-        ref.update_reference(q, v)
-        for name in names:
-            worst = max(
-                worst, float(np.abs(np.asarray(getattr(fast, name)) - getattr(ref, name)).max())
-            )
-    assert worst < 1e-12, worst
+        dyn.update(q, v)
+        M = pin.crba(model, data, q)  # noqa: N806
+        err("M", dyn.M, np.triu(M) + np.triu(M, 1).T)
+        err("h", dyn.h, pin.rnea(model, data, q, v, np.zeros(18)) + dyn.damping * v)
+        err("com", dyn.com, pin.centerOfMass(model, data, q))
+        err("J_com", dyn.J_com, pin.jacobianCenterOfMass(model, data, q))
+        pin.forwardKinematics(model, data, q, v)
+        pin.updateFramePlacements(model, data)
+        for i, fid in enumerate(dyn.sole_frames):
+            err("sole_pos", dyn.sole_pos[i], data.oMf[fid].translation)
+            err("sole_rot", dyn.sole_rot[i], data.oMf[fid].rotation)
+            err("sole_vel", dyn.sole_vel[i], pin.getFrameVelocity(model, data, fid, lwa).vector)
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        for i, fid in enumerate(dyn.sole_frames):
+            err("J_sole", dyn.J_sole[i], pin.getFrameJacobian(model, data, fid, lwa))
+            err("J_local", dyn.J_sole_local[i], pin.getFrameJacobian(model, data, fid, local))
+        err("base_rot", dyn.base_rot, data.oMi[1].rotation)
+        err("J_base", dyn.J_base_ang, pin.getJointJacobian(model, data, 1, lwa)[3:])
+        err("com_vel", dyn.com_vel, dyn.J_com @ v)
+        # drift J̇v = d/dt (J(q) v) at constant v: central differences along q(t) = q + t v
+        eps = 1e-6
+        jp, cp = frame_jv(pin.integrate(model, q, eps * v), v)
+        jm, cm = frame_jv(pin.integrate(model, q, -eps * v), v)
+        err("dJv_sole", dyn.dJv_sole.ravel(), (jp - jm) / (2 * eps))
+        err("dJv_com", dyn.dJv_com, (cp - cm) / (2 * eps))
+    print("max abs disagreement with Pinocchio:", {k: f"{x:.1e}" for k, x in worst.items()})
+    fd = {"dJv_sole", "dJv_com"}
+    for key, val in worst.items():
+        assert val < (1e-5 if key in fd else 1e-10), (key, val)

@@ -1,4 +1,5 @@
-"""Whole-body QP: solver agreement on recorded QPs, KKT quality, failure fallback."""
+"""Whole-body QP: KKT of the solved recorded QPs, the dynamics rows against Pinocchio,
+solver agreement, failure fallback."""
 
 from __future__ import annotations
 
@@ -24,26 +25,10 @@ SHORT_WALK = {
 }
 
 
-#: Worst relative difference between the compiled and the NumPy reference QP build,
-#: filled by the ``recorded_qps`` fixture (one entry per QP array).
-BUILD_DIFF: dict[str, float] = {}
 #: Observations of the recorded walk.
 OBS: list[np.ndarray] = []
-
-
-def _compare_builds(ctrl) -> None:
-    """Rebuild this tick's QP with the plain NumPy reference and compare."""
-    qp = ctrl.qp
-    fast = qp.snapshot()
-    qp.build_reference(ctrl.ref, ctrl.est.q[-2:], ctrl.est.v[-2:])
-    ref = qp.snapshot()
-    for key, r in ref.items():
-        finite = np.abs(r) < 1e29  # INF bounds compare exactly below
-        assert np.array_equal(fast[key][~finite], r[~finite]), key
-        scale = max(1.0, float(np.abs(r[finite]).max(initial=0.0)))
-        diff = float(np.abs(fast[key][finite] - r[finite]).max(initial=0.0)) / scale
-        BUILD_DIFF[key] = max(BUILD_DIFF.get(key, 0.0), diff)
-    qp.build(ctrl.ref, ctrl.est.q[-2:], ctrl.est.v[-2:])
+#: Per recorded QP: the solution and the Pinocchio state it was built at.
+STATES: list[dict[str, np.ndarray]] = []
 
 
 @pytest.fixture(scope="module")
@@ -55,9 +40,12 @@ def recorded_qps():
     for k in range(1200):
         act, _ = policy.predict(obs[None], episode_start=np.array([k == 0]))
         if k % 40 == 0:
-            qps.append(policy.controllers[0].qp.snapshot())
-        if k % 20 == 0:
-            _compare_builds(policy.controllers[0])
+            ctrl = policy.controllers[0]
+            qps.append(ctrl.qp.snapshot())
+            STATES.append(
+                {"q": ctrl.dyn.q.copy(), "v": ctrl.dyn.v.copy(), "x": ctrl.qp.x.copy(),
+                 "tau": ctrl.qp.tau.copy(), "tau_lim": ctrl.qp.torque_limits.copy()}
+            )  # fmt: skip
         OBS.append(obs.copy())
         obs, _, term, trunc, _ = env.step(act[0])
         if term or trunc:
@@ -124,17 +112,87 @@ def test_unknown_solver_is_rejected():
         make_solver("cvxopt", NX, N_EQ, N_INEQ)
 
 
-def test_compiled_qp_build_equals_numpy_reference(recorded_qps):
-    """The compiled build (``WholeBodyQP.build``) equals the plain NumPy build to 1e-10."""
-    assert len(recorded_qps) >= 20 and len(BUILD_DIFF) == 9
-    print("compiled vs reference build, worst relative difference:", BUILD_DIFF)
-    assert max(BUILD_DIFF.values()) <= 1e-10, BUILD_DIFF
+def _kkt_residual(qp: dict[str, np.ndarray], x: np.ndarray) -> tuple[float, float]:
+    """Stationarity residual (relative) of ``x`` with sign-constrained multipliers on the
+    active set only (so complementarity holds by construction), and primal infeasibility."""
+    from scipy.optimize import nnls
+
+    H, g, A, b, G = qp["H"], qp["g"], qp["A"], qp["b"], qp["G"]  # noqa: N806
+    gx = G @ x
+    tol = 1e-7
+    scale = lambda r: tol * max(1.0, abs(r))  # noqa: E731
+    up = [i for i in range(G.shape[0]) if qp["h_u"][i] - gx[i] <= scale(qp["h_u"][i])]
+    lo = [i for i in range(G.shape[0]) if gx[i] - qp["h_l"][i] <= scale(qp["h_l"][i])]
+    xu = [i for i in range(x.size) if qp["x_u"][i] - x[i] <= scale(qp["x_u"][i])]
+    xl = [i for i in range(x.size) if x[i] - qp["x_l"][i] <= scale(qp["x_l"][i])]
+    eye = np.eye(x.size)
+    # grad + A^T lam + G_up^T mu_u - G_lo^T mu_l + e_up nu_u - e_lo nu_l = 0, mu, nu >= 0
+    cols = [A.T, -A.T, G[up].T, -G[lo].T, eye[:, xu], -eye[:, xl]]
+    grad = H @ x + g
+    mult, res = nnls(np.hstack(cols), -grad, maxiter=50 * x.size)
+    infeas = max(
+        float(np.abs(A @ x - b).max()),
+        float(np.maximum(gx - qp["h_u"], 0).max()),
+        float(np.maximum(qp["h_l"] - gx, 0).max()),
+        float(np.maximum(x - qp["x_u"], 0).max()),
+        float(np.maximum(qp["x_l"] - x, 0).max()),
+    )
+    return res / max(1.0, float(np.abs(grad).max()), float(np.abs(g).max())), infeas
+
+
+def test_solved_recorded_qps_satisfy_kkt(recorded_qps):
+    """Each recorded tick's QP (H, g, A, b, G, bounds as built) and the controller's own
+    solution: H symmetric positive definite, stationarity with sign-correct multipliers on
+    the active constraints (complementarity), primal feasibility."""
+    assert len(recorded_qps) >= 20 and len(STATES) == len(recorded_qps)
+    worst_stat = worst_feas = 0.0
+    for qp, st in zip(recorded_qps, STATES, strict=True):
+        H = qp["H"]  # noqa: N806
+        assert np.array_equal(H, H.T)
+        assert np.linalg.eigvalsh(H).min() > 0.0
+        stat, feas = _kkt_residual(qp, st["x"])
+        worst_stat, worst_feas = max(worst_stat, stat), max(worst_feas, feas)
+    print(f"\nKKT over {len(STATES)} QPs: stationarity {worst_stat:.1e}, primal {worst_feas:.1e}")
+    assert worst_stat < 1e-6 and worst_feas < 1e-6
+
+
+def test_recorded_qps_encode_pinocchio_dynamics(recorded_qps):
+    """The equality and torque rows are the equations of motion: with M = crba, h = rnea
+    (+ damping) and the sole-frame Jacobians from Pinocchio (independent of the kernels),
+    ``M q̈ + h = S^T tau + sum J_i^T w_i`` holds at every recorded solution."""
+    import pinocchio as pin
+
+    from biped_gym.controllers.dynamics import NV, RobotDynamics
+
+    dyn = RobotDynamics()
+    model, data = dyn.model, dyn.data
+    worst = 0.0
+    for qp, st in zip(recorded_qps, STATES, strict=True):
+        q, v, x = st["q"], st["v"], st["x"]
+        M = pin.crba(model, data, q)  # noqa: N806
+        M = np.triu(M) + np.triu(M, 1).T  # noqa: N806
+        h = pin.rnea(model, data, q, v, np.zeros(NV)) + dyn.damping * v
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        jt_w = np.zeros(NV)
+        for i, fid in enumerate(dyn.sole_frames):
+            J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL)  # noqa: N806
+            jt_w += J.T @ x[NV + 6 * i : NV + 6 * i + 6]
+        tau_full = M @ x[:NV] + h - jt_w
+        scale = max(1.0, float(np.abs(h).max()))
+        # floating-base rows: no actuation; actuated rows: the torque the QP bounds
+        worst = max(worst, float(np.abs(tau_full[:6]).max()) / scale)
+        gx = qp["G"][:12] @ x
+        worst = max(worst, float(np.abs(gx + h[6:] - tau_full[6:]).max()) / scale)
+        assert np.all(np.abs(tau_full[6:]) <= st["tau_lim"] + 1e-6)
+        np.testing.assert_allclose(st["tau"], tau_full[6:], rtol=0, atol=1e-6 * scale)
+    assert worst < 1e-8, worst
 
 
 def test_log3_kernel_matches_pinocchio():
     import pinocchio as pin
 
-    from biped_gym.controllers._kernels import log3
+    from biped_gym.controllers.rotations import log3
 
     rng = np.random.default_rng(0)
     out = np.zeros(3)
@@ -158,46 +216,6 @@ def test_log3_kernel_matches_pinocchio():
         log3(rot, out)
         rel = max(rel, np.abs(out - pin.log3(rot)).max() / angle)
     assert rel < 1e-12, rel
-
-
-def test_compiled_estimator_equals_numpy_reference(recorded_qps):
-    from biped_gym.controllers.dynamics import RobotDynamics
-    from biped_gym.controllers.estimator import StateEstimator
-    from biped_gym.envs.observation import split_obs
-
-    dyn = RobotDynamics()
-    fast, ref = StateEstimator(dyn), StateEstimator(dyn)
-    fast.reset(split_obs(OBS[0]))
-    ref.reset(split_obs(OBS[0]))
-    worst = 0.0
-    for o in OBS[1:]:
-        parts = split_obs(o)
-        fast.update(parts)
-        ref.update_reference(parts)
-        for name in ("q", "v", "base_pos", "base_vel", "contact", "sole_pos", "anchor", "zmp"):
-            a, b = getattr(fast, name), getattr(ref, name)
-            assert np.array_equal(np.isnan(a), np.isnan(b)), name
-            worst = max(worst, float(np.nanmax(np.abs(a - b), initial=0.0)))
-    assert len(OBS) > 1000 and worst <= 1e-10, worst
-
-
-def test_no_kernel_has_the_leaky_argument_count():
-    """Numba 0.68 leaked ~200 B per call to functions of exactly 20 positional arguments."""
-    import inspect
-
-    from biped_gym.controllers import _kernels
-    from biped_gym.envs import _kernels as env_kernels
-    from biped_gym.envs import sensors
-
-    counts = {
-        f"{mod.__name__}.{name}": len(inspect.signature(obj.py_func).parameters)
-        for mod in (_kernels, env_kernels, sensors)
-        for name, obj in vars(mod).items()
-        if hasattr(obj, "py_func")
-    }
-    assert len(counts) >= 20
-    bad = {n: c for n, c in counts.items() if c == _kernels.LEAKY_ARG_COUNT}
-    assert not bad, bad
 
 
 def test_piqp_solves_qps_with_a_switched_off_swing_wrench():

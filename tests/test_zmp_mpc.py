@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from biped_gym import robot
 from biped_gym.controllers.zmp_mpc import (
     ZmpMpc,
     benchmark,
@@ -18,8 +19,8 @@ from biped_gym.controllers.zmp_mpc import (
 
 ZC = 0.685
 G = 9.81
-LO = np.array([-0.119, -0.05])
-HI = np.array([0.15, 0.05])
+LO = np.array([robot.SOLE_X_MIN, -robot.SOLE_Y_HALF])
+HI = np.array([robot.SOLE_X_MAX, robot.SOLE_Y_HALF])
 WIDE_LO = np.array([-1e3, -1e3])
 WIDE_HI = np.array([1e3, 1e3])
 RS = (1e-2, 1e-4, 1e-6, 1e-8)
@@ -265,44 +266,76 @@ def test_benchmark_runs() -> None:
     assert math.isfinite(us_daqp) and us_daqp > 0.0
 
 
-def test_compiled_prepare_equals_numpy_reference() -> None:
-    """The compiled condensing + feasibility check equals the NumPy reference."""
-    from biped_gym.controllers._kernels import mpc_prepare
+def _rollout(mpc: ZmpMpc, x0: np.ndarray, u: np.ndarray) -> tuple[float, np.ndarray]:
+    """Cost of eq. (9) (terminal knot weighted by ``P_terminal``) and the computed ZMP shifts
+    dp_cal_k = dx_k - (z_c/g) u_k, k = 0..N-1, by stepping the knot model (the oracle)."""
+    n, k_zmp = mpc.horizon, mpc.com_height_m / mpc.g
+    q = np.diag(mpc.Qc)
+    x, cost, dp = x0.copy(), 0.0, np.zeros(n)
+    for k in range(n):
+        dp[k] = x[1] - k_zmp * u[k]
+        x = mpc.A_knot @ x + mpc.B_knot * u[k]
+        cost += x @ (mpc.P_terminal if k == n - 1 else q) @ x + mpc.R * u[k] ** 2
+    return cost, dp
+
+
+def test_condensed_qp_equals_the_horizon_rollout() -> None:
+    """The compiled condensing (``mpc_prepare``) against the horizon's own dynamics: the QP
+    objective equals the scaled cost of eq. (9) minus its U = 0 value, the constraint rows
+    are the computed ZMP within the support bounds, U* zeroes the QP's gradient, and the
+    fast-path flag says whether U* is feasible."""
+    from biped_gym.controllers.zmp_mpc_kernels import mpc_prepare
 
     mpc = ZmpMpc(com_height_m=0.68, R=1e-2, acc_bound=1.0)
+    n = mpc.horizon
+    h1 = mpc._H[:n, :n]
+    g1 = mpc._G[:n, :n]
     rng = np.random.default_rng(3)
     flags = []
-    for k in range(400):
+    for k in range(200):
         err = rng.normal(scale=[0.001, 0.01, 0.05, 0.2][k % 4], size=2)
         mpc._dx[:] = rng.normal(scale=0.01, size=2)
         mpc._dxd[:] = rng.normal(scale=0.02, size=2)
         ref = rng.normal(scale=0.05, size=2)
         lo, hi = ref - rng.uniform(0.0, 0.1, 2), ref + rng.uniform(0.0, 0.1, 2)
-        if k % 50 == 49:
-            err[0] = np.nan
-        if k % 70 == 69:
-            hi[1] = np.inf
-        flag_ref, out = mpc._prepare_reference(err, ref, lo, hi)
-        flag = mpc_prepare(
-            err, mpc._dx, mpc._dxd, ref, lo, hi, mpc._F, mpc._S, mpc._KT, mpc._M1T,
-            mpc.acc_bound, mpc._x0, mpc._lo_off, mpc._hi_off, mpc._c2, mpc._hl2, mpc._hu2,
-            mpc._uu,
-        )  # fmt: skip
-        assert flag == flag_ref
+        flag = mpc_prepare(err, ref, lo, hi, mpc._const, mpc.acc_bound, mpc._work)
         flags.append(flag)
-        for name, fast in (
-            ("x0", mpc._x0), ("lo_off", mpc._lo_off), ("hi_off", mpc._hi_off),
-            ("c", mpc._c2), ("h_l", mpc._hl2), ("h_u", mpc._hu2), ("u_unconstrained", mpc._uu),
-        ):  # fmt: skip
-            np.testing.assert_allclose(fast, out[name], rtol=0, atol=1e-12, err_msg=name)
-    assert {0, 1, 2} <= set(flags)  # every branch was exercised
+        feasible = True
+        for ax in range(2):
+            x0 = np.array([err[ax], mpc._dx[ax], mpc._dxd[ax]])
+            np.testing.assert_array_equal(mpc._x0[ax], x0)
+            c = mpc._c2[ax]
+            u = rng.normal(size=n)
+            j_u, dp = _rollout(mpc, x0, u)
+            j_0, dp0 = _rollout(mpc, x0, np.zeros(n))
+            q_u = 0.5 * u @ h1 @ u + c @ u
+            assert q_u == pytest.approx((j_u - j_0) * mpc._scale, rel=1e-9, abs=1e-12)
+            lo_k, hi_k = lo[ax] - ref[ax] - dp0, hi[ax] - ref[ax] - dp0
+            np.testing.assert_allclose(g1 @ u, dp - dp0, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(mpc._hl2[ax], lo_k, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(mpc._hu2[ax], hi_k, rtol=0, atol=1e-12)
+            uu = mpc._uu[ax]
+            np.testing.assert_allclose(h1 @ uu + c, 0.0, rtol=0, atol=1e-9)
+            _, dp_uu = _rollout(mpc, x0, uu)
+            zmp = ref[ax] + dp_uu
+            tol = 1e-12
+            feasible &= bool(np.all(np.abs(uu) <= mpc.acc_bound))
+            feasible &= bool(np.all(zmp >= lo[ax] - tol) and np.all(zmp <= hi[ax] + tol))
+        assert flag == (0 if feasible else 1)
+    assert {0, 1} <= set(flags)  # both branches exercised
+    bad = np.array([np.nan, 0.0])
+    assert mpc_prepare(bad, ref, lo, hi, mpc._const, mpc.acc_bound, mpc._work) == 2
+    assert np.all(np.isfinite(mpc._c2))
+    hi_inf = np.array([np.inf, 0.1])
+    assert mpc_prepare(err, ref, lo, hi_inf, mpc._const, mpc.acc_bound, mpc._work) == 2
 
 
 def test_unconstrained_fast_path_equals_solver() -> None:
     """Where the fast path is taken, its input equals the QP solver's to solver tolerance."""
     fast = ZmpMpc(com_height_m=0.68, R=1e-2, acc_bound=1.0)
     slow = ZmpMpc(com_height_m=0.68, R=1e-2, acc_bound=1.0)
-    slow._KT = np.zeros_like(slow._KT) + 1e6  # the minimiser check always fails: always solve
+    # the minimiser check always fails: always solve
+    slow._const = slow._const._replace(KT=np.zeros_like(slow._KT) + 1e6)
     ref, lo, hi = np.zeros(2), np.full(2, -0.05), np.full(2, 0.08)
     worst = 0.0
     for k in range(300):

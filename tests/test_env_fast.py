@@ -1,10 +1,11 @@
-"""The env's optimized hot path equals the plain computation, bit for bit.
+"""The env's compiled hot path against independent oracles.
 
-``BipedWBCEnv.step`` computes its info, reward and metrics with cached views,
-Python floats and batched numpy calls. These tests recompute the same values the
-plain way (the helpers of :mod:`biped_gym.envs.metrics` on the MuJoCo state, the
-straightforward sensor model) and require exact equality, so speed work cannot
-change behaviour.
+``BipedWBCEnv.step`` computes its info, reward and metrics in one compiled kernel. These
+tests check its values on MuJoCo's state by what they mean: the base rotation rebuilt
+from roll, pitch and yaw, zero horizontal moment of the summed wrenches about the ZMP
+and of each sole wrench about its CoP, the support margins against scipy's convex hull
+(Qhull), energy and foot slip recomputed from MuJoCo, sums against numpy; the sensor
+model against its straightforward version, bit for bit.
 """
 
 from __future__ import annotations
@@ -18,62 +19,50 @@ import pytest
 from biped_gym import robot
 from biped_gym.envs import terrain as terrain_mod
 from biped_gym.envs.biped_env import BipedWBCEnv
-from biped_gym.envs.metrics import (
-    _chain,
-    _hull_margin,
-    convex_hull,
-    cop_in_sole,
-    rpy_from_matrix,
-    sum12,
-    support_margin,
-    zmp_from_world_wrenches,
-    zmp_world,
-)
+from biped_gym.envs.metrics import FZ_MIN_N, convex_hull, sum12, support_margin
 from biped_gym.envs.observation import OBS_DIM, obs_slice
 from biped_gym.envs.sensors import PAPER_SENSORS, SensorConfig, SensorModel, _quat_exp, _quat_mul
 
 # --------------------------------------------------------------------------- plain references
 
 
-def _plain_hull(points: np.ndarray) -> list[tuple[float, float]]:
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    pts = sorted({(float(x), float(y)) for x, y in points})
-    if len(pts) <= 2:
-        return pts
-    lower: list = []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
-            lower.pop()
-        lower.append(p)
-    upper: list = []
-    for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
-            upper.pop()
-        upper.append(p)
-    return lower[:-1] + upper[:-1]
+def _seg_dist(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    e = b - a
+    den = float(e @ e)
+    t = 0.0 if den == 0.0 else float(np.clip((p - a) @ e / den, 0.0, 1.0))
+    return float(np.linalg.norm(p - a - t * e))
 
 
-def _plain_margin(px: float, py: float, hull: list) -> float:
-    def seg(a, b):
-        ex, ey = b[0] - a[0], b[1] - a[1]
-        den = ex * ex + ey * ey
-        t = 0.0 if den == 0.0 else min(1.0, max(0.0, ((px - a[0]) * ex + (py - a[1]) * ey) / den))
-        return math.hypot(px - a[0] - t * ex, py - a[1] - t * ey)
+def _oracle_margin(point, pts) -> float:
+    """Signed distance of ``point`` to the convex hull of ``pts`` from Qhull (scipy):
+    positive inside; a point or a segment (fewer than three non-collinear points) has no
+    interior."""
+    from scipy.spatial import ConvexHull, QhullError
 
-    n = len(hull)
-    if n == 1:
-        return -math.hypot(px - hull[0][0], py - hull[0][1])
-    if n == 2:
-        return -seg(hull[0], hull[1])
-    inside, dmin = True, math.inf
-    for i in range(n):
-        a, b = hull[i], hull[(i + 1) % n]
-        if (b[0] - a[0]) * (py - a[1]) - (b[1] - a[1]) * (px - a[0]) < 0.0:
-            inside = False
-        dmin = min(dmin, seg(a, b))
-    return dmin if inside else -dmin
+    p = np.asarray(point, dtype=float)
+    u = np.unique(np.asarray(pts, dtype=float), axis=0)
+    try:
+        h = ConvexHull(u)
+    except (QhullError, ValueError):  # degenerate: the lexicographic extremes
+        order = np.lexsort(u.T[::-1])
+        a, b = u[order[0]], u[order[-1]]
+        return -_seg_dist(p, a, b)
+    v = u[h.vertices]
+    d = min(_seg_dist(p, v[i], v[(i + 1) % len(v)]) for i in range(len(v)))
+    inside = bool(np.all(h.equations[:, :2] @ p + h.equations[:, 2] <= 0.0))
+    return d if inside else -d
+
+
+def _hull_oracle(pts) -> set[tuple[float, float]] | None:
+    """Qhull's hull vertices, None for fewer than three non-collinear points."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    u = np.unique(np.asarray(pts, dtype=float), axis=0)
+    try:
+        h = ConvexHull(u)
+    except (QhullError, ValueError):
+        return None
+    return {(float(x), float(y)) for x, y in u[h.vertices]}
 
 
 class PlainSensorModel:
@@ -144,10 +133,10 @@ class PlainMetrics:
         self.energy += float(np.sum(np.abs(tau * d.qvel[self.dof]))) * self.env.dt
         mask, pairs = self.contacts()
         if pairs:
-            hull = convex_hull(d.geom_xpos[[self.spheres[s] for s, _ in pairs], :2])
+            pts = d.geom_xpos[[self.spheres[s] for s, _ in pairs], :2]
             for k, key in enumerate(("zmp", "zmp_true")):
                 if math.isfinite(info[key][0]):
-                    self.margin[k] = min(self.margin[k], support_margin(info[key], hull))
+                    self.margin[k] = min(self.margin[k], _oracle_margin(info[key], pts))
         cur: dict[int, tuple[int, float, float]] = {}
         moved, count = [0.0, 0.0], [0, 0]
         for s, g in pairs:
@@ -171,6 +160,15 @@ class PlainMetrics:
         return mask
 
 
+def _rot_zyx(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """``Rz(yaw) Ry(pitch) Rx(roll)``."""
+    cr, sr, cp, sp, cy, sy = (f(x) for x in (roll, pitch, yaw) for f in (math.cos, math.sin))
+    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+    ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    return rz @ ry @ rx
+
+
 def _same(a, b) -> bool:
     """Bit-for-bit equality of floats or float arrays (NaN equal to NaN)."""
     return np.asarray(a, dtype=float).tobytes() == np.asarray(b, dtype=float).tobytes()
@@ -179,7 +177,7 @@ def _same(a, b) -> bool:
 # --------------------------------------------------------------------------- helper functions
 
 
-def test_hull_and_margin_match_the_plain_code():
+def test_hull_and_margin_match_qhull():
     rng = np.random.default_rng(0)
     for trial in range(3000):
         n = int(rng.integers(1, 9))
@@ -187,14 +185,17 @@ def test_hull_and_margin_match_the_plain_code():
         if trial % 5 == 0:  # duplicates and collinear points
             pts[n // 2 :] = pts[0] + np.outer(rng.integers(0, 3, n - n // 2), [0.01, 0.02])
         hull = convex_hull(pts)
-        assert hull == _plain_hull(pts)
-        srt = sorted({(float(x), float(y)) for x, y in pts})
-        if len(srt) > 2:
-            assert _chain(srt) == hull
+        ref = _hull_oracle(pts)
+        if ref is not None and trial % 5:
+            assert set(hull) == ref and len(hull) == len(ref)
+            hx, hy = np.array(hull).T
+            assert np.dot(hx, np.roll(hy, -1)) - np.dot(hy, np.roll(hx, -1)) > 0.0  # ccw
         for px, py in rng.normal(size=(4, 2)) * 0.15:
-            ref = _plain_margin(float(px), float(py), hull)
-            assert _same(_hull_margin(float(px), float(py), hull), ref)
-            assert _same(support_margin(np.array([px, py]), pts), ref)
+            m = support_margin(np.array([px, py]), pts)
+            assert abs(m - _oracle_margin([px, py], pts)) < 1e-12, (pts, px, py)
+            assert support_margin(np.array([px, py]), hull) == m
+    assert math.isnan(support_margin(np.array([math.nan, 0.0]), pts))
+    assert math.isnan(support_margin(np.zeros(2), []))
 
 
 def test_sum12_is_numpys_sum():
@@ -202,23 +203,24 @@ def test_sum12_is_numpys_sum():
     for _ in range(20000):
         x = rng.uniform(-1.0, 1.0, 12) * 10.0 ** rng.integers(-8, 9, 12)
         for v in (x, x * x, np.abs(x)):
-            assert _same(sum12(v.tolist()), float(np.sum(v)))
-            assert _same(sum12(v.tolist()) / 12, float(np.mean(v)))
+            assert _same(sum12(*v.tolist()), float(np.sum(v)))
+            assert _same(sum12(*v.tolist()) / 12, float(np.mean(v)))
 
 
-def test_zmp_from_world_wrenches_matches_zmp_world():
-    rng = np.random.default_rng(1)
-    for _ in range(2000):
-        w = (rng.normal(size=6) * 100, rng.normal(size=6) * 100)
-        w[0][2] = abs(w[0][2]) * rng.choice([0.01, 1.0, 5.0])
-        p = (rng.normal(size=3), rng.normal(size=3))
-        r = tuple(np.linalg.qr(rng.normal(size=(3, 3)))[0] for _ in range(2))
-        zmp, fz = zmp_world(w, p, r)
-        f = [(r[k] @ w[k][:3]).tolist() for k in (0, 1)]
-        mo = [(r[k] @ w[k][3:]).tolist() for k in (0, 1)]
-        pl = [q.tolist() for q in p]
-        zx, zy, fz2 = zmp_from_world_wrenches(f[0], mo[0], f[1], mo[1], pl[0], pl[1])
-        assert _same([zx, zy, fz2], [*zmp, fz])
+def _zmp_moment(z, wrenches, pos, rot) -> tuple[float, float, float]:
+    """Total normal force, and the largest horizontal moment of the summed world wrenches
+    about the ZMP ``z`` at the force-weighted sole height (zero for the true ZMP)."""
+    f_tot, m_tot, wz = np.zeros(3), np.zeros(3), 0.0
+    for w, p, r in zip(wrenches, pos, rot, strict=True):
+        f = r @ w[:3]
+        f_tot += f
+        m_tot += r @ w[3:] + np.cross(p, f)
+        wz += max(f[2], 0.0) * p[2]
+    if not f_tot[2] >= FZ_MIN_N:
+        return f_tot[2], math.nan, 0.0
+    at = np.array([z[0], z[1], wz / f_tot[2]])
+    m = m_tot - np.cross(at, f_tot)
+    return f_tot[2], float(np.abs(m[:2]).max()), float(np.abs(m_tot).max())
 
 
 @pytest.mark.parametrize(
@@ -281,16 +283,26 @@ def test_step_info_and_metrics_match_the_plain_computation(scenario, seed, contr
         obs, r, term, trunc, info = env.step(a)
         ac = np.clip(np.asarray(a, dtype=np.float64), -1.0, 1.0)
         mask = plain.update(ac, info)
-        rpy = rpy_from_matrix(d.xmat[env._waist].reshape(3, 3))
-        assert _same(info["base_rpy"], rpy)
+        rpy = info["base_rpy"]
+        assert np.abs(_rot_zyx(*rpy) - d.xmat[env._waist].reshape(3, 3)).max() < 1e-12
         pos = tuple(d.site_xpos[s] for s in plain.sites)
         rot = tuple(d.site_xmat[s].reshape(3, 3) for s in plain.sites)
         for key, side in (("zmp", ""), ("zmp_true", "_true")):
             w = (info[f"foot_wrench_right{side}"], info[f"foot_wrench_left{side}"])
-            assert _same(info[key], zmp_world(w, pos, rot)[0]), key
+            fz, m_at, m_scale = _zmp_moment(info[key], w, pos, rot)
+            if math.isnan(m_at):
+                assert np.all(np.isnan(info[key])), key
+            else:
+                assert m_at <= 1e-12 * max(1.0, m_scale), (key, m_at)
         assert _same(info["foot_wrench_right"], obs[obs_slice("ft_right")])
-        assert _same(info["cop_right"], cop_in_sole(info["foot_wrench_right"]))
-        assert _same(info["cop_left"], cop_in_sole(info["foot_wrench_left"]))
+        for side in ("right", "left"):
+            w, cop = info[f"foot_wrench_{side}"], info[f"cop_{side}"]
+            if not w[2] >= FZ_MIN_N:
+                assert np.all(np.isnan(cop))
+                continue
+            # the sole wrench has no moment about x, y at its CoP (sole frame, z = 0)
+            m_cop = w[3:] - np.cross([cop[0], cop[1], 0.0], w[:3])
+            assert np.abs(m_cop[:2]).max() <= 1e-12 * max(1.0, float(np.abs(w).max()))
         assert _same(info["reward_ctrl"], -0.1 * float(np.mean(ac * ac)))
         assert _same(info["reward_tilt"], -1.0 * float(rpy[0] ** 2 + rpy[1] ** 2))
         assert info["foot_contact"].tolist() == [bool(mask[:4].any()), bool(mask[4:].any())]
@@ -302,8 +314,8 @@ def test_step_info_and_metrics_match_the_plain_computation(scenario, seed, contr
     def fin(x: float) -> float:
         return x if math.isfinite(x) else math.nan
 
-    assert _same(em["min_zmp_margin_m"], fin(plain.margin[0]))
-    assert _same(em["min_zmp_margin_true_m"], fin(plain.margin[1]))
+    for key, k in (("min_zmp_margin_m", 0), ("min_zmp_margin_true_m", 1)):
+        assert abs(em[key] - fin(plain.margin[k])) < 1e-12, key
     assert _same([em["foot_slip_m"]["right"], em["foot_slip_m"]["left"]], plain.slip)
     assert _same(em["energy_j"], plain.energy)
     assert plain.slip[0] > 0.0 and math.isfinite(plain.margin[0])

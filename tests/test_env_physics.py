@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from biped_gym.envs.biped_env import BipedWBCEnv
-from biped_gym.envs.metrics import convex_hull, cop_in_sole, support_margin, zmp_world
+from biped_gym.envs.metrics import convex_hull, support_margin
 
 G = 9.81
 
@@ -184,17 +184,7 @@ def test_imu_reads_gravity_and_quaternion_upright(hold_pd):
     np.testing.assert_allclose(obs[10:13], 0.0, atol=0.02)  # base velocity estimate
 
 
-def test_zmp_and_polygon_helpers():
-    eye = np.eye(3)
-    # 100 N at each sole, one at x=0.1 and one at x=-0.1, with a CoP offset on the first
-    w1 = np.array([0, 0, 100.0, 0, -100.0 * 0.02, 0])  # CoP at +2 cm in x
-    w2 = np.array([0, 0, 100.0, 0, 0, 0])
-    zmp, fz = zmp_world((w1, w2), (np.array([0.1, 0.1, 0]), np.array([-0.1, -0.1, 0])), (eye, eye))
-    assert fz == 200.0
-    np.testing.assert_allclose(zmp, [0.01, 0.0], atol=1e-12)
-    np.testing.assert_allclose(cop_in_sole(w1), [0.02, 0.0])
-    assert np.all(np.isnan(cop_in_sole(np.zeros(6))))
-    assert np.all(np.isnan(zmp_world((w2 * 0, w2 * 0), (np.zeros(3),) * 2, (eye, eye))[0]))
+def test_polygon_helpers():
     square = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.5]])
     assert len(convex_hull(square)) == 4
     assert support_margin(np.array([0.5, 0.4]), square) == pytest.approx(0.4)

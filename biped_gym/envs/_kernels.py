@@ -4,19 +4,14 @@ One call per step computes the base roll/pitch/yaw and tilt, the measured and
 true ZMP, both feet's CoP, the control cost, the foot contacts (and the first
 non-foot contact) and folds the step into the episode metrics (peak speed,
 tilts, ZMP support margins, energy, foot yaw torque, foot slip). It writes into
-preallocated arrays and allocates nothing.
+preallocated arrays and allocates nothing. The support polygon's kernels are in
+:mod:`biped_gym.envs.metrics`.
 
-Every value is computed by the same floating-point operations, in the same order,
-as the plain helpers of :mod:`biped_gym.envs.metrics` (``atan2``, ``asin``,
-``acos`` are the C library's, as in CPython's :mod:`math`), so the info and the
-flags are bit for bit the plain ones. The reward's tracking and tilt terms stay in
-Python: ``x ** 2`` there is the C library's ``pow``, which is not always ``x * x``
-(LLVM would rewrite ``pow(x, 2.0)`` to ``x * x``). ``hypot`` (foot slip and
-support margins) is the C library's too, while CPython's ``math.hypot`` has its own
-algorithm: the two differ in the last bit for about 0.6 % of arguments. A slip step
-(~1e-6 m) is then 1e-22 m off, far below the last bit of the summed slip (~1e-18 m),
-and ``tests/test_env_fast.py`` finds slip and margins bit for bit equal to the plain
-code on its recorded trajectories.
+The reward's tracking and tilt terms stay in Python: ``x ** 2`` there is the C
+library's ``pow``, which is not always ``x * x`` (LLVM would rewrite ``pow(x, 2.0)``
+to ``x * x``). ``tests/test_env_fast.py`` checks the values against MuJoCo's state:
+the rotation rebuilt from roll, pitch and yaw, zero horizontal moment about the ZMP and
+each CoP, the support margins against scipy's convex hull.
 """
 
 from __future__ import annotations
@@ -26,7 +21,7 @@ import math
 import numpy as np
 from numba import njit
 
-from biped_gym.envs.metrics import FZ_MIN_N
+from biped_gym.envs.metrics import FZ_MIN_N, hull, hull_margin, sum12
 
 # --- out: per-step values
 O_ROLL, O_PITCH, O_YAW, O_TILT = 0, 1, 2, 3
@@ -75,118 +70,6 @@ def init_metrics(mt: np.ndarray, slip_body: np.ndarray) -> None:
     mt[M_MIN_MARGIN] = math.inf
     mt[M_MIN_MARGIN_TRUE] = math.inf
     slip_body[:] = -1
-
-
-@njit(cache=True, nogil=True)
-def _sum12(x0, x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x11):  # noqa: ANN001, ANN202
-    """:func:`biped_gym.envs.metrics.sum12` (numpy's pairwise order)."""
-    r = ((x0 + x1) + (x2 + x3)) + ((x4 + x5) + (x6 + x7))
-    return 0.0 + (((r + x8) + x9) + x10) + x11
-
-
-@njit(cache=True, nogil=True)
-def _hull_margin(px: float, py: float, hx: np.ndarray, hy: np.ndarray, n: int) -> float:
-    """:func:`biped_gym.envs.metrics._hull_margin` of a hull in ``hx[:n], hy[:n]``."""
-    if n == 1:
-        return -math.hypot(px - hx[0], py - hy[0])
-    if n == 2:
-        ax, ay = hx[0], hy[0]
-        ex, ey = hx[1] - ax, hy[1] - ay
-        den = ex * ex + ey * ey
-        if den == 0.0:
-            t = 0.0
-        else:
-            t = ((px - ax) * ex + (py - ay) * ey) / den
-            t = t if t > 0.0 else 0.0  # = min(1.0, max(0.0, t)), Python's rule
-            t = t if t < 1.0 else 1.0
-        return -math.hypot(px - ax - t * ex, py - ay - t * ey)
-    inside = True
-    dmin = math.inf
-    bx, by = hx[0], hy[0]
-    for i in range(n - 1, -1, -1):
-        ax, ay = hx[i], hy[i]
-        ex, ey = bx - ax, by - ay
-        dx, dy = px - ax, py - ay
-        if ex * dy - ey * dx < 0.0:
-            inside = False
-        den = ex * ex + ey * ey
-        if den == 0.0:
-            t = 0.0
-        else:
-            t = (dx * ex + dy * ey) / den
-            t = t if t > 0.0 else 0.0
-            t = t if t < 1.0 else 1.0
-        d = math.hypot(dx - t * ex, dy - t * ey)
-        if d < dmin:
-            dmin = d
-        bx, by = ax, ay
-    return dmin if inside else -dmin
-
-
-@njit(cache=True, nogil=True)
-def _hull(px: np.ndarray, py: np.ndarray, n: int, hx: np.ndarray, hy: np.ndarray) -> int:
-    """Convex hull of ``(px, py)[:n]`` into ``hx, hy``; returns its size.
-
-    :func:`biped_gym.envs.metrics.convex_hull`: the distinct points sorted
-    lexicographically, then the monotone chain (collinear points dropped). ``px``
-    and ``py`` are sorted in place; ``hx, hy`` need ``2 n + 1`` entries.
-    """
-    # insertion sort on (x, y), dropping exact duplicates
-    m = 0
-    for i in range(n):
-        x, y = px[i], py[i]
-        j = m
-        dup = False
-        while j > 0:
-            if px[j - 1] > x or (px[j - 1] == x and py[j - 1] > y):
-                j -= 1
-            else:
-                if px[j - 1] == x and py[j - 1] == y:
-                    dup = True
-                break
-        if dup:
-            continue
-        for k in range(m, j, -1):
-            px[k] = px[k - 1]
-            py[k] = py[k - 1]
-        px[j] = x
-        py[j] = y
-        m += 1
-    if m <= 2:
-        for i in range(m):
-            hx[i] = px[i]
-            hy[i] = py[i]
-        return m
-    # lower chain
-    h = 0
-    for i in range(m):
-        x, y = px[i], py[i]
-        while h >= 2:
-            ox, oy, ax, ay = hx[h - 2], hy[h - 2], hx[h - 1], hy[h - 1]
-            if (ax - ox) * (y - oy) - (ay - oy) * (x - ox) <= 0:
-                h -= 1
-            else:
-                break
-        hx[h] = x
-        hy[h] = y
-        h += 1
-    n_lower = h - 1  # lower[:-1]
-    # upper chain, built after the kept lower part
-    base = n_lower
-    u = 0
-    for i in range(m - 1, -1, -1):
-        x, y = px[i], py[i]
-        while u >= 2:
-            ox, oy = hx[base + u - 2], hy[base + u - 2]
-            ax, ay = hx[base + u - 1], hy[base + u - 1]
-            if (ax - ox) * (y - oy) - (ay - oy) * (x - ox) <= 0:
-                u -= 1
-            else:
-                break
-        hx[base + u] = x
-        hy[base + u] = y
-        u += 1
-    return n_lower + u - 1  # lower[:-1] + upper[:-1]
 
 
 @njit(cache=True, nogil=True)
@@ -285,7 +168,7 @@ def step_info(
             out[c + 1] = math.nan
 
     # the control cost (the tracking and tilt terms use pow(x, 2): the caller's)
-    s = _sum12(
+    s = sum12(
         act[0] * act[0], act[1] * act[1], act[2] * act[2], act[3] * act[3],
         act[4] * act[4], act[5] * act[5], act[6] * act[6], act[7] * act[7],
         act[8] * act[8], act[9] * act[9], act[10] * act[10], act[11] * act[11],
@@ -348,7 +231,7 @@ def step_info(
     for j in range(12):
         en[j] = abs(act[j] * tau_max[j] * qd[j])
     mt[M_ENERGY] += (
-        _sum12(en[0], en[1], en[2], en[3], en[4], en[5], en[6], en[7], en[8], en[9], en[10], en[11])
+        sum12(en[0], en[1], en[2], en[3], en[4], en[5], en[6], en[7], en[8], en[9], en[10], en[11])
         * par[P_DT]
     )
     x = abs(zmp_in[12 + 5])  # true right Mz
@@ -406,12 +289,12 @@ def step_info(
     # support margins of the measured and the true ZMP (contact-sphere centres)
     hx = work[52:68]
     hy = work[68:84]
-    nh = _hull(ptx, pty, n_pairs, hx, hy)
+    nh = hull(ptx, pty, n_pairs, hx, hy)
     for k in range(2):
         zx, zy = out[O_ZMP + 2 * k], out[O_ZMP + 2 * k + 1]
         if not (math.isfinite(zx) and math.isfinite(zy)):
             continue
-        x = _hull_margin(zx, zy, hx, hy, nh)
+        x = hull_margin(zx, zy, hx, hy, nh)
         if x < mt[M_MIN_MARGIN + k]:
             mt[M_MIN_MARGIN + k] = x
 

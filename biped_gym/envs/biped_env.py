@@ -733,8 +733,8 @@ class BipedWBCEnv(gym.Env):
         """The step's ``info`` and reward; updates the metrics (and the trace).
 
         Per-step cost matters here (it runs at 1 kHz): the numbers come from one compiled
-        kernel (:func:`biped_gym.envs._kernels.step_info`) that repeats the floating-point
-        operations of the plain helpers of :mod:`biped_gym.envs.metrics`.
+        kernel (:func:`biped_gym.envs._kernels.step_info`; its support-polygon kernels are in
+        :mod:`biped_gym.envs.metrics`).
         """
         m, d = self.model, self.data
         v = self._v
@@ -743,7 +743,7 @@ class BipedWBCEnv(gym.Env):
         mujoco.mj_subtreeVel(m, d)
         com_vel = v["com_vel"].copy()
         # sole wrenches, measured and true, rotated to the world in one broadcast matmul
-        # (bit for bit each R @ w[:3], R @ w[3:] of zmp_world)
+        # (bit for bit each R @ w[:3], R @ w[3:])
         if not self._soles_adjacent:
             v["site_xmat"].take(self._sole_idx, 0, self._sole_rot_buf, "clip")
         # obs is a copy of self._obs unless the step was unstable (then NaN-cleaned)
@@ -783,7 +783,7 @@ class BipedWBCEnv(gym.Env):
                 )
         events["fall_reason"] = fall
 
-        # == rpy_from_matrix and the plain reward terms (x ** 2 is pow(x, 2), as there)
+        # the kernel's roll and pitch; the reward terms use x ** 2 (pow(x, 2))
         r_track = self.forward_reward_weight * math.exp(
             -(((float(com_vel[0]) - v_cmd) / self.tracking_sigma_mps) ** 2)
         )

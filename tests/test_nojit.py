@@ -22,6 +22,7 @@ KERNEL_TESTS = [
     "tests/test_estimator.py",
     "tests/test_zmp_mpc.py",
     "tests/test_wbc.py::test_log3_kernel_matches_pinocchio",
+    "tests/test_wbc.py::test_qp_at_random_states_is_optimal_and_dynamic",
     "tests/test_env_fast.py::test_hull_and_margin_match_qhull",
 ]
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import biped_gym  # noqa: F401
+from biped_gym import robot
 from biped_gym.controllers import WBCPolicy
 from biped_gym.controllers.qp_solvers import QpResult, make_solver
 from biped_gym.controllers.wbc import N_EQ, N_INEQ, NX
@@ -156,37 +157,78 @@ def test_solved_recorded_qps_satisfy_kkt(recorded_qps):
     assert worst_stat < 1e-6 and worst_feas < 1e-6
 
 
-def test_recorded_qps_encode_pinocchio_dynamics(recorded_qps):
-    """The equality and torque rows are the equations of motion: with M = crba, h = rnea
-    (+ damping) and the sole-frame Jacobians from Pinocchio (independent of the kernels),
-    ``M q̈ + h = S^T tau + sum J_i^T w_i`` holds at every recorded solution."""
+def _eom_residual(dyn, q, v, x, G, tau) -> float:  # noqa: N803
+    """Largest relative residual of ``M q̈ + h = S^T tau + sum J_i^T w_i`` with M = crba,
+    h = rnea + D v and LOCAL sole Jacobians from Pinocchio (independent of the kernels), on
+    the floating-base rows and on the QP's torque rows ``G[:12] x + h_a = tau``."""
     import pinocchio as pin
 
-    from biped_gym.controllers.dynamics import NV, RobotDynamics
+    from biped_gym.controllers.dynamics import NV
+
+    model, data = dyn.model, dyn.model.createData()
+    M = pin.crba(model, data, q)  # noqa: N806
+    M = np.triu(M) + np.triu(M, 1).T  # noqa: N806
+    h = pin.rnea(model, data, q, v, np.zeros(NV)) + dyn.damping * v
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    jt_w = np.zeros(NV)
+    for i, fid in enumerate(dyn.sole_frames):
+        J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL)  # noqa: N806
+        jt_w += J.T @ x[NV + 6 * i : NV + 6 * i + 6]
+    tau_full = M @ x[:NV] + h - jt_w
+    scale = max(1.0, float(np.abs(h).max()))
+    base = float(np.abs(tau_full[:6]).max())
+    rows = float(np.abs(G[:12] @ x + h[6:] - tau_full[6:]).max())
+    torque = float(np.abs(tau - tau_full[6:]).max())
+    return max(base, rows, torque) / scale
+
+
+def test_recorded_qps_encode_pinocchio_dynamics(recorded_qps):
+    """The equality and torque rows are the equations of motion at every recorded solution,
+    and the controller's torques are the actuated rows' (within their bounds)."""
+    from biped_gym.controllers.dynamics import RobotDynamics
 
     dyn = RobotDynamics()
-    model, data = dyn.model, dyn.data
     worst = 0.0
     for qp, st in zip(recorded_qps, STATES, strict=True):
-        q, v, x = st["q"], st["v"], st["x"]
-        M = pin.crba(model, data, q)  # noqa: N806
-        M = np.triu(M) + np.triu(M, 1).T  # noqa: N806
-        h = pin.rnea(model, data, q, v, np.zeros(NV)) + dyn.damping * v
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        jt_w = np.zeros(NV)
-        for i, fid in enumerate(dyn.sole_frames):
-            J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL)  # noqa: N806
-            jt_w += J.T @ x[NV + 6 * i : NV + 6 * i + 6]
-        tau_full = M @ x[:NV] + h - jt_w
-        scale = max(1.0, float(np.abs(h).max()))
-        # floating-base rows: no actuation; actuated rows: the torque the QP bounds
-        worst = max(worst, float(np.abs(tau_full[:6]).max()) / scale)
-        gx = qp["G"][:12] @ x
-        worst = max(worst, float(np.abs(gx + h[6:] - tau_full[6:]).max()) / scale)
-        assert np.all(np.abs(tau_full[6:]) <= st["tau_lim"] + 1e-6)
-        np.testing.assert_allclose(st["tau"], tau_full[6:], rtol=0, atol=1e-6 * scale)
+        worst = max(worst, _eom_residual(dyn, st["q"], st["v"], st["x"], qp["G"], st["tau"]))
+        assert np.all(np.abs(st["tau"]) <= st["tau_lim"] + 1e-9)
     assert worst < 1e-8, worst
+
+
+def test_qp_at_random_states_is_optimal_and_dynamic():
+    """Without a closed loop (fast, also run without the JIT): QPs built at random states
+    near the stance, references off the current poses, random contact ramps; the solution
+    satisfies KKT and the Pinocchio equations of motion."""
+    import pinocchio as pin
+
+    from biped_gym.controllers.dynamics import RobotDynamics, mj_to_pin
+    from biped_gym.controllers.wbc import WbcReference, WholeBodyQP
+
+    dyn = RobotDynamics()
+    qp = WholeBodyQP(dyn, tau_max=np.full(12, 1e4))
+    ref = WbcReference()
+    m = robot.load_model()
+    rng = np.random.default_rng(11)
+    for k in range(12):
+        qpos = robot.nominal_qpos(m)
+        qpos[7:] += rng.normal(0, 0.05, 12)
+        q, v = mj_to_pin(qpos, rng.normal(0, 0.3, 18))
+        dyn.update(q, v)
+        ref.com_pos[:] = dyn.com + rng.normal(0, 0.01, 3)
+        ref.foot_pos[:] = dyn.sole_pos + rng.normal(0, 0.01, (2, 3))
+        ref.foot_rot[:] = [pin.exp3(rng.normal(0, 0.05, 3)) @ r for r in dyn.sole_rot]
+        ref.base_rot[:] = pin.exp3(rng.normal(0, 0.05, 3)) @ dyn.base_rot
+        ref.contact[:] = [1.0, rng.uniform()] if k % 2 else [rng.uniform(), 1.0]
+        ref.cop[:] = rng.normal(0, 0.01, (2, 2))
+        ref.force_z[:] = 200.0 * ref.contact
+        tau, res = qp.solve(ref, q[-2:], v[-2:])
+        assert res.ok, res.status
+        snap = qp.snapshot()
+        assert np.array_equal(snap["H"], snap["H"].T)
+        stat, feas = _kkt_residual(snap, qp.x)
+        assert stat < 1e-6 and feas < 1e-6, (stat, feas)
+        assert _eom_residual(dyn, q, v, qp.x, snap["G"], tau) < 1e-8
 
 
 def test_log3_kernel_matches_pinocchio():

@@ -284,7 +284,7 @@ def test_condensed_qp_equals_the_horizon_rollout() -> None:
     objective equals the scaled cost of eq. (9) minus its U = 0 value, the constraint rows
     are the computed ZMP within the support bounds, U* zeroes the QP's gradient, and the
     fast-path flag says whether U* is feasible."""
-    from biped_gym.controllers.zmp_mpc_kernels import mpc_prepare
+    from biped_gym.controllers.zmp_mpc_kernels import MpcIn, mpc_prepare
 
     mpc = ZmpMpc(com_height_m=0.68, R=1e-2, acc_bound=1.0)
     n = mpc.horizon
@@ -298,7 +298,7 @@ def test_condensed_qp_equals_the_horizon_rollout() -> None:
         mpc._dxd[:] = rng.normal(scale=0.02, size=2)
         ref = rng.normal(scale=0.05, size=2)
         lo, hi = ref - rng.uniform(0.0, 0.1, 2), ref + rng.uniform(0.0, 0.1, 2)
-        flag = mpc_prepare(err, ref, lo, hi, mpc._const, mpc.acc_bound, mpc._work)
+        flag = mpc_prepare(MpcIn(err, ref, lo, hi), mpc._const, mpc.acc_bound, mpc._work)
         flags.append(flag)
         feasible = True
         for ax in range(2):
@@ -324,10 +324,11 @@ def test_condensed_qp_equals_the_horizon_rollout() -> None:
         assert flag == (0 if feasible else 1)
     assert {0, 1} <= set(flags)  # both branches exercised
     bad = np.array([np.nan, 0.0])
-    assert mpc_prepare(bad, ref, lo, hi, mpc._const, mpc.acc_bound, mpc._work) == 2
+    assert mpc_prepare(MpcIn(bad, ref, lo, hi), mpc._const, mpc.acc_bound, mpc._work) == 2
     assert np.all(np.isfinite(mpc._c2))
     hi_inf = np.array([np.inf, 0.1])
-    assert mpc_prepare(err, ref, lo, hi_inf, mpc._const, mpc.acc_bound, mpc._work) == 2
+    inp = MpcIn(err, ref, lo, hi_inf)
+    assert mpc_prepare(inp, mpc._const, mpc.acc_bound, mpc._work) == 2
 
 
 def test_unconstrained_fast_path_equals_solver() -> None:

@@ -21,6 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from biped_gym import robot
+from biped_gym._jit import bind
 from biped_gym.controllers.dynamics_kernels import (
     NA,
     NQ,
@@ -132,6 +133,7 @@ class RobotDynamics:
                     continue
                 jm = model.joints[jid]
                 self._masks[i, jm.idx_v : jm.idx_v + jm.nv] = 1.0
+        self._extract = bind(dynamics_extract, self._pin, self.damping, self._masks, self.terms)
 
     def update(self, q: np.ndarray, v: np.ndarray) -> None:
         """Compute every quantity at Pinocchio state ``(q, v)``."""
@@ -143,7 +145,7 @@ class RobotDynamics:
         # COM drift and the frames' classical accelerations below are the J̇v terms.
         pin.centerOfMass(model, data, pin.KinematicLevel.ACCELERATION, False)
         pin.updateFramePlacements(model, data)
-        dynamics_extract(self._pin, self.damping, self._masks, self.terms)
+        self._extract(self._pin, self.damping, self._masks, self.terms)
         lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         for i, fid in enumerate(self.sole_frames):
             self.dJv_sole[i] = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector

@@ -21,9 +21,11 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from biped_gym._jit import bind
 from biped_gym.controllers.config import EstimatorConfig
 from biped_gym.controllers.dynamics import NV, RobotDynamics
 from biped_gym.controllers.estimator_kernels import (
+    EstObs,
     EstState,
     KinViews,
     estimator_post,
@@ -80,6 +82,13 @@ class StateEstimator:
         )  # fmt: skip
         c = self.cfg
         self._params = np.array([self._a_bv, c.contact_force_lo, c.contact_force_hi, c.dt])
+        n = NV - 6
+        z = np.zeros
+        self._obs = EstObs(z(4), z(n), z(n), z(3), z(6), z(6))
+        zmin = float(c.zmp_min_force)
+        self._pre = bind(estimator_pre, self._obs, self._a_jv, self._st)
+        self._post = bind(estimator_post, self._obs, self._params, zmin, self._st)
+        self._sole_kin = bind(sole_kinematics, self._pin, self.dyn._masks, self._st)
 
     def _kinematics(self, quat_wxyz: np.ndarray, qj: np.ndarray, gyro: np.ndarray) -> None:
         """Sole positions/velocities relative to the base, with world-aligned axes."""
@@ -102,7 +111,7 @@ class StateEstimator:
         model, data = self._model, self._data
         pin.computeJointJacobians(model, data, self._qk)
         pin.updateFramePlacements(model, data)
-        sole_kinematics(self._pin, self.dyn._masks, self._st)
+        self._sole_kin(self._pin, self.dyn._masks, self._st)
 
     def reset(self, obs: dict[str, np.ndarray]) -> None:
         """Initialise from the first observation.
@@ -124,10 +133,13 @@ class StateEstimator:
 
         Compiled (:mod:`biped_gym.controllers.estimator_kernels`).
         """
-        jp, gyro = obs["joint_pos"], obs["imu_gyro"]
-        estimator_pre(obs["imu_quat"], jp, obs["joint_vel"], gyro, self._a_jv, self._st)
+        o = self._obs  # the readings, copied into the bound kernels' arrays
+        o.quat[:] = obs["imu_quat"]
+        o.joint_pos[:] = obs["joint_pos"]
+        o.joint_vel[:] = obs["joint_vel"]
+        o.gyro[:] = obs["imu_gyro"]
+        o.ft_right[:] = obs["ft_right"]
+        o.ft_left[:] = obs["ft_left"]
+        self._pre(o, self._a_jv, self._st)
         self._fk()
-        estimator_post(
-            jp, gyro, obs["ft_right"], obs["ft_left"], self._params, self.cfg.zmp_min_force,
-            self._st,
-        )
+        self._post(o, self._params, float(self.cfg.zmp_min_force), self._st)

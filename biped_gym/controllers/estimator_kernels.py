@@ -37,6 +37,17 @@ class EstState(NamedTuple):
     zmp: np.ndarray  # (2,), NaN without enough normal force
 
 
+class EstObs(NamedTuple):
+    """This tick's sensor readings (copied from the observation)."""
+
+    quat: np.ndarray  # (4,) IMU quaternion, w x y z
+    joint_pos: np.ndarray  # (12,) [rad]
+    joint_vel: np.ndarray  # (12,) [rad/s]
+    gyro: np.ndarray  # (3,) [rad/s], base frame
+    ft_right: np.ndarray  # (6,) sole wrenches [N, N*m]
+    ft_left: np.ndarray  # (6,)
+
+
 class KinViews(NamedTuple):
     """Views of the estimator's ``pinocchio.Data`` after ``computeJointJacobians``."""
 
@@ -50,14 +61,12 @@ class KinViews(NamedTuple):
 
 @njit(cache=True, nogil=True)
 def estimator_pre(
-    quat_obs: np.ndarray,  # (4,) w x y z
-    joint_pos: np.ndarray,  # (12,)
-    joint_vel_obs: np.ndarray,  # (12,)
-    gyro: np.ndarray,  # (3,)
+    obs: EstObs,
     a_jv: float,  # joint-velocity filter coefficient
     st: EstState,  # quat, joint_vel, qk, vk written
 ) -> None:
     """Normalise the IMU quaternion, low-pass the joint velocities, fill the kinematics state."""
+    quat_obs, joint_pos, joint_vel_obs, gyro = obs.quat, obs.joint_pos, obs.joint_vel, obs.gyro
     quat, joint_vel, qk, vk = st.quat, st.joint_vel, st.qk, st.vk
     nrm = math.sqrt(quat_obs[0] ** 2 + quat_obs[1] ** 2 + quat_obs[2] ** 2 + quat_obs[3] ** 2)
     for k in range(4):
@@ -116,10 +125,7 @@ def sole_kinematics(p: KinViews, masks: np.ndarray, st: EstState) -> None:
 
 @njit(cache=True, nogil=True)
 def estimator_post(
-    joint_pos: np.ndarray,  # (12,)
-    gyro: np.ndarray,  # (3,)
-    ft_right: np.ndarray,  # (6,)
-    ft_left: np.ndarray,  # (6,)
+    obs: EstObs,
     params: np.ndarray,  # a_bv, contact_force_lo, contact_force_hi, dt
     zmp_min: float,  # below this total normal force there is no ZMP [N]
     st: EstState,
@@ -129,6 +135,7 @@ def estimator_post(
     sole_rot, base_rot, wrench, contact = st.sole_rot, st.base_rot, st.wrench, st.contact
     anchor, base_pos, base_vel = st.anchor, st.base_pos, st.base_vel
     sole_pos, q, v, zmp = st.sole_pos, st.q, st.v, st.zmp
+    joint_pos, gyro, ft_right, ft_left = obs.joint_pos, obs.gyro, obs.ft_right, obs.ft_left
     a_bv = params[0]
     f_lo = params[1]
     f_hi = params[2]

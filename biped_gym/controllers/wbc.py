@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from biped_gym import robot
+from biped_gym._jit import bind
 from biped_gym.controllers.config import WbcGains, WbcLimits
 from biped_gym.controllers.dynamics import NA, NV, RobotDynamics
 from biped_gym.controllers.qp_solvers import INF, QpResult, make_solver
@@ -138,8 +139,9 @@ class WholeBodyQP:
         self._out = QpArrays(
             self.H, self.g, self.A_eq, self.b_eq, self.G, self.h_l, self.h_u, self.x_l, self.x_u
         )
+        self._arm = np.zeros((2, 2))  # this tick's shoulder angles and velocities
         self._ref_src: WbcReference | None = None
-        self._ref = QpRef(*(np.zeros(0),) * len(QpRef._fields))
+        self._build = build_wbc_qp  # bound to the bundles' types at the first build
         self.x = np.zeros(NX)
         self.tau = np.zeros(NA)
         self.last: QpResult | None = None
@@ -176,7 +178,7 @@ class WholeBodyQP:
         self._wrench_ub[:] = ub
 
     def _pack_gains(self) -> np.ndarray:
-        """Gains as one flat array, in the order the compiled build reads them."""
+        """Gains as one flat array, in the order of ``wbc_kernels``' offsets (W_COM_FOOT...)."""
         gn = self.gains
         return np.concatenate(
             [
@@ -289,7 +291,11 @@ class WholeBodyQP:
         )
         self.last = res
         # a finite solution sets x and the torques; otherwise fall back
-        if not (res.ok and wbc_torques(res.x, self.dyn.terms, self.x, self.tau_max, self.tau)):
+        d = self.dyn
+        if not (
+            res.ok
+            and wbc_torques(res.x, d.M, d.h, d.J_sole_local, self.x, self.tau_max, self.tau)
+        ):
             # Fallback: the previous tick's torques (clipped), counted in n_failures.
             self.n_failures += 1
             np.clip(self.tau, -self.tau_max, self.tau_max, out=self.tau)
@@ -300,13 +306,15 @@ class WholeBodyQP:
 
         Compiled (:func:`biped_gym.controllers.wbc_kernels.build_wbc_qp`).
         """
+        self._arm[0] = q_arm
+        self._arm[1] = v_arm
+        qdd_max = float(self.limits.qdd_max)
         if ref is not self._ref_src:  # views of a new reference object, once
             self._ref_src = ref
             self._ref = QpRef(**{k: getattr(ref, k) for k in QpRef._fields})
-        build_wbc_qp(
-            self.dyn.terms, self._ref, q_arm, v_arm, self._par, self.limits.qdd_max, self._scr,
-            self._out,
-        )
+            self._args = (self.dyn.terms, self._ref, self._arm, self._par)
+            self._build = bind(build_wbc_qp, *self._args, qdd_max, self._scr, self._out)
+        self._build(*self._args, qdd_max, self._scr, self._out)
 
     def snapshot(self) -> dict[str, np.ndarray]:
         """Copy of the last QP's numbers (H, g, A, b, G, h_l, h_u, x_l, x_u)."""

@@ -83,8 +83,7 @@ class QpArrays(NamedTuple):
 def build_wbc_qp(
     d: DynTerms,
     ref: QpRef,
-    q_arm: np.ndarray,  # (2,) shoulder angles [rad]
-    v_arm: np.ndarray,  # (2,) [rad/s]
+    arm: np.ndarray,  # (2, 2) shoulder angles [rad] (row 0) and velocities [rad/s] (row 1)
     par: QpParams,
     qdd_max: float,
     scr: QpScratch,
@@ -105,6 +104,7 @@ def build_wbc_qp(
     r_arm_pos, r_arm_vel, r_arm_acc = ref.arm_pos, ref.arm_vel, ref.arm_acc
     r_contact, r_cop, r_force_z = ref.contact, ref.cop, ref.force_z
     gains, reg, tau_max, wrench_ub = par.gains, par.reg, par.tau_max, par.wrench_ub
+    q_arm, v_arm = arm[0], arm[1]
     A_dense, b_dense, w_dense, err, rot = scr  # noqa: N806
     H, g, A_eq, b_eq, G, h_l, h_u, x_l, x_u = out  # noqa: N806
     w_cf = gains[W_COM_FOOT]
@@ -258,14 +258,19 @@ def build_wbc_qp(
 
 @njit(cache=True, nogil=True)
 def wbc_torques(
-    x_sol: np.ndarray, d: DynTerms, x: np.ndarray, tau_max: np.ndarray, tau: np.ndarray
+    x_sol: np.ndarray,
+    M: np.ndarray,  # noqa: N803 (18, 18)
+    h: np.ndarray,  # (18,)
+    J_local: np.ndarray,  # noqa: N803 (2, 6, 18) sole-frame Jacobians
+    x: np.ndarray,  # out (30,)
+    tau_max: np.ndarray,  # (12,)
+    tau: np.ndarray,  # out (12,)
 ) -> bool:
     """Accept a QP solution: False if ``x_sol`` has a non-finite entry (nothing written).
 
     Otherwise ``x = x_sol`` and tau = M_a qdd + h_a - sum_i J_{a,i}^T w_i, clipped to
     +-tau_max [N*m], in place, and True.
     """
-    M, h, J_local = d.M, d.h, d.J_sole_local  # noqa: N806
     for c in range(x_sol.size):
         if not math.isfinite(x_sol[c]):
             return False

@@ -53,7 +53,14 @@ import numpy as np
 
 from biped_gym import robot
 from biped_gym.controllers.preview import solve_dare
-from biped_gym.controllers.zmp_mpc_kernels import MpcConst, MpcWork, mpc_apply, mpc_prepare
+from biped_gym._jit import bind
+from biped_gym.controllers.zmp_mpc_kernels import (
+    MpcConst,
+    MpcIn,
+    MpcWork,
+    mpc_apply,
+    mpc_prepare,
+)
 
 __all__ = ["ZmpMpc", "expm", "discretize", "error_model", "benchmark", "simulate_error_response"]
 
@@ -137,9 +144,11 @@ class ZmpMpc:
     """Constrained ZMP MPC of eq. (9), one persistent QP for both axes.
 
     Example:
+        >>> from biped_gym import robot
+        >>> lo = np.array([robot.SOLE_X_MIN, -robot.SOLE_Y_HALF])
+        >>> hi = np.array([robot.SOLE_X_MAX, robot.SOLE_Y_HALF])
         >>> mpc = ZmpMpc(com_height_m=0.685)
-        >>> dx, dxd, dxdd = mpc.step(np.array([0.02, 0.0]), np.zeros(2),
-        ...                          np.array([-0.119, -0.05]), np.array([0.15, 0.05]))
+        >>> dx, dxd, dxdd = mpc.step(np.array([0.02, 0.0]), np.zeros(2), lo, hi)
 
     Args:
         dt: Control period [s] (the internal state is integrated at it).
@@ -317,6 +326,8 @@ class ZmpMpc:
             self._dx, self._dxd, self._u, self._x0, self._lo_off, self._hi_off, self._c2,
             self._hl2, self._hu2, self._uu, self.last_solution, *self._out,
         )  # fmt: skip
+        self._in = MpcIn(np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2))
+        self._bind_kernels()
         if solver == "daqp":
             import daqp
 
@@ -346,6 +357,11 @@ class ZmpMpc:
                 self._H, self._c, None, None, self._G, self._hl, self._hu, self._xl, self._xu
             )
         self.reset()
+
+    def _bind_kernels(self) -> None:
+        """The kernels bound to the bundles' types (the bundles are passed at each call)."""
+        self._prepare = bind(mpc_prepare, self._in, self._const, self.acc_bound, self._work)
+        self._apply = bind(mpc_apply, self._uu, True, self._work, self.dt)
 
     # ------------------------------------------------------------------ state
     def reset(self, *, dx: np.ndarray | None = None, dxd: np.ndarray | None = None) -> None:
@@ -404,9 +420,12 @@ class ZmpMpc:
         # When U* satisfies every constraint it is the QP's optimum (a convex QP whose
         # unconstrained minimiser is feasible), so the solver runs only when a
         # constraint would be active.
-        flag = mpc_prepare(
-            zmp_error, zmp_ref, zmp_lo, zmp_hi, self._const, self.acc_bound, self._work
-        )
+        inp = self._in  # the inputs, copied into the bound kernel's arrays
+        inp.zmp_error[:] = zmp_error
+        inp.zmp_ref[:] = zmp_ref
+        inp.zmp_lo[:] = zmp_lo
+        inp.zmp_hi[:] = zmp_hi
+        flag = self._prepare(inp, self._const, self.acc_bound, self._work)
         ok_in = flag != 2
         solved = False
         status = "failed"
@@ -450,8 +469,8 @@ class ZmpMpc:
         use_sol = solved and ok_in
         if use_sol:
             self.last_status = _STATUS_OK
-            if sol is not self._uu:
-                sol = np.reshape(sol, (2, n))
+            if sol is not self._uu:  # the solver's: into the bound kernel's array
+                self._uu[:] = np.reshape(sol, (2, n))
         else:
             self.n_failures += 1
             self.last_status = status if not solved else "non-finite input"
@@ -470,7 +489,7 @@ class ZmpMpc:
         out_dx, out_dxd, out_u = self._out
         # Store the solution, output the offsets, integrate them over one tick with the
         # applied (constant) input.
-        mpc_apply(sol, use_sol, self._work, self.dt)
+        self._apply(self._uu, use_sol, self._work, self.dt)
         return out_dx, out_dxd, out_u
 
 

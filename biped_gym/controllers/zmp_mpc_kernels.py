@@ -22,6 +22,15 @@ class MpcConst(NamedTuple):
     M1T: np.ndarray  # (n, n) computed-ZMP map of U, transposed
 
 
+class MpcIn(NamedTuple):
+    """This tick's inputs (copied from the caller's), each (2,) world x, y [m]."""
+
+    zmp_error: np.ndarray  # measured minus desired ZMP
+    zmp_ref: np.ndarray  # desired ZMP
+    zmp_lo: np.ndarray  # support bounds
+    zmp_hi: np.ndarray
+
+
 class MpcWork(NamedTuple):
     """The MPC's per-tick arrays (written in place)."""
 
@@ -56,21 +65,14 @@ _finite_or_jit = njit(cache=True, nogil=True)(_finite_or)
 
 
 @njit(cache=True, nogil=True)
-def mpc_prepare(
-    zmp_error: np.ndarray,  # (2,)
-    zmp_ref: np.ndarray,  # (2,)
-    zmp_lo: np.ndarray,  # (2,)
-    zmp_hi: np.ndarray,  # (2,)
-    m: MpcConst,
-    acc_bound: float,
-    w: MpcWork,
-) -> int:
+def mpc_prepare(inp: MpcIn, m: MpcConst, acc_bound: float, w: MpcWork) -> int:
     """Condensed ZMP-MPC data for this tick, and the unconstrained minimiser.
 
     Returns 0 when the unconstrained minimiser satisfies every constraint (it is then
     the QP's optimum), 1 when the QP must be solved, 2 when an input was not finite
     (replaced by 0 / wide bounds; the caller uses its fallback).
     """
+    zmp_error, zmp_ref, zmp_lo, zmp_hi = inp
     F, S, KT, M1T = m  # noqa: N806
     dx, dxd, x0, lo_off, hi_off = w.dx, w.dxd, w.x0, w.lo_off, w.hi_off
     c2, hl2, hu2, uu = w.c2, w.hl2, w.hu2, w.uu

@@ -298,7 +298,7 @@ def test_condensed_qp_equals_the_horizon_rollout() -> None:
         mpc._dxd[:] = rng.normal(scale=0.02, size=2)
         ref = rng.normal(scale=0.05, size=2)
         lo, hi = ref - rng.uniform(0.0, 0.1, 2), ref + rng.uniform(0.0, 0.1, 2)
-        flag = mpc_prepare(MpcIn(err, ref, lo, hi), mpc._const, mpc.acc_bound, mpc._work)
+        flag = mpc_prepare(MpcIn(err, ref, lo, hi), mpc._const, mpc.acc_bound, mpc._state, mpc._qpd)
         flags.append(flag)
         feasible = True
         for ax in range(2):
@@ -324,11 +324,12 @@ def test_condensed_qp_equals_the_horizon_rollout() -> None:
         assert flag == (0 if feasible else 1)
     assert {0, 1} <= set(flags)  # both branches exercised
     bad = np.array([np.nan, 0.0])
-    assert mpc_prepare(MpcIn(bad, ref, lo, hi), mpc._const, mpc.acc_bound, mpc._work) == 2
+    args = (mpc._const, mpc.acc_bound, mpc._state, mpc._qpd)
+    assert mpc_prepare(MpcIn(bad, ref, lo, hi), *args) == 2
     assert np.all(np.isfinite(mpc._c2))
     hi_inf = np.array([np.inf, 0.1])
     inp = MpcIn(err, ref, lo, hi_inf)
-    assert mpc_prepare(inp, mpc._const, mpc.acc_bound, mpc._work) == 2
+    assert mpc_prepare(inp, *args) == 2
 
 
 def test_unconstrained_fast_path_equals_solver() -> None:

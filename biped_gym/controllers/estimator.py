@@ -25,8 +25,10 @@ from biped_gym._jit import bind
 from biped_gym.controllers.config import EstimatorConfig
 from biped_gym.controllers.dynamics import NV, RobotDynamics
 from biped_gym.controllers.estimator_kernels import (
+    EstFk,
+    EstKin,
     EstObs,
-    EstState,
+    EstOut,
     KinViews,
     estimator_post,
     estimator_pre,
@@ -74,11 +76,12 @@ class StateEstimator:
             data.J, data.oMf[sf[0]].translation, data.oMf[sf[1]].translation,
             data.oMf[sf[0]].rotation, data.oMf[sf[1]].rotation, data.oMi[1].rotation,
         )  # fmt: skip
-        # The kernels' bundle: the arrays above (the same objects, written in place).
-        self._st = EstState(
-            self._quat, self.joint_vel, self._qk, self._vk, self._r, self._u, self.sole_rot,
-            self.base_rot, self.wrench, self.contact, self.anchor, self.base_pos, self.base_vel,
-            self.sole_pos, self.q, self.v, self.zmp,
+        # The kernels' bundles: the arrays above (the same objects, written in place).
+        self._kin = EstKin(self._quat, self.joint_vel, self._qk, self._vk)
+        self._fkb = EstFk(self._r, self._u, self.sole_rot, self.base_rot)
+        self._est = EstOut(
+            self.wrench, self.contact, self.anchor, self.base_pos, self.base_vel, self.sole_pos,
+            self.q, self.v, self.zmp,
         )  # fmt: skip
         c = self.cfg
         self._params = np.array([self._a_bv, c.contact_force_lo, c.contact_force_hi, c.dt])
@@ -86,9 +89,11 @@ class StateEstimator:
         z = np.zeros
         self._obs = EstObs(z(4), z(n), z(n), z(3), z(6), z(6))
         zmin = float(c.zmp_min_force)
-        self._pre = bind(estimator_pre, self._obs, self._a_jv, self._st)
-        self._post = bind(estimator_post, self._obs, self._params, zmin, self._st)
-        self._sole_kin = bind(sole_kinematics, self._pin, self.dyn._masks, self._st)
+        self._pre = bind(estimator_pre, self._obs, self._a_jv, self._kin)
+        self._post = bind(
+            estimator_post, self._obs, self._params, zmin, self._kin, self._fkb, self._est
+        )
+        self._sole_kin = bind(sole_kinematics, self._pin, self.dyn._masks, self._vk, self._fkb)
 
     def _kinematics(self, quat_wxyz: np.ndarray, qj: np.ndarray, gyro: np.ndarray) -> None:
         """Sole positions/velocities relative to the base, with world-aligned axes."""
@@ -111,7 +116,7 @@ class StateEstimator:
         model, data = self._model, self._data
         pin.computeJointJacobians(model, data, self._qk)
         pin.updateFramePlacements(model, data)
-        self._sole_kin(self._pin, self.dyn._masks, self._st)
+        self._sole_kin(self._pin, self.dyn._masks, self._vk, self._fkb)
 
     def reset(self, obs: dict[str, np.ndarray]) -> None:
         """Initialise from the first observation.
@@ -140,6 +145,7 @@ class StateEstimator:
         o.gyro[:] = obs["imu_gyro"]
         o.ft_right[:] = obs["ft_right"]
         o.ft_left[:] = obs["ft_left"]
-        self._pre(o, self._a_jv, self._st)
+        self._pre(o, self._a_jv, self._kin)
         self._fk()
-        self._post(o, self._params, float(self.cfg.zmp_min_force), self._st)
+        zmin = float(self.cfg.zmp_min_force)
+        self._post(o, self._params, zmin, self._kin, self._fkb, self._est)

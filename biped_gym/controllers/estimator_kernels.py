@@ -15,22 +15,32 @@ from numba import njit
 from biped_gym.controllers.dynamics_kernels import NA
 
 
-class EstState(NamedTuple):
-    """The estimator's arrays (those of ``StateEstimator``, written in place)."""
+class EstKin(NamedTuple):
+    """The kinematics state of this tick (written by :func:`estimator_pre`)."""
 
     quat: np.ndarray  # (4,) normalised IMU quaternion, w x y z
     joint_vel: np.ndarray  # (12,) low-passed encoder velocities
     qk: np.ndarray  # (19,) Pinocchio q with the base at the origin
     vk: np.ndarray  # (18,) Pinocchio v with zero base linear velocity
+
+
+class EstFk(NamedTuple):
+    """The soles relative to the base (written by :func:`sole_kinematics`)."""
+
     r: np.ndarray  # (2, 3) sole positions relative to the base, world axes
     u: np.ndarray  # (2, 3) sole velocities relative to the base
     sole_rot: np.ndarray  # (2, 3, 3)
     base_rot: np.ndarray  # (3, 3)
+
+
+class EstOut(NamedTuple):
+    """The estimates (written by :func:`estimator_post`)."""
+
     wrench: np.ndarray  # (2, 6) measured sole wrenches
     contact: np.ndarray  # (2,) contact weights
-    anchor: np.ndarray  # (2, 3) odometry anchors
-    base_pos: np.ndarray  # (3,)
-    base_vel: np.ndarray  # (3,) world frame
+    anchor: np.ndarray  # (2, 3) odometry anchors (in/out)
+    base_pos: np.ndarray  # (3,) (in/out)
+    base_vel: np.ndarray  # (3,) world frame (in/out)
     sole_pos: np.ndarray  # (2, 3)
     q: np.ndarray  # (19,)
     v: np.ndarray  # (18,)
@@ -63,11 +73,11 @@ class KinViews(NamedTuple):
 def estimator_pre(
     obs: EstObs,
     a_jv: float,  # joint-velocity filter coefficient
-    st: EstState,  # quat, joint_vel, qk, vk written
+    kin: EstKin,  # out (joint_vel in/out)
 ) -> None:
     """Normalise the IMU quaternion, low-pass the joint velocities, fill the kinematics state."""
     quat_obs, joint_pos, joint_vel_obs, gyro = obs.quat, obs.joint_pos, obs.joint_vel, obs.gyro
-    quat, joint_vel, qk, vk = st.quat, st.joint_vel, st.qk, st.vk
+    quat, joint_vel, qk, vk = kin
     nrm = math.sqrt(quat_obs[0] ** 2 + quat_obs[1] ** 2 + quat_obs[2] ** 2 + quat_obs[3] ** 2)
     for k in range(4):
         quat[k] = quat_obs[k] / nrm
@@ -87,13 +97,14 @@ def estimator_pre(
 
 
 @njit(cache=True, nogil=True)
-def sole_kinematics(p: KinViews, masks: np.ndarray, st: EstState) -> None:
+def sole_kinematics(p: KinViews, masks: np.ndarray, vk: np.ndarray, fk: EstFk) -> None:
     """Sole placements and linear velocities (J moved to the sole) @ vk, for the estimator.
 
-    ``masks`` (2, 18): 1 on the columns of each sole's supporting chain.
+    ``masks`` (2, 18): 1 on the columns of each sole's supporting chain; ``vk`` (18,) the
+    velocity with zero base linear velocity.
     """
     J_world, t0, t1, R0, R1, R_base = p  # noqa: N806
-    vk, r, u, sole_rot, base_rot = st.vk, st.r, st.u, st.sole_rot, st.base_rot
+    r, u, sole_rot, base_rot = fk
     for a in range(3):
         r[0, a] = t0[a]
         r[1, a] = t1[a]
@@ -128,13 +139,14 @@ def estimator_post(
     obs: EstObs,
     params: np.ndarray,  # a_bv, contact_force_lo, contact_force_hi, dt
     zmp_min: float,  # below this total normal force there is no ZMP [N]
-    st: EstState,
+    kin: EstKin,
+    fk: EstFk,
+    est: EstOut,
 ) -> None:
     """Contact weights, leg odometry, the Pinocchio state and the measured ZMP."""
-    quat, joint_vel, r, u = st.quat, st.joint_vel, st.r, st.u
-    sole_rot, base_rot, wrench, contact = st.sole_rot, st.base_rot, st.wrench, st.contact
-    anchor, base_pos, base_vel = st.anchor, st.base_pos, st.base_vel
-    sole_pos, q, v, zmp = st.sole_pos, st.q, st.v, st.zmp
+    quat, joint_vel = kin.quat, kin.joint_vel
+    r, u, sole_rot, base_rot = fk
+    wrench, contact, anchor, base_pos, base_vel, sole_pos, q, v, zmp = est
     joint_pos, gyro, ft_right, ft_left = obs.joint_pos, obs.gyro, obs.ft_right, obs.ft_left
     a_bv = params[0]
     f_lo = params[1]

@@ -57,7 +57,9 @@ from biped_gym._jit import bind
 from biped_gym.controllers.zmp_mpc_kernels import (
     MpcConst,
     MpcIn,
-    MpcWork,
+    MpcOut,
+    MpcQp,
+    MpcState,
     mpc_apply,
     mpc_prepare,
 )
@@ -322,10 +324,11 @@ class ZmpMpc:
         self.last_solution = np.zeros((2, n))
         # The kernels' bundles (views of the arrays above, built once).
         self._const = MpcConst(self._F, self._S, self._KT, self._M1T)
-        self._work = MpcWork(
-            self._dx, self._dxd, self._u, self._x0, self._lo_off, self._hi_off, self._c2,
-            self._hl2, self._hu2, self._uu, self.last_solution, *self._out,
-        )  # fmt: skip
+        self._state = MpcState(self._dx, self._dxd, self._u, self.last_solution)
+        self._qpd = MpcQp(
+            self._x0, self._lo_off, self._hi_off, self._c2, self._hl2, self._hu2, self._uu
+        )
+        self._outs = MpcOut(*self._out)
         self._in = MpcIn(np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2))
         self._bind_kernels()
         if solver == "daqp":
@@ -360,8 +363,9 @@ class ZmpMpc:
 
     def _bind_kernels(self) -> None:
         """The kernels bound to the bundles' types (the bundles are passed at each call)."""
-        self._prepare = bind(mpc_prepare, self._in, self._const, self.acc_bound, self._work)
-        self._apply = bind(mpc_apply, self._uu, True, self._work, self.dt)
+        ab, st = self.acc_bound, self._state
+        self._prepare = bind(mpc_prepare, self._in, self._const, ab, st, self._qpd)
+        self._apply = bind(mpc_apply, self._uu, True, st, self._outs, self.dt)
 
     # ------------------------------------------------------------------ state
     def reset(self, *, dx: np.ndarray | None = None, dxd: np.ndarray | None = None) -> None:
@@ -425,7 +429,7 @@ class ZmpMpc:
         inp.zmp_ref[:] = zmp_ref
         inp.zmp_lo[:] = zmp_lo
         inp.zmp_hi[:] = zmp_hi
-        flag = self._prepare(inp, self._const, self.acc_bound, self._work)
+        flag = self._prepare(inp, self._const, self.acc_bound, self._state, self._qpd)
         ok_in = flag != 2
         solved = False
         status = "failed"
@@ -489,7 +493,7 @@ class ZmpMpc:
         out_dx, out_dxd, out_u = self._out
         # Store the solution, output the offsets, integrate them over one tick with the
         # applied (constant) input.
-        self._apply(self._uu, use_sol, self._work, self.dt)
+        self._apply(self._uu, use_sol, self._state, self._outs, self.dt)
         return out_dx, out_dxd, out_u
 
 

@@ -31,12 +31,18 @@ class MpcIn(NamedTuple):
     zmp_hi: np.ndarray
 
 
-class MpcWork(NamedTuple):
-    """The MPC's per-tick arrays (written in place)."""
+class MpcState(NamedTuple):
+    """The MPC's integrated state and last input sequence (in/out)."""
 
-    dx: np.ndarray  # (2,) integrated CoM position offset [m]
-    dxd: np.ndarray  # (2,) integrated CoM velocity offset [m/s]
+    dx: np.ndarray  # (2,) CoM position offset [m]
+    dxd: np.ndarray  # (2,) CoM velocity offset [m/s]
     u: np.ndarray  # (2,) applied input [m/s^2]
+    last_solution: np.ndarray  # (2, n)
+
+
+class MpcQp(NamedTuple):
+    """This tick's condensed QP data (written by :func:`mpc_prepare`)."""
+
     x0: np.ndarray  # (2, 3) initial error state per axis
     lo_off: np.ndarray  # (2,) ZMP bounds relative to the reference
     hi_off: np.ndarray  # (2,)
@@ -44,10 +50,14 @@ class MpcWork(NamedTuple):
     hl2: np.ndarray  # (2, n) constraint bounds
     hu2: np.ndarray  # (2, n)
     uu: np.ndarray  # (2, n) unconstrained minimiser
-    last_solution: np.ndarray  # (2, n)
-    out_dx: np.ndarray  # (2,) this tick's outputs
-    out_dxd: np.ndarray
-    out_u: np.ndarray
+
+
+class MpcOut(NamedTuple):
+    """This tick's offsets (2,) each: position [m], velocity [m/s], acceleration [m/s^2]."""
+
+    dx: np.ndarray
+    dxd: np.ndarray
+    u: np.ndarray
 
 
 def _finite_or(x: float, nan: float, big: float) -> float:
@@ -65,7 +75,7 @@ _finite_or_jit = njit(cache=True, nogil=True)(_finite_or)
 
 
 @njit(cache=True, nogil=True)
-def mpc_prepare(inp: MpcIn, m: MpcConst, acc_bound: float, w: MpcWork) -> int:
+def mpc_prepare(inp: MpcIn, m: MpcConst, acc_bound: float, st: MpcState, w: MpcQp) -> int:
     """Condensed ZMP-MPC data for this tick, and the unconstrained minimiser.
 
     Returns 0 when the unconstrained minimiser satisfies every constraint (it is then
@@ -74,8 +84,8 @@ def mpc_prepare(inp: MpcIn, m: MpcConst, acc_bound: float, w: MpcWork) -> int:
     """
     zmp_error, zmp_ref, zmp_lo, zmp_hi = inp
     F, S, KT, M1T = m  # noqa: N806
-    dx, dxd, x0, lo_off, hi_off = w.dx, w.dxd, w.x0, w.lo_off, w.hi_off
-    c2, hl2, hu2, uu = w.c2, w.hl2, w.hu2, w.uu
+    dx, dxd = st.dx, st.dxd
+    x0, lo_off, hi_off, c2, hl2, hu2, uu = w
     n = F.shape[0]
     bad_in = False
     for ax in range(2):
@@ -127,12 +137,13 @@ def mpc_prepare(inp: MpcIn, m: MpcConst, acc_bound: float, w: MpcWork) -> int:
 def mpc_apply(
     sol: np.ndarray,  # (2, n) input sequence, or ignored when not use_sol
     use_sol: bool,
-    w: MpcWork,  # u given when not use_sol
+    st: MpcState,  # u given when not use_sol
+    out: MpcOut,
     dt: float,
 ) -> None:
     """Store the solution, output this tick's offsets and integrate them over ``dt``."""
-    last_solution, u, dx, dxd = w.last_solution, w.u, w.dx, w.dxd
-    out_dx, out_dxd, out_u = w.out_dx, w.out_dxd, w.out_u
+    dx, dxd, u, last_solution = st
+    out_dx, out_dxd, out_u = out
     n = last_solution.shape[1]
     for ax in range(2):
         if use_sol:

@@ -30,6 +30,7 @@ stacked task matrix is preallocated; each tick only numbers are written.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -141,7 +142,8 @@ class WholeBodyQP:
         )
         self._arm = np.zeros((2, 2))  # this tick's shoulder angles and velocities
         self._ref_src: WbcReference | None = None
-        self._build = build_wbc_qp  # bound to the bundles' types at the first build
+        # build_wbc_qp bound to the bundles' types at the first build
+        self._build: Callable[..., None] = build_wbc_qp
         self.x = np.zeros(NX)
         self.tau = np.zeros(NA)
         self.last: QpResult | None = None

@@ -70,8 +70,6 @@ _STATUS_OK = "ok"
 # The sole rectangle in its own frame [m]: the default support bounds of the examples.
 _SOLE_LO = np.array([robot.SOLE_X_MIN, -robot.SOLE_Y_HALF])
 _SOLE_HI = np.array([robot.SOLE_X_MAX, robot.SOLE_Y_HALF])
-_SOLE_LO.setflags(write=False)
-_SOLE_HI.setflags(write=False)
 
 
 def expm(m: np.ndarray) -> np.ndarray:
@@ -527,9 +525,7 @@ def simulate_error_response(
         t_inject_s: Time of the error injection [s].
         amplitude_m: Injected ZMP error [m].
         zmp_ref: Desired ZMP [m] (default 0).
-        zmp_lo: Lower support bounds [m] (default the sole,
-            ``(robot.SOLE_X_MIN, -robot.SOLE_Y_HALF)``).
-        zmp_hi: Upper support bounds [m] (default ``(robot.SOLE_X_MAX, robot.SOLE_Y_HALF)``).
+        zmp_lo, zmp_hi: Lower and upper support bounds [m] (default the sole, ``robot.SOLE_*``).
         sensor_lag_s: Plant sensor lag T [s].
         com_height_m: Plant CoM height [m].
         g: Gravity [m/s^2].
@@ -540,8 +536,8 @@ def simulate_error_response(
         (x axis) and ``solve_time_s``.
     """
     ref = np.zeros(2) if zmp_ref is None else np.asarray(zmp_ref, dtype=float)
-    lo = _SOLE_LO if zmp_lo is None else np.asarray(zmp_lo, dtype=float)
-    hi = _SOLE_HI if zmp_hi is None else np.asarray(zmp_hi, dtype=float)
+    lo = _SOLE_LO.copy() if zmp_lo is None else np.asarray(zmp_lo, dtype=float)
+    hi = _SOLE_HI.copy() if zmp_hi is None else np.asarray(zmp_hi, dtype=float)
     a1, b1 = discretize(*error_model(sensor_lag_s, com_height_m, g), dt)
     n = int(round(t_end_s / dt)) + 1
     i_inj = int(round(t_inject_s / dt))
@@ -589,7 +585,7 @@ def benchmark(
     """
     rng = np.random.default_rng(seed)
     mpc = ZmpMpc(com_height_m=0.685, R=R, solver=solver)
-    lo, hi = _SOLE_LO, _SOLE_HI
+    lo, hi = _SOLE_LO.copy(), _SOLE_HI.copy()
     ref = np.zeros(2)
     times = np.empty(n_solves)
     for i in range(n_solves):

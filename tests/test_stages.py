@@ -54,12 +54,12 @@ def test_a_replaced_planner_stage_is_followed():
 
 
 def test_no_stage_kernel_has_the_leaky_argument_count():
-    """The kernels moved out of controllers/_kernels.py keep clear of Numba 0.68's leak at
-    exactly LEAKY_ARG_COUNT positional arguments (as tests/test_wbc.py checks there)."""
+    """The stage kernels, which take positional arguments, keep clear of Numba 0.68's leak
+    at exactly LEAKY_ARG_COUNT of them."""
     import inspect
 
     from biped_gym.controllers import adaptations, diagnostics, reference, zmp_stage
-    from biped_gym.controllers._kernels import LEAKY_ARG_COUNT
+    from biped_gym._jit import LEAKY_ARG_COUNT
 
     counts = {
         f"{mod.__name__}.{name}": len(inspect.signature(obj.py_func).parameters)

@@ -51,7 +51,7 @@ def plan_reference(
 ) -> None:
     """Copy plan sample ``k`` into the QP references; heights are lifted by ``ground`` [m].
 
-    (21 arguments: see :data:`LEAKY_ARG_COUNT`.)
+    (21 arguments: see :data:`biped_gym._jit.LEAKY_ARG_COUNT`.)
     """
     if use_arm:
         for j in range(2):

@@ -41,6 +41,8 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from biped_gym.errors import ConfigError
+
 #: QP solvers the controller benchmark can use.
 BENCH_SOLVERS: tuple[str, ...] = ("daqp", "piqp")
 #: Controller stages of ``WBCPolicy.diagnostics()["tick_time_s"]`` (``TIMING_KEYS`` order).
@@ -85,7 +87,10 @@ def pin_to_cpu(cpu: int) -> set[int]:
     """
     allowed = os.sched_getaffinity(0)
     if isinstance(cpu, bool) or not isinstance(cpu, int) or cpu not in allowed:
-        raise ValueError(f"cpu: must be one of the allowed cores {sorted(allowed)}, got {cpu!r}")
+        raise ConfigError(
+            f"cpu: must be one of the allowed cores {sorted(allowed)}, got {cpu!r}",
+            key="cpu",
+        )
     os.sched_setaffinity(0, {cpu})
     return allowed
 
@@ -588,13 +593,15 @@ def run_bench(
     stream = stream or sys.stdout
     bad = [s for s in solvers if s not in BENCH_SOLVERS]
     if bad or not solvers:
-        raise ValueError(f"unknown QP solver(s) {bad}; allowed: {list(BENCH_SOLVERS)}")
+        raise ConfigError(
+            f"unknown QP solver(s) {bad}; allowed: {list(BENCH_SOLVERS)}", key="solvers"
+        )
     bad = [s for s in sections if s not in SECTIONS]
     if bad:
-        raise ValueError(f"unknown section(s) {bad}; allowed: {list(SECTIONS)}")
+        raise ConfigError(f"unknown section(s) {bad}; allowed: {list(SECTIONS)}", key="sections")
     for name, val in (("steps", steps), ("env_steps", env_steps)):
         if val is not None and (isinstance(val, bool) or not isinstance(val, int) or val < 1):
-            raise ValueError(f"{name}: must be a positive integer, got {val!r}")
+            raise ConfigError(f"{name}: must be a positive integer, got {val!r}", key=name)
     sizes = dict(_QUICK if quick else _FULL)
     steps = steps or (_QUICK_STEPS if quick else 2000)
     if env_steps:

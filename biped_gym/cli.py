@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from biped_gym._optional import MissingExtraError
+from biped_gym.errors import ConfigError
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must precede `import mujoco`
 
@@ -437,7 +438,7 @@ def run_head_to_head(
     t0 = time.perf_counter()
     for a in agents:
         if not is_agent_zip(a):
-            raise ValueError(
+            raise ConfigError(
                 f"policy {os.fspath(a)!r}: not an agent saved by 'biped-gym train' "
                 "(a .zip with its .residual.json beside it)"
             )
@@ -445,7 +446,7 @@ def run_head_to_head(
     if not scen:
         ev = (read_agent_meta(agents[0]) or {}).get("eval_scenario")
         if ev is None:
-            raise ValueError("no scenario given and the agent's meta names no eval_scenario")
+            raise ConfigError("no scenario given and the agent's meta names no eval_scenario")
         scen = [ev]
     from biped_gym.envs.scenario import load_scenario
 

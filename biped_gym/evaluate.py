@@ -31,6 +31,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from biped_gym.errors import ConfigError, PolicySpecError
+
 #: Policy specifications understood by :func:`make_policy` besides objects and SB3 zips.
 POLICY_NAMES: tuple[str, ...] = ("wbc", "zero")
 
@@ -98,9 +100,9 @@ def parse_policy_config(text: str) -> dict[str, Any]:
     try:
         cfg = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise ValueError(f"policy config {text!r} is not valid JSON: {exc}") from None
+        raise PolicySpecError(f"policy config {text!r} is not valid JSON: {exc}") from None
     if not isinstance(cfg, dict):
-        raise ValueError(f"policy config {text!r} must be a JSON object")
+        raise PolicySpecError(f"policy config {text!r} must be a JSON object")
     return cfg
 
 
@@ -122,7 +124,7 @@ def make_policy(spec: str | os.PathLike | SupportsPredict | None = "wbc") -> Sup
     if not isinstance(spec, (str, os.PathLike)):
         if callable(getattr(spec, "predict", None)):
             return spec  # type: ignore[return-value]
-        raise ValueError(
+        raise PolicySpecError(
             f"policy must have a predict(observation, state, episode_start, deterministic) "
             f"method, got {type(spec).__name__}; or pass one of {list(POLICY_NAMES)} "
             "or a path to an SB3 .zip"
@@ -142,9 +144,9 @@ def make_policy(spec: str | os.PathLike | SupportsPredict | None = "wbc") -> Sup
     if path.suffix == ".zip" or path.with_suffix(".zip").is_file():
         zpath = path if path.suffix == ".zip" else path.with_suffix(".zip")
         if not zpath.is_file():
-            raise ValueError(f"policy file {str(zpath)!r} does not exist")
+            raise PolicySpecError(f"policy file {str(zpath)!r} does not exist")
         return load_agent_policy(zpath)
-    raise ValueError(
+    raise PolicySpecError(
         f"unknown policy {text!r}; allowed: {', '.join(POLICY_NAMES)}, a JSON WBCPolicy "
         "config or a path to an SB3 .zip"
     )
@@ -182,7 +184,9 @@ def load_agent_policy(zip_path: str | os.PathLike) -> SupportsPredict:
     info = read_agent_meta(zpath)
     algo = str((info or {}).get("algo", "ppo")).lower()
     if algo not in AGENT_ALGOS:
-        raise ValueError(f"{residual_meta_path(zpath)}: algo {algo!r}; allowed: {AGENT_ALGOS}")
+        raise PolicySpecError(
+            f"{residual_meta_path(zpath)}: algo {algo!r}; allowed: {AGENT_ALGOS}"
+        )
     from biped_gym._optional import optional_import
 
     with optional_import("rl"):
@@ -200,7 +204,9 @@ def load_agent_policy(zip_path: str | os.PathLike) -> SupportsPredict:
 
         vn_path = zpath.with_name(str(vn_name))
         if not vn_path.is_file():
-            raise ValueError(f"VecNormalize statistics {str(vn_path)!r} (named in meta) missing")
+            raise PolicySpecError(
+                f"VecNormalize statistics {str(vn_path)!r} (named in meta) missing"
+            )
         with vn_path.open("rb") as fh:
             norm = pickle.load(fh)  # VecNormalize without its venv: normalize_obs() works
         norm.training = False
@@ -478,11 +484,14 @@ def evaluate(
         ValueError: Bad ``episodes``/``seed``, unknown policy or invalid scenario.
     """
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
-        raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
+        raise ConfigError(f"episodes must be an integer >= 1, got {episodes!r}", key="episodes")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+        raise ConfigError(f"seed must be an integer >= 0, got {seed!r}", key="seed")
     if max_steps is not None and (not isinstance(max_steps, (int, np.integer)) or max_steps < 1):
-        raise ValueError(f"max_steps must be None or an integer >= 1, got {max_steps!r}")
+        raise ConfigError(
+            f"max_steps must be None or an integer >= 1, got {max_steps!r}",
+            key="max_steps",
+        )
     pol = make_policy(policy)
     env = make_env(scenario, **dict(env_kwargs or {}))
     rows: list[dict[str, Any]] = []
@@ -594,7 +603,7 @@ def head_to_head(
         ``{scenario label: {policy label: summarize(rows) + {"rows": rows}}}``.
     """
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
-        raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
+        raise ConfigError(f"episodes must be an integer >= 1, got {episodes!r}", key="episodes")
     labels: list[str] = []
     for p in policies:
         lab = agent_kind(p)

@@ -23,6 +23,7 @@ import numpy as np
 
 from biped_gym.envs.scenario import INITIAL_STAND_S
 from biped_gym.evaluate import evaluate, make_policy, scenario_label
+from biped_gym.errors import ConfigError
 
 Rows = Mapping[str, Sequence[Mapping[str, Any]]]
 
@@ -524,7 +525,7 @@ def select_experiments(names: Sequence[str] | None) -> list[Experiment]:
         hit = [e for e in exps if e.name.split()[0] == n or e.name.startswith(n)]
         if not hit:
             valid = ", ".join(sorted({e.name.split()[0] for e in exps}))
-            raise ValueError(f"unknown experiment {n!r}; valid: {valid}")
+            raise ConfigError(f"unknown experiment {n!r}; valid: {valid}", key="experiments")
         out.extend(h for h in hit if h not in out)
     return out
 
@@ -721,12 +722,14 @@ def write_readme_table(report: str | os.PathLike, readme: str | os.PathLike) -> 
         exps = json.loads((rep / "experiments.json").read_text(encoding="utf-8"))
         prov = json.loads((rep / "provenance.json").read_text(encoding="utf-8"))
     except FileNotFoundError as exc:
-        raise ValueError(f"report folder {rep}: {exc.filename} is missing (run the main job)") from exc
+        raise ConfigError(
+            f"report folder {rep}: {exc.filename} is missing (run the main job)", key="report"
+        ) from exc
     path = Path(readme)
     text = path.read_text(encoding="utf-8")
     i, j = text.find(README_BEGIN), text.find(README_END)
     if i < 0 or j < i:
-        raise ValueError(f"{path}: no {README_BEGIN} ... {README_END} block")
+        raise ConfigError(f"{path}: no {README_BEGIN} ... {README_END} block")
     block = results_markdown(exps, prov)
     new = text[: i + len(README_BEGIN)] + "\n" + block + "\n" + text[j:]
     tmp = path.with_name(path.name + ".tmp")

@@ -71,6 +71,7 @@ import yaml
 
 from biped_gym.envs.scenario import INITIAL_STAND_S, load_scenario, scenario_dir
 from biped_gym.evaluate import episode_success, evaluate, make_policy, parse_policy_config
+from biped_gym.errors import ConfigError
 from biped_gym.provenance import code_version
 
 #: Default push directions [deg]: 0 = forward (+x), 90 = left (+y).
@@ -131,26 +132,47 @@ class PushMapConfig:
 
     def __post_init__(self) -> None:
         if self.criterion not in CRITERIA:
-            raise ValueError(f"criterion must be one of {list(CRITERIA)}, got {self.criterion!r}")
+            raise ConfigError(
+                f"criterion must be one of {list(CRITERIA)}, got {self.criterion!r}",
+                key="criterion",
+            )
         if not self.phases:
-            raise ValueError("phases: at least one phase is needed")
+            raise ConfigError("phases: at least one phase is needed", key="phases")
         for p in self.phases:
             if not (isinstance(p, (int, float)) and 0.0 <= float(p) < 1.0):
-                raise ValueError(f"phases: {p!r} is not in [0, 1) (a fraction of the step)")
+                raise ConfigError(
+                    f"phases: {p!r} is not in [0, 1) (a fraction of the step)",
+                    key="phases",
+                )
         if not self.directions_deg:
-            raise ValueError("directions_deg: at least one direction is needed")
+            raise ConfigError(
+                "directions_deg: at least one direction is needed",
+                key="directions_deg",
+            )
         for d in self.directions_deg:
             if not (isinstance(d, (int, float)) and math.isfinite(float(d))):
-                raise ValueError(f"directions_deg: {d!r} is not a finite angle in degrees")
+                raise ConfigError(
+                    f"directions_deg: {d!r} is not a finite angle in degrees",
+                    key="directions_deg",
+                )
         if isinstance(self.step_index, bool) or not isinstance(self.step_index, int):
-            raise ValueError(f"step_index must be an integer >= 0, got {self.step_index!r}")
+            raise ConfigError(
+                f"step_index must be an integer >= 0, got {self.step_index!r}",
+                key="step_index",
+            )
         if self.step_index < 0:
-            raise ValueError(f"step_index must be an integer >= 0, got {self.step_index!r}")
+            raise ConfigError(
+                f"step_index must be an integer >= 0, got {self.step_index!r}",
+                key="step_index",
+            )
         if not (math.isfinite(self.duration_s) and self.duration_s > 0):
-            raise ValueError(f"duration_s must be > 0 [s], got {self.duration_s!r}")
+            raise ConfigError(
+                f"duration_s must be > 0 [s], got {self.duration_s!r}",
+                key="duration_s",
+            )
         _grid_size(self.impulse_max_ns, self.resolution_ns)
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+            raise ConfigError(f"seed must be an integer >= 0, got {self.seed!r}", key="seed")
 
 
 @dataclass
@@ -176,16 +198,26 @@ class BisectResult:
 
 def _grid_size(impulse_max_ns: float, resolution_ns: float) -> int:
     if not (isinstance(resolution_ns, (int, float)) and math.isfinite(resolution_ns)):
-        raise ValueError(f"resolution_ns must be a finite number > 0 [N·s], got {resolution_ns!r}")
+        raise ConfigError(
+            f"resolution_ns must be a finite number > 0 [N·s], got {resolution_ns!r}",
+            key="resolution_ns",
+        )
     if resolution_ns <= 0:
-        raise ValueError(f"resolution_ns must be > 0 [N·s], got {resolution_ns!r}")
+        raise ConfigError(
+            f"resolution_ns must be > 0 [N·s], got {resolution_ns!r}",
+            key="resolution_ns",
+        )
     if not (isinstance(impulse_max_ns, (int, float)) and math.isfinite(impulse_max_ns)):
-        raise ValueError(f"impulse_max_ns must be a finite number [N·s], got {impulse_max_ns!r}")
+        raise ConfigError(
+            f"impulse_max_ns must be a finite number [N·s], got {impulse_max_ns!r}",
+            key="impulse_max_ns",
+        )
     n = impulse_max_ns / resolution_ns
     if impulse_max_ns <= 0 or abs(n - round(n)) > 1e-9 or round(n) < 1:
-        raise ValueError(
+        raise ConfigError(
             f"impulse_max_ns ({impulse_max_ns!r}) must be a positive multiple of "
-            f"resolution_ns ({resolution_ns!r})"
+            f"resolution_ns ({resolution_ns!r})",
+            key="impulse_max_ns",
         )
     return int(round(n))
 
@@ -272,12 +304,13 @@ def base_scenario_mapping(base: Any = "flat_walk") -> dict[str, Any]:
         with path.open() as fh:
             data = yaml.safe_load(fh) or {}
         if not isinstance(data, Mapping):
-            raise ValueError(f"{path}: a scenario file must hold a mapping")
+            raise ConfigError(f"{path}: a scenario file must hold a mapping")
         data = dict(data)
         data.setdefault("name", path.stem)
         return data
-    raise ValueError(
-        f"base_scenario must be a scenario name, YAML path or mapping, got {type(base).__name__}"
+    raise ConfigError(
+        f"base_scenario must be a scenario name, YAML path or mapping, got {type(base).__name__}",
+        key="base_scenario",
     )
 
 
@@ -290,11 +323,15 @@ def push_onset_s(base: Mapping[str, Any], step_index: int, phase: float) -> floa
     """
     inst = load_scenario(base)
     if inst.is_random:
-        raise ValueError("base_scenario: the walk must be fixed (no uniform/choice draws)")
+        raise ConfigError(
+            "base_scenario: the walk must be fixed (no uniform/choice draws)",
+            key="base_scenario",
+        )
     cmd = inst.sample(None).command
     if step_index >= cmd.n_steps:
-        raise ValueError(
-            f"step_index {step_index} is not a step of the walk; allowed: 0..{cmd.n_steps - 1}"
+        raise ConfigError(
+            f"step_index {step_index} is not a step of the walk; allowed: 0..{cmd.n_steps - 1}",
+            key="step_index",
         )
     return INITIAL_STAND_S + (step_index + float(phase)) * cmd.step_period_s
 
@@ -331,7 +368,7 @@ def push_scenario(
         body: Body pushed.
     """
     if not (math.isfinite(impulse_ns) and impulse_ns >= 0):
-        raise ValueError(f"impulse_ns must be >= 0 [N·s], got {impulse_ns!r}")
+        raise ConfigError(f"impulse_ns must be >= 0 [N·s], got {impulse_ns!r}", key="impulse_ns")
     scen = copy.deepcopy(dict(base))
     label = scen.get("name", "walk")
     if impulse_ns > 0:
@@ -457,9 +494,9 @@ def run_push_maps(
     """
     cfg = config or PushMapConfig()
     if not policies:
-        raise ValueError("policies: at least one {label: spec} is needed")
+        raise ConfigError("policies: at least one {label: spec} is needed", key="policies")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+        raise ConfigError(f"workers must be an integer >= 1, got {workers!r}", key="workers")
     base = base_scenario_mapping(cfg.base_scenario)
     for ph in cfg.phases:
         push_onset_s(base, cfg.step_index, ph)  # validate before any run
@@ -590,7 +627,7 @@ def format_push_map_table(maps: Mapping[str, Mapping[str, Any]], markdown: bool 
     monotonicity check failed; ``—`` a map whose unpushed walk already fails.
     """
     if not maps:
-        raise ValueError("maps: nothing to format")
+        raise ConfigError("maps: nothing to format")
     first = next(iter(maps.values()))
     cfg = first["config"]
     dirs = [float(d) for d in cfg["directions_deg"]]
@@ -599,7 +636,7 @@ def format_push_map_table(maps: Mapping[str, Mapping[str, Any]], markdown: bool 
     for label, m in maps.items():
         ph = [float(p) for p in m["config"]["phases"]]
         if ph != phases or [float(d) for d in m["config"]["directions_deg"]] != dirs:
-            raise ValueError(f"maps: {label!r} has other directions/phases than the first map")
+            raise ConfigError(f"maps: {label!r} has other directions/phases than the first map")
         tag = f"{label}: " if len(maps) > 1 else ""
         head += [f"{tag}φ={100 * p:g} %" for p in phases] + [f"{tag}min"]
     body = []
@@ -767,13 +804,18 @@ def cli_main(args: Any) -> int:
     compare_label = args.compare_label
     if args.footstep_adjustment:
         if compare is not None:
-            raise ValueError("--footstep-adjustment and --compare: give only one")
+            raise ConfigError(
+                "--footstep-adjustment and --compare: give only one", key="--compare"
+            )
         compare = '{"footstep_adjustment": true}'
         compare_label = compare_label or "footstep adjustment"
     if compare is not None:
         label = compare_label or "compare"
         if label in policies:
-            raise ValueError(f"--compare-label {label!r} equals --label; give another name")
+            raise ConfigError(
+                f"--compare-label {label!r} equals --label; give another name",
+                key="--compare-label",
+            )
         policies[label] = parse_policy_spec(compare)
     cfg = PushMapConfig(
         base_scenario=args.scenario,

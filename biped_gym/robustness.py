@@ -41,6 +41,7 @@ from typing import Any
 
 from biped_gym.envs.sensors import PAPER_SENSORS, SensorConfig
 from biped_gym.evaluate import episode_success, make_env, run_episode, scenario_label
+from biped_gym.errors import ConfigError
 
 #: A fall this long [s] after a push onset is flagged ``after_push``.
 PUSH_ATTRIBUTION_S: float = 1.0
@@ -196,7 +197,7 @@ def run_sweep(
     """
     for name, v, lo in (("episodes", episodes, 1), ("seed", seed, 0), ("workers", workers, 1)):
         if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-            raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
+            raise ConfigError(f"{name} must be an integer >= {lo}, got {v!r}", key=name)
     from biped_gym.envs.scenario import load_scenario
 
     load_scenario(scenario)  # validate before starting workers
@@ -278,7 +279,7 @@ def summarize_sweep(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         ``failed_seeds``.
     """
     if not records:
-        raise ValueError("records: empty sweep")
+        raise ConfigError("records: empty sweep")
     n = len(records)
     succ = sum(1 for r in records if r["success"])
     causes: dict[str, int] = {}

@@ -52,6 +52,7 @@ from typing import Any
 import yaml
 
 from biped_gym._optional import optional_import
+from biped_gym.errors import ConfigError
 from biped_gym.provenance import code_version_label
 
 #: Env id of the top-level key of an RL config file.
@@ -93,7 +94,10 @@ def resolve_config(config: str | os.PathLike) -> Path:
     if os.sep not in text and "/" not in text and (RL_CONFIG_DIR / fname).is_file():
         return RL_CONFIG_DIR / fname
     names = sorted(f.stem for f in RL_CONFIG_DIR.glob("*.yaml"))
-    raise ValueError(f"config: unknown RL config {text!r}; allowed: a YAML path or one of {names}")
+    raise ConfigError(
+        f"config: unknown RL config {text!r}; allowed: a YAML path or one of {names}",
+        key="config",
+    )
 
 
 def load_rl_config(config: str | os.PathLike | Mapping[str, Any]) -> dict[str, Any]:
@@ -113,44 +117,49 @@ def load_rl_config(config: str | os.PathLike | Mapping[str, Any]) -> dict[str, A
     if isinstance(raw, Mapping) and ENV_ID in raw:
         raw = raw[ENV_ID]
     if not isinstance(raw, Mapping):
-        raise ValueError(f"{src}: expected a mapping under the key {ENV_ID!r}")
+        raise ConfigError(f"{src}: expected a mapping under the key {ENV_ID!r}")
     cfg = dict(raw)
     algo = str(cfg.get("algo", "ppo")).lower()
     if algo not in ALGOS:
-        raise ValueError(f"{src}: algo {cfg.get('algo')!r}; allowed: {list(ALGOS)}")
+        raise ConfigError(f"{src}: algo {cfg.get('algo')!r}; allowed: {list(ALGOS)}", key="algo")
     cfg["algo"] = algo
     cfg.setdefault("policy", "MlpPolicy")
     for key, default in (("n_timesteps", 10_000), ("n_envs", 1)):
         v = cfg.setdefault(key, default)
         if isinstance(v, bool) or not isinstance(v, (int, float)) or int(v) != v or v < 1:
-            raise ValueError(f"{src}: {key} must be an integer >= 1, got {v!r}")
+            raise ConfigError(f"{src}: {key} must be an integer >= 1, got {v!r}", key=key)
         cfg[key] = int(v)
     vec = cfg.setdefault("vec_env", "subproc" if cfg["n_envs"] > 1 else "dummy")
     if vec not in VEC_ENVS:
-        raise ValueError(f"{src}: vec_env {vec!r}; allowed: {list(VEC_ENVS)}")
+        raise ConfigError(f"{src}: vec_env {vec!r}; allowed: {list(VEC_ENVS)}", key="vec_env")
     norm = cfg.setdefault("normalize", False)
     if norm is True:
         cfg["normalize"] = {}
     elif norm is not False and not isinstance(norm, Mapping):
-        raise ValueError(f"{src}: normalize must be true, false or a mapping, got {norm!r}")
+        raise ConfigError(
+            f"{src}: normalize must be true, false or a mapping, got {norm!r}", key="normalize"
+        )
     cfg["env_kwargs"] = dict(cfg.get("env_kwargs") or {})
     cfg["wrapper_kwargs"] = dict(cfg.get("wrapper_kwargs") or {})
     cfg["eval"] = dict(cfg.get("eval") or {})
     bad_eval = set(cfg["eval"]) - {"scenario", "n_episodes", "freq"}
     if bad_eval:
-        raise ValueError(
+        raise ConfigError(
             f"{src}: unknown eval keys {sorted(bad_eval)}; allowed: scenario, n_episodes, freq"
         )
     cfg["checkpoint_freq"] = int(cfg.get("checkpoint_freq", 0) or 0)
     mw = cfg.get("max_wall_s", 0) or 0
     if isinstance(mw, bool) or not isinstance(mw, (int, float)) or mw < 0:
-        raise ValueError(f"{src}: max_wall_s must be a number of seconds >= 0, got {mw!r}")
+        raise ConfigError(
+            f"{src}: max_wall_s must be a number of seconds >= 0, got {mw!r}",
+            key="max_wall_s",
+        )
     cfg["max_wall_s"] = float(mw)
     algo_cls = _algo_class(algo)
     allowed = set(inspect.signature(algo_cls.__init__).parameters) - {"self", "policy", "env"}
     unknown = sorted(k for k in cfg if k not in META_KEYS and k not in allowed)
     if unknown:
-        raise ValueError(
+        raise ConfigError(
             f"{src}: unknown keys {unknown} for {algo.upper()}; allowed: {sorted(META_KEYS)} "
             f"and the {algo_cls.__name__} arguments {sorted(allowed)}"
         )
@@ -173,7 +182,10 @@ def _policy_kwargs(pk: Mapping[str, Any] | None) -> dict[str, Any]:
         table = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}
         key = act.lower().removeprefix("nn.")
         if key not in table:
-            raise ValueError(f"policy_kwargs.activation_fn {act!r}; allowed: {list(ACTIVATIONS)}")
+            raise ConfigError(
+                f"policy_kwargs.activation_fn {act!r}; allowed: {list(ACTIVATIONS)}",
+                key="policy_kwargs.activation_fn",
+            )
         out["activation_fn"] = table[key]
     return out
 
@@ -398,11 +410,14 @@ def train(
     cfg = load_rl_config(config)
     if timesteps is not None:
         if isinstance(timesteps, bool) or int(timesteps) != timesteps or timesteps < 1:
-            raise ValueError(f"timesteps: must be an integer >= 1, got {timesteps!r}")
+            raise ConfigError(
+                f"timesteps: must be an integer >= 1, got {timesteps!r}",
+                key="timesteps",
+            )
         cfg["n_timesteps"] = int(timesteps)
     if n_envs is not None:
         if isinstance(n_envs, bool) or int(n_envs) != n_envs or n_envs < 1:
-            raise ValueError(f"n_envs: must be an integer >= 1, got {n_envs!r}")
+            raise ConfigError(f"n_envs: must be an integer >= 1, got {n_envs!r}", key="n_envs")
         cfg["n_envs"] = int(n_envs)
     if scenario is not None:
         cfg["env_kwargs"]["scenario"] = scenario
@@ -410,10 +425,13 @@ def train(
         cfg["wrapper_kwargs"]["residual_scale"] = residual_scale
     if max_wall_s is not None:
         if isinstance(max_wall_s, bool) or not max_wall_s >= 0:
-            raise ValueError(f"max_wall_s: must be a number of seconds >= 0, got {max_wall_s!r}")
+            raise ConfigError(
+                f"max_wall_s: must be a number of seconds >= 0, got {max_wall_s!r}",
+                key="max_wall_s",
+            )
         cfg["max_wall_s"] = float(max_wall_s)
     if isinstance(seed, bool) or int(seed) != seed or seed < 0:
-        raise ValueError(f"seed: must be an integer >= 0, got {seed!r}")
+        raise ConfigError(f"seed: must be an integer >= 0, got {seed!r}", key="seed")
     total = cfg["n_timesteps"]
     nenv = cfg["n_envs"]
     algo_cls = _algo_class(cfg["algo"])
@@ -452,12 +470,15 @@ def train(
         if resume is not None:
             rpath = Path(resume)
             if not rpath.is_file():
-                raise ValueError(f"resume: checkpoint {str(rpath)!r} does not exist")
+                raise ConfigError(
+                    f"resume: checkpoint {str(rpath)!r} does not exist", key="resume"
+                )
             vn_path = _find_vecnormalize(rpath)
             if cfg["normalize"] is not False:
                 if vn_path is None:
-                    raise ValueError(
-                        f"resume: no VecNormalize statistics found beside {str(rpath)!r}"
+                    raise ConfigError(
+                        f"resume: no VecNormalize statistics found beside {str(rpath)!r}",
+                        key="resume",
                     )
                 venv = VecNormalize.load(str(vn_path), venv)
                 venv.training = True
@@ -481,8 +502,9 @@ def train(
         venv.seed(TRAIN_SEED_OFFSET + seed)  # after the model's own env.seed(seed)
         remaining = total - (0 if reset else int(model.num_timesteps))
         if remaining < 1:
-            raise ValueError(
-                f"timesteps: the checkpoint already has {model.num_timesteps} steps >= {total}"
+            raise ConfigError(
+                f"timesteps: the checkpoint already has {model.num_timesteps} steps >= {total}",
+                key="timesteps",
             )
         use_bar = progress
         if use_bar:

@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from biped_gym.errors import ConfigError
+
 #: Output extensions accepted for the video.
 VIDEO_EXTS: tuple[str, ...] = (".mp4", ".gif")
 
@@ -69,11 +71,11 @@ def render_episode(
     os.environ.setdefault("MUJOCO_GL", "egl")
     outp = Path(out)
     if outp.suffix.lower() not in VIDEO_EXTS:
-        raise ValueError(f"out must end with one of {VIDEO_EXTS}, got {str(outp)!r}")
+        raise ConfigError(f"out must end with one of {VIDEO_EXTS}, got {str(outp)!r}", key="out")
     if not (isinstance(fps, int) and 1 <= fps <= 120):
-        raise ValueError(f"fps must be an integer in [1, 120], got {fps!r}")
+        raise ConfigError(f"fps must be an integer in [1, 120], got {fps!r}", key="fps")
     if width < 16 or height < 16:
-        raise ValueError(f"width and height must be >= 16 px, got {width}x{height}")
+        raise ConfigError(f"width and height must be >= 16 px, got {width}x{height}", key="width")
     from biped_gym._optional import optional_import
 
     with optional_import("video"):

@@ -60,6 +60,7 @@ import gymnasium as gym
 import numpy as np
 
 from biped_gym.envs.observation import OBS_DIM, OBS_FIELDS
+from biped_gym.errors import ConfigError, PolicySpecError
 
 #: Layout of the agent observation with the base action (``include_base_action=True``).
 AGENT_OBS_FIELDS: tuple[tuple[str, int], ...] = (*OBS_FIELDS, ("base_action", 12))
@@ -80,7 +81,7 @@ def _check_base_policy(base_policy: Any) -> Any:
         return WBCPolicy(dict(base_policy))
     if isinstance(base_policy, str):
         if base_policy != "wbc":
-            raise ValueError(
+            raise PolicySpecError(
                 f"base_policy: unknown name {base_policy!r}; allowed: 'wbc', a WBCPolicy "
                 "config mapping, None (pure RL) "
                 "or an object with predict(observation, state, episode_start, deterministic)"
@@ -89,7 +90,7 @@ def _check_base_policy(base_policy: Any) -> Any:
 
         return WBCPolicy()
     if not callable(getattr(base_policy, "predict", None)):
-        raise ValueError(
+        raise PolicySpecError(
             f"base_policy: {type(base_policy).__name__} has no predict() method; allowed: "
             "'wbc', None (pure RL) or an object with "
             "predict(observation, state, episode_start, deterministic)"
@@ -113,9 +114,10 @@ def _check_decimation(decimation: Any) -> int:
         or not isinstance(decimation, numbers.Integral)
         or int(decimation) < 1
     ):
-        raise ValueError(
+        raise ConfigError(
             f"decimation: must be an integer >= 1 (control ticks per agent step), "
-            f"got {decimation!r}"
+            f"got {decimation!r}",
+            key="decimation",
         )
     return int(decimation)
 
@@ -134,14 +136,20 @@ def _check_scale(residual_scale: Any) -> float | np.ndarray:
             or not np.issubdtype(arr.dtype, np.number)
             or not np.all((arr > 0.0) & (arr <= 1.0))
         ):
-            raise ValueError(f"residual_scale: must be {allowed}, got {residual_scale!r}")
+            raise ConfigError(
+                f"residual_scale: must be {allowed}, got {residual_scale!r}",
+                key="residual_scale",
+            )
         return arr.astype(np.float32)
     if (
         isinstance(residual_scale, bool)
         or not isinstance(residual_scale, numbers.Real)
         or not (0.0 < float(residual_scale) <= 1.0)
     ):
-        raise ValueError(f"residual_scale: must be {allowed}, got {residual_scale!r}")
+        raise ConfigError(
+            f"residual_scale: must be {allowed}, got {residual_scale!r}",
+            key="residual_scale",
+        )
     return float(residual_scale)
 
 
@@ -209,14 +217,16 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
             residual_scale = default_residual_scale(self.base_policy)
         self.residual_scale = _check_scale(residual_scale)
         if not isinstance(include_base_action, (bool, np.bool_)):
-            raise ValueError(
-                f"include_base_action: must be True or False, got {include_base_action!r}"
+            raise ConfigError(
+                f"include_base_action: must be True or False, got {include_base_action!r}",
+                key="include_base_action",
             )
         self.include_base_action = bool(include_base_action) and self.base_policy is not None
         inner = env.observation_space
         if not isinstance(inner, gym.spaces.Box) or inner.shape != (OBS_DIM,):
-            raise ValueError(
-                f"env: observation space must be a Box of shape ({OBS_DIM},), got {inner}"
+            raise ConfigError(
+                f"env: observation space must be a Box of shape ({OBS_DIM},), got {inner}",
+                key="env",
             )
         if self.include_base_action:
             low = np.concatenate([inner.low, -np.ones(N_ACT)]).astype(np.float64)
@@ -284,10 +294,13 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
         """
         a_rl = np.asarray(action, dtype=np.float32)
         if a_rl.size != N_ACT:
-            raise ValueError(f"action must have {N_ACT} elements, got shape {a_rl.shape}")
+            raise ConfigError(
+                f"action must have {N_ACT} elements, got shape {a_rl.shape}",
+                key="action",
+            )
         a_rl = a_rl.reshape(N_ACT)
         if not np.all(np.isfinite(a_rl)):
-            raise ValueError("action must be finite")
+            raise ConfigError("action must be finite", key="action")
         if self._obs is None or self._base is None:
             raise RuntimeError("call reset() before step() (and after an episode ended)")
         res = self.residual_scale * np.clip(a_rl, -1.0, 1.0)
@@ -385,7 +398,7 @@ class ResidualPolicy:
         obs_normalizer: Any = None,
     ) -> None:
         if not callable(getattr(agent, "predict", None)):
-            raise ValueError(f"agent: {type(agent).__name__} has no predict() method")
+            raise PolicySpecError(f"agent: {type(agent).__name__} has no predict() method")
         self.agent = agent
         self.base_policy = _check_base_policy(base_policy)
         #: The base as given (see :func:`base_policy_spec`), for an agent's sidecar.

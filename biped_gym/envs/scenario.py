@@ -55,6 +55,7 @@ from biped_gym.envs.terrain import (
     StairsTerrain,
     Terrain,
 )
+from biped_gym.errors import ScenarioError
 
 #: The named scenarios shipped as package data (``biped_gym/configs/scenarios``).
 SCENARIO_DIR: Path = Path(str(resources.files("biped_gym") / "configs" / "scenarios"))
@@ -206,10 +207,13 @@ class _Num(_Node):
         if self.integer and ok_type and float(value) != int(value):
             ok_type = False
         if not ok_type:
-            raise ValueError(f"{path}: expected {self.describe()}, got {value!r}")
+            raise ScenarioError(f"{path}: expected {self.describe()}, got {value!r}", key=path)
         v = int(value) if self.integer else float(value)
         if not math.isfinite(v) or v > self.hi or v < self.lo or (self.lo_open and v == self.lo):
-            raise ValueError(f"{path}: {v!r} is out of range; allowed: {self.describe()}")
+            raise ScenarioError(
+                f"{path}: {v!r} is out of range; allowed: {self.describe()}",
+                key=path,
+            )
         return v
 
 
@@ -224,9 +228,12 @@ class _Str(_Node):
 
     def check(self, value: Any, path: str) -> Any:
         if not isinstance(value, str):
-            raise ValueError(f"{path}: expected {self.describe()}, got {value!r}")
+            raise ScenarioError(f"{path}: expected {self.describe()}, got {value!r}", key=path)
         if self.choices is not None and value not in self.choices:
-            raise ValueError(f"{path}: {value!r} is not allowed; allowed: {self.describe()}")
+            raise ScenarioError(
+                f"{path}: {value!r} is not allowed; allowed: {self.describe()}",
+                key=path,
+            )
         return value
 
 
@@ -240,9 +247,12 @@ class _Vec(_Node):
 
     def check(self, value: Any, path: str) -> Any:
         if isinstance(value, (str, Mapping)) or not isinstance(value, Sequence):
-            raise ValueError(f"{path}: expected {self.describe()}, got {value!r}")
+            raise ScenarioError(f"{path}: expected {self.describe()}, got {value!r}", key=path)
         if len(value) != self.length:
-            raise ValueError(f"{path}: expected {self.describe()}, got {len(value)} values")
+            raise ScenarioError(
+                f"{path}: expected {self.describe()}, got {len(value)} values",
+                key=path,
+            )
         return [_check(self.item, v, f"{path}[{i}]") for i, v in enumerate(value)]
 
 
@@ -258,9 +268,12 @@ class _List(_Node):
         if isinstance(value, Mapping):
             value = [value]  # a single push may be written without the list
         if isinstance(value, str) or not isinstance(value, Sequence):
-            raise ValueError(f"{path}: expected {self.describe()}, got {value!r}")
+            raise ScenarioError(f"{path}: expected {self.describe()}, got {value!r}", key=path)
         if len(value) > self.max_len:
-            raise ValueError(f"{path}: at most {self.max_len} entries allowed, got {len(value)}")
+            raise ScenarioError(
+                f"{path}: at most {self.max_len} entries allowed, got {len(value)}",
+                key=path,
+            )
         return [_check(self.item, v, f"{path}[{i}]") for i, v in enumerate(value)]
 
 
@@ -274,15 +287,19 @@ class _Map(_Node):
 
     def check(self, value: Any, path: str) -> Any:
         if not isinstance(value, Mapping):
-            raise ValueError(f"{path}: expected {self.describe()}, got {value!r}")
+            raise ScenarioError(f"{path}: expected {self.describe()}, got {value!r}", key=path)
         for k in value:
             if k not in self.fields:
-                raise ValueError(
-                    f"{_join(path, str(k))}: unknown key; allowed keys: {', '.join(self.fields)}"
+                raise ScenarioError(
+                    f"{_join(path, str(k))}: unknown key; allowed keys: {', '.join(self.fields)}",
+                    key=_join(path, str(k)),
                 )
         for k in self.required:
             if k not in value:
-                raise ValueError(f"{_join(path, k)}: required key is missing")
+                raise ScenarioError(
+                    f"{_join(path, k)}: required key is missing",
+                    key=_join(path, k),
+                )
         return {
             k: _check(n, value[k], _join(path, k)) for k, n in self.fields.items() if k in value
         }
@@ -323,22 +340,24 @@ class _Terrain(_Node):
 
     def check(self, value: Any, path: str) -> Any:
         if not isinstance(value, Mapping):
-            raise ValueError(f"{path}: expected {self.describe()}, got {value!r}")
+            raise ScenarioError(f"{path}: expected {self.describe()}, got {value!r}", key=path)
         kind = value.get("kind", "flat")
         if not isinstance(kind, str) or kind not in self.kinds:
-            raise ValueError(
+            raise ScenarioError(
                 f"{_join(path, 'kind')}: {kind!r} is not allowed; allowed: "
                 f"{', '.join(self.kinds)} (to randomize the kind, use "
-                "terrain: {choice: [{kind: ...}, ...]})"
+                "terrain: {choice: [{kind: ...}, ...]})",
+                key=_join(path, "kind"),
             )
         rest = {k: v for k, v in value.items() if k != "kind"}
         schema = self.kinds[kind]
         for k in rest:
             if k not in schema.fields:
                 allowed = ", ".join(["kind", *schema.fields])
-                raise ValueError(
+                raise ScenarioError(
                     f"{_join(path, str(k))}: unknown key for terrain kind {kind!r}; "
-                    f"allowed keys: {allowed}"
+                    f"allowed keys: {allowed}",
+                    key=_join(path, str(k)),
                 )
         return {"kind": kind, **schema.check(rest, path)}
 
@@ -417,8 +436,9 @@ def _check(node: _Node, value: Any, path: str) -> Any:
         (key,) = value.keys()
         if key == "uniform":
             if not node.allows_uniform:
-                raise ValueError(
-                    f"{path}: 'uniform' is only allowed for numbers; expected {node.describe()}"
+                raise ScenarioError(
+                    f"{path}: 'uniform' is only allowed for numbers; expected {node.describe()}",
+                    key=path,
                 )
             bounds = value["uniform"]
             if (
@@ -426,16 +446,25 @@ def _check(node: _Node, value: Any, path: str) -> Any:
                 or not isinstance(bounds, Sequence)
                 or len(bounds) != 2
             ):
-                raise ValueError(f"{path}.uniform: expected [lo, hi], got {bounds!r}")
+                raise ScenarioError(
+                    f"{path}.uniform: expected [lo, hi], got {bounds!r}",
+                    key=_join(path, "uniform"),
+                )
             lo = node.check(bounds[0], f"{path}.uniform[0]")
             hi = node.check(bounds[1], f"{path}.uniform[1]")
             if lo is None or hi is None or lo > hi:
-                raise ValueError(f"{path}.uniform: expected lo <= hi, got {bounds!r}")
+                raise ScenarioError(
+                    f"{path}.uniform: expected lo <= hi, got {bounds!r}",
+                    key=_join(path, "uniform"),
+                )
             return Uniform(lo, hi, integer=isinstance(node, _Num) and node.integer)
         if key == "choice":
             opts = value["choice"]
             if isinstance(opts, (str, Mapping)) or not isinstance(opts, Sequence) or not opts:
-                raise ValueError(f"{path}.choice: expected a non-empty list, got {opts!r}")
+                raise ScenarioError(
+                    f"{path}.choice: expected a non-empty list, got {opts!r}",
+                    key=_join(path, "choice"),
+                )
             return Choice(tuple(_check(node, o, f"{path}.choice[{i}]") for i, o in enumerate(opts)))
     return node.check(value, path)
 
@@ -444,7 +473,7 @@ def _resolve(value: Any, rng: np.random.Generator | None) -> Any:
     """Draw every distribution in a normalized tree (depth first, in schema order)."""
     if isinstance(value, (Uniform, Choice)):
         if rng is None:
-            raise ValueError("a random scenario needs a random generator to be sampled")
+            raise ScenarioError("a random scenario needs a random generator to be sampled")
         return _resolve(value.draw(rng), rng)
     if isinstance(value, dict):
         return {k: _resolve(v, rng) for k, v in value.items()}
@@ -484,9 +513,10 @@ def _instance(name: str, d: Mapping[str, Any]) -> ScenarioInstance:
     t = dict(d.get("terrain", {"kind": "flat"}))
     terrain = TERRAIN_KINDS[t.pop("kind")](**t)
     if isinstance(terrain, StairsTerrain) and terrain.n_down > terrain.n_up:
-        raise ValueError(
+        raise ScenarioError(
             f"terrain.n_down: {terrain.n_down} steps down exceed terrain.n_up = {terrain.n_up}; "
-            "allowed: n_down <= n_up"
+            "allowed: n_down <= n_up",
+            key="terrain.n_down",
         )
     duration = d.get("duration_s")
     if duration is None:
@@ -553,7 +583,7 @@ def list_scenarios() -> list[str]:
 def validate_scenario(mapping: Mapping[str, Any], name: str = "custom") -> Scenario:
     """Validate a scenario mapping; raises ``ValueError`` naming the bad key."""
     if not isinstance(mapping, Mapping):
-        raise ValueError(f"a scenario must be a mapping, got {type(mapping).__name__}")
+        raise ScenarioError(f"a scenario must be a mapping, got {type(mapping).__name__}")
     spec = _schema().check(mapping, "")
     scen = Scenario(name=str(spec.get("name", name)), spec=spec)
     if not scen.is_random:
@@ -583,7 +613,7 @@ def load_scenario(scenario: str | os.PathLike | Mapping[str, Any] | Scenario | N
     if isinstance(scenario, Mapping):
         return validate_scenario(scenario)
     if not isinstance(scenario, (str, os.PathLike)):
-        raise ValueError(
+        raise ScenarioError(
             "scenario must be a name, a path to a YAML file or a mapping, "
             f"got {type(scenario).__name__}"
         )
@@ -594,24 +624,25 @@ def load_scenario(scenario: str | os.PathLike | Mapping[str, Any] | Scenario | N
         path = scenario_dir() / f"{text}.yaml"
         if not path.is_file():
             valid = ", ".join(list_scenarios()) or "(none found)"
-            raise ValueError(
+            raise ScenarioError(
                 f"unknown scenario {text!r}; valid names: {valid} "
-                f"(looked in {scenario_dir()}); or pass a YAML path or a mapping"
+                f"(looked in {scenario_dir()}); or pass a YAML path or a mapping",
+                key="scenario",
             )
     if not path.is_file():
-        raise ValueError(f"scenario file {str(path)!r} does not exist")
+        raise ScenarioError(f"scenario file {str(path)!r} does not exist")
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
-        raise ValueError(f"scenario file {str(path)!r} is not valid YAML: {exc}") from None
+        raise ScenarioError(f"scenario file {str(path)!r} is not valid YAML: {exc}") from None
     if data is None:
         data = {}
     if not isinstance(data, Mapping):
-        raise ValueError(f"scenario file {str(path)!r} must hold a mapping at the top level")
+        raise ScenarioError(f"scenario file {str(path)!r} must hold a mapping at the top level")
     try:
         scen = validate_scenario(data, name=path.stem)
     except ValueError as exc:
-        raise ValueError(f"{path.name}: {exc}") from None
+        raise ScenarioError(f"{path.name}: {exc}", key=getattr(exc, "key", "")) from None
     return Scenario(name=scen.name, spec=scen.spec, source=str(path))
 
 

@@ -61,6 +61,7 @@ import numpy as np
 
 from biped_gym.envs.observation import OBS_DIM, OBS_FIELDS
 from biped_gym.errors import ConfigError, PolicySpecError
+from biped_gym.policies import WBC_NAME, wbc_policy_from_spec
 
 #: Layout of the agent observation with the base action (``include_base_action=True``).
 AGENT_OBS_FIELDS: tuple[tuple[str, int], ...] = (*OBS_FIELDS, ("base_action", 12))
@@ -76,19 +77,15 @@ def _check_base_policy(base_policy: Any) -> Any:
     if base_policy is None:
         return None
     if isinstance(base_policy, Mapping):
-        from biped_gym.controllers.policy import WBCPolicy
-
-        return WBCPolicy(dict(base_policy))
+        return wbc_policy_from_spec(base_policy)
     if isinstance(base_policy, str):
-        if base_policy != "wbc":
+        if base_policy != WBC_NAME:
             raise PolicySpecError(
                 f"base_policy: unknown name {base_policy!r}; allowed: 'wbc', a WBCPolicy "
                 "config mapping, None (pure RL) "
                 "or an object with predict(observation, state, episode_start, deterministic)"
             )
-        from biped_gym.controllers.policy import WBCPolicy
-
-        return WBCPolicy()
+        return wbc_policy_from_spec(WBC_NAME)
     if not callable(getattr(base_policy, "predict", None)):
         raise PolicySpecError(
             f"base_policy: {type(base_policy).__name__} has no predict() method; allowed: "

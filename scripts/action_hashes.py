@@ -16,7 +16,7 @@ import sys
 import numpy as np
 
 from biped_gym.controllers import WBCPolicy
-from biped_gym.evaluate import make_env
+from biped_gym.tools.evaluate import make_env
 
 SCENARIOS = ("flat_walk", "fast_walk", "stairs", "slope_up", "rocking", "push_walk")
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import sys
 
-from biped_gym.cli import main
+from biped_gym.tools.cli import main
 
 if __name__ == "__main__":
     raise SystemExit(main(["bench", *sys.argv[1:]]))

@@ -19,8 +19,8 @@ from typing import Any
 import yaml
 
 from biped_gym.envs.scenario import SCENARIO_DIR
-from biped_gym.evaluate import episode_success, evaluate, make_policy
-from biped_gym.experiments import run_jobs
+from biped_gym.tools.evaluate import episode_success, evaluate, make_policy
+from biped_gym.tools.experiments import run_jobs
 
 STAIRS = SCENARIO_DIR / "stairs.yaml"
 OFFSETS_M = (0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35)

@@ -13,7 +13,7 @@ import os
 import numpy as np
 import pytest
 
-from biped_gym import bench, cli
+from biped_gym.tools import bench, cli
 
 
 def _positive(x: float) -> bool:

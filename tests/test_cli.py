@@ -11,7 +11,7 @@ import pytest
 import yaml
 
 import biped_gym
-from biped_gym.cli import HelpFormatter, build_parser, main, run_bench, run_evaluate
+from biped_gym.tools.cli import HelpFormatter, build_parser, main, run_bench, run_evaluate
 
 SUBCOMMANDS = ("evaluate", "train", "bench", "render", "readme-table", "pushmap", "robustness")
 
@@ -219,7 +219,7 @@ def test_train_saves_zip(tmp_path):
     assert out.is_file()
     from stable_baselines3 import PPO
 
-    from biped_gym.evaluate import evaluate, make_policy
+    from biped_gym.tools.evaluate import evaluate, make_policy
     from biped_gym.wrappers import ResidualPolicy
 
     pol = make_policy(str(out))
@@ -251,8 +251,8 @@ def test_stairs_layouts_script_moves_the_stairs(capsys):
 
 
 def test_readme_table_writes_the_report_block(tmp_path):
-    from biped_gym.experiments import README_BEGIN, README_END
-    from biped_gym.provenance import provenance
+    from biped_gym.tools.experiments import README_BEGIN, README_END
+    from biped_gym.tools.provenance import provenance
 
     rep = tmp_path / "rep"
     rep.mkdir()

@@ -7,7 +7,7 @@ import pytest
 import biped_gym
 from biped_gym.envs.scenario import load_scenario
 from biped_gym.errors import ConfigError, PolicySpecError, ScenarioError
-from biped_gym.evaluate import evaluate, make_policy
+from biped_gym.tools.evaluate import evaluate, make_policy
 
 
 def test_bad_scenario_key_names_the_key():
@@ -39,7 +39,7 @@ def test_bad_config_values():
 
 
 def test_bad_cli_value_exits_2(capsys):
-    from biped_gym.cli import main
+    from biped_gym.tools.cli import main
 
     # pushmap's grid must divide the range: ConfigError, reported by the CLI as an error
     assert main(["pushmap", "--resolution", "3", "--no-progress"]) == 2
@@ -47,7 +47,7 @@ def test_bad_cli_value_exits_2(capsys):
 
 
 def test_push_map_config_error_names_the_key():
-    from biped_gym.push_map import PushMapConfig
+    from biped_gym.tools.push_map import PushMapConfig
 
     with pytest.raises(biped_gym.BipedGymError) as info:
         PushMapConfig(phases=(1.5,))
@@ -55,7 +55,7 @@ def test_push_map_config_error_names_the_key():
 
 
 def test_wrapper_bad_argument():
-    from biped_gym.evaluate import make_env
+    from biped_gym.tools.evaluate import make_env
     from biped_gym.wrappers import ResidualWBC
 
     env = make_env("standing")

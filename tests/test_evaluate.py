@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import biped_gym
-from biped_gym.evaluate import (
+from biped_gym.tools.evaluate import (
     TRACE_KEYS,
     ZeroPolicy,
     evaluate,
@@ -36,11 +36,11 @@ def test_public_entry_point():
     import importlib
     import types
 
-    import biped_gym.evaluate as ev
+    import biped_gym.tools.evaluate as ev
 
     # the package attribute is the submodule (the function used to shadow it)
-    assert isinstance(ev, types.ModuleType) and ev is biped_gym.evaluate
-    assert importlib.import_module("biped_gym.evaluate") is ev
+    assert isinstance(ev, types.ModuleType) and ev is biped_gym.tools.evaluate
+    assert importlib.import_module("biped_gym.tools.evaluate") is ev
     assert ev.evaluate is evaluate and callable(evaluate)
 
 

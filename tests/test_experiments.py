@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from biped_gym.experiments import (
+from biped_gym.tools.experiments import (
     FRICTION_SCENARIOS,
     SEED_FRACTION,
     SEEDS,
@@ -206,3 +206,30 @@ def test_run_jobs_parallel_and_deterministic():
     assert [r["seed"] for r in par["tiny"]] == [0, 1]
     for a, b in zip(par["tiny"], ser["tiny"], strict=True):
         np.testing.assert_array_equal(a["trace"]["com"], b["trace"]["com"])
+
+
+def test_experiment_table_is_validated_naming_the_key(tmp_path):
+    import yaml
+
+    import biped_gym
+    from biped_gym.tools.experiments import EXPERIMENTS_FILE, load_experiments
+
+    data = yaml.safe_load(EXPERIMENTS_FILE.read_text(encoding="utf-8"))
+    assert [e.name for e in load_experiments(EXPERIMENTS_FILE)] == [
+        e["name"] for e in data["experiments"]
+    ]
+    bad = tmp_path / "bad.yaml"
+    for mutate, key in (
+        (lambda d: d["experiments"][2].update(measure="nope"), "measure"),
+        (lambda d: d["experiments"][2].update(colour="red"), "colour"),
+        (lambda d: d["experiments"][2]["runs"][0].update(seeds="most"), "runs[0].seeds"),
+        (lambda d: d["experiments"][3].update(measure_args={"scene": "x"}), "measure_args"),
+        (lambda d: d["experiments"][1].pop("claim"), "claim"),
+    ):
+        d = yaml.safe_load(EXPERIMENTS_FILE.read_text(encoding="utf-8"))
+        mutate(d)
+        bad.write_text(yaml.safe_dump(d, allow_unicode=True), encoding="utf-8")
+        with pytest.raises(biped_gym.ConfigError) as info:
+            load_experiments(bad)
+        assert isinstance(info.value, ValueError)
+        assert info.value.key.endswith(key) and key in str(info.value), (key, str(info.value))

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from biped_gym.experiments import (
+from biped_gym.tools.experiments import (
     README_BEGIN,
     README_END,
     default_experiments,

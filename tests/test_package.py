@@ -11,9 +11,9 @@ import yaml
 
 import biped_gym
 from biped_gym._optional import MissingExtraError, optional_import
-from biped_gym.cli import main
+from biped_gym.tools.cli import main
 from biped_gym.envs.scenario import SCENARIO_DIR, list_scenarios, load_scenario, scenario_dir
-from biped_gym.train import RL_CONFIG_DIR, load_rl_config, resolve_config
+from biped_gym.tools.train import RL_CONFIG_DIR, load_rl_config, resolve_config
 
 PKG = Path(biped_gym.__file__).resolve().parent
 
@@ -115,9 +115,9 @@ def test_optional_import_names_the_extra(block_imports):
 
 def test_missing_extras_at_the_call_sites(block_imports, tmp_path, capsys):
     block_imports("stable_baselines3", "imageio")
-    from biped_gym.evaluate import make_policy
-    from biped_gym.train import load_rl_config
-    from biped_gym.video import render_episode
+    from biped_gym.tools.evaluate import make_policy
+    from biped_gym.tools.train import load_rl_config
+    from biped_gym.tools.video import render_episode
 
     with pytest.raises(MissingExtraError, match="install biped_gym"):
         load_rl_config("ppo_residual")

@@ -10,14 +10,14 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from biped_gym.cli import main
+from biped_gym.tools.cli import main
 from biped_gym.envs.scenario import load_scenario
-from biped_gym.push_map import (
+from biped_gym.tools.policy_spec import parse_policy_spec
+from biped_gym.tools.push_map import (
     PushMapConfig,
     base_scenario_mapping,
     bisect_limit,
     format_push_map_table,
-    parse_policy_spec,
     push_force,
     push_onset_s,
     push_scenario,
@@ -266,7 +266,7 @@ def test_tables_files_and_plot(tiny_maps, tmp_path):
 
 
 def test_cli_pushmap(tmp_path, capsys, monkeypatch):
-    import biped_gym.push_map as pm
+    import biped_gym.tools.push_map as pm
 
     calls = {}
 

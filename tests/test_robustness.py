@@ -8,11 +8,11 @@ import json
 import numpy as np
 import pytest
 
-from biped_gym.cli import main
+from biped_gym.tools.cli import main
 from biped_gym.envs.scenario import load_scenario
 from biped_gym.envs.sensors import PAPER_SENSORS, SensorConfig
-from biped_gym.evaluate import evaluate
-from biped_gym.robustness import (
+from biped_gym.tools.evaluate import evaluate
+from biped_gym.tools.robustness import (
     drawn_scenario,
     failure_cause,
     format_sweep_table,
@@ -168,7 +168,7 @@ def test_tiny_sweep_matches_the_env_and_is_deterministic():
 
 
 def test_cli_robustness(tmp_path, capsys, monkeypatch):
-    import biped_gym.robustness as rb
+    import biped_gym.tools.robustness as rb
 
     monkeypatch.setattr(rb, "run_sweep", lambda *a, **k: FAKE)
     rc = main(["robustness", "--episodes", "5", "--out", str(tmp_path), "--no-progress"])

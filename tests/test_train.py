@@ -15,14 +15,14 @@ import yaml
 
 pytest.importorskip("stable_baselines3")
 
-from biped_gym.cli import main, run_head_to_head  # noqa: E402
-from biped_gym.evaluate import (  # noqa: E402
+from biped_gym.tools.cli import main, run_head_to_head  # noqa: E402
+from biped_gym.tools.evaluate import (  # noqa: E402
     evaluate,
     make_policy,
     read_agent_meta,
     vecnormalize_path,
 )
-from biped_gym.train import (  # noqa: E402
+from biped_gym.tools.train import (  # noqa: E402
     EVAL_SEED_OFFSET,
     RL_CONFIG_DIR,
     TRAIN_SEED_OFFSET,

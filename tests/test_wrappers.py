@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from biped_gym.controllers.policy import WBCPolicy
-from biped_gym.evaluate import ZeroPolicy, make_env
+from biped_gym.tools.evaluate import ZeroPolicy, make_env
 from biped_gym.wrappers import AGENT_OBS_FIELDS, ResidualPolicy, ResidualWBC, ResidualWBCWrapper
 
 SHORT = {"duration_s": 0.2, "command": {"n_steps": 0, "speed_kmh": 0.0}}
@@ -203,7 +203,7 @@ def test_base_policy_from_a_config_mapping():
     from pathlib import Path
 
     from biped_gym.controllers.controller import ControllerConfig
-    from biped_gym.evaluate import make_policy
+    from biped_gym.tools.evaluate import make_policy
 
     models = Path(__file__).resolve().parents[1] / "models"
     meta = json.loads((models / "residual_ppo_push.residual.json").read_text())

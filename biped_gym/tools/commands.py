@@ -1,0 +1,461 @@
+"""What the ``biped-gym`` sub-commands do, as functions (:mod:`biped_gym.tools.cli` parses).
+
+Each ``run_*`` function takes plain arguments, prints its table and writes its report.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from biped_gym.errors import ConfigError
+from biped_gym.tools.bench import BENCH_SOLVERS, SECTIONS
+
+BENCH_SECTIONS = SECTIONS
+
+
+# --------------------------------------------------------------------------- evaluate
+
+
+def _scenario_rows(
+    rows: dict[str, list[dict[str, Any]]], covered: set[str]
+) -> list[tuple[Any, Any]]:
+    """Generic table rows for scenarios that no selected experiment fully covers."""
+    from biped_gym.tools.experiments import Experiment, Outcome, default_experiments
+
+    claims: dict[str, str] = {}
+    for e in default_experiments():
+        for r in e.runs:
+            from biped_gym.tools.evaluate import scenario_label
+
+            claims.setdefault(scenario_label(r.scenario), e.claim)
+    out = []
+    for label, rs in rows.items():
+        if label in covered:
+            continue
+        surv = sum(bool(r.get("survived")) for r in rs)
+        dist = [float(r.get("distance_m", float("nan"))) for r in rs]
+        planned = float(rs[0].get("planned_distance_m", 0.0) or 0.0)
+        walks = [
+            bool(r.get("survived")) and (planned <= 0 or d >= 0.9 * planned)
+            for r, d in zip(rs, dist, strict=True)
+        ]
+        tilt = max(float(r.get("max_tilt_rad", float("nan"))) for r in rs)
+        measured = (
+            f"{surv}/{len(rs)} survived; distance "
+            + "/".join(f"{d:.2f}" for d in dist)
+            + f" of {planned:.2f} m; max tilt {tilt:.3f} rad"
+        )
+        exp = Experiment(label, claims.get(label, "-"), "survived, ≥ 90 % of planned", (), None)  # type: ignore[arg-type]
+        out.append((exp, Outcome(measured, all(walks), {"survived": surv, "distance_m": dist})))
+    return out
+
+
+def run_evaluate(
+    scenarios: Sequence[str] = (),
+    *,
+    episodes: int = 1,
+    seed: int = 0,
+    out: str | os.PathLike = "reports/baseline",
+    policy: Any = "wbc",
+    experiments: Sequence[str] | None = None,
+    workers: int = 2,
+    plots: bool = True,
+    progress: bool = True,
+    stream: Any = None,
+) -> dict[str, Any]:
+    """The main job: run experiments/scenarios, print the table, write the report folder.
+
+    Args:
+        scenarios: Scenario names/files; empty = every experiment of the paper.
+        episodes: Episodes per scenario (seeds ``seed .. seed+episodes-1``; an
+            experiment that needs more seeds keeps them).
+        seed: First seed.
+        out: Report folder (results.json/csv, experiments.json, table.md/txt, PNGs).
+        policy: ``"wbc"``, ``"zero"``, an SB3 ``.zip`` path, or an object with ``predict``.
+        experiments: Names (prefixes) of experiments to run; default all.
+        workers: Parallel worker processes (a policy object runs in this process).
+        plots: Write the PNG figures.
+        progress: Show a progress bar.
+        stream: Where to print the table (default stdout).
+
+    Returns:
+        ``{"table": str, "outcomes": [...], "rows": {...}, "files": [...], "wall_s": float}``.
+    """
+    from biped_gym.tools.evaluate import _jsonable, make_policy, scenario_label, write_results
+    from biped_gym.tools.experiments import (
+        fig3_simulation,
+        format_table,
+        jobs_for,
+        measure_all,
+        run_jobs,
+        select_experiments,
+        verdict,
+    )
+
+    t0 = time.perf_counter()
+    stream = stream or sys.stdout
+    if not isinstance(policy, (str, os.PathLike)) or os.fspath(policy) not in ("wbc", "zero"):
+        make_policy(policy)  # validate early, with a clear message
+    if scenarios:
+        from biped_gym.envs.scenario import load_scenario
+
+        for s in scenarios:
+            load_scenario(s)  # raises ValueError naming the valid scenarios
+        jobs = [(s, seed + i) for s in scenarios for i in range(episodes)]
+        labels = {scenario_label(s) for s in scenarios}
+        chosen = [
+            e
+            for e in select_experiments(experiments)
+            if e.runs and all(scenario_label(r.scenario) in labels for r in e.runs)
+        ]
+    else:
+        chosen = select_experiments(experiments)
+        jobs = []
+        for s, sd in jobs_for(chosen):
+            n = max(1, episodes)
+            for i in range(n):
+                if (s, seed + sd + i) not in jobs:
+                    jobs.append((s, seed + sd + i))
+    rows = run_jobs(jobs, policy, workers=workers, progress=progress) if jobs else {}
+    results = measure_all(chosen, rows)
+    covered = {scenario_label(r.scenario) for e in chosen for r in e.runs}
+    results += _scenario_rows(rows, covered)
+    table = format_table(results)
+    print(table, file=stream)
+    outp = Path(out)
+    outp.mkdir(parents=True, exist_ok=True)
+    all_rows = [r for rs in rows.values() for r in rs]
+    files = list(write_results(all_rows, outp).values()) if all_rows else []
+    exp_json = [
+        {
+            "experiment": e.name,
+            "claim": e.claim,
+            "criterion": e.criterion,
+            "measured": o.measured,
+            "verdict": verdict(o.passed),
+            "values": o.values,
+        }
+        for e, o in results
+    ]
+    from biped_gym.tools.provenance import provenance
+
+    (outp / "experiments.json").write_text(json.dumps(_jsonable(exp_json), indent=2))
+    (outp / "provenance.json").write_text(json.dumps(provenance(), indent=2))
+    (outp / "table.md").write_text(format_table(results, markdown=True) + "\n")
+    (outp / "table.txt").write_text(table + "\n")
+    files += [outp / x for x in ("experiments.json", "provenance.json", "table.md", "table.txt")]
+    if plots:
+        from biped_gym.tools.plots import plot_report
+
+        fig3 = fig3_simulation() if any(e.figure == "fig3" for e in chosen) else None
+        files += plot_report(rows, outp, fig3=fig3)
+    wall = time.perf_counter() - t0
+    print(f"report written to {outp}/ ({len(files)} files) in {wall:.0f} s", file=stream)
+    return {"table": table, "outcomes": results, "rows": rows, "files": files, "wall_s": wall}
+
+
+# --------------------------------------------------------------------------- head-to-head
+
+
+def is_agent_zip(spec: Any) -> bool:
+    """True for a path to an agent ``.zip`` saved by ``biped-gym train`` (with its sidecar)."""
+    from biped_gym.tools.evaluate import residual_meta_path
+
+    if not isinstance(spec, (str, os.PathLike)) or not os.fspath(spec).endswith(".zip"):
+        return False
+    return residual_meta_path(spec).is_file()
+
+
+def run_head_to_head(
+    agents: Sequence[str | os.PathLike],
+    scenarios: Sequence[Any] = (),
+    *,
+    episodes: int = 50,
+    seed: int = 0,
+    out: str | os.PathLike = "reports/rl",
+    workers: int = 1,
+    progress: bool = True,
+    stream: Any = None,
+) -> dict[str, Any]:
+    """WBC alone vs trained agents (residual / pure RL) on the same scenarios and seeds.
+
+    Prints and writes (``<out>/head_to_head.md`` / ``.json``, per-episode
+    ``results.json``/``.csv``) one line per scenario and policy: success rate
+    (no fall and >= 90 % of the planned distance), survival, mean distance [m],
+    mean max tilt [rad] and mean energy [J] (``episode_metrics["energy_j"]``,
+    sum of ``|tau * qdot| * dt``).
+
+    Args:
+        agents: Agent ``.zip`` files written by ``biped-gym train``.
+        scenarios: Scenarios; empty = the first agent's held-out ``eval_scenario``.
+        episodes: Episodes per scenario and policy (seeds ``seed ..``).
+        seed: First seed (training never resets with seeds < 10000).
+        out: Report folder.
+        workers: Processes.
+        progress: Progress bar.
+        stream: Where to print (default stdout).
+    """
+    from biped_gym.tools.evaluate import (
+        _jsonable,
+        format_head_to_head,
+        head_to_head,
+        read_agent_meta,
+        write_results,
+    )
+
+    stream = stream or sys.stdout
+    t0 = time.perf_counter()
+    for a in agents:
+        if not is_agent_zip(a):
+            raise ConfigError(
+                f"policy {os.fspath(a)!r}: not an agent saved by 'biped-gym train' "
+                "(a .zip with its .residual.json beside it)"
+            )
+    scen = list(scenarios)
+    if not scen:
+        ev = (read_agent_meta(agents[0]) or {}).get("eval_scenario")
+        if ev is None:
+            raise ConfigError("no scenario given and the agent's meta names no eval_scenario")
+        scen = [ev]
+    from biped_gym.envs.scenario import load_scenario
+
+    for s in scen:
+        load_scenario(s)
+    res = head_to_head(
+        ["wbc", *[os.fspath(a) for a in agents]],
+        scen,
+        episodes=episodes,
+        seed=seed,
+        workers=workers,
+        progress=progress,
+    )
+    table = format_head_to_head(res)
+    wall = time.perf_counter() - t0
+    print(table, file=stream)
+    outp = Path(out)
+    outp.mkdir(parents=True, exist_ok=True)
+    rows = [r for per in res.values() for s in per.values() for r in s["rows"]]
+    files = list(write_results(rows, outp).values())
+    summary = {
+        sl: {lab: {k: v for k, v in s.items() if k != "rows"} for lab, s in per.items()}
+        for sl, per in res.items()
+    }
+    meta = {
+        "agents": [os.fspath(a) for a in agents],
+        "seed": seed,
+        "episodes": episodes,
+        "wall_s": wall,
+        "summary": summary,
+    }
+    (outp / "head_to_head.json").write_text(json.dumps(_jsonable(meta), indent=2))
+    (outp / "head_to_head.md").write_text(table + "\n")
+    files += [outp / "head_to_head.json", outp / "head_to_head.md"]
+    print(f"report written to {outp}/ ({len(files)} files) in {wall:.0f} s", file=stream)
+    return {"table": table, "results": res, "files": files, "wall_s": wall}
+
+
+# --------------------------------------------------------------------------- train
+
+
+def run_train(
+    scenario: Any = None,
+    *,
+    config: Any = "ppo_residual",
+    timesteps: int | None = None,
+    residual_scale: float | None = None,
+    seed: int = 0,
+    n_envs: int | None = None,
+    out: str | os.PathLike = "models/residual_ppo.zip",
+    resume: str | os.PathLike | None = None,
+    max_wall_s: float | None = None,
+    tensorboard: bool = True,
+    progress: bool = True,
+) -> Path:
+    """Train an SB3 agent through ``ResidualWBC`` (see :func:`biped_gym.tools.train.train`).
+
+    Args:
+        scenario: Override of the config's training scenario (``None``: the config's).
+        config: Packaged RL config name (``biped_gym/configs/rl/``), YAML path or mapping.
+        timesteps: Agent steps (``None``: the config's ``n_timesteps``).
+        residual_scale: Override of the config's ``residual_scale``.
+        seed: Seed.
+        n_envs: Override of ``n_envs``.
+        out: Output ``.zip``; ``<name>.vecnormalize.pkl``, ``<name>.residual.json``
+            and ``<name>_run/`` (checkpoints, best model, eval log, tensorboard) beside it.
+        resume: Continue from this ``.zip``.
+        max_wall_s: Stop (and save) after this wall time [s].
+        tensorboard: Write tensorboard logs.
+        progress: Show the progress bar.
+
+    Returns:
+        Path of the saved ``.zip``; ``biped-gym evaluate --policy <zip>`` evaluates it.
+    """
+    from biped_gym.tools.train import train
+
+    return train(
+        config,
+        timesteps=timesteps,
+        out=out,
+        seed=seed,
+        n_envs=n_envs,
+        scenario=scenario,
+        residual_scale=residual_scale,
+        resume=resume,
+        max_wall_s=max_wall_s,
+        tensorboard=tensorboard,
+        progress=progress,
+    )
+
+
+# --------------------------------------------------------------------------- bench
+
+
+def run_bench(
+    scenario: Any = "flat_walk",
+    *,
+    steps: int | None = None,
+    solvers: Sequence[str] = BENCH_SOLVERS,
+    quick: bool = False,
+    cpu: int | None = None,
+    sections: Sequence[str] = BENCH_SECTIONS,
+    env_steps: int | None = None,
+    stream: Any = None,
+) -> dict[str, Any]:
+    """Speed benchmark: see :func:`biped_gym.tools.bench.run_bench` (arguments and result).
+
+    Prints one table per section: the controller's per-tick split for each QP
+    solver in a manual closed loop (median/p90/max [µs], real-time factor), env
+    steps/s (BipedWBC-v0 and Humanoid-v5), residual agent steps/s with 1 and 2
+    subprocess envs, tracemalloc bytes per tick, peak memory.
+    """
+    from biped_gym.tools import bench
+
+    return bench.run_bench(
+        scenario,
+        steps=steps,
+        solvers=solvers,
+        quick=quick,
+        cpu=cpu,
+        sections=sections,
+        env_steps=env_steps,
+        stream=stream,
+    )
+
+
+# --------------------------------------------------------------------------- beyond the paper
+
+
+def run_pushmap(
+    policy: str = "wbc",
+    *,
+    label: str = "paper-faithful",
+    compare: str | None = None,
+    compare_label: str | None = None,
+    footstep_adjustment: bool = False,
+    config: Any = None,
+    workers: int = 2,
+    out: str | os.PathLike = "reports/push_map",
+    plot: str | os.PathLike | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """``biped-gym pushmap``: map ``policy`` (and ``compare``), print the table, write the report.
+
+    Args:
+        policy: Policy spec text (``"wbc"``, ``"zero"``, a ``.zip``, a JSON config).
+        label: Name of the first map.
+        compare: A second policy (same forms), mapped beside the first.
+        compare_label: Its name (default ``"footstep adjustment"`` or ``"compare"``).
+        footstep_adjustment: Shorthand for ``compare='{"footstep_adjustment": true}'``.
+        config: A :class:`~biped_gym.tools.push_map.PushMapConfig` (default: the documented one).
+        workers: Worker processes.
+        out: Report folder.
+        plot: Polar plot path (default ``out/push_map.png``).
+        progress: Progress bar.
+
+    Returns:
+        ``{label: map}``.
+    """
+    from biped_gym.tools import push_map
+    from biped_gym.tools.policy_spec import parse_policy_spec
+
+    policies: dict[str, Any] = {label: parse_policy_spec(policy)}
+    if footstep_adjustment:
+        if compare is not None:
+            raise ConfigError(
+                "--footstep-adjustment and --compare: give only one", key="--compare"
+            )
+        compare = '{"footstep_adjustment": true}'
+        compare_label = compare_label or "footstep adjustment"
+    if compare is not None:
+        second = compare_label or "compare"
+        if second in policies:
+            raise ConfigError(
+                f"--compare-label {second!r} equals --label; give another name",
+                key="--compare-label",
+            )
+        policies[second] = parse_policy_spec(compare)
+    maps = push_map.run_push_maps(policies, config, workers=workers, progress=progress)
+    paths = push_map.write_push_map(maps, out, plot_path=plot)
+    print(push_map.format_push_map_table(maps))
+    for name, m in maps.items():
+        print(
+            f"{name}: {m['n_episodes']} episodes; unpushed walk "
+            f"{'ok' if m['unpushed']['success'] else 'FAILS'}"
+        )
+    first = next(iter(maps.values()))
+    print(f"wall time {first['wall_s']:.0f} s with {first['workers']} worker(s)")
+    print("wrote " + ", ".join(str(p) for p in paths.values()))
+    return maps
+
+
+def run_robustness(
+    policy: str = "wbc",
+    scenario: Any = "randomized",
+    episodes: int = 100,
+    seed: int = 0,
+    *,
+    out: str | os.PathLike = "reports/robustness",
+    workers: int = 2,
+    plot: bool = True,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """``biped-gym robustness``: the sweep, its table and report (returns the summary)."""
+    from biped_gym.tools import robustness
+    from biped_gym.tools.policy_spec import parse_policy_spec
+
+    summary, paths = robustness.sweep_and_write(
+        parse_policy_spec(policy),
+        scenario,
+        episodes,
+        seed,
+        out=out,
+        workers=workers,
+        progress=progress,
+        plot=plot,
+    )
+    print(robustness.format_sweep_table(summary))
+    meta = json.loads(paths["json"].read_text())["meta"]
+    print(
+        f"success {summary['success']}/{summary['episodes']} "
+        f"({100 * summary['success_rate']:.0f} %); wall time {meta['wall_s']:.0f} s "
+        f"with {meta['workers']} worker(s)"
+    )
+    print("wrote " + ", ".join(str(p) for p in paths.values()))
+    return summary
+
+
+__all__ = [
+    "is_agent_zip",
+    "run_bench",
+    "run_evaluate",
+    "run_head_to_head",
+    "run_pushmap",
+    "run_robustness",
+    "run_train",
+]

@@ -1,0 +1,557 @@
+"""Push-recovery map: the largest impulse a policy survives while walking.
+
+For every push *direction* in the horizontal plane and every *gait phase* at push
+onset, :func:`run_push_map` finds by bisection the largest impulse [N·s] after
+which the walk still completes. No other benchmark publishes such a map.
+
+The push (documented choices):
+
+- **Where and how.** A constant force on the waist (the paper's push body), in the
+  world frame, horizontal (``F_z = 0``: the map isolates the balance problem in
+  the ground plane; the paper's 300 N vertical component mostly unloads the legs),
+  for ``duration_s`` = 0.1 s (the paper's duration). The impulse is
+  ``J = |F| · duration_s``; a 40 N·s impulse is the paper's 400 N × 0.1 s.
+- **Direction** θ: 0° = forward (+x), 90° = left (+y), 180° = backward, 270° =
+  right; the force is ``|F| (cos θ, sin θ, 0)``. Default: the 8 directions 0°, 45°,
+  …, 315°.
+- **Phase** φ ∈ [0, 1): the push starts at ``t = 0.4 s + (k + φ) T`` in step ``k``
+  (default ``k = 2``: the third step, the right foot swinging and the left foot
+  supporting, the step of the paper's push at t = 1.4 s). With the paper's gait
+  (T = 0.5 s, 5 % double support at the *end* of each step) the phases 0, 0.25,
+  0.5 and 0.75 start the push at 1.4, 1.525, 1.65 and 1.775 s, all in single
+  support (the 0.75 push ends at touch-down, 1.875 s). The robot is left/right
+  symmetric and the walk is periodic in mid-walk, so the map of the next step
+  (left foot swinging) is this map mirrored about the forward axis (θ → −θ).
+- **The walk** is the paper's: ``flat_walk`` (10 steps of 0.2 m at 1.44 km/h,
+  0.5 s steps, 5 % double support, μ = 0.7, the paper's sensor noise), reset
+  with ``seed`` (the sensor noise draws) for every episode.
+- **Survival** (``criterion``): ``"walk"`` (default) is
+  :func:`biped_gym.tools.evaluate.episode_success`: no fall until the end of the
+  episode (0.4 s + 10 T + 1.5 s = 6.9 s) and ≥ 90 % of the planned distance
+  walked; ``"survive"`` asks only for no fall. The two differ for a controller
+  that moves its footholds (or stops stepping) after a push: it may stand
+  upright at the end but short of the plan.
+
+The search (:func:`bisect_limit`): the impulses tested lie on a grid of step
+``resolution_ns`` (default 2.5 N·s) in ``[0, impulse_max_ns]`` (default 80 N·s,
+twice the paper's 40 N·s). The unpushed walk (J = 0) is run once per policy and
+must succeed (otherwise the map is empty). ``impulse_max_ns`` is assumed to fail
+and is only run when the search reaches the grid point below it; if it is
+survived the limit is reported as censored (``≥ impulse_max_ns``). Bisection
+assumes survival is monotone in the impulse, which it need not be (a push can
+also *help* a step). As a check, one extra episode is run at half the limit
+(on the grid, if not already run): if that one fails, the cell is flagged
+``monotone: false`` and ``conservative_limit_ns`` is the bisection result below
+that failure. The map's numbers are therefore exact to ``resolution_ns`` under
+the monotonicity assumption, and the flag shows where it was seen to break.
+
+Determinism: each cell depends only on (policy, cell, config), never on the
+order in which cells run or the number of worker processes.
+
+Example:
+    >>> from biped_gym.tools.push_map import run_push_map, write_push_map
+    >>> maps = {"paper-faithful": run_push_map("wbc", workers=2)}
+    >>> write_push_map(maps, "reports/push_map")
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from biped_gym.envs.scenario import INITIAL_STAND_S, load_scenario, scenario_dir
+from biped_gym.errors import ConfigError
+from biped_gym.tools.parallel import parallel_map
+from biped_gym.tools.policy_spec import PolicySpec, cached_policy, make_policy, policy_spec_label
+from biped_gym.tools.provenance import code_version
+from biped_gym.tools.push_map_report import (
+    CSV_COLUMNS,
+    DIRECTION_NAMES,
+    format_push_map_table,
+    write_push_map,
+)
+from biped_gym.tools.rollout import episode_success, evaluate
+
+#: Default push directions [deg]: 0 = forward (+x), 90 = left (+y).
+DIRECTIONS_DEG: tuple[float, ...] = (0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0)
+#: Default gait phases at push onset, as fractions of the step period.
+PHASES: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75)
+
+#: Survival criteria of a cell's episodes (see the module docstring).
+CRITERIA: tuple[str, ...] = ("walk", "survive")
+
+@dataclass(frozen=True)
+class PushMapConfig:
+    """What the map measures (all defaults are the documented ones above).
+
+    Attributes:
+        base_scenario: Scenario name/path/mapping of the walk (its ``push`` is replaced).
+        step_index: Step ``k`` of the plan in which the push starts (0 = first step).
+        phases: Gait phases φ ∈ [0, 1) at push onset [fraction of the step period].
+        directions_deg: Push directions θ [deg], 0 = forward, 90 = left.
+        duration_s: Push duration [s].
+        impulse_max_ns: Upper end of the searched impulse range [N·s].
+        resolution_ns: Grid step of the search [N·s]; must divide ``impulse_max_ns``.
+        body: Robot body pushed.
+        seed: Reset seed of every episode.
+        verify: Run the extra half-limit episode of the monotonicity check.
+        criterion: ``"walk"`` (no fall and ≥ 90 % of the planned distance) or
+            ``"survive"`` (no fall).
+    """
+
+    base_scenario: Any = "flat_walk"
+    step_index: int = 2
+    phases: tuple[float, ...] = PHASES
+    directions_deg: tuple[float, ...] = DIRECTIONS_DEG
+    duration_s: float = 0.1
+    impulse_max_ns: float = 80.0
+    resolution_ns: float = 2.5
+    body: str = "waist"
+    seed: int = 0
+    verify: bool = True
+    criterion: str = "walk"
+
+    def __post_init__(self) -> None:
+        if self.criterion not in CRITERIA:
+            raise ConfigError(
+                f"criterion must be one of {list(CRITERIA)}, got {self.criterion!r}",
+                key="criterion",
+            )
+        if not self.phases:
+            raise ConfigError("phases: at least one phase is needed", key="phases")
+        for p in self.phases:
+            if not (isinstance(p, (int, float)) and 0.0 <= float(p) < 1.0):
+                raise ConfigError(
+                    f"phases: {p!r} is not in [0, 1) (a fraction of the step)",
+                    key="phases",
+                )
+        if not self.directions_deg:
+            raise ConfigError(
+                "directions_deg: at least one direction is needed",
+                key="directions_deg",
+            )
+        for d in self.directions_deg:
+            if not (isinstance(d, (int, float)) and math.isfinite(float(d))):
+                raise ConfigError(
+                    f"directions_deg: {d!r} is not a finite angle in degrees",
+                    key="directions_deg",
+                )
+        if isinstance(self.step_index, bool) or not isinstance(self.step_index, int):
+            raise ConfigError(
+                f"step_index must be an integer >= 0, got {self.step_index!r}",
+                key="step_index",
+            )
+        if self.step_index < 0:
+            raise ConfigError(
+                f"step_index must be an integer >= 0, got {self.step_index!r}",
+                key="step_index",
+            )
+        if not (math.isfinite(self.duration_s) and self.duration_s > 0):
+            raise ConfigError(
+                f"duration_s must be > 0 [s], got {self.duration_s!r}",
+                key="duration_s",
+            )
+        _grid_size(self.impulse_max_ns, self.resolution_ns)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ConfigError(f"seed must be an integer >= 0, got {self.seed!r}", key="seed")
+
+
+@dataclass
+class BisectResult:
+    """Outcome of :func:`bisect_limit` (impulses in N·s).
+
+    Attributes:
+        limit_ns: Largest impulse found survived (0 if every push tested failed).
+        censored: ``limit_ns`` is the top of the range: the true limit may be larger.
+        evaluations: ``[(impulse_ns, survived), ...]`` in the order they were run.
+        monotone: ``False`` when the check episode below ``limit_ns`` failed.
+        check_ns: Impulse of the check episode (``None``: no check run).
+        conservative_limit_ns: Bisection result below a failed check (else ``limit_ns``).
+    """
+
+    limit_ns: float
+    censored: bool
+    evaluations: list[tuple[float, bool]] = field(default_factory=list)
+    monotone: bool = True
+    check_ns: float | None = None
+    conservative_limit_ns: float = 0.0
+
+
+def _grid_size(impulse_max_ns: float, resolution_ns: float) -> int:
+    if not (isinstance(resolution_ns, (int, float)) and math.isfinite(resolution_ns)):
+        raise ConfigError(
+            f"resolution_ns must be a finite number > 0 [N·s], got {resolution_ns!r}",
+            key="resolution_ns",
+        )
+    if resolution_ns <= 0:
+        raise ConfigError(
+            f"resolution_ns must be > 0 [N·s], got {resolution_ns!r}",
+            key="resolution_ns",
+        )
+    if not (isinstance(impulse_max_ns, (int, float)) and math.isfinite(impulse_max_ns)):
+        raise ConfigError(
+            f"impulse_max_ns must be a finite number [N·s], got {impulse_max_ns!r}",
+            key="impulse_max_ns",
+        )
+    n = impulse_max_ns / resolution_ns
+    if impulse_max_ns <= 0 or abs(n - round(n)) > 1e-9 or round(n) < 1:
+        raise ConfigError(
+            f"impulse_max_ns ({impulse_max_ns!r}) must be a positive multiple of "
+            f"resolution_ns ({resolution_ns!r})",
+            key="impulse_max_ns",
+        )
+    return int(round(n))
+
+
+def bisect_limit(
+    survives: Callable[[float], bool],
+    impulse_max_ns: float,
+    resolution_ns: float,
+    *,
+    verify: bool = True,
+) -> BisectResult:
+    """Largest impulse on the grid ``{0, r, 2r, …, impulse_max_ns}`` that ``survives``.
+
+    The impulse 0 is assumed survived (the caller checks the unpushed walk once)
+    and ``impulse_max_ns`` is assumed failed until the search reaches the grid
+    point below it; then it is run, and a success gives a censored result.
+    Survival is assumed monotone (see the module docstring); with ``verify`` one
+    extra impulse at half the limit (rounded down to the grid) is run, and if it
+    fails the result is flagged and ``conservative_limit_ns`` is searched below it.
+
+    Args:
+        survives: ``survives(impulse_ns) -> bool``; called at most once per impulse.
+        impulse_max_ns: Top of the range [N·s].
+        resolution_ns: Grid step [N·s]; must divide ``impulse_max_ns``.
+        verify: Run the monotonicity check.
+
+    Returns:
+        A :class:`BisectResult`.
+
+    Raises:
+        ValueError: ``resolution_ns`` not > 0 or not a divisor of ``impulse_max_ns``.
+    """
+    n = _grid_size(impulse_max_ns, resolution_ns)
+    seen: dict[int, bool] = {}
+    order: list[tuple[float, bool]] = []
+
+    def run(i: int) -> bool:
+        if i not in seen:
+            ok = bool(survives(i * resolution_ns))
+            seen[i] = ok
+            order.append((i * resolution_ns, ok))
+        return seen[i]
+
+    def search(lo: int, hi: int) -> int:
+        # invariant: lo survived (or is 0), hi failed (or is the untested top)
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if run(mid):
+                lo = mid
+            else:
+                hi = mid
+        return lo
+
+    lo = search(0, n)
+    censored = False
+    if lo == n - 1 and run(n):
+        lo, censored = n, True
+    res = BisectResult(
+        limit_ns=lo * resolution_ns, censored=censored, conservative_limit_ns=lo * resolution_ns
+    )
+    if verify and lo >= 2:
+        check = lo // 2
+        res.check_ns = check * resolution_ns
+        if not run(check):
+            res.monotone = False
+            res.conservative_limit_ns = search(0, check) * resolution_ns
+    res.evaluations = order
+    return res
+
+
+# --------------------------------------------------------------------------- scenarios
+
+
+def base_scenario_mapping(base: Any = "flat_walk") -> dict[str, Any]:
+    """The walk as a plain mapping: a scenario name, YAML path or mapping (copied)."""
+    if isinstance(base, Mapping):
+        return copy.deepcopy(dict(base))
+    if isinstance(base, (str, os.PathLike)):
+        text = os.fspath(base)
+        path = Path(text)
+        if not text.endswith((".yaml", ".yml")):
+            load_scenario(text)  # raises a ValueError listing valid names
+            path = scenario_dir() / f"{text}.yaml"
+        with path.open() as fh:
+            data = yaml.safe_load(fh) or {}
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"{path}: a scenario file must hold a mapping")
+        data = dict(data)
+        data.setdefault("name", path.stem)
+        return data
+    raise ConfigError(
+        f"base_scenario must be a scenario name, YAML path or mapping, got {type(base).__name__}",
+        key="base_scenario",
+    )
+
+
+def push_onset_s(base: Mapping[str, Any], step_index: int, phase: float) -> float:
+    """Push start ``0.4 s + (step_index + phase) · T`` [s] for the walk ``base``.
+
+    Raises:
+        ValueError: The step is not part of the walk (``step_index >= n_steps``) or
+            the walk's command is random.
+    """
+    inst = load_scenario(base)
+    if inst.is_random:
+        raise ConfigError(
+            "base_scenario: the walk must be fixed (no uniform/choice draws)",
+            key="base_scenario",
+        )
+    cmd = inst.sample(None).command
+    if step_index >= cmd.n_steps:
+        raise ConfigError(
+            f"step_index {step_index} is not a step of the walk; allowed: 0..{cmd.n_steps - 1}",
+            key="step_index",
+        )
+    return INITIAL_STAND_S + (step_index + float(phase)) * cmd.step_period_s
+
+
+def push_force(direction_deg: float, impulse_ns: float, duration_s: float) -> list[float]:
+    """World-frame force ``J/T · (cos θ, sin θ, 0)`` [N] for an impulse ``J`` [N·s]."""
+    mag = float(impulse_ns) / float(duration_s)
+    th = math.radians(float(direction_deg))
+    fx, fy = mag * math.cos(th), mag * math.sin(th)
+    # exact zeros on the axes (cos 90° = 6e-17)
+    return [
+        0.0 if abs(fx) < 1e-9 * max(mag, 1.0) else fx,
+        0.0 if abs(fy) < 1e-9 * max(mag, 1.0) else fy,
+        0.0,
+    ]
+
+
+def push_scenario(
+    base: Mapping[str, Any],
+    direction_deg: float,
+    impulse_ns: float,
+    onset_s: float,
+    duration_s: float = 0.1,
+    body: str = "waist",
+) -> dict[str, Any]:
+    """The walk ``base`` with its pushes replaced by one horizontal push.
+
+    Args:
+        base: Scenario mapping (:func:`base_scenario_mapping`).
+        direction_deg: θ [deg], 0 = forward, 90 = left.
+        impulse_ns: ``|F| · duration_s`` [N·s]; 0 gives the unpushed walk.
+        onset_s: Push start [s].
+        duration_s: Push duration [s].
+        body: Body pushed.
+    """
+    if not (math.isfinite(impulse_ns) and impulse_ns >= 0):
+        raise ConfigError(f"impulse_ns must be >= 0 [N·s], got {impulse_ns!r}", key="impulse_ns")
+    scen = copy.deepcopy(dict(base))
+    label = scen.get("name", "walk")
+    if impulse_ns > 0:
+        scen["push"] = [
+            {
+                "t_s": float(onset_s),
+                "duration_s": float(duration_s),
+                "force_n": push_force(direction_deg, impulse_ns, duration_s),
+                "body": body,
+            }
+        ]
+        scen["name"] = f"{label}+push{direction_deg:g}deg_{impulse_ns:g}Ns@{onset_s:g}s"
+    else:
+        scen["push"] = []
+    return scen
+
+
+# --------------------------------------------------------------------------- running
+
+
+#: The tools' policy-from-spec helper under its push-map name (a mapping is a config).
+policy_from_spec = make_policy
+
+
+def _episode(
+    policy: Any, scenario: Mapping[str, Any], seed: int, criterion: str = "walk"
+) -> dict[str, Any]:
+    row = evaluate(policy, scenario, episodes=1, seed=seed)[0]
+    ok = episode_success(row) if criterion == "walk" else bool(row.get("survived"))
+    return {
+        "success": ok,
+        "survived": bool(row.get("survived")),
+        "fall_reason": row.get("fall_reason"),
+        "sim_time_s": float(row.get("sim_time_s", math.nan)),
+        "distance_m": float(row.get("distance_m", math.nan)),
+        "robot_mass_kg": float(row.get("robot_mass_kg", math.nan)),
+        "wall_s": float(row.get("wall_s", math.nan)),
+    }
+
+
+def _cell_job(args: tuple[PolicySpec, Mapping[str, Any], float, float, PushMapConfig]) -> dict:
+    """Bisection of one (direction, phase) cell; runs in a worker process."""
+    spec, base, direction, phase, cfg = args
+    policy = cached_policy(spec)
+    onset = push_onset_s(base, cfg.step_index, phase)
+    episodes: list[dict[str, Any]] = []
+    t0 = time.perf_counter()
+
+    def survives(impulse: float) -> bool:
+        scen = push_scenario(base, direction, impulse, onset, cfg.duration_s, cfg.body)
+        ep = _episode(policy, scen, cfg.seed, cfg.criterion)
+        ep["impulse_ns"] = float(impulse)
+        episodes.append(ep)
+        return bool(ep["success"])
+
+    res = bisect_limit(survives, cfg.impulse_max_ns, cfg.resolution_ns, verify=cfg.verify)
+    mass = next((e["robot_mass_kg"] for e in episodes if math.isfinite(e["robot_mass_kg"])), None)
+    return {
+        "direction_deg": float(direction),
+        "phase": float(phase),
+        "onset_s": onset,
+        "limit_ns": res.limit_ns,
+        "censored": res.censored,
+        "force_n": res.limit_ns / cfg.duration_s,
+        "delta_v_mps": (res.limit_ns / mass) if mass else None,
+        "monotone": res.monotone,
+        "check_ns": res.check_ns,
+        "conservative_limit_ns": res.conservative_limit_ns,
+        "episodes": episodes,
+        "wall_s": time.perf_counter() - t0,
+    }
+
+
+def run_push_maps(
+    policies: Mapping[str, PolicySpec],
+    config: PushMapConfig | None = None,
+    *,
+    workers: int = 2,
+    progress: bool = True,
+) -> dict[str, dict[str, Any]]:
+    """Push-recovery maps of several policies, their cells sharing one process pool.
+
+    Args:
+        policies: ``{label: spec}``, e.g. ``{"paper-faithful": "wbc",
+            "footstep adjustment": {"footstep_adjustment": True}}``. A spec that is
+            an object (not a string or mapping) forces ``workers = 1``.
+        config: What to measure (:class:`PushMapConfig`).
+        workers: Worker processes (≥ 1); the result does not depend on it.
+        progress: Show a tqdm bar over cells.
+
+    Returns:
+        ``{label: map}`` with each map a JSON-ready dict: ``policy``, ``config``,
+        ``unpushed`` (the J = 0 episode), ``cells`` (one per direction × phase, sorted
+        by direction then phase: ``limit_ns``, ``censored``, ``force_n``,
+        ``delta_v_mps``, ``monotone``, ``conservative_limit_ns``, ``episodes``...),
+        ``min_over_phases_ns`` (``{direction: limit}``), ``n_episodes`` and ``wall_s``.
+
+    Raises:
+        ValueError: Empty ``policies``, bad ``workers`` or an invalid configuration.
+    """
+    cfg = config or PushMapConfig()
+    if not policies:
+        raise ConfigError("policies: at least one {label: spec} is needed", key="policies")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ConfigError(f"workers must be an integer >= 1, got {workers!r}", key="workers")
+    base = base_scenario_mapping(cfg.base_scenario)
+    for ph in cfg.phases:
+        push_onset_s(base, cfg.step_index, ph)  # validate before any run
+    t_start = time.perf_counter()
+    picklable = all(isinstance(s, (str, os.PathLike, Mapping)) for s in policies.values())
+    # The unpushed walk, once per policy.
+    unpushed: dict[str, dict[str, Any]] = {}
+    for label, spec in policies.items():
+        pol = cached_policy(spec)
+        unpushed[label] = _episode(pol, push_scenario(base, 0.0, 0.0, 0.0), cfg.seed, cfg.criterion)
+    jobs: list[tuple[str, tuple]] = []
+    for label, spec in policies.items():
+        if not unpushed[label]["success"]:
+            continue
+        for d in cfg.directions_deg:
+            for ph in cfg.phases:
+                jobs.append((label, (spec, base, float(d), float(ph), cfg)))
+    cells = parallel_map(
+        _cell_job,
+        [a for _, a in jobs],
+        workers=workers if picklable else 1,
+        progress=progress,
+        desc="push-map cells",
+        unit="cell",
+    )
+    results: dict[str, list[dict[str, Any]]] = {label: [] for label in policies}
+    for (label, _), cell in zip(jobs, cells, strict=True):
+        results[label].append(cell)
+    wall = time.perf_counter() - t_start
+    version = code_version()
+    out: dict[str, dict[str, Any]] = {}
+    for label, spec in policies.items():
+        cells = sorted(results[label], key=lambda c: (c["direction_deg"], c["phase"]))
+        mins: dict[str, float | None] = {}
+        for d in cfg.directions_deg:
+            vals = [c["limit_ns"] for c in cells if c["direction_deg"] == float(d)]
+            mins[f"{float(d):g}"] = min(vals) if vals else None
+        out[label] = {
+            "policy": policy_spec_label(spec),
+            "config": _config_dict(cfg),
+            "unpushed": unpushed[label],
+            "cells": cells,
+            "min_over_phases_ns": mins,
+            "n_episodes": 1 + sum(len(c["episodes"]) for c in cells),
+            "wall_s": wall,
+            "workers": workers if picklable else 1,
+            "code": version,
+        }
+    return out
+
+
+def run_push_map(
+    policy: PolicySpec = "wbc",
+    config: PushMapConfig | None = None,
+    *,
+    workers: int = 2,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """The push-recovery map of one policy (see :func:`run_push_maps`)."""
+    return run_push_maps({"policy": policy}, config, workers=workers, progress=progress)["policy"]
+
+
+def _config_dict(cfg: PushMapConfig) -> dict[str, Any]:
+    d = asdict(cfg)
+    if not isinstance(cfg.base_scenario, (str, os.PathLike)):
+        d["base_scenario"] = str(base_scenario_mapping(cfg.base_scenario).get("name", "custom"))
+    else:
+        d["base_scenario"] = os.fspath(cfg.base_scenario)
+    d["phases"] = list(cfg.phases)
+    d["directions_deg"] = list(cfg.directions_deg)
+    return d
+
+
+__all__ = [
+    "DIRECTION_NAMES",
+    "CSV_COLUMNS",
+    "format_push_map_table",
+    "write_push_map",
+    "policy_spec_label",
+    "DIRECTIONS_DEG",
+    "PHASES",
+    "BisectResult",
+    "PushMapConfig",
+    "base_scenario_mapping",
+    "bisect_limit",
+    "policy_from_spec",
+    "push_force",
+    "push_onset_s",
+    "push_scenario",
+    "run_push_map",
+    "run_push_maps",
+]

@@ -1,0 +1,99 @@
+"""Result files of an evaluation: rows as JSON and CSV, numpy values made plain."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: Keys of a row that are not episode metrics of the env.
+ROW_META_KEYS: tuple[str, ...] = (
+    "scenario",
+    "policy",
+    "episode",
+    "seed",
+    "n_steps",
+    "sim_time_s",
+    "wall_s",
+    "return",
+)
+
+
+def jsonable(value: Any) -> Any:
+    """Convert numpy scalars/arrays (recursively) to plain Python for JSON."""
+    if isinstance(value, Mapping):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return jsonable(value.tolist())
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, (np.floating, float)):
+        f = float(value)
+        return f if math.isfinite(f) else None
+    return value
+
+
+_jsonable = jsonable  # the name the tools used before
+
+
+def _flat_scalars(row: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in row.items():
+        if k in ("trace", "diagnostics"):
+            continue
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(_flat_scalars(v, prefix=f"{key}."))
+        elif isinstance(v, (list, tuple, np.ndarray)):
+            out[key] = json.dumps(jsonable(v))
+        else:
+            out[key] = jsonable(v)
+    return out
+
+
+def rows_for_json(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Rows without traces/diagnostics, converted to plain JSON types (NaN -> null)."""
+    return [
+        jsonable({k: v for k, v in r.items() if k not in ("trace", "diagnostics")}) for r in rows
+    ]
+
+
+def write_results(rows: Sequence[Mapping[str, Any]], out_dir: str | os.PathLike) -> dict[str, Path]:
+    """Write ``results.json`` and ``results.csv`` (one line per episode) to ``out_dir``.
+
+    Nested metrics are flattened with dotted names in the CSV; lists (e.g.
+    ``pushes``) are stored as JSON text. Returns ``{"json": path, "csv": path}``.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    jpath = out / "results.json"
+    jpath.write_text(json.dumps(rows_for_json(rows), indent=2))
+    flat = [_flat_scalars(r) for r in rows]
+    cols: list[str] = []
+    for key in ROW_META_KEYS:
+        if any(key in f for f in flat):
+            cols.append(key)
+    for f in flat:
+        for k in f:
+            if k not in cols:
+                cols.append(k)
+    cpath = out / "results.csv"
+    with cpath.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=cols)
+        w.writeheader()
+        for f in flat:
+            w.writerow({k: ("" if f.get(k) is None else f.get(k)) for k in cols})
+    return {"json": jpath, "csv": cpath}
+
+
+__all__ = ["ROW_META_KEYS", "jsonable", "rows_for_json", "write_results"]

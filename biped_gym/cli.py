@@ -1,7 +1,7 @@
-"""Old path of :mod:`biped_gym.tools.cli` (the tools moved to :mod:`biped_gym.tools`).
+"""Old path of :mod:`biped_gym.tools.cli`, where the tool moved.
 
-``import biped_gym.cli`` gives the very module ``biped_gym.tools.cli`` (one object, so
-attributes set on one are seen through the other); new code imports ``biped_gym.tools.cli``.
+``import biped_gym.cli`` gives the very module ``biped_gym.tools.cli`` (one object:
+what is set on one is seen through the other). New code imports ``biped_gym.tools.cli``.
 """
 
 import sys

@@ -1,7 +1,7 @@
-"""Old path of :mod:`biped_gym.tools.provenance` (the tools moved to :mod:`biped_gym.tools`).
+"""Old path of :mod:`biped_gym.tools.provenance`, where the tool moved.
 
-``import biped_gym.provenance`` gives the very module ``biped_gym.tools.provenance`` (one object, so
-attributes set on one are seen through the other); new code imports ``biped_gym.tools.provenance``.
+``import biped_gym.provenance`` gives the very module ``biped_gym.tools.provenance`` (one object:
+what is set on one is seen through the other). New code imports ``biped_gym.tools.provenance``.
 """
 
 import sys

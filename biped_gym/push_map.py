@@ -1,7 +1,7 @@
-"""Old path of :mod:`biped_gym.tools.push_map` (the tools moved to :mod:`biped_gym.tools`).
+"""Old path of :mod:`biped_gym.tools.push_map`, where the tool moved.
 
-``import biped_gym.push_map`` gives the very module ``biped_gym.tools.push_map`` (one object, so
-attributes set on one are seen through the other); new code imports ``biped_gym.tools.push_map``.
+``import biped_gym.push_map`` gives the very module ``biped_gym.tools.push_map`` (one object:
+what is set on one is seen through the other). New code imports ``biped_gym.tools.push_map``.
 """
 
 import sys

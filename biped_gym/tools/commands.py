@@ -14,9 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from biped_gym.errors import ConfigError
-from biped_gym.tools.bench import BENCH_SOLVERS, SECTIONS
-
-BENCH_SECTIONS = SECTIONS
+from biped_gym.tools.bench import run_bench  # biped-gym bench: the harness itself
 
 
 # --------------------------------------------------------------------------- evaluate
@@ -310,41 +308,6 @@ def run_train(
         max_wall_s=max_wall_s,
         tensorboard=tensorboard,
         progress=progress,
-    )
-
-
-# --------------------------------------------------------------------------- bench
-
-
-def run_bench(
-    scenario: Any = "flat_walk",
-    *,
-    steps: int | None = None,
-    solvers: Sequence[str] = BENCH_SOLVERS,
-    quick: bool = False,
-    cpu: int | None = None,
-    sections: Sequence[str] = BENCH_SECTIONS,
-    env_steps: int | None = None,
-    stream: Any = None,
-) -> dict[str, Any]:
-    """Speed benchmark: see :func:`biped_gym.tools.bench.run_bench` (arguments and result).
-
-    Prints one table per section: the controller's per-tick split for each QP
-    solver in a manual closed loop (median/p90/max [µs], real-time factor), env
-    steps/s (BipedWBC-v0 and Humanoid-v5), residual agent steps/s with 1 and 2
-    subprocess envs, tracemalloc bytes per tick, peak memory.
-    """
-    from biped_gym.tools import bench
-
-    return bench.run_bench(
-        scenario,
-        steps=steps,
-        solvers=solvers,
-        quick=quick,
-        cpu=cpu,
-        sections=sections,
-        env_steps=env_steps,
-        stream=stream,
     )
 
 

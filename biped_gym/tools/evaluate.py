@@ -44,7 +44,8 @@ from biped_gym.tools.policy_spec import (
     residual_meta_path,
     vecnormalize_path,
 )
-from biped_gym.tools.results import ROW_META_KEYS, _jsonable, jsonable, rows_for_json, write_results
+from biped_gym.tools.results import ROW_META_KEYS, jsonable, rows_for_json, write_results
+from biped_gym.tools.results import _jsonable  # noqa: F401 - the name used before
 from biped_gym.tools.rollout import (
     SUCCESS_DISTANCE_FRACTION,
     TRACE_KEYS,
@@ -64,7 +65,6 @@ __all__ = [
     "PolicySpec",
     "SupportsPredict",
     "ZeroPolicy",
-    "_jsonable",
     "agent_kind",
     "cached_policy",
     "episode_success",

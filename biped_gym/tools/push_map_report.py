@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from biped_gym.errors import ConfigError
+from biped_gym.tools.results import jsonable, table_lines
 
 #: Readable direction names for the table.
 DIRECTION_NAMES: dict[float, str] = {
@@ -76,15 +77,9 @@ def format_push_map_table(maps: Mapping[str, Mapping[str, Any]], markdown: bool 
         for m in maps.values():
             row += [_fmt_cell(_cell(m, d, p)) for p in phases] + [_fmt_min(m, d)]
         body.append(row)
+    lines = table_lines(head, body, markdown)
     if markdown:
-        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-        lines += ["| " + " | ".join(r) + " |" for r in body]
         return "\n".join(lines)
-    widths = [max(len(r[i]) for r in [head, *body]) for i in range(len(head))]
-    sep = "  "
-    lines = [sep.join(h.ljust(w) for h, w in zip(head, widths, strict=True))]
-    lines.append(sep.join("-" * w for w in widths))
-    lines += [sep.join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in body]
     lines.append(
         f"largest impulse survived [N·s] (0.1 s horizontal push on the waist, step "
         f"{cfg['step_index']}; grid {cfg['resolution_ns']:g} N·s in 0–{cfg['impulse_max_ns']:g}; "
@@ -129,8 +124,6 @@ def write_push_map(
     Returns:
         ``{"json", "csv", "md"[, "png"]: path}``.
     """
-    from biped_gym.tools.results import jsonable
-
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
     paths = {

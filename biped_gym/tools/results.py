@@ -96,4 +96,18 @@ def write_results(rows: Sequence[Mapping[str, Any]], out_dir: str | os.PathLike)
     return {"json": jpath, "csv": cpath}
 
 
-__all__ = ["ROW_META_KEYS", "jsonable", "rows_for_json", "write_results"]
+def table_lines(
+    head: Sequence[str], body: Sequence[Sequence[str]], markdown: bool = False
+) -> list[str]:
+    """A table's lines: Markdown (``| a | b |``), or plain text in columns two spaces apart
+    under a ``---`` rule."""
+    if markdown:
+        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        return lines + ["| " + " | ".join(r) + " |" for r in body]
+    widths = [max(len(r[i]) for r in [head, *body]) for i in range(len(head))]
+    lines = ["  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True))]
+    lines.append("  ".join("-" * w for w in widths))
+    return lines + ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in body]
+
+
+__all__ = ["ROW_META_KEYS", "jsonable", "rows_for_json", "table_lines", "write_results"]

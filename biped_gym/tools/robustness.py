@@ -44,7 +44,7 @@ from biped_gym.errors import ConfigError
 from biped_gym.tools.parallel import parallel_map
 from biped_gym.tools.policy_spec import cached_policy, policy_spec_label
 from biped_gym.tools.provenance import code_version
-from biped_gym.tools.results import jsonable
+from biped_gym.tools.results import jsonable, table_lines
 from biped_gym.tools.rollout import episode_success, make_env, run_episode, scenario_label
 
 #: A fall this long [s] after a push onset is flagged ``after_push``.
@@ -325,14 +325,9 @@ def format_sweep_table(summary: Mapping[str, Any], markdown: bool = False) -> st
                     *[str(g["causes"].get(c, 0)) for c in causes],
                 ]
             )
+    lines = table_lines(head, body, markdown)
     if markdown:
-        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-        lines += ["| " + " | ".join(r) + " |" for r in body]
         return "\n".join(lines)
-    widths = [max(len(r[i]) for r in [head, *body]) for i in range(len(head))]
-    lines = ["  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True))]
-    lines.append("  ".join("-" * w for w in widths))
-    lines += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in body]
     falls = summary["failures"] - summary["failure_causes"].get("short_distance", 0)
     lines.append(
         f"success = no fall and ≥ 90 % of the planned distance; {summary['after_push']} of "

@@ -142,3 +142,39 @@ def test_wbc_policy_short_standing():
     assert row["n_qp_failures"] == 0
     assert set(row["timing_us_per_tick"]) >= {"estimation", "mpc", "qp_solve"}
     assert row["diagnostics"]["com_ref"].shape[1] == 3
+
+
+def _slow_square(x):
+    import time
+
+    time.sleep(0.02 * (5 - x % 5))  # later items finish first in a pool
+    return x * x
+
+
+def test_parallel_map_same_results_in_input_order_for_any_workers():
+    from biped_gym import ConfigError
+    from biped_gym.tools.parallel import parallel_map
+
+    items = list(range(12))
+    want = [x * x for x in items]
+    assert parallel_map(_slow_square, items) == want
+    assert parallel_map(_slow_square, items, workers=3) == want
+    assert parallel_map(_slow_square, [], workers=2) == []
+    with pytest.raises(ConfigError, match="workers"):
+        parallel_map(_slow_square, items, workers=0)
+    with pytest.raises(ConfigError, match="backend"):
+        parallel_map(_slow_square, items, backend="ray")
+
+
+def test_one_policy_from_spec_helper():
+    from biped_gym.controllers.policy import WBCPolicy
+    from biped_gym.policies import parse_policy_config, wbc_policy_from_spec
+    from biped_gym.tools.policy_spec import cached_policy, make_policy
+
+    for spec in ("wbc", {"mpc_R": 1e-4}, '{"mpc_R": 1e-4}'):
+        assert isinstance(make_policy(spec), WBCPolicy)
+        assert isinstance(wbc_policy_from_spec(spec), WBCPolicy)
+    assert parse_policy_config('{"mpc_R": 1e-4}') == {"mpc_R": 1e-4}
+    assert cached_policy({"mpc_R": 1e-4}) is cached_policy({"mpc_R": 1e-4})
+    obj = make_policy("zero")
+    assert cached_policy(obj) is obj

@@ -34,6 +34,7 @@ import biped_gym, biped_gym.evaluate as ev
 from biped_gym import robot
 from biped_gym.envs.scenario import SCENARIO_DIR, list_scenarios
 from biped_gym.train import RL_CONFIG_DIR
+from biped_gym.tools.experiments import default_experiments
 scene = mujoco.MjModel.from_xml_path(str(robot.SCENE_PATH))
 print(json.dumps({
     "file": biped_gym.__file__,
@@ -42,6 +43,7 @@ print(json.dumps({
     "scenario_dir": str(SCENARIO_DIR),
     "scenarios": list_scenarios(),
     "rl_configs": sorted(p.stem for p in RL_CONFIG_DIR.glob("*.yaml")),
+    "experiments": len(default_experiments()),
     "scene_keys": scene.nkey,
     "evaluate_is_module": isinstance(ev, types.ModuleType),
     "finders": [type(f).__module__ for f in sys.meta_path],
@@ -144,6 +146,7 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path):
     assert info["version"] == biped_gym.__version__
     assert info["scenarios"] == sorted(p.stem for p in (PKG / "configs/scenarios").glob("*.yaml"))
     assert info["rl_configs"] == ["ppo_pure", "ppo_residual", "sac_residual"]
+    assert info["experiments"] == 11  # configs/experiments.yaml is package data
     assert info["scene_keys"] == 1 and info["evaluate_is_module"]
 
     # 4. the console script of the wheel

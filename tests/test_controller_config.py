@@ -175,3 +175,19 @@ def test_paper_yaml_is_package_data_and_names_resolve(tmp_path, monkeypatch):
     assert resolve_controller_config("paper.yaml") == CONTROLLER_CONFIG_DIR / "paper.yaml"
     with pytest.raises(ConfigError, match="paper"):
         resolve_controller_config("nope")
+
+
+def test_dotted_keys_reach_their_section_and_bad_ones_are_named():
+    """``{"qp.limits.mu": 0.5}`` (the short form of a nested override on the command line)
+    sets the nested value; an unknown or bad dotted key is rejected naming it."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DeprecationWarning)  # dotted keys are not aliases
+        cfg = ControllerConfig(**{"qp.limits.mu": 0.5, "qp": {"limits": {"fz_max": 1000.0}}})
+    assert cfg.qp.limits.mu == 0.5 and cfg.qp.limits.fz_max == 1000.0
+    for bad, key in (
+        ({"qp.limits.muu": 1.0}, "qp.limits.muu"),
+        ({"qp.limits.mu": "x"}, "qp.limits.mu"),
+    ):
+        with pytest.raises(ConfigError) as e:
+            ControllerConfig(**bad)
+        assert e.value.key == key and key in str(e.value)

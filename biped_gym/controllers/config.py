@@ -486,8 +486,8 @@ QP_SOLVERS = ("daqp", "piqp")
 class ControllerConfig(Section):
     """Configuration of :class:`~biped_gym.controllers.controller.WBCController`.
 
-    ``ControllerConfig(**overrides)`` takes sections (instances or nested mappings) and the
-    top-level values; the earlier flat keys (:data:`FLAT_ALIASES`) still work, with a
+    ``ControllerConfig(**overrides)`` takes sections (instances or nested mappings), the
+    top-level values and dotted keys (``**{"qp.limits.mu": 0.5}``); the earlier flat keys (:data:`FLAT_ALIASES`) still work, with a
     ``DeprecationWarning`` naming the dotted key. Reading a flat key (``cfg.mpc_R``) works
     the same way.
     """
@@ -531,10 +531,9 @@ class ControllerConfig(Section):
 
 
 # ------------------------------------------------------------- loading
-
-# ------------------------------------------------------------- loading
 def _nest(overrides: Mapping[str, Any]) -> dict[str, Any]:
-    """Top-level ``overrides`` with the flat aliases moved to their dotted places."""
+    """Top-level ``overrides`` nested: dotted keys (``"qp.limits.mu"``) and the flat
+    aliases moved to their places."""
     out: dict[str, Any] = {}
     top = section_fields(ControllerConfig)
     for key, value in overrides.items():
@@ -542,6 +541,8 @@ def _nest(overrides: Mapping[str, Any]) -> dict[str, Any]:
             raise ConfigError(f"config keys must be strings, got {key!r}", key=str(key))
         if key in top:
             merge(out, [key], value)
+        elif "." in key and key.split(".", 1)[0] in top:
+            merge(out, key.split("."), value)  # inner keys are checked by the sections
         elif key in FLAT_ALIASES:
             path = FLAT_ALIASES[key]
             warnings.warn(

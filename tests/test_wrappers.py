@@ -193,10 +193,10 @@ def test_base_policy_from_a_config_mapping():
     """A mapping is a WBCPolicy configuration: how a saved agent pins the base it was
     trained on; the shipped residual agent pins its base to the controller it was trained
     on (the uneven-ground CoP range off)."""
-    env = ResidualWBC(make_env(SHORT), base_policy={"touchdown_ankle_free_s": 0.0})
+    env = ResidualWBC(make_env(SHORT), base_policy={"adaptations.ankle_settle.free_s": 0.0})
     assert isinstance(env.base_policy, WBCPolicy)
-    assert env.base_policy.config.touchdown_ankle_free_s == 0.0
-    assert env.base_policy_spec == {"touchdown_ankle_free_s": 0.0}
+    assert env.base_policy.config.adaptations.ankle_settle.free_s == 0.0
+    assert env.base_policy_spec == {"adaptations.ankle_settle.free_s": 0.0}
     assert ResidualWBC(make_env(SHORT)).base_policy_spec == "wbc"
     env.close()
     import json
@@ -208,12 +208,21 @@ def test_base_policy_from_a_config_mapping():
     models = Path(__file__).resolve().parents[1] / "models"
     meta = json.loads((models / "residual_ppo_push.residual.json").read_text())
     # trained before the uneven-ground CoP range existed: its base has it off, the rest default
-    assert meta["base_policy"] == {"uneven_cop_x_m": None}
+    assert meta["base_policy"] == {"adaptations.uneven_cop.cop_x_m": None}
     agent = make_policy(str(models / "residual_ppo_push.zip"))
     cfg, default = agent.base_policy.config, ControllerConfig()
-    assert cfg.uneven_cop_x_m is None and default.uneven_cop_x_m is not None
-    for name in ("touchdown_ankle_free_s", "slow_base_gains", "base_relax_tilt_deg", "mu"):
-        assert getattr(cfg, name) == getattr(default, name), name
+    assert cfg.adaptations.uneven_cop.cop_x_m is None
+    assert default.adaptations.uneven_cop.cop_x_m is not None
+    for name in ("adaptations.ankle_settle.free_s", "qp.slow_base_gains",
+                 "adaptations.base_relax.tilt_deg", "qp.limits.mu"):  # fmt: skip
+        a, b = cfg, default
+        for part in name.split("."):
+            a, b = getattr(a, part), getattr(b, part)
+        assert a == b, name
+    # a sidecar written with the earlier flat keys still loads (with a DeprecationWarning)
+    with pytest.warns(DeprecationWarning, match="adaptations.uneven_cop.cop_x_m"):
+        old = WBCPolicy({"uneven_cop_x_m": None})
+    assert old.config.adaptations.uneven_cop.cop_x_m is None
 
 
 @pytest.mark.parametrize(

@@ -25,7 +25,14 @@ from biped_gym.controllers.config import (
     UnevenCopConfig,
     WbcGains,
 )
-from biped_gym.controllers.reference import touchdown_logic
+from biped_gym.controllers.reference import (
+    PAR_TD,
+    RefOut,
+    RefPlan,
+    RefSensed,
+    RefState,
+    touchdown_logic,
+)
 
 DT = 0.001
 
@@ -180,7 +187,8 @@ def test_ankle_settle_bounds_the_ankles_after_a_touch_down():
 
 def test_late_touchdown_waits_the_configured_time():
     """A planned contact without force: the foot descends for ``late_wait_s`` (par[4]),
-    then the wait restarts; ``late_force_frac`` (par[5]) sets what counts as no force."""
+    then the wait restarts; ``late_force_frac`` (par[5]) sets what counts as no force
+    (touchdown_logic's ``par[PAR_TD:]``)."""
     n = 10
     plan_contact = np.ones((n, 2), dtype=bool)
     swing_s = np.full(n, -1.0)
@@ -190,15 +198,23 @@ def test_late_touchdown_waits_the_configured_time():
     ramp_w = np.ones((n, 2))
     force_ref = np.full((n, 2), 200.0)
 
-    def run(par, ts):
+    def run(td_par, ts):
+        z = np.zeros
+        plan = RefPlan(*(z((n, 3)),) * 3, *(z((n, 2, 3)),) * 3, plan_contact, swing_s, ramp_w,
+                       force_ref, z((n, 3, 2)))  # fmt: skip
+        sensed = RefSensed(wrench, z((2, 3)), z((2, 3, 3)))
+        par = np.zeros(PAR_TD + 6)
+        par[PAR_TD:] = td_par
         late = np.full(2, np.nan)
+        tick = np.array([1.0, 0.0, 0.0])  # plan sample 1
         out = []
         for t in ts:
+            tick[1] = t
             contact = np.array([0.5, 1.0])
             pos, vel, acc = np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3))
-            touchdown_logic(1, t, plan_contact, swing_s, wrench, np.zeros((2, 3)), ramp_w, par,
-                            np.zeros(2, bool), np.zeros((2, 3)), np.zeros(2), late, contact, pos,
-                            vel, acc, np.zeros(2), force_ref, np.zeros(2))  # fmt: skip
+            st = RefState(contact, z(2), z(2, bool), z((2, 3)), z(2), late)
+            ref = RefOut(z(3), z(3), z(3), pos, vel, acc, z(2), z(2), z(2), z(2), z(2))
+            touchdown_logic(tick, par, plan, sensed, st, ref)
             out.append((pos[0, 2], contact[0], late[0]))
         return out
 

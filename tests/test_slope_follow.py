@@ -7,7 +7,17 @@ import math
 import numpy as np
 import pytest
 
-from biped_gym.controllers.reference import slope_follow
+from biped_gym.controllers.reference import (
+    PAR_ALPHA,
+    PAR_BAND,
+    PAR_FORCE,
+    PAR_TD,
+    RefOut,
+    RefPlan,
+    RefSensed,
+    RefState,
+    slope_follow,
+)
 
 
 def _pitched(deg: float) -> np.ndarray:
@@ -18,19 +28,28 @@ def _pitched(deg: float) -> np.ndarray:
 
 
 def _run(deg: float, ticks: int = 2000):
-    planned = np.array([True, False])  # right foot stance, left foot swinging
+    z = np.zeros
+    # plan sample 0: right foot stance, left foot swinging (slope_follow reads only contact)
+    plan = RefPlan(*(z((1, 3)),) * 3, *(z((1, 2, 3)),) * 3, np.array([[True, False]]),
+                   z(1), z((1, 2)), z((1, 2)), z((1, 3, 2)))  # fmt: skip
     wrench = np.zeros((2, 6))
     wrench[0, 2] = 400.0
     sole_pos = np.array([[0.4, -0.08, 0.07], [0.2, 0.08, 0.1]])
     sole_rot = np.stack([_pitched(deg), _pitched(deg)])
-    band = np.radians([3.0, 5.0])
+    sensed = RefSensed(wrench, sole_pos, sole_rot)
+    par = np.zeros(PAR_TD + 6)
+    par[PAR_FORCE], par[PAR_ALPHA] = 60.0, 0.01
+    par[PAR_BAND : PAR_BAND + 2] = np.radians([3.0, 5.0])
     state = np.array([0.0, 0.0])
+    st = RefState(z(2), state, z(2, bool), z((2, 3)), z(2), z(2))
+    tick = np.zeros(3)
     for _ in range(ticks):
         com = (np.array([0.45, 0.0, 0.7]), np.array([0.4, 0.0, 0.0]), np.zeros(3))
         feet = np.array([[0.4, -0.08, 0.0], [0.55, 0.08, 0.03]])
         foot = (feet, np.zeros((2, 3)), np.zeros((2, 3)))
         foot[1][1, 0] = 1.0  # swing foot moving forward at 1 m/s
-        slope_follow(planned, wrench, sole_pos, sole_rot, 60.0, 0.01, band, state, *com, *foot)
+        out = RefOut(*com, *foot, z(2), z(2), z(2), z(2), z(2))
+        slope_follow(tick, par, plan, sensed, st, out)
     return state, com, foot
 
 

@@ -16,109 +16,143 @@ controller's references belong (the MPC's CoM offsets are added after it by the 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
+from biped_gym._jit import bind
 from biped_gym.controllers.config import ControllerConfig
 from biped_gym.controllers.estimator import StateEstimator
 from biped_gym.controllers.gait import WalkPlan
 from biped_gym.controllers.wbc import WbcReference
 
-@njit(cache=True, nogil=True)
-def plan_reference(
-    k: int,
-    ground: float,
-    com_pos: np.ndarray,  # plan (n, 3)
-    com_vel: np.ndarray,
-    com_acc: np.ndarray,
-    foot_pos: np.ndarray,  # plan (n, 2, 3)
-    foot_vel: np.ndarray,
-    foot_acc: np.ndarray,
-    ramp: np.ndarray,  # plan contact ramp (n, 2)
-    r_com_pos: np.ndarray,  # out (3,)
-    r_com_vel: np.ndarray,
-    r_com_acc: np.ndarray,
-    r_foot_pos: np.ndarray,  # out (2, 3)
-    r_foot_vel: np.ndarray,
-    r_foot_acc: np.ndarray,
-    contact: np.ndarray,  # out (2,)
-    arm: np.ndarray,  # (n, 3, 2) arm reference table: position, velocity, acceleration
-    use_arm: bool,  # copy the arm references (False: leave them)
-    r_arm_pos: np.ndarray,  # out (2,)
-    r_arm_vel: np.ndarray,
-    r_arm_acc: np.ndarray,
-) -> None:
-    """Copy plan sample ``k`` into the QP references; heights are lifted by ``ground`` [m].
 
-    (21 arguments: see :data:`biped_gym._jit.LEAKY_ARG_COUNT`.)
-    """
-    if use_arm:
-        for j in range(2):
-            r_arm_pos[j] = arm[k, 0, j]
-            r_arm_vel[j] = arm[k, 1, j]
-            r_arm_acc[j] = arm[k, 2, j]
+class RefPlan(NamedTuple):
+    """The plan tables the reference stage reads (n samples; rebuilt when the plan changes)."""
+
+    com_pos: np.ndarray  # (n, 3)
+    com_vel: np.ndarray
+    com_acc: np.ndarray
+    foot_pos: np.ndarray  # (n, 2, 3)
+    foot_vel: np.ndarray
+    foot_acc: np.ndarray
+    contact: np.ndarray  # (n, 2) bool: planned contact
+    swing_s: np.ndarray  # (n,) swing phase in [0, 1], < 0 outside swings
+    ramp: np.ndarray  # (n, 2) planned contact weights (contact ramp)
+    force_ref_z: np.ndarray  # (n, 2) planned normal forces [N]
+    arm: np.ndarray  # (n, 3, 2) arm reference table: position, velocity, acceleration
+
+
+class RefSensed(NamedTuple):
+    """The estimator's arrays the reference stage reads."""
+
+    wrench: np.ndarray  # (2, 6) measured sole wrenches
+    sole_pos: np.ndarray  # (2, 3) estimated sole positions [m]
+    sole_rot: np.ndarray  # (2, 3, 3) estimated sole rotations
+
+
+class RefState(NamedTuple):
+    """The reference stage's own state (in/out)."""
+
+    contact: np.ndarray  # (2,) contact weights of this tick
+    slope: np.ndarray  # (2,) filtered ground slope dz/dx [-], stance x [m]
+    early: np.ndarray  # (2,) bool: landed before the planned touch-down
+    hold: np.ndarray  # (2, 3) where an early foot landed [m]
+    td_time: np.ndarray  # (2,) time of an early touch-down [s]
+    late_start: np.ndarray  # (2,) start of a late touch-down's wait [s], NaN: none
+
+
+class RefOut(NamedTuple):
+    """The QP references written (the :class:`WbcReference`'s arrays)."""
+
+    com_pos: np.ndarray  # (3,)
+    com_vel: np.ndarray
+    com_acc: np.ndarray
+    foot_pos: np.ndarray  # (2, 3)
+    foot_vel: np.ndarray
+    foot_acc: np.ndarray
+    arm_pos: np.ndarray  # (2,)
+    arm_vel: np.ndarray
+    arm_acc: np.ndarray
+    contact: np.ndarray  # (2,) = the state's contact
+    force_z: np.ndarray  # (2,) = force_ref_z[k] * contact
+
+
+#: Indices into the per-tick array ``tick`` (k is stored as a float: exact).
+TICK_K, TICK_T, TICK_GROUND = 0, 1, 2
+#: ``par``: force_min [N], alpha, the slope deadband (2) [rad], then touchdown_logic's six
+#: (early frac, force [N], ramp [s], late speed [m/s], wait [s], force frac).
+PAR_FORCE, PAR_ALPHA, PAR_BAND, PAR_TD = 0, 1, 2, 4
+
+
+@njit(cache=True, nogil=True)
+def plan_reference(tick: np.ndarray, plan: RefPlan, st: RefState, ref: RefOut) -> None:
+    """Copy plan sample ``k`` into the QP references; heights are lifted by the ground [m]."""
+    k = int(tick[TICK_K])
+    ground = tick[TICK_GROUND]
+    arm = plan.arm
+    for j in range(2):
+        ref.arm_pos[j] = arm[k, 0, j]
+        ref.arm_vel[j] = arm[k, 1, j]
+        ref.arm_acc[j] = arm[k, 2, j]
     for a in range(3):
-        r_com_pos[a] = com_pos[k, a]
-        r_com_vel[a] = com_vel[k, a]
-        r_com_acc[a] = com_acc[k, a]
+        ref.com_pos[a] = plan.com_pos[k, a]
+        ref.com_vel[a] = plan.com_vel[k, a]
+        ref.com_acc[a] = plan.com_acc[k, a]
         for i in range(2):
-            r_foot_pos[i, a] = foot_pos[k, i, a]
-            r_foot_vel[i, a] = foot_vel[k, i, a]
-            r_foot_acc[i, a] = foot_acc[k, i, a]
-    r_com_pos[2] += ground
-    r_foot_pos[0, 2] += ground
-    r_foot_pos[1, 2] += ground
-    contact[0] = ramp[k, 0]
-    contact[1] = ramp[k, 1]
+            ref.foot_pos[i, a] = plan.foot_pos[k, i, a]
+            ref.foot_vel[i, a] = plan.foot_vel[k, i, a]
+            ref.foot_acc[i, a] = plan.foot_acc[k, i, a]
+    ref.com_pos[2] += ground
+    ref.foot_pos[0, 2] += ground
+    ref.foot_pos[1, 2] += ground
+    st.contact[0] = plan.ramp[k, 0]
+    st.contact[1] = plan.ramp[k, 1]
 
 
 @njit(cache=True, nogil=True)
-def ground_follow(
-    planned: np.ndarray,  # (2,) bool: feet in planned contact at this sample
-    wrench: np.ndarray,  # (2, 6) measured sole wrenches
-    sole_pos: np.ndarray,  # (2, 3) estimated sole positions
-    force_min: float,  # a sole counts when its normal force exceeds this [N]
-    alpha: float,  # first-order filter coefficient dt / (dt + tau)
-    ground: float,
-) -> float:
-    """One filter step of the ground height toward the loaded stance soles' height [m]."""
-    w0 = wrench[0, 2] if (planned[0] and wrench[0, 2] > force_min) else 0.0
-    w1 = wrench[1, 2] if (planned[1] and wrench[1, 2] > force_min) else 0.0
+def ground_follow(tick: np.ndarray, par: np.ndarray, plan: RefPlan, sensed: RefSensed) -> None:
+    """One filter step of the ground height ``tick[TICK_GROUND]`` toward the loaded stance
+    soles' height [m] (a sole counts above ``par[PAR_FORCE]``; filter ``par[PAR_ALPHA]``)."""
+    k = int(tick[TICK_K])
+    ground = tick[TICK_GROUND]
+    force_min = par[PAR_FORCE]
+    wrench, sole_pos = sensed.wrench, sensed.sole_pos
+    planned = plan.contact
+    w0 = wrench[0, 2] if (planned[k, 0] and wrench[0, 2] > force_min) else 0.0
+    w1 = wrench[1, 2] if (planned[k, 1] and wrench[1, 2] > force_min) else 0.0
     tot = w0 + w1
     if tot <= 0.0:
-        return ground
+        return
     target = (w0 * sole_pos[0, 2] + w1 * sole_pos[1, 2]) / tot
-    return ground + alpha * (target - ground)
+    tick[TICK_GROUND] = ground + par[PAR_ALPHA] * (target - ground)
 
 
 @njit(cache=True, nogil=True)
 def slope_follow(
-    planned: np.ndarray,  # (2,) bool: feet in planned contact at this sample
-    wrench: np.ndarray,  # (2, 6) measured sole wrenches
-    sole_pos: np.ndarray,  # (2, 3) estimated sole positions
-    sole_rot: np.ndarray,  # (2, 3, 3) estimated sole rotations
-    force_min: float,  # a sole counts when its normal force exceeds this [N]
-    alpha: float,  # first-order filter coefficient dt / (dt + tau)
-    band: np.ndarray,  # (2,) deadband [rad]: no effect below band[0], full above band[1]
-    state: np.ndarray,  # in/out (2,): filtered ground slope dz/dx [-], stance x [m]
-    com_pos: np.ndarray,  # in/out (3,) CoM reference
-    com_vel: np.ndarray,  # in/out (3,)
-    com_acc: np.ndarray,  # in/out (3,)
-    foot_pos: np.ndarray,  # in/out (2, 3) foot references
-    foot_vel: np.ndarray,  # in/out (2, 3)
-    foot_acc: np.ndarray,  # in/out (2, 3)
-) -> None:
+    tick: np.ndarray, par: np.ndarray, plan: RefPlan, sensed: RefSensed, st: RefState,
+    ref: RefOut,
+) -> None:  # fmt: skip
     """Slope following: height references on the sensed ground plane instead of a level one.
 
     The ground slope along x is read from the loaded stance soles' orientation (the sole
-    x axis' rise over run, force-weighted, low-passed with ``alpha``), and the stance x
-    likewise. The CoM's and the feet's height references then get ``s (x - x_stance)``
-    (with their velocities and accelerations), where ``s`` is the slope faded in between
-    the deadband's angles (0 on flat ground, nothing changes).
+    x axis' rise over run, force-weighted, low-passed with ``par[PAR_ALPHA]``), and the
+    stance x likewise (``st.slope``). The CoM's and the feet's height references then get
+    ``s (x - x_stance)`` (with their velocities and accelerations), where ``s`` is the slope
+    faded in between the deadband's angles ``par[PAR_BAND:PAR_BAND + 2]`` (0 on flat
+    ground, nothing changes).
     """
-    w0 = wrench[0, 2] if (planned[0] and wrench[0, 2] > force_min) else 0.0
-    w1 = wrench[1, 2] if (planned[1] and wrench[1, 2] > force_min) else 0.0
+    k = int(tick[TICK_K])
+    force_min = par[PAR_FORCE]
+    alpha = par[PAR_ALPHA]
+    b0 = par[PAR_BAND]
+    b1 = par[PAR_BAND + 1]
+    wrench, sole_pos, sole_rot = sensed
+    planned = plan.contact
+    state = st.slope
+    w0 = wrench[0, 2] if (planned[k, 0] and wrench[0, 2] > force_min) else 0.0
+    w1 = wrench[1, 2] if (planned[k, 1] and wrench[1, 2] > force_min) else 0.0
     tot = w0 + w1
     if tot > 0.0:
         s_meas = 0.0
@@ -133,10 +167,12 @@ def slope_follow(
         state[1] += alpha * (x_meas / tot - state[1])
     s = state[0]
     ang = abs(math.atan(s))
-    if ang <= band[0]:
+    if ang <= b0:
         return
-    if ang < band[1]:
-        s *= (ang - band[0]) / (band[1] - band[0])
+    if ang < b1:
+        s *= (ang - b0) / (b1 - b0)
+    com_pos, com_vel, com_acc = ref.com_pos, ref.com_vel, ref.com_acc
+    foot_pos, foot_vel, foot_acc = ref.foot_pos, ref.foot_vel, ref.foot_acc
     com_pos[2] += s * (com_pos[0] - state[1])
     com_vel[2] += s * com_vel[0]
     com_acc[2] += s * com_acc[0]
@@ -148,36 +184,27 @@ def slope_follow(
 
 @njit(cache=True, nogil=True)
 def touchdown_logic(
-    k: int,  # plan sample
-    t: float,  # time [s]
-    plan_contact: np.ndarray,  # (n, 2) bool: planned contact
-    swing_s: np.ndarray,  # (n,) swing phase in [0, 1], < 0 outside swings
-    wrench: np.ndarray,  # (2, 6) measured sole wrenches
-    sole_pos: np.ndarray,  # (2, 3) estimated sole positions [m]
-    contact_ramp: np.ndarray,  # (n, 2) planned contact weights
-    par: np.ndarray,  # early frac, force [N], ramp [s], late speed [m/s], wait [s], force frac
-    early: np.ndarray,  # in/out (2,) bool: landed before the planned touch-down
-    hold: np.ndarray,  # in/out (2, 3) where an early foot landed [m]
-    td_time: np.ndarray,  # in/out (2,) time of an early touch-down [s]
-    late_start: np.ndarray,  # in/out (2,) start of a late touch-down's wait [s], NaN: none
-    contact: np.ndarray,  # in/out (2,) contact weights of this tick
-    foot_pos: np.ndarray,  # in/out (2, 3) foot references
-    foot_vel: np.ndarray,  # in/out (2, 3)
-    foot_acc: np.ndarray,  # in/out (2, 3)
-    ref_contact: np.ndarray,  # out (2,) = contact
-    force_ref_z: np.ndarray,  # (n, 2) planned normal forces [N]
-    force_z: np.ndarray,  # out (2,) = force_ref_z[k] * contact
-) -> None:
+    tick: np.ndarray, par: np.ndarray, plan: RefPlan, sensed: RefSensed, st: RefState,
+    ref: RefOut,
+) -> None:  # fmt: skip
     """Early and late touch-downs (the reference stage's rules, per foot).
 
-    Early (a step up): a swinging foot past ``par[0]`` of its swing whose F/T sees more
-    than ``par[1]`` is held where it landed, its contact ramping in over ``par[2]``,
-    until its planned contact has fully ramped in. Late (a step down): a foot whose
-    planned contact begins while its F/T sees less than ``par[5] par[1]`` keeps descending
-    at ``par[3]`` for at most ``par[4]`` [s].
+    With ``p = par[PAR_TD:]``: early (a step up): a swinging foot past ``p[0]`` of its
+    swing whose F/T sees more than ``p[1]`` is held where it landed, its contact ramping
+    in over ``p[2]``, until its planned contact has fully ramped in. Late (a step down): a
+    foot whose planned contact begins while its F/T sees less than ``p[5] p[1]`` keeps
+    descending at ``p[3]`` for at most ``p[4]`` [s].
     """
-    early_s, f_td, ramp_s, late_v = par[0], par[1], par[2], par[3]
-    late_wait, late_frac = par[4], par[5]
+    k = int(tick[TICK_K])
+    t = tick[TICK_T]
+    early_s, f_td, ramp_s, late_v = par[PAR_TD], par[PAR_TD + 1], par[PAR_TD + 2], par[PAR_TD + 3]
+    late_wait, late_frac = par[PAR_TD + 4], par[PAR_TD + 5]
+    wrench, sole_pos = sensed.wrench, sensed.sole_pos
+    plan_contact, swing_s, contact_ramp = plan.contact, plan.swing_s, plan.ramp
+    contact, early, hold, td_time, late_start = (
+        st.contact, st.early, st.hold, st.td_time, st.late_start
+    )
+    foot_pos, foot_vel, foot_acc = ref.foot_pos, ref.foot_vel, ref.foot_acc
     for i in range(2):
         fz = wrench[i, 2]
         if not plan_contact[k, i]:
@@ -215,8 +242,8 @@ def touchdown_logic(
             continue
         late_start[i] = math.nan
     for i in range(2):
-        ref_contact[i] = contact[i]
-        force_z[i] = force_ref_z[k, i] * contact[i]
+        ref.contact[i] = contact[i]
+        ref.force_z[i] = plan.force_ref_z[k, i] * contact[i]
 
 
 class ReferenceStage:
@@ -239,22 +266,39 @@ class ReferenceStage:
         self._hold = np.zeros((2, 3))
         self._td_time = np.zeros(2)
         self._late_start = np.full(2, np.nan)
-        # touchdown_logic's parameters (see its ``par``)
-        self._td_par = np.array(
-            [
-                td.early_swing_frac,
-                td.force_n,
-                cfg.gait.contact_ramp_s,
-                td.late_speed_mps,
-                td.late_wait_s,
-                td.late_force_frac,
-            ]
-        )
-        self.ground = 0.0
         self._ground_alpha = cfg.dt / (cfg.dt + self.ground_tau_s)
         band = ad.slope_follow.deadband_deg
         self._slope_band = None if band is None else np.radians(np.asarray(band, dtype=float))
         self._slope = np.zeros(2)
+        # The kernels' parameters (see PAR_*) and per-tick scalars k, t, ground (TICK_*).
+        self._par = np.zeros(PAR_TD + 6)
+        self._par[PAR_FORCE] = self.force_n
+        self._par[PAR_ALPHA] = self._ground_alpha
+        if self._slope_band is not None:
+            self._par[PAR_BAND : PAR_BAND + 2] = self._slope_band
+        self._par[PAR_TD:] = [
+            td.early_swing_frac,
+            td.force_n,
+            cfg.gait.contact_ramp_s,
+            td.late_speed_mps,
+            td.late_wait_s,
+            td.late_force_frac,
+        ]
+        self._tick = np.zeros(3)
+        self._state = RefState(
+            self.contact, self._slope, self._early, self._hold, self._td_time, self._late_start
+        )
+        self._out = RefOut(
+            ref.com_pos, ref.com_vel, ref.com_acc, ref.foot_pos, ref.foot_vel, ref.foot_acc,
+            ref.arm_pos, ref.arm_vel, ref.arm_acc, ref.contact, ref.force_z,
+        )  # fmt: skip
+        self._plan_src: WalkPlan | None = None
+        self._est_src: StateEstimator | None = None
+
+    @property
+    def ground(self) -> float:
+        """The followed ground height [m]."""
+        return float(self._tick[TICK_GROUND])
 
     def reset(
         self, plan: WalkPlan, contact_ramp: np.ndarray, est: StateEstimator, arm0: np.ndarray
@@ -263,8 +307,9 @@ class ReferenceStage:
         angles (2,) [rad]; the ground starts at the mean sole height."""
         ref = self.ref
         self._contact_ramp = contact_ramp
-        self.ground = est.sole_pos[:, 2].mean()
-        self._slope = np.array([0.0, float(np.mean(est.sole_pos[:, 0]))])
+        self._tick[TICK_GROUND] = est.sole_pos[:, 2].mean()
+        self._slope[0] = 0.0
+        self._slope[1] = float(np.mean(est.sole_pos[:, 0]))
         ref.base_rot[:] = np.eye(3)
         ref.arm_pos[:] = arm0
         arm0 = ref.arm_pos.copy()
@@ -285,30 +330,37 @@ class ReferenceStage:
         for i in range(2):
             ref.foot_rot[i] = np.eye(3)
         self._early[:] = False
-        self._late_start = np.full(2, np.nan)
+        self._late_start[:] = np.nan
+        self._bind(plan, est)
+
+    def _bind(self, plan: WalkPlan, est: StateEstimator) -> None:
+        """The bundles of ``plan``'s tables and ``est``'s arrays and the kernels bound to
+        them (at reset, and again when the planner replaces the plan)."""
+        self._plan_src, self._est_src = plan, est
+        self._plan = RefPlan(
+            plan.com_pos, plan.com_vel, plan.com_acc, plan.foot_pos, plan.foot_vel,
+            plan.foot_acc, plan.contact, plan.swing_s, self._contact_ramp, plan.force_ref_z,
+            self._arm_ref,
+        )  # fmt: skip
+        self._sensed = RefSensed(est.wrench, est.sole_pos, est.sole_rot)
+        a = (self._tick, self._par, self._plan, self._sensed)
+        self._ground_follow = bind(ground_follow, *a)
+        self._plan_reference = bind(plan_reference, self._tick, self._plan, self._state, self._out)
+        self._slope_follow = bind(slope_follow, *a, self._state, self._out)
+        self._touchdown_logic = bind(touchdown_logic, *a, self._state, self._out)
 
     def step(self, k: int, t: float, plan: WalkPlan, est: StateEstimator) -> None:
         """One tick: plan sample ``k`` at time ``t`` [s]."""
-        ref, contact = self.ref, self.contact
+        if plan is not self._plan_src or est is not self._est_src:
+            self._bind(plan, est)
+        tick, par, pl, sensed, st, out = (
+            self._tick, self._par, self._plan, self._sensed, self._state, self._out
+        )
+        tick[TICK_K] = k
+        tick[TICK_T] = t
         if self.ground_tau_s > 0.0:
-            self.ground = ground_follow(
-                plan.contact[k], est.wrench, est.sole_pos, self.force_n,
-                self._ground_alpha, self.ground,
-            )  # fmt: skip
-        plan_reference(
-            k, self.ground, plan.com_pos, plan.com_vel, plan.com_acc, plan.foot_pos,
-            plan.foot_vel, plan.foot_acc, self._contact_ramp, ref.com_pos, ref.com_vel,
-            ref.com_acc, ref.foot_pos, ref.foot_vel, ref.foot_acc, contact, self._arm_ref,
-            True, ref.arm_pos, ref.arm_vel, ref.arm_acc,
-        )  # fmt: skip
+            self._ground_follow(tick, par, pl, sensed)
+        self._plan_reference(tick, pl, st, out)
         if self._slope_band is not None:
-            slope_follow(
-                plan.contact[k], est.wrench, est.sole_pos, est.sole_rot, self.force_n,
-                self._ground_alpha, self._slope_band, self._slope, ref.com_pos, ref.com_vel,
-                ref.com_acc, ref.foot_pos, ref.foot_vel, ref.foot_acc,
-            )  # fmt: skip
-        touchdown_logic(
-            k, t, plan.contact, plan.swing_s, est.wrench, est.sole_pos, self._contact_ramp,
-            self._td_par, self._early, self._hold, self._td_time, self._late_start, contact,
-            ref.foot_pos, ref.foot_vel, ref.foot_acc, ref.contact, plan.force_ref_z, ref.force_z,
-        )  # fmt: skip
+            self._slope_follow(tick, par, pl, sensed, st, out)
+        self._touchdown_logic(tick, par, pl, sensed, st, out)

@@ -30,9 +30,19 @@ import time
 import numpy as np
 
 from biped_gym import robot
+from biped_gym._jit import bind
 from biped_gym.controllers.adaptations import AnkleSettle, BaseRelax, UnevenCop, scheduled_gains
 from biped_gym.controllers.config import STIFF_SLOW_BASE, ControllerConfig
-from biped_gym.controllers.diagnostics import TIMING_KEYS, finish_tick, new_diagnostics
+from biped_gym.controllers.diagnostics import (
+    NOW_K,
+    NOW_ROW,
+    NOW_SOLVE_S,
+    NOW_T,
+    TIMING_KEYS,
+    TickLog,
+    finish_tick,
+    new_diagnostics,
+)
 from biped_gym.controllers.dynamics import RobotDynamics
 from biped_gym.controllers.estimator import StateEstimator
 from biped_gym.controllers.gait import WalkPlan
@@ -84,6 +94,8 @@ class WBCController:
         self._stamps = np.zeros(5)
         self._diag_f = np.zeros((0, 0))
         self.diag: dict[str, np.ndarray] = {}
+        self._now = np.zeros(4)  # finish_tick's per-tick scalars (NOW_*)
+        self._log_plan: WalkPlan | None = None
 
     # ------------------------------------------------- stage state, by name
     @property
@@ -156,6 +168,18 @@ class WBCController:
         # the dict holds views of its columns.
         self._diag_f, self.diag = new_diagnostics(plan.n)
         self._dx_log = self.diag["mpc_dx"]
+        self._bind_log(plan)
+
+    def _bind_log(self, plan: WalkPlan) -> None:
+        """finish_tick's bundle (this episode's diagnostics, ``plan``'s ZMP reference) and
+        its bound entry point (at reset, and again when the planner replaces the plan)."""
+        self._log_plan = plan
+        self._log = TickLog(
+            self.qp.tau, self.tau_max, self.action, self._stamps, self._timing_sum,
+            self._diag_f, self.ref.com_pos, self.dyn.com, plan.zmp_ref, self.est.zmp,
+            self.reference.contact,
+        )  # fmt: skip
+        self._finish_tick = bind(finish_tick, self._now, self._log)
 
     # ------------------------------------------------------------------- step
     def step(self, obs: dict[str, np.ndarray]) -> np.ndarray:
@@ -178,17 +202,22 @@ class WBCController:
         if self.uneven_cop.enabled:
             self.uneven_cop.step(t, est, self.base_relax.s)
         st[2] = time.perf_counter()
-        zr = self.zmp.step(k, plan, est, self.uneven_cop.cop_box, self._dx_log)
+        self.zmp.step(k, plan, est, self.uneven_cop.cop_box, self._dx_log)  # ZMP ref: plan's [k]
         st[3] = time.perf_counter()
         tau, res = self.qp.solve(ref, est.q[-2:], est.v[-2:])
         st[4] = time.perf_counter()
         if not res.ok:
             self.n_qp_failures += 1
         j = min(k, plan.n - 1)
-        finish_tick(
-            j, tau, self.tau_max, self.action, st, res.solve_time_s, self._timing_sum,
-            self._diag_f, t, ref.com_pos, self.dyn.com, zr, est.zmp, self.reference.contact,
-        )  # fmt: skip
+        if plan is not self._log_plan:
+            self._bind_log(plan)
+        assert tau is self.qp.tau  # the bundle's array
+        now = self._now
+        now[NOW_ROW] = j
+        now[NOW_SOLVE_S] = res.solve_time_s
+        now[NOW_T] = t
+        now[NOW_K] = k
+        self._finish_tick(now, self._log)
         self.diag["qp_ok"][j] = res.ok
         self.diag["qp_iter"][j] = res.iterations
         self.n_ticks += 1

@@ -6,6 +6,8 @@ tick: torques out, stage times and the logged signals in), so a tick allocates n
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
@@ -29,24 +31,40 @@ DIAG_COLUMNS = {
 DIAG_WIDTH = 21
 
 
+class TickLog(NamedTuple):
+    """The arrays :func:`finish_tick` reads and writes (bound at each reset: the episode's
+    ``diag`` and plan)."""
+
+    tau: np.ndarray  # (12,) the QP's torques [N*m]
+    tau_max: np.ndarray  # (12,)
+    action: np.ndarray  # out (12,) float32 normalised torques
+    stamps: np.ndarray  # (5,) perf_counter at t0..t4 [s]
+    timing_sum: np.ndarray  # in/out (5,) per-stage sums [s]
+    diag: np.ndarray  # out (n, DIAG_WIDTH) packed per-tick diagnostics
+    com_ref: np.ndarray  # (3,)
+    com_est: np.ndarray  # (3,)
+    zmp_ref: np.ndarray  # (n, 2) the plan's ZMP reference
+    zmp_meas: np.ndarray  # (2,)
+    contact: np.ndarray  # (2,)
+
+
+#: Indices into ``finish_tick``'s per-tick scalars ``now`` (indices stored as floats: exact).
+NOW_ROW, NOW_SOLVE_S, NOW_T, NOW_K = 0, 1, 2, 3
+
+
 @njit(cache=True, nogil=True)
-def finish_tick(
-    j: int,
-    tau: np.ndarray,  # (12,) [N*m]
-    tau_max: np.ndarray,  # (12,)
-    action: np.ndarray,  # out (12,) float32 normalised torques
-    stamps: np.ndarray,  # (5,) perf_counter at t0..t4 [s]
-    solve_s: float,  # QP solve time [s]
-    timing_sum: np.ndarray,  # in/out (5,) per-stage sums [s]
-    diag: np.ndarray,  # out (n, DIAG_WIDTH) packed per-tick diagnostics
-    t: float,
-    com_ref: np.ndarray,
-    com_est: np.ndarray,
-    zmp_ref: np.ndarray,
-    zmp_meas: np.ndarray,
-    contact: np.ndarray,
-) -> None:
-    """Normalise and clip the torques, accumulate stage times, write diagnostics row ``j``."""
+def finish_tick(now: np.ndarray, log: TickLog) -> None:
+    """Normalise and clip the torques, accumulate stage times, write diagnostics row
+    ``now[NOW_ROW]`` (``now``: row, QP solve time [s], t [s], plan sample k)."""
+    j = int(now[NOW_ROW])
+    solve_s = now[NOW_SOLVE_S]
+    k = int(now[NOW_K])
+    tau, tau_max, action, stamps, timing_sum, diag = (
+        log.tau, log.tau_max, log.action, log.stamps, log.timing_sum, log.diag
+    )
+    com_ref, com_est, zmp_ref, zmp_meas, contact = (
+        log.com_ref, log.com_est, log.zmp_ref, log.zmp_meas, log.contact
+    )
     for r in range(NA):
         action[r] = min(max(tau[r] / tau_max[r], -1.0), 1.0)
     row = diag[j]
@@ -57,13 +75,13 @@ def finish_tick(
     row[20] = solve_s
     for s in range(5):
         timing_sum[s] += row[16 + s]
-    row[0] = t
+    row[0] = now[NOW_T]
     row[1] = solve_s
     for a in range(3):
         row[2 + a] = com_ref[a]
         row[5 + a] = com_est[a]
     for a in range(2):
-        row[8 + a] = zmp_ref[a]
+        row[8 + a] = zmp_ref[k, a]
         row[10 + a] = zmp_meas[a]
         row[12 + a] = contact[a]
 

@@ -23,6 +23,7 @@ def bind(kernel: Any, *args: Any) -> Callable[..., Any]:
 
 
 #: With Numba 0.68 every call to an njit function of exactly this many positional
-#: arguments leaked about 200 B (measured with tracemalloc; 19 and 21 did not); the kernels
-#: that still take positional arguments keep clear of it (tests/test_stages.py checks).
+#: arguments leaked about 200 B (measured with tracemalloc; 19 and 21 did not). The controller's
+#: kernels take bundles; the env's still take long positional lists (envs/_kernels.py
+#: step_info: 19) and keep clear of it (tests/test_stages.py checks).
 LEAKY_ARG_COUNT = 20

@@ -26,6 +26,7 @@ from biped_gym.controllers.config import (
     WbcGains,
 )
 from biped_gym.controllers.reference import (
+    PAR_LEN,
     PAR_TD,
     RefOut,
     RefPlan,
@@ -188,7 +189,7 @@ def test_ankle_settle_bounds_the_ankles_after_a_touch_down():
 def test_late_touchdown_waits_the_configured_time():
     """A planned contact without force: the foot descends for ``late_wait_s`` (par[4]),
     then the wait restarts; ``late_force_frac`` (par[5]) sets what counts as no force
-    (touchdown_logic's ``par[PAR_TD:]``)."""
+    (touchdown_logic's ``par[PAR_TD : PAR_TD + 6]``)."""
     n = 10
     plan_contact = np.ones((n, 2), dtype=bool)
     swing_s = np.full(n, -1.0)
@@ -203,8 +204,8 @@ def test_late_touchdown_waits_the_configured_time():
         plan = RefPlan(*(z((n, 3)),) * 3, *(z((n, 2, 3)),) * 3, plan_contact, swing_s, ramp_w,
                        force_ref, z((n, 3, 2)))  # fmt: skip
         sensed = RefSensed(wrench, z((2, 3)), z((2, 3, 3)))
-        par = np.zeros(PAR_TD + 6)
-        par[PAR_TD:] = td_par
+        par = np.zeros(PAR_LEN)
+        par[PAR_TD : PAR_TD + 6] = td_par
         late = np.full(2, np.nan)
         tick = np.array([1.0, 0.0, 0.0])  # plan sample 1
         out = []

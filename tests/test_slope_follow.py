@@ -11,7 +11,7 @@ from biped_gym.controllers.reference import (
     PAR_ALPHA,
     PAR_BAND,
     PAR_FORCE,
-    PAR_TD,
+    PAR_LEN,
     RefOut,
     RefPlan,
     RefSensed,
@@ -37,7 +37,7 @@ def _run(deg: float, ticks: int = 2000):
     sole_pos = np.array([[0.4, -0.08, 0.07], [0.2, 0.08, 0.1]])
     sole_rot = np.stack([_pitched(deg), _pitched(deg)])
     sensed = RefSensed(wrench, sole_pos, sole_rot)
-    par = np.zeros(PAR_TD + 6)
+    par = np.zeros(PAR_LEN)
     par[PAR_FORCE], par[PAR_ALPHA] = 60.0, 0.01
     par[PAR_BAND : PAR_BAND + 2] = np.radians([3.0, 5.0])
     state = np.array([0.0, 0.0])

@@ -53,19 +53,22 @@ def test_a_replaced_planner_stage_is_followed():
     assert ctrl.n_ticks == 3 and bool(ctrl.diag["qp_ok"][:3].all())
 
 
-def test_no_stage_kernel_has_the_leaky_argument_count():
-    """The stage kernels, which take positional arguments, keep clear of Numba 0.68's leak
-    at exactly LEAKY_ARG_COUNT of them."""
+def test_no_kernel_has_the_leaky_argument_count():
+    """No compiled kernel of the stages or the env hits Numba 0.68's leak at exactly
+    LEAKY_ARG_COUNT positional arguments (the stage kernels take bundles; the env's still
+    take long lists: step_info 19)."""
     import inspect
 
-    from biped_gym.controllers import adaptations, diagnostics, reference, zmp_stage
     from biped_gym._jit import LEAKY_ARG_COUNT
+    from biped_gym.controllers import adaptations, diagnostics, reference, zmp_stage
+    from biped_gym.envs import _kernels, metrics, sensors
 
+    mods = (adaptations, diagnostics, reference, zmp_stage, _kernels, metrics, sensors)
     counts = {
         f"{mod.__name__}.{name}": len(inspect.signature(obj.py_func).parameters)
-        for mod in (adaptations, diagnostics, reference, zmp_stage)
+        for mod in mods
         for name, obj in vars(mod).items()
-        if hasattr(obj, "py_func")
+        if hasattr(obj, "py_func") and obj.py_func.__module__ == mod.__name__
     }
-    assert len(counts) == 9, counts
+    assert len(counts) == 17, counts
     assert not {n: c for n, c in counts.items() if c == LEAKY_ARG_COUNT}

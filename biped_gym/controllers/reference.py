@@ -82,8 +82,10 @@ class RefOut(NamedTuple):
 #: Indices into the per-tick array ``tick`` (k is stored as a float: exact).
 TICK_K, TICK_T, TICK_GROUND = 0, 1, 2
 #: ``par``: force_min [N], alpha, the slope deadband (2) [rad], then touchdown_logic's six
-#: (early frac, force [N], ramp [s], late speed [m/s], wait [s], force frac).
-PAR_FORCE, PAR_ALPHA, PAR_BAND, PAR_TD = 0, 1, 2, 4
+#: (early frac, force [N], ramp [s], late speed [m/s], wait [s], force frac), then
+#: reference_tick's switches (1.0: on) for ground and slope following.
+PAR_FORCE, PAR_ALPHA, PAR_BAND, PAR_TD, PAR_GROUND_ON, PAR_SLOPE_ON = 0, 1, 2, 4, 10, 11
+PAR_LEN = 12
 
 
 @njit(cache=True, nogil=True)
@@ -189,7 +191,7 @@ def touchdown_logic(
 ) -> None:  # fmt: skip
     """Early and late touch-downs (the reference stage's rules, per foot).
 
-    With ``p = par[PAR_TD:]``: early (a step up): a swinging foot past ``p[0]`` of its
+    With ``p = par[PAR_TD : PAR_TD + 6]``: early (a step up): a swinging foot past ``p[0]`` of its
     swing whose F/T sees more than ``p[1]`` is held where it landed, its contact ramping
     in over ``p[2]``, until its planned contact has fully ramped in. Late (a step down): a
     foot whose planned contact begins while its F/T sees less than ``p[5] p[1]`` keeps
@@ -246,6 +248,21 @@ def touchdown_logic(
         ref.force_z[i] = plan.force_ref_z[k, i] * contact[i]
 
 
+@njit(cache=True, nogil=True)
+def reference_tick(
+    tick: np.ndarray, par: np.ndarray, plan: RefPlan, sensed: RefSensed, st: RefState,
+    ref: RefOut,
+) -> None:  # fmt: skip
+    """The stage's tick in one call (the bundles are unboxed once): ground following (if
+    on), the plan lookup, slope following (if on), the touch-down rules."""
+    if par[PAR_GROUND_ON] != 0.0:
+        ground_follow(tick, par, plan, sensed)
+    plan_reference(tick, plan, st, ref)
+    if par[PAR_SLOPE_ON] != 0.0:
+        slope_follow(tick, par, plan, sensed, st, ref)
+    touchdown_logic(tick, par, plan, sensed, st, ref)
+
+
 class ReferenceStage:
     """Plan sample -> QP references, adapted to the sensed ground.
 
@@ -271,12 +288,14 @@ class ReferenceStage:
         self._slope_band = None if band is None else np.radians(np.asarray(band, dtype=float))
         self._slope = np.zeros(2)
         # The kernels' parameters (see PAR_*) and per-tick scalars k, t, ground (TICK_*).
-        self._par = np.zeros(PAR_TD + 6)
+        self._par = np.zeros(PAR_LEN)
+        self._par[PAR_GROUND_ON] = 1.0 if self.ground_tau_s > 0.0 else 0.0
+        self._par[PAR_SLOPE_ON] = 0.0 if self._slope_band is None else 1.0
         self._par[PAR_FORCE] = self.force_n
         self._par[PAR_ALPHA] = self._ground_alpha
         if self._slope_band is not None:
             self._par[PAR_BAND : PAR_BAND + 2] = self._slope_band
-        self._par[PAR_TD:] = [
+        self._par[PAR_TD : PAR_TD + 6] = [
             td.early_swing_frac,
             td.force_n,
             cfg.gait.contact_ramp_s,
@@ -343,24 +362,14 @@ class ReferenceStage:
             self._arm_ref,
         )  # fmt: skip
         self._sensed = RefSensed(est.wrench, est.sole_pos, est.sole_rot)
-        a = (self._tick, self._par, self._plan, self._sensed)
-        self._ground_follow = bind(ground_follow, *a)
-        self._plan_reference = bind(plan_reference, self._tick, self._plan, self._state, self._out)
-        self._slope_follow = bind(slope_follow, *a, self._state, self._out)
-        self._touchdown_logic = bind(touchdown_logic, *a, self._state, self._out)
+        self._args = (self._tick, self._par, self._plan, self._sensed, self._state, self._out)
+        self._reference_tick = bind(reference_tick, *self._args)
 
     def step(self, k: int, t: float, plan: WalkPlan, est: StateEstimator) -> None:
         """One tick: plan sample ``k`` at time ``t`` [s]."""
         if plan is not self._plan_src or est is not self._est_src:
             self._bind(plan, est)
-        tick, par, pl, sensed, st, out = (
-            self._tick, self._par, self._plan, self._sensed, self._state, self._out
-        )
+        tick = self._tick
         tick[TICK_K] = k
         tick[TICK_T] = t
-        if self.ground_tau_s > 0.0:
-            self._ground_follow(tick, par, pl, sensed)
-        self._plan_reference(tick, pl, st, out)
-        if self._slope_band is not None:
-            self._slope_follow(tick, par, pl, sensed, st, out)
-        self._touchdown_logic(tick, par, pl, sensed, st, out)
+        self._reference_tick(*self._args)

@@ -9,10 +9,12 @@ plan's ZMP.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
+from biped_gym._jit import bind
 from biped_gym.controllers.config import MpcConfig
 from biped_gym.controllers.estimator import StateEstimator
 from biped_gym.controllers.gait import WalkPlan
@@ -35,17 +37,24 @@ def zmp_error(
     return math.isfinite(zmp_meas[0]) and math.isfinite(zmp_meas[1])
 
 
+class ComOffsets(NamedTuple):
+    """:func:`add_com_offsets`'s arrays: the MPC's outputs, the CoM reference, the log."""
+
+    dx: np.ndarray  # (2,) [m]
+    dv: np.ndarray  # (2,) [m/s]
+    da: np.ndarray  # (2,) [m/s^2]
+    com_pos: np.ndarray  # in/out (3,)
+    com_vel: np.ndarray
+    com_acc: np.ndarray
+    log: np.ndarray  # out (n, 2) the episode's logged dx
+
+
 @njit(cache=True, nogil=True)
-def add_com_offsets(
-    dx: np.ndarray,  # (2,) [m]
-    dv: np.ndarray,  # (2,) [m/s]
-    da: np.ndarray,  # (2,) [m/s^2]
-    com_pos: np.ndarray,  # in/out (3,)
-    com_vel: np.ndarray,
-    com_acc: np.ndarray,
-    log: np.ndarray,  # out (2,) diagnostics row for dx
-) -> None:
-    """Add the MPC's CoM offsets to the reference (x, y)."""
+def add_com_offsets(row: np.ndarray, offs: ComOffsets) -> None:
+    """Add the MPC's CoM offsets to the reference (x, y); log dx in row ``row[0]`` (a float:
+    exact)."""
+    dx, dv, da, com_pos, com_vel, com_acc, log_all = offs
+    log = log_all[int(row[0])]
     for a in range(2):
         com_pos[a] += dx[a]
         com_vel[a] += dv[a]
@@ -89,6 +98,8 @@ class ZmpStage:
         lag = cfg.sensor_lag_s
         self._lag_alpha = dt / (dt + lag) if lag > 0 else 1.0
         self.n_failures = 0
+        self._row = np.zeros(1)  # add_com_offsets's log row (per tick)
+        self._offs: ComOffsets | None = None
 
     def reset(self, plan: WalkPlan) -> None:
         """New episode on ``plan`` (a new MPC for its CoM height)."""
@@ -123,9 +134,13 @@ class ZmpStage:
             dx, dv, da = self.mpc.step(err, zr, plan.support_lo[k], plan.support_hi[k])
             if self.mpc.last_status != "ok":
                 self.n_failures += 1
-            add_com_offsets(
-                dx, dv, da, ref.com_pos, ref.com_vel, ref.com_acc, dx_log[min(k, plan.n - 1)]
-            )
+            o = self._offs
+            if o is None or dx is not o.dx or dx_log is not o.log:  # a new MPC or log
+                o = ComOffsets(dx, dv, da, ref.com_pos, ref.com_vel, ref.com_acc, dx_log)
+                self._offs = o
+                self._add_com_offsets = bind(add_com_offsets, self._row, o)
+            self._row[0] = min(k, plan.n - 1)
+            self._add_com_offsets(self._row, o)
         # Desired CoP per foot: the reference ZMP seen from each sole, clamped to the sole.
         cop_reference(zr, est.sole_pos, est.sole_rot, cop_box, ref.cop)
         return zr

@@ -452,31 +452,43 @@ class AdaptationsConfig(Section):
 
 @dataclass(kw_only=True)
 class FootstepConfig(Section):
-    """Footstep adjustment on a DCM error (``footstep``; on with ``footstep_adjustment``)."""
+    """The reactive stepping planner (``footstep``; on with ``footstep_adjustment``): step
+    location and timing re-planned from the measured DCM (see ``stepping.py``)."""
 
     KEY: ClassVar[str] = "footstep"
 
-    threshold_m: float = 0.06  #: DCM error that triggers a re-plan [m], >= 0
-    max_shift_m: Pair = (0.3, 0.15)  #: largest |dx|, |dy| of a shift [m], each >= 0
-    min_width_m: float = 0.1  #: smallest lateral gap kept between the feet [m], >= 0
-    min_time_s: float = 0.12  #: a step is moved only this long before touch-down [s], >= 0
-    min_shift_m: float = 0.02  #: smaller shifts are not made [m], >= 0
-    gain: float = 0.5  #: fraction of the predicted DCM error a shift takes [-], [0, 1]
+    #: foothold x relative to the stance foot [m], -1 <= a < b <= 1 (leg reach)
+    reach_x_m: Pair = (-0.3, 0.5)
+    #: lateral distance between the feet [m], 0 <= a < b <= 1 (no crossing; leg reach)
+    width_m: Pair = (0.12, 0.4)
+    leg_reach_m: float = 0.3  #: foothold within this of the CoM at touch-down (x, y) [m]
+    min_swing_s: float = 0.25  #: shortest lift-off to touch-down [s], (0, 2]
+    max_swing_s: float = 0.8  #: longest lift-off to touch-down [s], >= min_swing_s
+    min_remaining_s: float = 0.1  #: a swing's touch-down is not moved closer than this [s]
+    cop_margin_m: float = 0.03  #: ankle CoP kept this far inside the sole [m], [0, 0.1]
+    w_step: float = 1.0  #: cost of moving this step's foothold [1/m^2], > 0
+    w_next: float = 1.0  #: cost of moving the next foothold [1/m^2], > 0
+    w_time: float = 0.002  #: cost of (exp(omega T) - nominal)^2 [-], > 0
+    w_capture: float = 1000.0  #: cost of the capture residual [1/m^2], > 0
+    #: a re-plan is written when the solution moves a foothold or touch-down this much
+    replan_tol: Pair = (0.01, 0.01)  #: ([m], [s]), each > 0
+    return_per_step_m: float = 0.05  #: later footholds return to the plan by this per step
 
     def validate(self) -> None:
         k = self._k
-        check_num(self.threshold_m, k("threshold_m"), 0.0)
-        m = self.max_shift_m  # (|dx|, |dy|), not a range
-        try:
-            ok = len(m) == 2 and all(is_number(x) and 0.0 <= x <= 1.0 for x in m)
-        except TypeError:
-            ok = False
-        if not ok:
-            raise config_error(k("max_shift_m"), "(dx, dy), each in [0, 1] [m]", m)
-        check_num(self.min_width_m, k("min_width_m"), 0.0)
-        check_num(self.min_time_s, k("min_time_s"), 0.0)
-        check_num(self.min_shift_m, k("min_shift_m"), 0.0)
-        check_num(self.gain, k("gain"), 0.0, 1.0)
+        check_pair(self.reach_x_m, k("reach_x_m"), -1.0, 1.0)
+        check_pair(self.width_m, k("width_m"), 0.0, 1.0)
+        check_num(self.leg_reach_m, k("leg_reach_m"), 0.0, 1.0, lo_open=True)
+        check_num(self.min_swing_s, k("min_swing_s"), 0.0, 2.0, lo_open=True)
+        check_num(self.max_swing_s, k("max_swing_s"), float(self.min_swing_s), 5.0)
+        check_num(self.min_remaining_s, k("min_remaining_s"), 0.0, 1.0)
+        check_num(self.cop_margin_m, k("cop_margin_m"), 0.0, 0.1)
+        for name in ("w_step", "w_next", "w_time", "w_capture"):
+            check_num(getattr(self, name), k(name), 0.0, lo_open=True)
+        check_pair(self.replan_tol, k("replan_tol"), 0.0, 1.0, strict=False)
+        if min(float(x) for x in self.replan_tol) <= 0.0:
+            raise config_error(k("replan_tol"), "(m, s), each in (0, 1]", self.replan_tol)
+        check_num(self.return_per_step_m, k("return_per_step_m"), 0.0, 1.0)
 
 
 QP_SOLVERS = ("daqp", "piqp")
@@ -494,7 +506,7 @@ class ControllerConfig(Section):
 
     dt: float = 0.001  #: control period [s], (0, 0.1]
     qp_solver: str = "daqp"  #: "daqp" or "piqp"
-    #: Footstep adjustment on a DCM error (not in the paper; off for its experiments).
+    #: The reactive stepping planner (not in the paper; off for its experiments).
     footstep_adjustment: bool = False
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     gait: GaitConfig = field(default_factory=GaitConfig)

@@ -56,10 +56,4 @@ FLAT_ALIASES: dict[str, str] = {
     "uneven_hold_s": "adaptations.uneven_cop.hold_s",
     "uneven_blend_s": "adaptations.uneven_cop.blend_s",
     "uneven_calm_only": "adaptations.uneven_cop.calm_only",
-    "step_adjust_threshold_m": "footstep.threshold_m",
-    "step_adjust_max_m": "footstep.max_shift_m",
-    "step_adjust_min_width_m": "footstep.min_width_m",
-    "step_adjust_min_time_s": "footstep.min_time_s",
-    "step_adjust_min_shift_m": "footstep.min_shift_m",
-    "step_adjust_gain": "footstep.gain",
 }

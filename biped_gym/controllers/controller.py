@@ -4,7 +4,9 @@ Each 1 ms tick runs, in this order (each stage documents what it reads and write
 
 1. :class:`StateEstimator`: observation -> base/joint state, sole poses, wrenches, ZMP;
 2. :class:`~biped_gym.controllers.planner.GaitPlanner`: the walk plan (made once per
-   episode from the command; optional footstep adjustment per tick);
+   episode from the command), or with ``footstep_adjustment``
+   :class:`~biped_gym.controllers.stepping.SteppingPlanner` (footholds and step timing
+   re-planned per tick from the measured DCM);
 3. :class:`~biped_gym.controllers.reference.ReferenceStage`: plan sample -> the QP's
    references (ground and slope following, touch-down rules, arm swing);
 4. :mod:`~biped_gym.controllers.adaptations`: the QP's parameters adapted to the sensors
@@ -48,6 +50,7 @@ from biped_gym.controllers.estimator import StateEstimator
 from biped_gym.controllers.gait import WalkPlan
 from biped_gym.controllers.planner import GaitPlanner
 from biped_gym.controllers.reference import ReferenceStage
+from biped_gym.controllers.stepping import SteppingPlanner
 from biped_gym.controllers.wbc import WbcReference, WholeBodyQP
 from biped_gym.controllers.zmp_mpc import ZmpMpc
 from biped_gym.controllers.zmp_stage import ZmpStage
@@ -79,7 +82,9 @@ class WBCController:
         self.tau_max = self.qp.tau_max
         self.ref = WbcReference()
         ad = cfg.adaptations
-        self.planner = planner or GaitPlanner(cfg)
+        if planner is None:
+            planner = SteppingPlanner(cfg) if cfg.footstep_adjustment else GaitPlanner(cfg)
+        self.planner = planner
         self.reference = ReferenceStage(cfg, self.ref)
         self.base_relax = BaseRelax(ad.base_relax, self.qp, cfg.dt)
         self.ankle_settle = AnkleSettle(ad.ankle_settle, self.qp)

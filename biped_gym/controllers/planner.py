@@ -5,9 +5,9 @@ period, double-support ratio, steps) and the measured initial state into
 :class:`~biped_gym.controllers.gait.GaitParams` (swing window, ZMP sweep, ramp steps),
 plans the walk once per episode (:func:`~biped_gym.controllers.walk_planner.plan_walk`,
 offline as in the paper), lowers its CoM over the initial stand and derives the contact
-ramps. Per tick it may move the next footholds (optional footstep adjustment). A
-different planner (a reactive stepping planner) replaces it by offering the same
-``reset`` / ``step`` and attributes.
+ramps. The reactive stepping planner (:mod:`~biped_gym.controllers.stepping`) extends it
+with per-tick re-planning; another planner replaces it by offering the same ``reset`` /
+``step`` and attributes.
 """
 
 from __future__ import annotations
@@ -17,12 +17,12 @@ import math
 from typing import cast
 
 import numpy as np
+from numba import njit
 
 from biped_gym import robot
 from biped_gym.controllers.config import ControllerConfig
 from biped_gym.controllers.dynamics import RobotDynamics
 from biped_gym.controllers.estimator import StateEstimator
-from biped_gym.controllers.footstep import adjust_plan, clamp_shift, next_step
 from biped_gym.controllers.gait import GaitParams, WalkPlan
 from biped_gym.controllers.walk_planner import STANDARD_GRAVITY_MPS2, plan_walk
 from biped_gym.controllers.zmp_mpc import ZmpMpc
@@ -35,12 +35,11 @@ STAND_PERIOD_S = 0.5
 
 
 class GaitPlanner:
-    """Command -> walk plan (once per episode); footstep adjustment (per tick, optional).
+    """Command -> walk plan (once per episode, offline as in the paper).
 
-    Reads: the command and the initial estimated state (``reset``); the estimated CoM and
-    the MPC's offsets (``step``, footstep adjustment only). Writes: ``plan``,
-    ``contact_ramp`` (n, 2), ``window`` (the swing window); with footstep adjustment, ``plan`` is
-    replaced by the patched one and ``step_adjustments`` logs each move.
+    Reads: the command and the initial estimated state (``reset``). Writes: ``plan``,
+    ``contact_ramp`` (n, 2), ``window`` (the swing window); ``step_adjustments`` (empty
+    here) logs the re-plans of a stepping planner.
     """
 
     def __init__(self, cfg: ControllerConfig) -> None:
@@ -51,9 +50,8 @@ class GaitPlanner:
         self.contact_ramp = np.zeros((0, 2))
         self.window = (0.1, 0.9)  # the horizontal swing window in use
         self.n_step_adjustments = 0
-        #: (t [s], step index, dx [m], dy [m]) of each footstep adjustment this episode.
+        #: (t [s], step index, dx [m], dy [m]) of each re-plan this episode.
         self.step_adjustments: list[tuple[float, int, float, float]] = []
-        self._step_shift: dict[int, np.ndarray] = {}  # total shift of each moved step [m]
 
     # ------------------------------------------------------------ gait rules
     def swing_window(self, speed: float, period: float, ds: float) -> tuple[float, float]:
@@ -134,49 +132,14 @@ class GaitPlanner:
         self.contact_ramp = contact_ramps(plan.contact, gait.contact_ramp_s, cfg.dt)
         self.n_step_adjustments = 0
         self.step_adjustments = []
-        self._step_shift = {}
         return plan
 
     def step(self, k: int, t: float, dyn: RobotDynamics, mpc: ZmpMpc | None) -> WalkPlan:
-        """One tick (plan sample ``k``, time ``t`` [s]); returns the plan to follow."""
-        if self.cfg.footstep_adjustment:
-            self._adjust_footsteps(k, t, dyn, mpc)
+        """One tick (plan sample ``k``, time ``t`` [s]); returns the plan to follow (the
+        offline plan: :class:`~biped_gym.controllers.stepping.SteppingPlanner` re-plans)."""
         plan = self.plan
         assert plan is not None
         return plan
-
-    def _adjust_footsteps(self, k: int, t: float, dyn: RobotDynamics, mpc: ZmpMpc | None) -> None:
-        """Move the next footholds when the measured DCM leaves the plan's (see footstep.py)."""
-        fs, plan = self.fs, self.plan
-        assert plan is not None
-        omega = math.sqrt(plan.g / plan.com_height_m)
-        # Error against the reference the QP tracks: the plan plus the MPC's offsets.
-        dc = dyn.com[:2] - plan.com_pos[k, :2]
-        dv = dyn.com_vel[:2] - plan.com_vel[k, :2]
-        if mpc is not None:
-            mdx, mdv = mpc.offsets
-            dc -= mdx
-            dv -= mdv
-        err = dc + dv / omega
-        if not np.isfinite(err).all() or math.hypot(err[0], err[1]) < fs.threshold_m:
-            return
-        step = next_step(plan, t, fs.min_time_s)
-        if step is None:
-            return
-        t_td = float(plan.step_times[step, 1])
-        delta = fs.gain * err * math.exp(omega * (t_td - t))
-        if step in self._step_shift:  # each step moves at most once
-            return
-        delta = clamp_shift(delta, plan, step, fs.max_shift_m, fs.min_width_m)
-        if math.hypot(delta[0], delta[1]) < fs.min_shift_m:
-            return
-        self._step_shift[step] = delta
-        if mpc is not None:  # the shifted plan absorbs the measured offset: restart
-            mpc.reset()
-            dc = dyn.com[:2] - plan.com_pos[k, :2]
-        self.plan = adjust_plan(plan, k, step, delta, dc, self.window)
-        self.n_step_adjustments += 1
-        self.step_adjustments.append((t, step, float(delta[0]), float(delta[1])))
 
 
 def lower_com(plan: WalkPlan, z0: float) -> WalkPlan:
@@ -204,20 +167,21 @@ def contact_ramps(contact: np.ndarray, ramp_s: float, dt: float) -> np.ndarray:
 
     Rises over ``ramp_s`` [s] after a planned touch-down, falls over it after lift-off.
     """
-    n_r = max(1, int(round(ramp_s / dt)))
     out = np.zeros(contact.shape)
+    _contact_ramps(np.ascontiguousarray(contact), max(1, int(round(ramp_s / dt))), out)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _contact_ramps(contact: np.ndarray, n_r: int, out: np.ndarray) -> None:
+    """:func:`contact_ramps`' loop: the time since the last change of each foot's contact."""
     for i in range(2):
-        c = contact[:, i].astype(float)
-        # time since last change, forward pass
-        r = np.zeros(len(c))
-        level = c[0]
+        level = contact[0, i]
         cnt = n_r
-        for k in range(len(c)):
-            if c[k] != level:
-                level = c[k]
+        for k in range(contact.shape[0]):
+            if contact[k, i] != level:
+                level = contact[k, i]
                 cnt = 0
             cnt = min(cnt + 1, n_r)
             frac = cnt / n_r
-            r[k] = frac if level > 0 else 1.0 - frac
-        out[:, i] = r
-    return out
+            out[k, i] = frac if level else 1.0 - frac

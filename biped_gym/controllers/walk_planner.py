@@ -8,6 +8,7 @@ swing-foot trajectories and eq. 5's reference forces every ``dt``; the choices i
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -25,7 +26,14 @@ from biped_gym.controllers.gait import (
 from biped_gym.controllers.preview import PreviewController
 from biped_gym.robot import SOLE_X_MAX, SOLE_X_MIN, SOLE_Y_HALF
 
-__all__ = ["STANDARD_GRAVITY_MPS2", "plan_walk"]
+__all__ = [
+    "STANDARD_GRAVITY_MPS2",
+    "PlanArrays",
+    "plan_walk",
+    "write_support",
+    "write_swing",
+    "write_transfer",
+]
 
 #: Gravity the plan (LIPM, preview control, eq. 5 forces) assumes [m/s^2].
 STANDARD_GRAVITY_MPS2 = 9.81
@@ -63,6 +71,101 @@ def _schedule(params: GaitParams, feet_xy: np.ndarray) -> tuple[np.ndarray, np.n
         steps[k] = (x, lat[sw])
         cur[sw] = steps[k]
     return steps, sides
+
+
+
+class PlanArrays(NamedTuple):
+    """The per-sample tables a step writes (writable; see :class:`WalkPlan`)."""
+
+    foot_pos: np.ndarray  # (n, 2, 3)
+    foot_vel: np.ndarray
+    foot_acc: np.ndarray
+    contact: np.ndarray  # (n, 2) bool
+    zmp: np.ndarray  # (n, 2)
+    phase: np.ndarray  # (n,) int
+    support: np.ndarray  # (n,) int
+    swing_s: np.ndarray  # (n,)
+
+
+def write_support(
+    a: PlanArrays,
+    params: GaitParams,
+    k: int,
+    sw: int,
+    i_a: int,
+    i_l: int,
+    i_e: int,
+    cur: np.ndarray,
+) -> None:
+    """Step ``k`` of foot ``sw`` over ``[i_a, i_e)``: single support on the other foot over
+    ``[i_a, i_l)`` (the contact, the ZMP on the support foot with its sweep)."""
+    sup = 1 - sw
+    off = np.array([params.zmp_offset_x_m, 0.0])
+    a.phase[i_a:i_e] = k
+    a.support[i_a:i_l] = sup
+    a.contact[i_a:i_l, sw] = False
+    a.zmp[i_a:i_l] = cur[sup] + off
+    sweep0, sweep1 = params.zmp_sweep_m
+    if sweep0 != 0.0 or sweep1 != 0.0:
+        u = np.arange(i_l - i_a) / max(i_l - i_a, 1)
+        a.zmp[i_a:i_l, 0] += sweep0 + (sweep1 - sweep0) * u
+
+
+def write_swing(
+    a: PlanArrays,
+    params: GaitParams,
+    sw: int,
+    i_a: int,
+    i_l: int,
+    start: np.ndarray,
+    goal: np.ndarray,
+    dt: float,
+) -> None:
+    """Foot ``sw``'s swing from ``start`` (lift-off at ``i_a``) to ``goal`` (touch-down at
+    ``i_l``), then standing on ``goal`` to the end of the tables; ``swing_s`` on ``[i_a, i_l)``."""
+    ts = (i_l - i_a) * dt
+    idx = np.arange(i_a, i_l + 1)
+    sn = (idx - i_a) * dt / ts
+    a.swing_s[i_a:i_l] = sn[:-1]
+    z, dz, ddz = swing_height_profile(sn, params.swing_height_m, params.swing_height_window)
+    # Horizontal motion inside [a, b] of the swing: the foot leaves the ground
+    # before it moves forward and stops moving before it lands (no scuffing).
+    a_xy, b_xy = params.swing_xy_window
+    w_xy = b_xy - a_xy
+    sig, dsig, ddsig, _, _, _ = swing_profile((sn - a_xy) / w_xy, params.swing_height_m)
+    inside = (sn >= a_xy) & (sn <= b_xy)
+    dsig = dsig * inside / w_xy
+    ddsig = ddsig * inside / w_xy**2
+    delta = goal - start
+    fp, fv, fa = a.foot_pos, a.foot_vel, a.foot_acc
+    fp[idx, sw, :2] = start + sig[:, None] * delta
+    fv[idx, sw, :2] = (dsig / ts)[:, None] * delta
+    fa[idx, sw, :2] = (ddsig / ts**2)[:, None] * delta
+    fp[idx, sw, 2] = z
+    fv[idx, sw, 2] = dz / ts
+    fa[idx, sw, 2] = ddz / ts**2
+    fp[i_l:, sw, :2] = goal
+    fp[i_l:, sw, 2] = 0.0
+
+
+def write_transfer(
+    a: PlanArrays, params: GaitParams, sw: int, i_l: int, i_g: int, cur: np.ndarray, last: bool
+) -> None:
+    """Double support after foot ``sw`` lands at ``i_l`` (feet ``cur``): the ZMP moves to
+    the landed foot by ``i_g`` (to mid-feet after the ``last`` step) and stays there."""
+    sup = 1 - sw
+    off = np.array([params.zmp_offset_x_m, 0.0])
+    sw_end = np.array([params.zmp_sweep_m[1], 0.0])
+    sw_start = np.array([params.zmp_sweep_m[0], 0.0])
+    if not last:
+        start, goal = cur[sup] + off + sw_end, cur[sw] + off + sw_start
+    else:
+        start, goal = cur[sup] + off + sw_end, cur.mean(axis=0)
+    if i_g > i_l:
+        sd = (np.arange(i_l, i_g + 1) - i_l) / (i_g - i_l)
+        bd, _, _ = cubic_blend(sd)
+        a.zmp[i_l : i_g + 1] = start + (goal - start) * bd[:, None]
+    a.zmp[i_g:] = goal
 
 
 def _start_bump(zmp: np.ndarray, com0: np.ndarray, i_b: int, dt: float, omega: float) -> None:
@@ -191,60 +294,19 @@ def plan_walk(
     zmp[: i_t0 + 1] = com0 + (target0 - com0) * b[:, None]
     zmp[i_t0 + 1 :] = target0
 
+    arr = PlanArrays(foot_pos, foot_vel, foot_acc, contact, zmp, phase, support, swing_s)
     cur = feet0.copy()
     for k in range(n_steps):
-        sw = sides[k]
-        sup = 1 - sw
         i_a = tick(t0 + k * T)
         i_l = tick(t0 + k * T + (1.0 - ratio) * T)
         i_e = tick(t0 + (k + 1) * T)
         step_times[k] = (i_a * dt, i_l * dt, i_e * dt)
-        # Single support [i_a, i_l): swing foot in the air.
-        phase[i_a:i_e] = k
-        support[i_a:i_l] = sup
-        contact[i_a:i_l, sw] = False
-        zmp[i_a:i_l] = cur[sup] + off
-        sweep0, sweep1 = params.zmp_sweep_m
-        if sweep0 != 0.0 or sweep1 != 0.0:
-            u = np.arange(i_l - i_a) / max(i_l - i_a, 1)
-            zmp[i_a:i_l, 0] += sweep0 + (sweep1 - sweep0) * u
-        ts = (i_l - i_a) * dt
-        idx = np.arange(i_a, i_l + 1)
-        sn = (idx - i_a) * dt / ts
-        sw_swing_s = sn[:-1]
-        swing_s[i_a:i_l] = sw_swing_s
-        z, dz, ddz = swing_height_profile(sn, params.swing_height_m, params.swing_height_window)
-        # Horizontal motion inside [a, b] of the swing: the foot leaves the ground
-        # before it moves forward and stops moving before it lands (no scuffing).
-        a_xy, b_xy = params.swing_xy_window
-        w_xy = b_xy - a_xy
-        sig, dsig, ddsig, _, _, _ = swing_profile((sn - a_xy) / w_xy, params.swing_height_m)
-        inside = (sn >= a_xy) & (sn <= b_xy)
-        dsig = dsig * inside / w_xy
-        ddsig = ddsig * inside / w_xy**2
-        delta = steps[k] - cur[sw]
-        foot_pos[idx, sw, :2] = cur[sw] + sig[:, None] * delta
-        foot_vel[idx, sw, :2] = (dsig / ts)[:, None] * delta
-        foot_acc[idx, sw, :2] = (ddsig / ts**2)[:, None] * delta
-        foot_pos[idx, sw, 2] = z
-        foot_vel[idx, sw, 2] = dz / ts
-        foot_acc[idx, sw, 2] = ddz / ts**2
-        foot_pos[i_l:, sw, :2] = steps[k]
-        foot_pos[i_l:, sw, 2] = 0.0
-        cur[sw] = steps[k]
-        # Double support [i_l, i_e): ZMP to the landed foot (or mid-feet at the end).
-        sw_end = np.array([params.zmp_sweep_m[1], 0.0])
-        sw_start = np.array([params.zmp_sweep_m[0], 0.0])
-        if k < n_steps - 1:
-            start, goal, i_g = cur[sup] + off + sw_end, cur[sw] + off + sw_start, i_e
-        else:
-            start, goal = cur[sup] + off + sw_end, cur.mean(axis=0)
-            i_g = tick(step_times[k, 1] + max(ratio * T, 0.5 * T))
-        if i_g > i_l:
-            sd = (np.arange(i_l, i_g + 1) - i_l) / (i_g - i_l)
-            bd, _, _ = cubic_blend(sd)
-            zmp[i_l : i_g + 1] = start + (goal - start) * bd[:, None]
-        zmp[i_g:] = goal
+        last = k == n_steps - 1
+        i_g = tick(step_times[k, 1] + max(ratio * T, 0.5 * T)) if last else i_e
+        write_support(arr, params, k, int(sides[k]), i_a, i_l, i_e, cur)
+        write_swing(arr, params, int(sides[k]), i_a, i_l, cur[sides[k]], steps[k], dt)
+        cur[sides[k]] = steps[k]
+        write_transfer(arr, params, int(sides[k]), i_l, i_g, cur, last)
 
     # Make the initial stand consistent with starting at rest (see _start_bump),
     # then the CoM by preview control from rest at the initial CoM.

@@ -97,9 +97,16 @@ adaptations:
   arm_swing:
     gain: 1.5
 footstep:
-  threshold_m: 0.06
-  max_shift_m: [0.3, 0.15]
-  min_width_m: 0.1
-  min_time_s: 0.12
-  min_shift_m: 0.02
-  gain: 0.5
+  reach_x_m: [-0.3, 0.5]
+  width_m: [0.12, 0.4]
+  leg_reach_m: 0.3
+  min_swing_s: 0.25
+  max_swing_s: 0.8
+  min_remaining_s: 0.1
+  cop_margin_m: 0.03
+  w_step: 1.0
+  w_next: 1.0
+  w_time: 0.002
+  w_capture: 1000.0
+  replan_tol: [0.01, 0.01]
+  return_per_step_m: 0.05

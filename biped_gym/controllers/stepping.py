@@ -1,0 +1,437 @@
+"""The reactive stepping planner: footholds and step timing re-planned from the measured DCM.
+
+Not in the paper (its discussion names footstep re-planning as the way past the ankle and
+hip strategies); on with ``ControllerConfig.footstep_adjustment``, off for the paper's
+experiments. :class:`SteppingPlanner` plans the walk like
+:class:`~biped_gym.controllers.planner.GaitPlanner`, then every tick:
+
+1. at a lift-off, holds the schedule while the foot that is to carry the robot has not
+   landed (measured normal force), the event-driven form of the plan's fixed timing;
+2. measures the DCM error ``e = xi - xi_plan`` against the plan;
+3. leaves to the ankles what they can still cancel: a CoP held ``delta`` from the planned
+   ZMP (up to ``cop_margin_m`` inside the sole) on this support until the touch-down and on
+   the next one over its step cancels ``delta (1 - sigma / tau)`` of DCM error
+   (``tau = exp(omega T)`` of the time left, ``sigma`` of the next step);
+4. beyond that, solves the step location and timing QP
+   (:class:`~biped_gym.controllers.dcm_step.StepQp`) for all of ``e``: this touch-down's
+   place and time and the next foothold, within the reach box around the stance foot, the
+   leg's reach of the CoM and the no-crossing width;
+5. when the solution moves a foothold or the touch-down by more than ``replan_tol``,
+   re-plans the rest of the walk from the measured state: the in-flight swing re-targets
+   from its current reference (position, velocity, acceleration), the later steps keep
+   the gait and return to the planned footholds by ``return_per_step_m`` per step, the
+   ZMP reference follows the new footholds and times, and the CoM reference restarts at
+   the measured CoM on the bounded LIPM solution of the new ZMP reference (the MPC's
+   offsets restart at zero).
+
+The plan object stays the same: its tables are views of buffers written in place from
+the current sample on, so the stages bound to them need no rebinding.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from numba import njit
+
+from biped_gym.controllers.config import ControllerConfig
+from biped_gym.controllers.dcm_step import StepQp, StepSolution, capture_time_bounds
+from biped_gym.controllers.dynamics import RobotDynamics
+from biped_gym.controllers.estimator import StateEstimator
+from biped_gym.controllers.gait import DOUBLE, WalkPlan, contact_forces_eq5, swing_height_profile
+from biped_gym.controllers.planner import GaitPlanner, contact_ramps
+from biped_gym.controllers.walk_planner import (
+    PlanArrays,
+    write_support,
+    write_swing,
+    write_transfer,
+)
+from biped_gym.controllers.zmp_mpc import ZmpMpc
+from biped_gym.robot import SOLE_X_MAX, SOLE_X_MIN, SOLE_Y_HALF
+
+__all__ = ["SteppingPlanner", "lipm_com"]
+
+#: The plan tables a re-plan writes (writable buffers behind the plan's read-only views).
+_WRITTEN = (
+    "com_pos", "com_vel", "com_acc", "zmp_ref", "zmp_com", "foot_pos", "foot_vel",
+    "foot_acc", "contact", "force_ref_z", "phase", "support", "swing_s", "support_lo",
+    "support_hi", "footsteps", "step_times",
+)  # fmt: skip
+
+
+@njit(cache=True, nogil=True)
+def lipm_com(
+    zmp: np.ndarray,  # (m, 2) ZMP reference from the current sample on [m]
+    c0: np.ndarray,  # (2,) measured CoM [m]
+    omega: float,
+    dt: float,
+    pos: np.ndarray,  # out (m, 2)
+    vel: np.ndarray,  # out (m, 2)
+    acc: np.ndarray,  # out (m, 2)
+) -> None:
+    """The bounded LIPM CoM from ``c0`` under a piecewise-constant ZMP (held after the end).
+
+    The DCM is ``xi_j = sum_i w_i p_{j+i}`` (exact weights of one sample, backward), the
+    CoM follows ``c_dot = omega (xi - c)`` exactly over each sample with ``xi`` held.
+    """
+    m = zmp.shape[0]
+    decay = math.exp(-omega * dt)
+    w = 1.0 - decay
+    for a in range(2):
+        xi = zmp[m - 1, a]
+        for j in range(m - 1, -1, -1):
+            xi = decay * xi + w * zmp[j, a]
+            vel[j, a] = xi  # the DCM, turned into the velocity below
+        c = c0[a]
+        for j in range(m):
+            xi_j = vel[j, a]
+            pos[j, a] = c
+            vel[j, a] = omega * (xi_j - c)
+            acc[j, a] = omega * omega * (c - zmp[j, a])
+            c = xi_j + (c - xi_j) * decay
+
+
+class SteppingPlanner(GaitPlanner):
+    """Command -> walk plan, then footholds and touch-down times re-planned per tick.
+
+    Reads (per tick): the estimated CoM and its velocity, the soles' measured normal
+    forces. Writes: the plan's tables from the current sample on (in place),
+    ``contact_ramp``, ``step_adjustments`` (one row per re-plan), ``n_capture_shortfalls``
+    (re-plans whose bounds left a capture residual over 1 cm), ``n_touchdown_waits``
+    (ticks a lift-off waited for a touch-down); resets the MPC at each re-plan.
+    """
+
+    def __init__(self, cfg: ControllerConfig) -> None:
+        super().__init__(cfg)
+        fs = self.fs
+        self.qp = StepQp(fs.w_step, fs.w_next, fs.w_time, fs.w_capture, cfg.qp_solver)
+        self.n_capture_shortfalls = 0
+        self.n_touchdown_waits = 0
+        self.last_solution: StepSolution | None = None
+        self._buf: dict[str, np.ndarray] = {}
+        self._orig_steps = np.zeros((0, 2))
+
+    def reset(self, command: np.ndarray, est: StateEstimator, dyn: RobotDynamics) -> WalkPlan:
+        nominal = super().reset(command, est, dyn)
+        self._est = est
+        self.n_touchdown_waits = 0
+        self._buf = {f: np.array(getattr(nominal, f)) for f in _WRITTEN}  # writable copies
+        self.plan = dataclasses.replace(nominal, **{f: b.view() for f, b in self._buf.items()})
+        self.contact_ramp = np.array(self.contact_ramp)
+        self._orig_steps = nominal.footsteps.copy()
+        self._omega = math.sqrt(nominal.g / nominal.com_height_m)
+        self._feet0 = nominal.foot_pos[0, :, :2].copy()
+        b = self._buf
+        self._arr = PlanArrays(
+            b["foot_pos"], b["foot_vel"], b["foot_acc"], b["contact"], b["zmp_ref"],
+            b["phase"], b["support"], b["swing_s"],
+        )  # fmt: skip
+        self.n_capture_shortfalls = 0
+        self.qp.n_failures = 0
+        self.last_solution = None
+        return self.plan
+
+    # ------------------------------------------------------------------ tick
+    def step(self, k: int, t: float, dyn: RobotDynamics, mpc: ZmpMpc | None) -> WalkPlan:
+        plan = self.plan
+        assert plan is not None
+        if not self.cfg.footstep_adjustment:
+            return plan
+        fs, b, om = self.fs, self._buf, self._omega
+        times, steps, sides = b["step_times"], b["footsteps"], plan.footstep_side
+        later = np.flatnonzero(times[:, 1] > t)  # the step in flight or the next one
+        if len(later) == 0:
+            return plan
+        j = int(later[0])
+        if self._wait_for_touchdown(k, t, j, dyn, mpc):
+            return plan
+        if times[j, 0] <= t and times[j, 1] - t < fs.min_remaining_s:
+            return plan  # too close to its touch-down: the next step takes what is left
+        sw = int(sides[j])
+        st = 1 - sw
+        # DCM error against the plan (the MPC's offsets are the ankle strategy at work; a
+        # re-plan absorbs them and restarts the MPC)
+        xi_plan = b["com_pos"][k, :2] + b["com_vel"][k, :2] / om
+        xi = dyn.com[:2] + dyn.com_vel[:2] / om
+        e = xi - xi_plan
+        if not np.all(np.isfinite(e)):
+            return plan
+        t_lo, t_td = float(times[j, 0]), float(times[j, 1])
+        k_ss = plan.index(max(t, t_lo))
+        p0 = b["zmp_ref"][k_ss]  # the CoP held to the touch-down
+        p_st = steps[j - 1] if j > 0 else self._feet0[st]
+        rem_nom = t_td - t
+        tau_nom = math.exp(om * rem_nom)
+        # the ankle's share: a CoP up to cop_margin_m inside the stance sole
+        m = fs.cop_margin_m
+        d_hi = p_st + np.array([SOLE_X_MAX - m, SOLE_Y_HALF - m]) - p0
+        d_lo = p_st + np.array([SOLE_X_MIN + m, -(SOLE_Y_HALF - m)]) - p0
+        # this support's ankle until the touch-down, then the next one's over its step:
+        # (1 - 1/tau) + (1 - sigma)/tau of a CoP offset (sigma = 0 without a next step)
+        sigma = self._sigma(j)
+        f = 1.0 - sigma / tau_nom
+        e_step = e - np.clip(e, np.minimum(d_lo, 0.0) * f, np.maximum(d_hi, 0.0) * f)
+        if not np.any(e_step):
+            return plan
+        # beyond the ankle: the step (location and timing) captures all of the error
+        c_td = dyn.com[:2] + dyn.com_vel[:2] * rem_nom  # the CoM near the touch-down
+        sol = self._solve(j, t, p_st, p0, xi_plan, e, rem_nom, tau_nom, c_td)
+        self.last_solution = sol
+        if not sol.ok:
+            return plan
+        tol_m, tol_s = (float(x) for x in fs.replan_tol)
+        moved = max(float(np.abs(sol.du1).max()), float(np.abs(sol.du2).max()))
+        if moved < tol_m and abs(sol.remaining_s - rem_nom) < tol_s:
+            return plan
+        if sol.residual_m > 0.01:
+            self.n_capture_shortfalls += 1
+        self._replan(k, t, j, sol, dyn)
+        if mpc is not None:  # the new plan starts at the measured state
+            mpc.reset()
+        self.n_step_adjustments += 1
+        self.step_adjustments.append(
+            (t, j, float(sol.du1[0]), float(sol.du1[1]))
+        )
+        return plan
+
+    def _solve(
+        self,
+        j: int,
+        t: float,
+        p_st: np.ndarray,
+        p0: np.ndarray,
+        xi_plan: np.ndarray,
+        e_step: np.ndarray,
+        rem_nom: float,
+        tau_nom: float,
+        c_td: np.ndarray,
+    ) -> StepSolution:
+        """The step QP for step ``j`` (its foothold and touch-down, and the next foothold);
+        ``c_td``: the CoM expected at the touch-down, which the foothold stays within the
+        leg's reach of."""
+        fs, b, om = self.fs, self._buf, self._omega
+        times, steps, sides = b["step_times"], b["footsteps"], self.plan.footstep_side
+        sw = int(sides[j])
+        t_lo = float(times[j, 0])
+        # a swing in flight lasts at least min_swing_s; one not lifted may lift off as soon
+        # as the other foot has landed and taken the load (earliest_liftoff)
+        if t >= t_lo:
+            lo_s = max(fs.min_remaining_s, t_lo + fs.min_swing_s - t)
+        else:
+            lo_s = self._earliest_liftoff(j, t) + fs.min_swing_s - t
+        hi_s = max(rem_nom, t_lo + fs.max_swing_s - t)
+        tau_b = capture_time_bounds(om, lo_s, hi_s)
+        u1 = steps[j]
+        lo, hi = self._box(sw)
+        r = fs.leg_reach_m
+        lo = np.maximum(p_st + lo, c_td - r)
+        hi = np.minimum(p_st + hi, c_td + r)
+        lo = np.minimum(lo, hi)  # out of reach of both: the stance box's nearest edge
+        du1_box = (lo - u1, hi - u1)
+        sigma = self._sigma(j)
+        if j + 1 < len(steps):
+            rel = steps[j + 1] - u1
+            lo2, hi2 = self._box(1 - sw)
+            rel2 = (lo2 - rel, hi2 - rel)
+        else:
+            rel2 = None
+        return self.qp.solve(xi_plan - p0, e_step, tau_nom, tau_b, sigma, du1_box, rel2, om)
+
+    def _wait_for_touchdown(
+        self, k: int, t: float, j: int, dyn: RobotDynamics, mpc: ZmpMpc | None
+    ) -> bool:
+        """At step ``j``'s lift-off, hold it (shift the rest of the walk by one tick) while
+        the foot that is to carry the robot has not landed (its measured normal force under
+        ``touchdown.force_n``), for at most ``touchdown.late_wait_s``."""
+        times = self._buf["step_times"]
+        if j == 0 or not (times[j, 0] <= t < times[j, 0] + 1.5 * self.cfg.dt):
+            return False
+        st = 1 - int(self.plan.footstep_side[j])
+        td = self.cfg.touchdown
+        if self._est.wrench[st, 2] >= td.force_n or t - times[j - 1, 1] > td.late_wait_s:
+            return False
+        dt = self.cfg.dt
+        times[j - 1, 2] += dt
+        times[j:] += dt
+        rem = float(times[j, 1]) - t
+        self._replan(k, t, j, StepSolution(np.zeros(2), np.zeros(2), rem, 0.0, True), dyn)
+        if mpc is not None:
+            mpc.reset()
+        self.n_touchdown_waits += 1
+        return True
+
+    def _sigma(self, j: int) -> float:
+        """``exp(-omega T2)`` of the step after ``j`` (0 when ``j`` is the last)."""
+        times = self._buf["step_times"]
+        if j + 1 >= len(times):
+            return 0.0
+        return math.exp(-self._omega * (float(times[j + 1, 1]) - float(times[j, 1])))
+
+    def _earliest_liftoff(self, j: int, t: float) -> float:
+        """Step ``j``'s earliest lift-off [s]: now, but not before the previous step's
+        touch-down plus the contact ramp (the other foot must carry the weight)."""
+        if j == 0:
+            return t
+        return max(t, float(self._buf["step_times"][j - 1, 1]) + self.gait.contact_ramp_s)
+
+    def _box(self, foot: int) -> tuple[np.ndarray, np.ndarray]:
+        """Where foot ``foot`` may land relative to the other foot: ``(lo, hi)`` [m]."""
+        fs = self.fs
+        x0, x1 = (float(v) for v in fs.reach_x_m)
+        w0, w1 = (float(v) for v in fs.width_m)
+        if foot == 0:  # right foot: to the right of the left one
+            return np.array([x0, -w1]), np.array([x1, -w0])
+        return np.array([x0, w0]), np.array([x1, w1])
+
+    # ---------------------------------------------------------------- re-plan
+    def _replan(self, k: int, t: float, j: int, sol: StepSolution, dyn: RobotDynamics) -> None:
+        """Rewrite the plan from sample ``k`` with step ``j`` moved as ``sol`` says."""
+        plan, b, fs = self.plan, self._buf, self.fs
+        assert plan is not None
+        dt, n = plan.dt, plan.n
+        times, steps, sides = b["step_times"], b["footsteps"], plan.footstep_side
+        n_st = len(steps)
+
+        def tick(x: float) -> int:
+            return min(max(int(round(x / dt)), 0), n - 1)
+
+        # footholds: this step and the next as solved, later ones back toward the plan
+        steps[j] += sol.du1
+        if j + 1 < n_st:
+            steps[j + 1] += sol.du2
+        ret = fs.return_per_step_m
+        for i in range(j + 2, n_st):
+            prev = steps[i - 1] - self._orig_steps[i - 1]
+            shift = prev - np.clip(prev, -ret, ret)
+            if i == n_st - 1:  # the closing step lands beside the last foothold
+                shift = prev
+            steps[i] = self._orig_steps[i] + shift
+        # times: this touch-down as solved, later steps shifted with it
+        t_td_new = t + sol.remaining_s
+        shift_t = t_td_new - float(times[j, 1])
+        t_lo = float(times[j, 0])
+        if t_lo > t:  # not lifted yet: keep the swing's length where there is time
+            t_lo = max(self._earliest_liftoff(j, t), min(t_lo, t_td_new - (times[j, 1] - t_lo)))
+            times[j, 0] = t_lo
+            if j > 0:
+                times[j - 1, 2] = t_lo
+        times[j, 1] = t_td_new
+        times[j, 2] += shift_t
+        times[j + 1 :] += shift_t
+
+        params = plan.params
+        a = self._arr
+        ratio, period = params.double_support_ratio, params.step_period_s
+        # where each foot stands (its last foothold landed by t), the in-flight swing's state
+        cur = self._feet0.copy()
+        for i in range(n_st):
+            if times[i, 1] <= t:
+                cur[int(sides[i])] = steps[i]
+        state = a.foot_pos[k].copy(), a.foot_vel[k].copy(), a.foot_acc[k].copy()
+        s_k = float(a.swing_s[k])
+        # clear the tables from k on (feet standing, double support), then write each step
+        # that has not ended by t
+        a.foot_vel[k:] = 0.0
+        a.foot_acc[k:] = 0.0
+        a.foot_pos[k:, :, :2] = cur
+        a.foot_pos[k:, :, 2] = 0.0
+        a.contact[k:] = True
+        a.support[k:] = DOUBLE
+        a.swing_s[k:] = -1.0
+        a.phase[k:] = -1
+        for i in range(n_st):
+            if times[i, 2] < t and i < n_st - 1:
+                continue
+            s_i = int(sides[i])
+            i_a, i_l, i_e = tick(times[i, 0]), tick(times[i, 1]), tick(times[i, 2])
+            last = i == n_st - 1
+            i_g = tick(times[i, 1] + max(ratio * period, 0.5 * period)) if last else i_e
+            if times[i, 1] > t:  # not landed: this step's support and swing
+                write_support(a, params, i, s_i, i_a, i_l, i_e, cur)
+                if times[i, 0] <= t:  # in flight
+                    swing = (state[0][s_i], state[1][s_i], state[2][s_i], s_k)
+                    self._retarget(k, i_a, i_l, s_i, swing, steps[i], dt)
+                else:
+                    write_swing(a, params, s_i, i_a, max(i_l, i_a + 1), cur[s_i], steps[i], dt)
+            cur[s_i] = steps[i]
+            write_transfer(a, params, s_i, i_l, i_g, cur, last)
+        # support boxes, eq. 5 forces, CoM from the measured state, contact ramps
+        fp = a.foot_pos[k:, :, :2]
+        con = a.contact[k:]
+        lo_f = fp + np.array([SOLE_X_MIN, -SOLE_Y_HALF])
+        hi_f = fp + np.array([SOLE_X_MAX, SOLE_Y_HALF])
+        b["support_lo"][k:] = np.where(con[:, :, None], lo_f, np.inf).min(axis=1)
+        b["support_hi"][k:] = np.where(con[:, :, None], hi_f, -np.inf).max(axis=1)
+        zmp = b["zmp_ref"][k:]
+        off = np.array([params.zmp_offset_x_m, 0.0])
+        weight = plan.total_mass_kg * plan.g
+        force = contact_forces_eq5(zmp, fp + off, weight)
+        sup = a.support[k:]
+        single = sup != DOUBLE
+        force[single] = 0.0
+        rows = np.nonzero(single)[0]
+        force[rows, sup[rows]] = weight
+        b["force_ref_z"][k:] = force
+        pos, vel, acc = (np.empty((n - k, 2)) for _ in range(3))
+        lipm_com(np.ascontiguousarray(zmp), dyn.com[:2].copy(), self._omega, dt, pos, vel, acc)
+        b["com_pos"][k:, :2] = pos
+        b["com_vel"][k:, :2] = vel
+        b["com_acc"][k:, :2] = acc
+        b["zmp_com"][k:] = pos - acc / self._omega**2
+        self.contact_ramp[:] = contact_ramps(a.contact, self.gait.contact_ramp_s, dt)
+
+    def _retarget(
+        self,
+        k: int,
+        i_a: int,
+        i_l: int,
+        sw: int,
+        state: tuple[np.ndarray, np.ndarray, np.ndarray, float],
+        goal: np.ndarray,
+        dt: float,
+    ) -> None:
+        """The in-flight swing of foot ``sw`` from its reference at ``k`` to ``goal`` at ``i_l``.
+
+        Horizontal: a quintic from the current position, velocity and acceleration to rest
+        on ``goal`` at the end of the swing's horizontal window (re-timed). Vertical: the
+        gait's height profile, its normalised time carried linearly from the current value
+        to 1 at touch-down.
+        """
+        a, params = self._arr, self.plan.params
+        p0, v0, a0, s0 = state
+        s0 = min(max(s0, 0.0), 1.0)
+        i_l = max(i_l, k + 1)
+        b_xy = params.swing_xy_window[1]
+        i_b = max(k + 1, int(round(i_a + b_xy * (i_l - i_a))))
+        idx = np.arange(k, i_l + 1)
+        tt = (idx - k) * dt
+        dur = (i_b - k) * dt
+        for ax in range(2):
+            c = _quintic(p0[ax], v0[ax], a0[ax], float(goal[ax]), dur)
+            tc = np.minimum(tt, dur)
+            a.foot_pos[idx, sw, ax] = np.polyval(c, tc)
+            a.foot_vel[idx, sw, ax] = np.where(tt < dur, np.polyval(np.polyder(c), tc), 0.0)
+            a.foot_acc[idx, sw, ax] = np.where(tt < dur, np.polyval(np.polyder(c, 2), tc), 0.0)
+        rate = (1.0 - s0) / max((i_l - k) * dt, dt)
+        s = s0 + rate * tt
+        z, dz, ddz = swing_height_profile(s, params.swing_height_m, params.swing_height_window)
+        a.foot_pos[idx, sw, 2] = z
+        a.foot_vel[idx, sw, 2] = dz * rate
+        a.foot_acc[idx, sw, 2] = ddz * rate * rate
+        a.swing_s[k:i_l] = s[:-1]
+        a.foot_pos[i_l:, sw, :2] = goal
+        a.foot_pos[i_l:, sw, 2] = 0.0
+
+
+def _quintic(p0: float, v0: float, a0: float, p1: float, dur: float) -> np.ndarray:
+    """Coefficients (highest first) of the quintic from ``(p0, v0, a0)`` to ``(p1, 0, 0)``
+    in ``dur`` [s]."""
+    T = max(dur, 1e-3)  # noqa: N806
+    m = np.array(
+        [[T**3, T**4, T**5], [3 * T**2, 4 * T**3, 5 * T**4], [6 * T, 12 * T**2, 20 * T**3]]
+    )
+    rhs = np.array([p1 - p0 - v0 * T - 0.5 * a0 * T * T, -v0 - a0 * T, -a0])
+    c3, c4, c5 = np.linalg.solve(m, rhs)
+    return np.array([c5, c4, c3, 0.5 * a0, v0, p0])

@@ -1,0 +1,126 @@
+"""The reactive stepping planner: the step QP on LIPM cases, the re-plan, the closed loop."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import biped_gym  # noqa: F401
+from biped_gym.controllers import WBCPolicy
+from biped_gym.controllers.dcm_step import StepQp, capture_time_bounds
+from biped_gym.controllers.stepping import lipm_com
+
+OMEGA = math.sqrt(9.81 / 0.55)
+FREE = (np.full(2, -1.0), np.full(2, 1.0))
+
+
+def _qp(w_time: float = 1e-6) -> StepQp:
+    return StepQp(w_step=1.0, w_next=1.0, w_time=w_time, w_capture=1e4)
+
+
+def test_capture_step_matches_the_capture_point_formula():
+    # One step, no next step (sigma 0), fixed time: the capture point of Koolen et al.,
+    # u = p0 + (xi - p0) exp(omega T), gives du = e exp(omega T) for an error e.
+    t_rem = 0.3
+    tau = math.exp(OMEGA * t_rem)
+    d = np.array([0.05, 0.02])  # planned DCM ahead of the CoP
+    e = np.array([0.03, -0.01])
+    sol = _qp().solve(d, e, tau, (tau, tau), 0.0, FREE, None, OMEGA)
+    assert sol.ok
+    np.testing.assert_allclose(sol.du1, e * tau, atol=2e-4)
+    np.testing.assert_allclose(sol.du2, 0.0, atol=1e-12)
+    assert sol.remaining_s == pytest.approx(t_rem, abs=1e-9)
+    assert sol.residual_m < 1e-3
+
+
+def test_no_error_keeps_the_plan():
+    tau = math.exp(OMEGA * 0.4)
+    sol = _qp(1.0).solve(np.array([0.04, 0.01]), np.zeros(2), tau, (1.0, 20.0), 0.13, FREE,
+                         FREE, OMEGA)  # fmt: skip
+    assert sol.ok
+    np.testing.assert_allclose(np.r_[sol.du1, sol.du2], 0.0, atol=1e-9)
+    assert sol.remaining_s == pytest.approx(0.4, abs=1e-9)
+
+
+def test_a_forward_error_is_captured_by_an_earlier_and_longer_step_within_its_bounds():
+    # e tau = 0.2 m and a foothold box of 0.1 m: with the DCM ahead of the CoP a shorter
+    # step lets the error grow less, so the QP lands earlier and a little further; the
+    # capture condition holds and every bound does.
+    tau = math.exp(OMEGA * 0.4)
+    d, e = np.array([0.05, 0.0]), np.array([0.2 / tau, 0.0])
+    box = (np.array([-0.1, -0.1]), np.array([0.1, 0.1]))
+    tb = capture_time_bounds(OMEGA, 0.1, 0.6)
+    sigma = 0.13
+    sol = StepQp(1.0, 1.0, 1e-3, 1e4).solve(d, e, tau, tb, sigma, box, FREE, OMEGA)
+    assert sol.ok and sol.residual_m < 1e-3
+    assert 0.0 < sol.du1[0] <= 0.1 + 1e-9 and abs(sol.du1[1]) < 1e-6
+    assert 0.1 - 1e-9 <= sol.remaining_s < 0.4
+    tau_new = math.exp(OMEGA * sol.remaining_s)
+    lhs = (d + e) * tau_new - d * tau
+    np.testing.assert_allclose(lhs, (1 - sigma) * sol.du1 + sigma * sol.du2, atol=1e-3)
+
+
+def test_infeasible_capture_reports_its_residual_and_does_not_raise():
+    tau = math.exp(OMEGA * 0.3)
+    box = (np.full(2, -0.05), np.full(2, 0.05))
+    sol = _qp().solve(np.zeros(2), np.array([0.5, 0.0]), tau, (tau, tau), 0.0, box, None, OMEGA)
+    assert sol.ok and sol.du1[0] == pytest.approx(0.05, abs=1e-6)
+    assert sol.residual_m == pytest.approx(0.5 * tau - 0.05, rel=1e-3)
+    bad = _qp().solve(np.full(2, np.nan), np.zeros(2), tau, (tau, tau), 0.0, box, None, OMEGA)
+    assert not bad.ok and np.all(bad.du1 == 0.0)
+
+
+def test_lipm_com_is_the_bounded_pendulum():
+    # Constant ZMP p: the bounded solution from c0 has its DCM on p, c(t) = p + (c0 - p)
+    # exp(-omega t), velocity -omega (c - p), acceleration omega^2 (c - p).
+    dt, m = 0.001, 2000
+    p = np.array([0.1, -0.05])
+    zmp = np.tile(p, (m, 1))
+    c0 = np.array([0.2, 0.0])
+    pos, vel, acc = (np.empty((m, 2)) for _ in range(3))
+    lipm_com(zmp, c0, OMEGA, dt, pos, vel, acc)
+    t = np.arange(m)[:, None] * dt
+    np.testing.assert_allclose(pos, p + (c0 - p) * np.exp(-OMEGA * t), atol=1e-12)
+    np.testing.assert_allclose(vel, -OMEGA * (pos - p), atol=1e-12)
+    np.testing.assert_allclose(acc, OMEGA**2 * (pos - p), atol=1e-12)
+
+
+def _episode(scenario, config):
+    env = gym.make("BipedWBC-v0", scenario=scenario)
+    policy = WBCPolicy(config)
+    obs, _ = env.reset(seed=0)
+    while True:
+        act, _ = policy.predict(obs)
+        obs, _, term, trunc, info = env.step(act)
+        if term or trunc:
+            break
+    return info["episode_metrics"], policy.diagnostics(), policy.controllers[0]
+
+
+@pytest.mark.slow
+def test_stepping_is_off_by_default_and_quiet_on_an_undisturbed_walk():
+    m, diag, _ = _episode("flat_walk", {"footstep_adjustment": True})
+    assert m["survived"] and abs(m["distance_m"] - 2.0) <= 0.1
+    assert diag["n_step_adjustments"] == 0
+    assert WBCPolicy().config.footstep_adjustment is False
+
+
+@pytest.mark.slow
+def test_a_forward_push_moves_the_swing_foot_forward_within_reach():
+    scen = {
+        "name": "push_fwd", "command": {"speed_kmh": 1.44, "step_period_s": 0.5,
+                                        "double_support_ratio": 0.05, "n_steps": 10},
+        "push": [{"t_s": 1.4, "duration_s": 0.1, "force_n": [250.0, 0.0, 0.0], "body": "waist"}],
+    }  # fmt: skip
+    _, diag, ctrl = _episode(scen, {"footstep_adjustment": True})
+    first = diag["step_adjustments"][0]
+    assert 1.4 <= first[0] <= 1.6 and first[2] > 0.05  # forward, during or just after the push
+    plan, fs = ctrl.plan, ctrl.cfg.footstep
+    steps, sides = plan.footsteps, plan.footstep_side
+    for i in range(1, len(steps)):  # no crossing, within the width range of the other foot
+        gap = (steps[i, 1] - steps[i - 1, 1]) * (1 if sides[i] == 1 else -1)
+        assert fs.width_m[0] - 1e-9 <= gap <= fs.width_m[1] + 1e-9
+    assert np.all(np.diff(plan.step_times[:, 1]) > 0)  # touch-downs stay in order

@@ -42,8 +42,9 @@ class StepSolution:
         du1: Change of the current step's foothold (2,) [m].
         du2: Change of the next step's foothold (2,) [m].
         remaining_s: Time left to the touch-down [s].
-        residual_m: Capture residual ``|xi(T) - (1 - sigma) u1 - sigma (u2 + b2)|`` [m]
+        residual: Capture residual ``xi(T) - (1 - sigma) u1 - sigma (u2 + b2)`` (2,) [m]
             (0: the plan captures the pendulum; more: the bounds left that much).
+        residual_m: Its norm [m].
         ok: The solver returned a solution (if not, the fields hold the plan: zeros and
             the nominal time).
     """
@@ -51,6 +52,7 @@ class StepSolution:
     du1: np.ndarray
     du2: np.ndarray
     remaining_s: float
+    residual: np.ndarray
     residual_m: float
     ok: bool
 
@@ -163,6 +165,7 @@ class StepQp:
             du1=x[:2].copy(),
             du2=x[2:4].copy(),
             remaining_s=math.log(max(x[4], 1.0)) / omega,
+            residual=resid,
             residual_m=float(math.hypot(resid[0], resid[1])),
             ok=ok,
         )

@@ -116,6 +116,11 @@ class SteppingPlanner(GaitPlanner):
     def reset(self, command: np.ndarray, est: StateEstimator, dyn: RobotDynamics) -> WalkPlan:
         nominal = super().reset(command, est, dyn)
         self._est = est
+        self._trigger = np.asarray(self.fs.trigger_m, dtype=float)
+        self._e_res_step, self._e_res = -1, np.zeros(2)  # a re-plan's uncaptured DCM error
+        self._xi_f = dyn.com[:2] + dyn.com_vel[:2] / self._omega_of(nominal)
+        tau_f = self.fs.dcm_filter_s
+        self._xi_alpha = self.cfg.dt / (self.cfg.dt + tau_f) if tau_f > 0 else 1.0
         self.n_touchdown_waits = 0
         self._buf = {f: np.array(getattr(nominal, f)) for f in _WRITTEN}  # writable copies
         self.plan = dataclasses.replace(nominal, **{f: b.view() for f, b in self._buf.items()})
@@ -133,6 +138,10 @@ class SteppingPlanner(GaitPlanner):
         self.last_solution = None
         return self.plan
 
+    @staticmethod
+    def _omega_of(plan: WalkPlan) -> float:
+        return math.sqrt(plan.g / plan.com_height_m)
+
     # ------------------------------------------------------------------ tick
     def step(self, k: int, t: float, dyn: RobotDynamics, mpc: ZmpMpc | None) -> WalkPlan:
         plan = self.plan
@@ -141,6 +150,9 @@ class SteppingPlanner(GaitPlanner):
             return plan
         fs, b, om = self.fs, self._buf, self._omega
         times, steps, sides = b["step_times"], b["footsteps"], plan.footstep_side
+        # the measured DCM, low-passed: leg odometry jumps for a few ticks at touch-downs
+        xi_f = self._xi_f
+        xi_f += self._xi_alpha * (dyn.com[:2] + dyn.com_vel[:2] / om - xi_f)
         later = np.flatnonzero(times[:, 1] > t)  # the step in flight or the next one
         if len(later) == 0:
             return plan
@@ -154,30 +166,36 @@ class SteppingPlanner(GaitPlanner):
         # DCM error against the plan (the MPC's offsets are the ankle strategy at work; a
         # re-plan absorbs them and restarts the MPC)
         xi_plan = b["com_pos"][k, :2] + b["com_vel"][k, :2] / om
-        xi = dyn.com[:2] + dyn.com_vel[:2] / om
-        e = xi - xi_plan
+        e = self._xi_f - xi_plan
         if not np.all(np.isfinite(e)):
             return plan
         t_lo, t_td = float(times[j, 0]), float(times[j, 1])
-        k_ss = plan.index(max(t, t_lo))
-        p0 = b["zmp_ref"][k_ss]  # the CoP held to the touch-down
         p_st = steps[j - 1] if j > 0 else self._feet0[st]
+        # the CoP held to the touch-down: the planned ZMP in flight; before the lift-off the
+        # stance foot's (not the table's transfer, which a re-plan of this step rewrites)
+        if t >= t_lo:
+            p0 = b["zmp_ref"][k]
+        else:
+            p0 = p_st + np.array([plan.params.zmp_offset_x_m, 0.0])
         rem_nom = t_td - t
         tau_nom = math.exp(om * rem_nom)
-        # the ankle's share: a CoP up to cop_margin_m inside the stance sole
+        # what the paper's controller recovers without a step (ankle and hip, measured by the
+        # push map): errors inside this box are left to it
+        tb = self._trigger
+        # less what the last re-plan of this step knew it could not capture
+        e_t = e - self._e_res if self._e_res_step == j else e
+        if -tb[1] <= e_t[0] <= tb[0] and abs(e_t[1]) <= tb[2]:
+            return plan
+        self.last_error = e.copy()
         m = fs.cop_margin_m
         d_hi = p_st + np.array([SOLE_X_MAX - m, SOLE_Y_HALF - m]) - p0
         d_lo = p_st + np.array([SOLE_X_MIN + m, -(SOLE_Y_HALF - m)]) - p0
-        # this support's ankle until the touch-down, then the next one's over its step:
-        # (1 - 1/tau) + (1 - sigma)/tau of a CoP offset (sigma = 0 without a next step)
-        sigma = self._sigma(j)
-        f = 1.0 - sigma / tau_nom
-        e_step = e - np.clip(e, np.minimum(d_lo, 0.0) * f, np.maximum(d_hi, 0.0) * f)
-        if not np.any(e_step):
-            return plan
-        # beyond the ankle: the step (location and timing) captures all of the error
+        # beyond the ankles: the step (location and timing) captures the error but the share
+        # this support's ankle takes until the touch-down (ankle_share of its capacity)
+        f1 = (1.0 - 1.0 / tau_nom) * fs.ankle_share
+        e_cap = e - np.clip(e, np.minimum(d_lo, 0.0) * f1, np.maximum(d_hi, 0.0) * f1)
         c_td = dyn.com[:2] + dyn.com_vel[:2] * rem_nom  # the CoM near the touch-down
-        sol = self._solve(j, t, p_st, p0, xi_plan, e, rem_nom, tau_nom, c_td)
+        sol = self._solve(j, t, p_st, p0, xi_plan, e_cap, rem_nom, tau_nom, c_td)
         self.last_solution = sol
         if not sol.ok:
             return plan
@@ -188,6 +206,8 @@ class SteppingPlanner(GaitPlanner):
         if sol.residual_m > 0.01:
             self.n_capture_shortfalls += 1
         self._replan(k, t, j, sol, dyn)
+        self._e_res_step = j
+        self._e_res = sol.residual / math.exp(om * sol.remaining_s)
         if mpc is not None:  # the new plan starts at the measured state
             mpc.reset()
         self.n_step_adjustments += 1
@@ -256,7 +276,7 @@ class SteppingPlanner(GaitPlanner):
         times[j - 1, 2] += dt
         times[j:] += dt
         rem = float(times[j, 1]) - t
-        self._replan(k, t, j, StepSolution(np.zeros(2), np.zeros(2), rem, 0.0, True), dyn)
+        self._replan(k, t, j, StepSolution(np.zeros(2), np.zeros(2), rem, np.zeros(2), 0.0, True), dyn)
         if mpc is not None:
             mpc.reset()
         self.n_touchdown_waits += 1

@@ -44,6 +44,7 @@ from biped_gym.controllers.gait import DOUBLE, WalkPlan, contact_forces_eq5, swi
 from biped_gym.controllers.planner import GaitPlanner, contact_ramps
 from biped_gym.controllers.walk_planner import (
     PlanArrays,
+    swing_zmp_shift,
     write_support,
     write_swing,
     write_transfer,
@@ -395,7 +396,14 @@ class SteppingPlanner(GaitPlanner):
         force[rows, sup[rows]] = weight
         b["force_ref_z"][k:] = force
         pos, vel, acc = (np.empty((n - k, 2)) for _ in range(3))
-        lipm_com(np.ascontiguousarray(zmp), dyn.com[:2].copy(), self._omega, dt, pos, vel, acc)
+        c0 = dyn.com[:2].copy()
+        lipm_com(np.ascontiguousarray(zmp), c0, self._omega, dt, pos, vel, acc)
+        m_sw = params.swing_zmp_mass_kg
+        if m_sw > 0.0:  # the swing legs' share of the ZMP, as plan_walk's second pass
+            ratio = m_sw / (plan.total_mass_kg * plan.g)
+            shift = swing_zmp_shift(a.foot_pos[k:], a.foot_acc[k:], con, pos, acc,
+                                    plan.com_height_m, ratio)  # fmt: skip
+            lipm_com(np.ascontiguousarray(zmp - shift), c0, self._omega, dt, pos, vel, acc)
         b["com_pos"][k:, :2] = pos
         b["com_vel"][k:, :2] = vel
         b["com_acc"][k:, :2] = acc

@@ -30,6 +30,7 @@ __all__ = [
     "STANDARD_GRAVITY_MPS2",
     "PlanArrays",
     "plan_walk",
+    "swing_zmp_shift",
     "write_support",
     "write_swing",
     "write_transfer",
@@ -166,6 +167,25 @@ def write_transfer(
         bd, _, _ = cubic_blend(sd)
         a.zmp[i_l : i_g + 1] = start + (goal - start) * bd[:, None]
     a.zmp[i_g:] = goal
+
+
+def swing_zmp_shift(
+    foot_pos: np.ndarray,
+    foot_acc: np.ndarray,
+    contact: np.ndarray,
+    com_xy: np.ndarray,
+    com_acc_xy: np.ndarray,
+    com_height_m: float,
+    mass_ratio: float,
+) -> np.ndarray:
+    """The ZMP shift (m, 2) of swing-foot point masses about the CoM (see
+    ``GaitParams.swing_zmp_mass_kg``); ``mass_ratio`` = swing mass / (total mass x g)."""
+    swing = ~contact  # (m, 2)
+    rel = foot_pos[:, :, :2] - com_xy[:, None, :]
+    acc_rel = foot_acc[:, :, :2] - com_acc_xy[:, None, :]
+    dz = foot_pos[:, :, 2] - com_height_m
+    shift = foot_acc[:, :, 2:3] * rel - acc_rel * dz[:, :, None]
+    return (shift * swing[:, :, None]).sum(axis=1) * mass_ratio
 
 
 def _start_bump(zmp: np.ndarray, com0: np.ndarray, i_b: int, dt: float, omega: float) -> None:
@@ -321,12 +341,9 @@ def plan_walk(
         # Multi-body ZMP correction (see GaitParams.swing_zmp_mass_kg): ZMP shift of the
         # swing-foot point mass about the planned CoM, from the first pass's CoM; the
         # second pass plans the CoM against the reference minus that shift.
-        swing = ~contact  # (n, 2)
-        rel = foot_pos[:, :, :2] - pos[:, None, :]
-        acc_rel = foot_acc[:, :, :2] - acc[:, None, :]
-        dz = foot_pos[:, :, 2] - com_height_m
-        shift = foot_acc[:, :, 2:3] * rel - acc_rel * dz[:, :, None]
-        shift = (shift * swing[:, :, None]).sum(axis=1) * (m_sw / (total_mass_kg * g))
+        shift = swing_zmp_shift(
+            foot_pos, foot_acc, contact, pos, acc, com_height_m, m_sw / (total_mass_kg * g)
+        )
         pos, vel, acc, zmp_com = pc.run(zmp - shift, x0=x0)
     com_pos = np.column_stack((pos, np.full(n, com_height_m)))
     com_vel = np.column_stack((vel, np.zeros(n)))

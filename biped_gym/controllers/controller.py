@@ -48,6 +48,7 @@ from biped_gym.controllers.estimator import StateEstimator
 from biped_gym.controllers.gait import WalkPlan
 from biped_gym.controllers.planner import GaitPlanner
 from biped_gym.controllers.reference import ReferenceStage
+from biped_gym.controllers.sensor_guard import OBS_DIM, guard_tick, new_guard_state
 from biped_gym.controllers.wbc import WbcReference, WholeBodyQP
 from biped_gym.controllers.zmp_mpc import ZmpMpc
 from biped_gym.controllers.zmp_stage import ZmpStage
@@ -96,6 +97,14 @@ class WBCController:
         self.diag: dict[str, np.ndarray] = {}
         self._now = np.zeros(4)  # finish_tick's per-tick scalars (NOW_*)
         self._log_plan: WalkPlan | None = None
+        # per-tick sensor validation (sensor_guard), bound to a flat observation's type
+        self.guard = new_guard_state(cfg.dt, self.dyn.total_mass)
+        self._guard_tick = bind(guard_tick, np.zeros(OBS_DIM), self.guard, False)
+
+    def check(self, obs: np.ndarray, force_reset: bool) -> int:
+        """Validate the flat observation ``obs`` in place (see :mod:`.sensor_guard`);
+        bit 0: reset before this tick, bit 1: a reading held too long (send no torque)."""
+        return int(self._guard_tick(obs, self.guard, force_reset))
 
     # ------------------------------------------------- stage state, by name
     @property
@@ -204,9 +213,11 @@ class WBCController:
         st[2] = time.perf_counter()
         self.zmp.step(k, plan, est, self.uneven_cop.cop_box, self._dx_log)  # ZMP ref: plan's [k]
         st[3] = time.perf_counter()
+        n_fail = self.qp.n_failures
         tau, res = self.qp.solve(ref, est.q[-2:], est.v[-2:])
         st[4] = time.perf_counter()
-        if not res.ok:
+        qp_ok = self.qp.n_failures == n_fail  # every fallback of either solver counts
+        if not qp_ok:
             self.n_qp_failures += 1
         j = min(k, plan.n - 1)
         if plan is not self._log_plan:
@@ -218,7 +229,7 @@ class WBCController:
         now[NOW_T] = t
         now[NOW_K] = k
         self._finish_tick(now, self._log)
-        self.diag["qp_ok"][j] = res.ok
+        self.diag["qp_ok"][j] = qp_ok
         self.diag["qp_iter"][j] = res.iterations
         self.n_ticks += 1
         return self.action

@@ -11,9 +11,9 @@ import numpy as np
 
 from biped_gym.controllers.config import ControllerConfig, load_controller_config
 from biped_gym.controllers.controller import WBCController
-from biped_gym.envs.observation import OBS_DIM, obs_slices, split_obs
+from biped_gym.controllers.sensor_guard import fault_counts
+from biped_gym.envs.observation import OBS_DIM, split_obs
 
-_CLOCK_T = obs_slices()["clock"].start  #: index of the gait clock t [s] in the observation
 
 
 class WBCPolicy:
@@ -84,9 +84,7 @@ class WBCPolicy:
             ctrl = self.controllers[0]
             buf, parts = self._buffers[0]
             buf[:] = obs
-            if ctrl.plan is None or buf[_CLOCK_T] <= 0.0:
-                ctrl.reset(parts)
-            return ctrl.step(parts).astype(np.float32), state
+            return self._tick(ctrl, buf, parts, False).astype(np.float32), state
         if obs.shape[-1] != OBS_DIM:
             raise ValueError(f"observation must have shape (..., {OBS_DIM}), got {obs.shape}")
         batch = obs.reshape(-1, OBS_DIM)
@@ -101,10 +99,22 @@ class WBCPolicy:
             ctrl = self._controller(i)
             buf, parts = self._buffers[i]
             buf[:] = batch[i]
-            if ctrl.plan is None or starts[i] or buf[_CLOCK_T] <= 0.0:
-                ctrl.reset(parts)
-            out[i] = ctrl.step(parts)
+            out[i] = self._tick(ctrl, buf, parts, bool(starts[i]))
         return (out[0] if single else out), state
+
+    @staticmethod
+    def _tick(
+        ctrl: WBCController, buf: np.ndarray, parts: dict[str, np.ndarray], start: bool
+    ) -> np.ndarray:
+        """One tick of one index: readings validated (bad ones held, counted), a reset at
+        a new episode (clock 0), then the controller; no torque while a reading is stale."""
+        flags = ctrl.check(buf, start or ctrl.plan is None)
+        if flags & 1:
+            ctrl.reset(parts)
+        if flags & 2:
+            ctrl.action[:] = 0.0
+            return ctrl.action
+        return ctrl.step(parts)
 
     def diagnostics(self, index: int = 0) -> dict[str, Any]:
         """Per-tick diagnostics and counters of one batch index's current episode."""
@@ -113,6 +123,8 @@ class WBCPolicy:
         return {
             "n_ticks": n,
             "n_qp_failures": c.n_qp_failures,
+            "n_sensor_faults": fault_counts(c.guard),
+            "n_sensor_stale_ticks": int(c.guard.counts[0]),
             "n_mpc_failures": c.n_mpc_failures,
             "n_step_adjustments": c.n_step_adjustments,
             "n_base_relax": c.n_base_relax,

@@ -1,0 +1,146 @@
+"""Per-tick validation of the controller's sensor readings (the observation it acts on).
+
+Each tick every sensor group is checked (finite, physically possible); a rejected group is
+replaced in the observation by its last good reading (the clock: last good + dt), held for
+at most :data:`MAX_HOLD_TICKS` ticks, and counted per group. A group held longer makes the
+tick *stale*: the policy then sends zero torque (counted) until the readings come back.
+One compiled kernel on preallocated arrays: a tick allocates nothing.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from biped_gym import robot
+from biped_gym.envs.observation import OBS_DIM, obs_slices
+
+#: Sensor groups, in the order of the counters (``diagnostics()["n_sensor_faults"]``).
+GROUPS = ("joint_pos", "joint_vel", "imu", "ft", "clock")
+G_QPOS, G_QVEL, G_IMU, G_FT, G_CLOCK = range(5)
+
+MAX_HOLD_TICKS = 50  #: longest hold of a last good reading [ticks] before a tick is stale
+MAX_JOINT_POS_RAD = 10.0  #: |joint angle| beyond this is impossible [rad]
+MAX_JOINT_STEP_RAD = 0.5  #: largest joint-angle change per tick (per held tick) [rad]
+MAX_JOINT_VEL = 200.0  #: [rad/s]
+MAX_GYRO = 100.0  #: [rad/s]
+QUAT_NORM_RANGE = (0.5, 2.0)  #: an IMU quaternion's norm outside this is impossible
+MAX_FORCE_N = 1e5  #: per F/T force component [N]
+MAX_MOMENT_NM = 1e4  #: per F/T moment component [N*m]
+MAX_CLOCK_JUMP_S = 1.0  #: the clock never goes back, nor forward by more than this [s]
+MAX_CLOCK_S = 1e6  #: a first clock reading beyond this is impossible [s]
+
+_S = obs_slices()
+_QPOS, _QVEL = _S["joint_pos"].start, _S["joint_vel"].start
+_QUAT, _GYRO = _S["imu_quat"].start, _S["imu_gyro"].start
+_FTR, _FTL = _S["ft_right"].start, _S["ft_left"].start
+_CLK = _S["clock"].start
+
+
+class GuardState(NamedTuple):
+    """The guard's arrays (in/out, one set per controller)."""
+
+    last: np.ndarray  # (OBS_DIM,) last good observation (nominal readings before the first)
+    nominal: np.ndarray  # (OBS_DIM,) the readings assumed before any good one
+    hold: np.ndarray  # (5,) int64 ticks each group has been held
+    faults: np.ndarray  # (5,) int64 rejected readings per group this episode
+    counts: np.ndarray  # (2,) int64 stale ticks this episode, ticks checked
+    par: np.ndarray  # (1,) the control period dt [s]
+
+
+def new_guard_state(dt: float, total_mass_kg: float) -> GuardState:
+    """A guard for a controller of period ``dt``; before any good reading it assumes the
+    robot standing still, upright, each foot carrying half its weight."""
+    nominal = np.zeros(OBS_DIM)
+    nominal[_QUAT] = 1.0
+    nominal[_QPOS : _QPOS + robot.N_JOINTS] = robot.nominal_joint_positions()
+    nominal[_FTR + 2] = nominal[_FTL + 2] = 0.5 * 9.81 * total_mass_kg
+    z = np.zeros
+    return GuardState(
+        nominal.copy(), nominal, z(5, np.int64), z(5, np.int64), z(2, np.int64), np.array([dt])
+    )
+
+
+@njit(cache=True, nogil=True)
+def _finite_within(buf: np.ndarray, a: int, n: int, lim: float) -> bool:
+    for i in range(a, a + n):
+        x = buf[i]
+        if not (abs(x) <= lim):  # false for NaN too
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _accept(buf: np.ndarray, g: GuardState, grp: int, ok: bool, a: int, n: int) -> None:
+    """Keep a good group as the last good one, or put the last good one in its place."""
+    if ok:
+        for i in range(a, a + n):
+            g.last[i] = buf[i]
+        g.hold[grp] = 0
+    else:
+        for i in range(a, a + n):
+            buf[i] = g.last[i]
+        g.hold[grp] += 1
+        g.faults[grp] += 1
+
+
+@njit(cache=True, nogil=True)
+def guard_tick(buf: np.ndarray, g: GuardState, force_reset: bool) -> int:
+    """Validate ``buf`` (one observation) in place. Returns bit 0: a new episode begins
+    (``force_reset`` or the clock reads 0; the counters restart), bit 1: the tick is stale."""
+    na = robot.N_JOINTS
+    t = buf[_CLK]
+    t_last = g.last[_CLK]
+    reset = force_reset or t == 0.0  # a negative clock is a fault, not a new episode
+    if reset:
+        g.hold[:] = 0
+        g.faults[:] = 0
+        g.counts[:] = 0
+        g.last[:] = g.nominal
+        ok = 0.0 <= t <= MAX_CLOCK_S  # false for NaN
+    else:
+        ok = t_last <= t <= t_last + MAX_CLOCK_JUMP_S
+    if ok:
+        g.hold[G_CLOCK] = 0
+    else:  # the clock runs on from its last good reading (0 at a new episode)
+        t = 0.0 if reset else t_last + g.par[0]
+        buf[_CLK] = t
+        g.hold[G_CLOCK] += 1
+        g.faults[G_CLOCK] += 1
+    g.last[_CLK] = t
+    # joint angles: bounded, and not jumping more than MAX_JOINT_STEP_RAD per (held) tick
+    ok = _finite_within(buf, _QPOS, na, MAX_JOINT_POS_RAD)
+    if ok and not reset:
+        step = MAX_JOINT_STEP_RAD * (g.hold[G_QPOS] + 1)
+        for i in range(_QPOS, _QPOS + na):
+            if abs(buf[i] - g.last[i]) > step:
+                ok = False
+    _accept(buf, g, G_QPOS, ok, _QPOS, na)
+    _accept(buf, g, G_QVEL, _finite_within(buf, _QVEL, na, MAX_JOINT_VEL), _QVEL, na)
+    ok = _finite_within(buf, _GYRO, 3, MAX_GYRO) and _finite_within(buf, _QUAT, 4, 2.0)
+    if ok:
+        nq = 0.0
+        for i in range(_QUAT, _QUAT + 4):
+            nq += buf[i] * buf[i]
+        ok = QUAT_NORM_RANGE[0] ** 2 <= nq <= QUAT_NORM_RANGE[1] ** 2
+    _accept(buf, g, G_IMU, ok, _QUAT, 7)  # quaternion and gyro are adjacent
+    ok = True
+    for a in (_FTR, _FTL):
+        ok = ok and _finite_within(buf, a, 3, MAX_FORCE_N)
+        ok = ok and _finite_within(buf, a + 3, 3, MAX_MOMENT_NM)
+    _accept(buf, g, G_FT, ok, _FTR, 12)  # the two F/T sensors are adjacent
+    g.counts[1] += 1
+    stale = False
+    for grp in range(5):
+        if g.hold[grp] > MAX_HOLD_TICKS:
+            stale = True
+    if stale:
+        g.counts[0] += 1
+    return (1 if reset else 0) | (2 if stale else 0)
+
+
+def fault_counts(g: GuardState) -> dict[str, int]:
+    """``{group: rejected readings this episode}``."""
+    return {name: int(n) for name, n in zip(GROUPS, g.faults, strict=True)}

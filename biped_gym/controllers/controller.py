@@ -48,7 +48,7 @@ from biped_gym.controllers.estimator import StateEstimator
 from biped_gym.controllers.gait import WalkPlan
 from biped_gym.controllers.planner import GaitPlanner
 from biped_gym.controllers.reference import ReferenceStage
-from biped_gym.controllers.sensor_guard import OBS_DIM, guard_tick, new_guard_state
+from biped_gym.controllers.sensor_guard import OBS_DIM, grow_log, guard_tick, new_guard_state
 from biped_gym.controllers.wbc import WbcReference, WholeBodyQP
 from biped_gym.controllers.zmp_mpc import ZmpMpc
 from biped_gym.controllers.zmp_stage import ZmpStage
@@ -104,7 +104,16 @@ class WBCController:
     def check(self, obs: np.ndarray, force_reset: bool) -> int:
         """Validate the flat observation ``obs`` in place (see :mod:`.sensor_guard`);
         bit 0: reset before this tick, bit 1: a reading held too long (send no torque)."""
-        return int(self._guard_tick(obs, self.guard, force_reset))
+        flags = int(self._guard_tick(obs, self.guard, force_reset))
+        if flags & 4:  # the raw-observation log is full: double it (rare)
+            row = int(self.guard.counts[1]) - 1
+            self.guard = grow_log(self.guard, row + 1)
+            self.guard.log[row] = self.guard.raw
+        return flags
+
+    def observation_log(self) -> np.ndarray:
+        """This episode's observations as they came (the ticks a replay repeats); a copy."""
+        return self.guard.log[: int(self.guard.counts[1])].copy()
 
     # ------------------------------------------------- stage state, by name
     @property
@@ -176,6 +185,7 @@ class WBCController:
         # Float diagnostics share one packed (n, DIAG_WIDTH) array written by a kernel;
         # the dict holds views of its columns.
         self._diag_f, self.diag = new_diagnostics(plan.n)
+        self.guard = grow_log(self.guard, plan.n + 1)  # the log holds the planned episode
         self._dx_log = self.diag["mpc_dx"]
         self._bind_log(plan)
 

@@ -59,6 +59,24 @@ class WBCPolicy:
         for c in self.controllers:
             c.plan = None
 
+    # A pickle holds the config and each index's observations since its episode began;
+    # unpickling replays them (the controller is deterministic), so it continues bit for bit.
+    def __getstate__(self) -> dict[str, Any]:
+        logs = [
+            c.observation_log() if c.plan is not None else np.zeros((0, OBS_DIM))
+            for c in self.controllers
+        ]
+        return {"config": self.config, "logs": logs}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(state["config"])  # type: ignore[misc]
+        for i, log in enumerate(state["logs"]):
+            ctrl = self._controller(i)
+            buf, parts = self._buffers[i]
+            for r in range(log.shape[0]):
+                buf[:] = log[r]
+                self._tick(ctrl, buf, parts, r == 0)
+
     def predict(
         self,
         observation: np.ndarray,
@@ -110,6 +128,8 @@ class WBCPolicy:
         a new episode (clock 0), then the controller; no torque while a reading is stale."""
         flags = ctrl.check(buf, start or ctrl.plan is None)
         if flags & 1:
+            if not np.isfinite(parts["command"]).all():  # read once, at a new episode
+                raise ValueError(f"observation: command must be finite, got {parts['command']}")
             ctrl.reset(parts)
         if flags & 2:
             ctrl.action[:] = 0.0

@@ -21,6 +21,7 @@ from biped_gym.envs.observation import OBS_DIM, obs_slices
 GROUPS = ("joint_pos", "joint_vel", "imu", "ft", "clock")
 G_QPOS, G_QVEL, G_IMU, G_FT, G_CLOCK = range(5)
 
+LOG_ROWS = 1024  #: the raw-observation log's first capacity [ticks]
 MAX_HOLD_TICKS = 50  #: longest hold of a last good reading [ticks] before a tick is stale
 MAX_JOINT_POS_RAD = 10.0  #: |joint angle| beyond this is impossible [rad]
 MAX_JOINT_STEP_RAD = 0.5  #: largest joint-angle change per tick (per held tick) [rad]
@@ -46,8 +47,10 @@ class GuardState(NamedTuple):
     nominal: np.ndarray  # (OBS_DIM,) the readings assumed before any good one
     hold: np.ndarray  # (5,) int64 ticks each group has been held
     faults: np.ndarray  # (5,) int64 rejected readings per group this episode
-    counts: np.ndarray  # (2,) int64 stale ticks this episode, ticks checked
+    counts: np.ndarray  # (2,) int64 stale ticks this episode, ticks checked (= log rows)
     par: np.ndarray  # (1,) the control period dt [s]
+    raw: np.ndarray  # (OBS_DIM,) this tick's observation as it came
+    log: np.ndarray  # (cap, OBS_DIM) this episode's raw observations (WBCPolicy's pickles)
 
 
 def new_guard_state(dt: float, total_mass_kg: float) -> GuardState:
@@ -59,8 +62,20 @@ def new_guard_state(dt: float, total_mass_kg: float) -> GuardState:
     nominal[_FTR + 2] = nominal[_FTL + 2] = 0.5 * 9.81 * total_mass_kg
     z = np.zeros
     return GuardState(
-        nominal.copy(), nominal, z(5, np.int64), z(5, np.int64), z(2, np.int64), np.array([dt])
-    )
+        nominal.copy(), nominal, z(5, np.int64), z(5, np.int64), z(2, np.int64),
+        np.array([dt]), z(OBS_DIM), z((LOG_ROWS, OBS_DIM)),
+    )  # fmt: skip
+
+
+def grow_log(g: GuardState, rows: int) -> GuardState:
+    """``g`` with a log of at least ``rows`` rows, its logged rows kept (rare: a new episode
+    longer than the log, or a log full mid-episode)."""
+    cap = g.log.shape[0]
+    if rows <= cap:
+        return g
+    log = np.zeros((max(rows, 2 * cap), OBS_DIM))
+    log[:cap] = g.log
+    return g._replace(log=log)
 
 
 @njit(cache=True, nogil=True)
@@ -88,9 +103,12 @@ def _accept(buf: np.ndarray, g: GuardState, grp: int, ok: bool, a: int, n: int) 
 
 @njit(cache=True, nogil=True)
 def guard_tick(buf: np.ndarray, g: GuardState, force_reset: bool) -> int:
-    """Validate ``buf`` (one observation) in place. Returns bit 0: a new episode begins
-    (``force_reset`` or the clock reads 0; the counters restart), bit 1: the tick is stale."""
+    """Validate ``buf`` (one observation) in place and log it as it came. Returns bit 0: a
+    new episode begins (``force_reset`` or the clock reads 0; the counters restart), bit 1:
+    the tick is stale, bit 2: the log is full (this row is in ``g.raw`` only)."""
     na = robot.N_JOINTS
+    for i in range(OBS_DIM):
+        g.raw[i] = buf[i]
     t = buf[_CLK]
     t_last = g.last[_CLK]
     reset = force_reset or t == 0.0  # a negative clock is a fault, not a new episode
@@ -131,14 +149,19 @@ def guard_tick(buf: np.ndarray, g: GuardState, force_reset: bool) -> int:
         ok = ok and _finite_within(buf, a, 3, MAX_FORCE_N)
         ok = ok and _finite_within(buf, a + 3, 3, MAX_MOMENT_NM)
     _accept(buf, g, G_FT, ok, _FTR, 12)  # the two F/T sensors are adjacent
-    g.counts[1] += 1
+    row = g.counts[1]
+    full = row >= g.log.shape[0]
+    if not full:
+        for i in range(OBS_DIM):
+            g.log[row, i] = g.raw[i]
+    g.counts[1] = row + 1
     stale = False
     for grp in range(5):
         if g.hold[grp] > MAX_HOLD_TICKS:
             stale = True
     if stale:
         g.counts[0] += 1
-    return (1 if reset else 0) | (2 if stale else 0)
+    return (1 if reset else 0) | (2 if stale else 0) | (4 if full else 0)
 
 
 def fault_counts(g: GuardState) -> dict[str, int]:

@@ -1,0 +1,193 @@
+"""Fault injection: bad sensor readings are rejected, held, counted, and never raise."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from biped_gym.controllers import WBCPolicy
+from biped_gym.controllers.qp_solvers import QpResult
+from biped_gym.controllers.sensor_guard import GROUPS, MAX_HOLD_TICKS
+from biped_gym.envs.observation import obs_slices
+from biped_gym.tools.evaluate import make_env
+
+_S = obs_slices()
+#: The observation entries of each sensor group.
+SLICES = {
+    "joint_pos": [_S["joint_pos"]],
+    "joint_vel": [_S["joint_vel"]],
+    "imu": [_S["imu_quat"], _S["imu_gyro"]],
+    "ft": [_S["ft_right"], _S["ft_left"]],
+    "clock": [slice(_S["clock"].start, _S["clock"].start + 1)],
+}
+
+
+def _run(fault=None, n_max=None, scenario="flat_walk"):
+    """One episode of WBCPolicy; ``fault(n, obs)`` may edit the observation of tick n."""
+    env = make_env(scenario)
+    pol = WBCPolicy()
+    obs, _ = env.reset(seed=0)
+    n, term, trunc, actions = 0, False, False, []
+    while not (term or trunc) and (n_max is None or n < n_max):
+        if fault is not None:
+            obs = obs.copy()
+            fault(n, obs)
+        a, _ = pol.predict(obs)
+        actions.append(a)
+        obs, _, term, trunc, _ = env.step(a)
+        n += 1
+    env.close()
+    return pol, np.array(actions), term, n
+
+
+def _set(group, value, ticks):
+    def fault(n, obs):
+        if n in ticks:
+            for s in SLICES[group]:
+                obs[s] = value
+
+    return fault
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("group", GROUPS)
+def test_5ms_nan_dropout_flat_walk_finishes(group):
+    pol, actions, term, n = _run(_set(group, np.nan, range(2000, 2005)))
+    assert not term and n == 6900  # the whole paper walk, no fall
+    assert np.isfinite(actions).all()
+    d = pol.diagnostics()
+    assert d["n_sensor_faults"] == {g: (5 if g == group else 0) for g in GROUPS}
+    assert d["n_sensor_stale_ticks"] == 0
+
+
+@pytest.mark.parametrize("group", GROUPS)
+@pytest.mark.parametrize("value", [np.nan, np.inf, -1e12])
+def test_bad_reading_is_held_and_counted(group, value):
+    # 3 bad ticks after 100 good ones: the actions stay finite, exactly 3 faults counted
+    pol, actions, _, _ = _run(_set(group, value, range(100, 103)), n_max=110)
+    assert np.isfinite(actions).all()
+    assert pol.diagnostics()["n_sensor_faults"][group] == 3
+    assert sum(pol.diagnostics()["n_sensor_faults"].values()) == 3
+
+
+def test_good_readings_change_nothing():
+    # the guard only writes a rejected group: valid readings give the same actions
+    _, ref, _, _ = _run(n_max=150)
+    _, got, _, _ = _run(lambda n, obs: None, n_max=150)
+    assert np.array_equal(ref, got)
+
+
+def test_held_reading_is_the_last_good_one():
+    # a NaN tick acts as if that tick had repeated the last good readings of the group
+    seen = {}
+
+    def fault(n, obs):
+        if n == 99:
+            seen["q"] = obs[_S["joint_pos"]].copy()
+        if n == 100:
+            obs[_S["joint_pos"]] = np.nan
+
+    pol, _, _, _ = _run(fault, n_max=101)
+    buf = pol._buffers[0][0]
+    assert np.array_equal(buf[_S["joint_pos"]], seen["q"])
+
+
+@pytest.mark.parametrize("group", ["joint_pos", "imu"])
+def test_spikes_and_zeroed_sensors_rejected(group):
+    # a joint-angle jump of 3 rad in 1 ms, or an all-zero IMU (zero quaternion)
+    def fault(n, obs):
+        if 100 <= n < 102:
+            if group == "joint_pos":
+                obs[_S["joint_pos"]] += 3.0
+            else:
+                obs[_S["imu_quat"]] = 0.0
+                obs[_S["imu_gyro"]] = 0.0
+
+    pol, actions, _, _ = _run(fault, n_max=120)
+    assert np.isfinite(actions).all()
+    assert pol.diagnostics()["n_sensor_faults"][group] == 2
+
+
+def test_clock_going_back_or_negative_is_a_fault_not_a_reset():
+    def fault(n, obs):
+        if n == 100:
+            obs[_S["clock"].start] = -0.5
+        if n == 101:
+            obs[_S["clock"].start] = 0.01  # backwards from ~0.1 s
+
+    pol, actions, _, _ = _run(fault, n_max=110)
+    d = pol.diagnostics()
+    assert d["n_ticks"] == 110  # no new episode began
+    assert d["n_sensor_faults"]["clock"] == 2
+    assert np.isfinite(actions).all()
+
+
+def test_frozen_readings_never_raise():
+    # every reading frozen at tick 100's for 200 ticks: valid values, so no fault, no raise
+    frozen = {}
+
+    def fault(n, obs):
+        if n == 100:
+            frozen["obs"] = obs.copy()
+        if 100 < n < 300:
+            clock = obs[_S["clock"]].copy()
+            obs[:] = frozen["obs"]
+            obs[_S["clock"]] = clock
+
+    pol, actions, _, _ = _run(fault, n_max=300)
+    assert np.isfinite(actions).all()
+    assert sum(pol.diagnostics()["n_sensor_faults"].values()) == 0
+
+
+def test_hold_is_bounded_then_no_torque():
+    # a dropout longer than MAX_HOLD_TICKS: held, then zero torque, counted as stale
+    long = range(100, 100 + MAX_HOLD_TICKS + 10)
+    pol, actions, _, _ = _run(_set("joint_vel", np.nan, long), n_max=100 + MAX_HOLD_TICKS + 20)
+    d = pol.diagnostics()
+    assert d["n_sensor_stale_ticks"] == 10  # held ticks past the bound
+    assert np.all(actions[100 + MAX_HOLD_TICKS : 100 + MAX_HOLD_TICKS + 10] == 0.0)
+    assert np.any(actions[100 + MAX_HOLD_TICKS - 1] != 0.0)  # the last held tick still acts
+    assert np.any(actions[-5:] != 0.0)  # control resumes with good readings
+    assert d["n_sensor_faults"]["joint_vel"] == MAX_HOLD_TICKS + 10
+
+
+def test_nan_first_observation_never_raises():
+    env = make_env("flat_walk")
+    obs, _ = env.reset(seed=0)
+    pol = WBCPolicy()
+    bad = obs.copy()
+    bad[: _S["command"].start] = np.nan  # every reading; the command stays (checked below)
+    a, _ = pol.predict(bad)
+    assert np.isfinite(a).all()
+    assert all(v == 1 for v in pol.diagnostics()["n_sensor_faults"].values())
+
+
+def test_non_finite_command_at_reset_is_a_value_error():
+    env = make_env("flat_walk")
+    obs, _ = env.reset(seed=0)
+    obs[_S["command"].start] = np.nan
+    with pytest.raises(ValueError, match="command"):
+        WBCPolicy().predict(obs)
+
+
+def test_every_qp_fallback_is_counted():
+    # a solver that says "ok" but returns NaN (as DAQP can): the fallback is counted
+    env = make_env("flat_walk")
+    obs, _ = env.reset(seed=0)
+    pol = WBCPolicy()
+    for _ in range(20):
+        obs, *_ = env.step(pol.predict(obs)[0])
+    qp = pol.controllers[0].qp
+    n = qp.x.size
+
+    def bad_solve(*args):
+        return QpResult(x=np.full(n, np.nan), ok=True, status="ok", iterations=1, solve_time_s=0.0)
+
+    qp.solver.solve = bad_solve
+    before = qp.n_failures
+    for _ in range(7):
+        obs, *_ = env.step(pol.predict(obs)[0])
+    d = pol.diagnostics()
+    assert qp.n_failures - before == 7
+    assert d["n_qp_failures"] == 7
+    assert not d["qp_ok"][20:27].any()

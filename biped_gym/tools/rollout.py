@@ -201,10 +201,13 @@ def run_episode(
             "n_step_adjustments",
             "n_base_relax",
             "n_uneven",
+            "n_sensor_stale_ticks",
         )
         for k in (*counters, "n_ticks"):
             if k in diag:
                 row[k] = int(diag[k])
+        if "n_sensor_faults" in diag:  # rejected readings per sensor group
+            row["n_sensor_faults"] = {k: int(v) for k, v in diag["n_sensor_faults"].items()}
         if "timing_s_per_tick" in diag:
             row["timing_us_per_tick"] = {k: 1e6 * v for k, v in diag["timing_s_per_tick"].items()}
     if rec is not None:

@@ -33,10 +33,10 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
-import yaml
 
 from biped_gym import robot
 from biped_gym.controllers.config_aliases import FLAT_ALIASES
+from biped_gym.safe_yaml import load_yaml
 from biped_gym.controllers.config_base import (
     Pair,
     Section,
@@ -582,9 +582,13 @@ def load_controller_config(
         return source
     if isinstance(source, Mapping):
         return ControllerConfig(**source)
+    if not isinstance(source, (str, os.PathLike)):
+        raise ConfigError(
+            f"config: expected a mapping, a ControllerConfig, a packaged name or a YAML path, "
+            f"got {type(source).__name__} {source!r:.80}"
+        )
     path = resolve_controller_config(source)
-    with open(path, encoding="utf-8") as fh:
-        data = yaml.safe_load(fh) or {}
+    data = load_yaml(path) or {}
     if not isinstance(data, Mapping):
         raise ConfigError(f"{path}: expected a mapping at the top level, got {data!r}")
     return ControllerConfig(**data)

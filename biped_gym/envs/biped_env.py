@@ -23,6 +23,7 @@ import numpy as np
 from gymnasium import spaces
 
 from biped_gym import robot
+from biped_gym.checks import check_int, check_num, is_number
 from biped_gym.envs import _kernels as _K
 from biped_gym.envs import terrain as terrain_mod
 from biped_gym.envs.episode import PEAK_SPEED_FILTER_S, EpisodeRecorder
@@ -32,6 +33,7 @@ from biped_gym.envs.pushes import PushSchedule
 from biped_gym.envs.render import EnvRenderer, check_render_fps
 from biped_gym.envs.scenario import Scenario, ScenarioInstance, load_scenario
 from biped_gym.envs.sensors import Readout
+from biped_gym.errors import ConfigError
 
 __all__ = ["MAX_SANE_VELOCITY", "PEAK_SPEED_FILTER_S", "BipedWBCEnv", "build_model"]
 
@@ -49,6 +51,28 @@ _BASE_NQ, _BASE_NV = 7, 6
 MAX_SANE_VELOCITY: float = 1.0e3
 
 _T = TypeVar("_T")
+
+#: The env's numeric keyword arguments: (lowest, highest, lowest excluded).
+_KW_RANGES: dict[str, tuple[float, float, bool]] = {
+    "reset_noise_scale": (0.0, math.inf, False),
+    "forward_reward_weight": (-math.inf, math.inf, False),
+    "tracking_sigma_mps": (0.0, math.inf, True),
+    "healthy_reward": (-math.inf, math.inf, False),
+    "ctrl_cost_weight": (0.0, math.inf, False),
+    "tilt_cost_weight": (0.0, math.inf, False),
+    "min_base_height_m": (0.0, math.inf, False),
+    "max_tilt_rad": (0.0, math.pi, True),
+    "camera_distance_m": (0.0, math.inf, True),
+}
+_KW_INTS = ("width", "height", "model_cache_size")  #: integers >= 1
+
+
+def _check_kwargs(kw: Mapping[str, Any]) -> None:
+    """Every numeric keyword argument finite and in range (NaN would switch a check off)."""
+    for key, (lo, hi, lo_open) in _KW_RANGES.items():
+        check_num(kw[key], key, lo, hi, lo_open=lo_open)
+    for key in _KW_INTS:
+        check_int(kw[key], key, 1)
 
 
 class _Part(Generic[_T]):
@@ -220,10 +244,16 @@ class BipedWBCEnv(gym.Env):
                 f"render_mode: {render_mode!r} is not supported; allowed: None, "
                 + ", ".join(repr(m) for m in self.metadata["render_modes"])
             )
-        if not (sim_timestep > 0.0 and math.isfinite(sim_timestep)):
-            raise ValueError(f"sim_timestep: must be a positive time [s], got {sim_timestep}")
-        if int(frame_skip) != frame_skip or frame_skip < 1:
-            raise ValueError(f"frame_skip: must be a positive integer, got {frame_skip}")
+        if not (is_number(sim_timestep) and sim_timestep > 0.0 and math.isfinite(sim_timestep)):
+            raise ConfigError(
+                f"sim_timestep: must be a positive time [s], got {sim_timestep!r}",
+                key="sim_timestep",
+            )
+        if not is_number(frame_skip) or int(frame_skip) != frame_skip or frame_skip < 1:
+            raise ConfigError(
+                f"frame_skip: must be a positive integer, got {frame_skip!r}", key="frame_skip"
+            )
+        _check_kwargs(locals())
         render_every = check_render_fps(
             render_fps, float(sim_timestep) * int(frame_skip), render_mode is not None
         )
@@ -351,6 +381,12 @@ class BipedWBCEnv(gym.Env):
         Returns:
             ``(observation, info)``.
         """
+        if options is not None and not isinstance(options, Mapping):
+            raise ValueError(
+                f"options: expected a mapping such as {{'scenario': 'stairs'}}, got {options!r}"
+            )
+        # until this reset completes, step raises; a failed reset leaves the next one working
+        self._episode_started = False
         super().reset(seed=seed)
         options = dict(options or {})
         scen = self._base_scenario
@@ -424,16 +460,15 @@ class BipedWBCEnv(gym.Env):
         Raises:
             ValueError: The action has the wrong shape or a non-finite entry.
         """
-        a = np.array(action, dtype=np.float64)  # a copy: clipped in place below
-        if a.shape != (robot.N_JOINTS,):
-            a = a.reshape(-1)
-            if a.shape != (robot.N_JOINTS,):
-                raise ValueError(
-                    f"action: expected shape ({robot.N_JOINTS},), got {np.shape(action)}"
-                )
+        ok = isinstance(action, np.ndarray) and action.shape == (robot.N_JOINTS,)
+        if not (ok and action.dtype.kind in "fiu"):
+            self._check_action(action)
+        a = np.array(action, dtype=np.float64).reshape(robot.N_JOINTS)  # a copy: clipped below
         if not self._episode_started:
             self._check_finite(a)
             raise RuntimeError("call reset() before step()")
+        if self._done:
+            raise RuntimeError("the episode has ended (terminated or truncated); call reset()")
         m, d = self.model, self.data
         v = self._v
         ix = self._ix
@@ -473,6 +508,17 @@ class BipedWBCEnv(gym.Env):
         if self._view.auto:
             self._view.step(m, d, ix.waist, push)
         return obs, reward, terminated, truncated, info
+
+    @staticmethod
+    def _check_action(action: Any) -> None:
+        """An action must be 12 real numbers ((12,), or (1, 12): a batch of one)."""
+        dt = getattr(action, "dtype", None)
+        if dt is None:
+            dt = np.asarray(action).dtype
+        if dt.kind not in "fiu":
+            raise ValueError(f"action: expected 12 real numbers, got dtype {dt}")
+        if np.shape(action) not in ((robot.N_JOINTS,), (1, robot.N_JOINTS)):
+            raise ValueError(f"action: expected shape ({robot.N_JOINTS},), got {np.shape(action)}")
 
     @staticmethod
     def _check_finite(a: np.ndarray) -> None:

@@ -44,7 +44,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from biped_gym.envs.sensors import SENSOR_PRESETS, SensorConfig
 from biped_gym.envs.terrain import (
@@ -60,7 +59,8 @@ from biped_gym.envs.scenario_schema import (
     Choice,
     _schema,
 )
-from biped_gym.errors import ScenarioError
+from biped_gym.errors import ConfigError, ScenarioError
+from biped_gym.safe_yaml import load_yaml
 
 #: The named scenarios shipped as package data (``biped_gym/configs/scenarios``).
 SCENARIO_DIR: Path = Path(str(resources.files("biped_gym") / "configs" / "scenarios"))
@@ -310,9 +310,9 @@ def load_scenario(scenario: str | os.PathLike | Mapping[str, Any] | Scenario | N
     if not path.is_file():
         raise ScenarioError(f"scenario file {str(path)!r} does not exist")
     try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f"scenario file {str(path)!r} is not valid YAML: {exc}") from None
+        data = load_yaml(path)
+    except ConfigError as exc:
+        raise ScenarioError(f"scenario file {exc}", key="scenario") from None
     if data is None:
         data = {}
     if not isinstance(data, Mapping):

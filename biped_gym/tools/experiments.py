@@ -22,9 +22,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-import yaml
 
 from biped_gym.errors import ConfigError
+from biped_gym.safe_yaml import load_yaml
 from biped_gym.tools.experiment_measures import (
     CRITERION_FIELDS,
     FIG3_R_VALUES,
@@ -194,9 +194,9 @@ def load_experiments(path: str | os.PathLike | None = None) -> list[Experiment]:
     """
     src = Path(path) if path is not None else EXPERIMENTS_FILE
     try:
-        data = yaml.safe_load(src.read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError) as exc:
-        raise ConfigError(f"experiment table {str(src)!r}: {exc}") from None
+        data = load_yaml(src)
+    except ConfigError as exc:
+        raise ConfigError(f"experiment table {exc}") from None
     if not isinstance(data, Mapping) or set(data) != {"seed_sets", "experiments"}:
         raise ConfigError(
             f"{src.name}: expected a mapping with the keys seed_sets and experiments", key=""
@@ -219,7 +219,7 @@ def load_experiments(path: str | os.PathLike | None = None) -> list[Experiment]:
 
 
 def _walking_seeds() -> tuple[int, ...]:
-    data = yaml.safe_load(EXPERIMENTS_FILE.read_text(encoding="utf-8"))
+    data = load_yaml(EXPERIMENTS_FILE)
     return tuple(int(s) for s in data["seed_sets"]["walking"])
 
 

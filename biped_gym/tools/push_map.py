@@ -65,10 +65,10 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
 
 from biped_gym.envs.scenario import INITIAL_STAND_S, load_scenario, scenario_dir
 from biped_gym.errors import ConfigError
+from biped_gym.safe_yaml import load_yaml
 from biped_gym.tools.parallel import parallel_map
 from biped_gym.tools.policy_spec import PolicySpec, cached_policy, make_policy, policy_spec_label
 from biped_gym.tools.provenance import code_version
@@ -290,8 +290,7 @@ def base_scenario_mapping(base: Any = "flat_walk") -> dict[str, Any]:
         if not text.endswith((".yaml", ".yml")):
             load_scenario(text)  # raises a ValueError listing valid names
             path = scenario_dir() / f"{text}.yaml"
-        with path.open() as fh:
-            data = yaml.safe_load(fh) or {}
+        data = load_yaml(path) or {}
         if not isinstance(data, Mapping):
             raise ConfigError(f"{path}: a scenario file must hold a mapping")
         data = dict(data)

@@ -49,10 +49,10 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-import yaml
 
 from biped_gym._optional import optional_import
 from biped_gym.errors import ConfigError
+from biped_gym.safe_yaml import load_yaml
 from biped_gym.tools.provenance import code_version_label
 
 #: Env id of the top-level key of an RL config file.
@@ -112,7 +112,7 @@ def load_rl_config(config: str | os.PathLike | Mapping[str, Any]) -> dict[str, A
         src = "config"
     else:
         path = resolve_config(config)
-        raw = yaml.safe_load(path.read_text())
+        raw = load_yaml(path)
         src = str(path)
     if isinstance(raw, Mapping) and ENV_ID in raw:
         raw = raw[ENV_ID]

@@ -13,7 +13,7 @@ import os
 from collections.abc import Mapping
 from typing import Any
 
-from biped_gym.errors import BipedGymError, PolicySpecError
+from biped_gym.errors import BipedGymError, ConfigError, PolicySpecError
 
 #: The name of the paper's controller as a policy spec.
 WBC_NAME = "wbc"
@@ -82,3 +82,19 @@ def policy_key(spec: Any) -> str:
 
 
 __all__ = ["WBC_NAME", "is_wbc_spec", "parse_policy_config", "policy_key", "wbc_policy_from_spec"]
+
+
+def check_control_period(policy: Any, env: Any) -> None:
+    """A ``WBCPolicy`` (or a policy over one, ``base_policy``) must tick at the env's
+    period ``dt``: a ``ConfigError`` (key ``dt``) before any episode runs otherwise."""
+    cfg = getattr(policy, "config", None)
+    if not hasattr(cfg, "dt"):
+        cfg = getattr(getattr(policy, "base_policy", None), "config", None)
+    dt_pol = getattr(cfg, "dt", None)
+    dt_env = getattr(getattr(env, "unwrapped", env), "dt", None)
+    if isinstance(dt_pol, float) and isinstance(dt_env, float) and abs(dt_pol - dt_env) > 1e-12:
+        raise ConfigError(
+            f"dt: the controller's period {dt_pol} s differs from the env's {dt_env} s "
+            "(sim_timestep × frame_skip); allowed: equal periods",
+            key="dt",
+        )

@@ -61,7 +61,7 @@ import numpy as np
 
 from biped_gym.envs.observation import OBS_DIM, OBS_FIELDS
 from biped_gym.errors import ConfigError, PolicySpecError
-from biped_gym.policies import WBC_NAME, wbc_policy_from_spec
+from biped_gym.policies import WBC_NAME, check_control_period, wbc_policy_from_spec
 
 #: Layout of the agent observation with the base action (``include_base_action=True``).
 AGENT_OBS_FIELDS: tuple[tuple[str, int], ...] = (*OBS_FIELDS, ("base_action", 12))
@@ -219,6 +219,7 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 key="include_base_action",
             )
         self.include_base_action = bool(include_base_action) and self.base_policy is not None
+        check_control_period(self.base_policy, env)
         inner = env.observation_space
         if not isinstance(inner, gym.spaces.Box) or inner.shape != (OBS_DIM,):
             raise ConfigError(

@@ -68,6 +68,7 @@ SCENARIO_DIR: Path = Path(str(resources.files("biped_gym") / "configs" / "scenar
 INITIAL_STAND_S: float = 0.4
 #: Time [s] added after the last step in the default episode duration.
 FINAL_STAND_S: float = 1.5
+MAX_DURATION_S: float = 3600.0  #: longest episode, and longest implied walk [s]
 
 
 # --------------------------------------------------------------------------- concrete values
@@ -264,9 +265,45 @@ def validate_scenario(mapping: Mapping[str, Any], name: str = "custom") -> Scena
         raise ScenarioError(f"a scenario must be a mapping, got {type(mapping).__name__}")
     spec = _schema().check(mapping, "")
     scen = Scenario(name=str(spec.get("name", name)), spec=spec)
+    _check_whole_range(spec)  # cross-field rules hold for every draw
     if not scen.is_random:
         scen.sample(None)  # cross-field checks (e.g. stairs n_down <= n_up) at load time
     return scen
+
+
+def _bounds(v: Any) -> tuple[float, float]:
+    """Smallest and largest value a (possibly random) number can take."""
+    if isinstance(v, Uniform):
+        return float(v.lo), float(v.hi)
+    if isinstance(v, Choice):
+        b = [_bounds(o) for o in v.options]
+        return min(x[0] for x in b), max(x[1] for x in b)
+    return float(v), float(v)
+
+
+def _check_whole_range(spec: Mapping[str, Any]) -> None:
+    """The cross-field rules over every value a random scenario can draw: stairs
+    ``n_down <= n_up``; the walk's implied length (its plan's cost) within 3,600 s."""
+    ter = spec.get("terrain")
+    if isinstance(ter, Mapping) and ter.get("kind") == "stairs":
+        up = _bounds(ter.get("n_up", StairsTerrain.n_up))
+        down = _bounds(ter.get("n_down", StairsTerrain.n_down))
+        if down[1] > up[0]:
+            raise ScenarioError(
+                f"terrain.n_down: up to {down[1]:g} steps down can exceed n_up = {up[0]:g} "
+                "(over the ranges drawn); allowed: n_down <= n_up for every draw",
+                key="terrain.n_down",
+            )
+    cmd = spec.get("command", {})
+    n = _bounds(cmd.get("n_steps", Command.n_steps))[1]
+    period = _bounds(cmd.get("step_period_s", Command.step_period_s))[1]
+    implied = INITIAL_STAND_S + n * period + FINAL_STAND_S
+    if implied > MAX_DURATION_S:
+        raise ScenarioError(
+            f"command: n_steps × step_period_s = {n:g} × {period:g} s implies a {implied:g} s "
+            f"walk; allowed: at most {MAX_DURATION_S:g} s",
+            key="command.n_steps",
+        )
 
 
 def load_scenario(scenario: str | os.PathLike | Mapping[str, Any] | Scenario | None) -> Scenario:

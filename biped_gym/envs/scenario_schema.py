@@ -283,7 +283,8 @@ def _schema() -> _Map:
                 "duration_s": _Num(0.0, 3600.0, lo_open=True, nullable=True),
                 "command": _Map(
                     {
-                        "speed_kmh": _Num(-5.0, 15.0),
+                        # backwards walking is not planned: a negative speed is refused here
+                        "speed_kmh": _Num(0.0, 15.0),
                         "step_period_s": _Num(0.05, 5.0),
                         "double_support_ratio": _Num(0.0, 0.9),
                         "n_steps": _Num(0, 1000, integer=True),

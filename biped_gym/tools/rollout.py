@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from biped_gym.errors import ConfigError
+from biped_gym.policies import check_control_period
 from biped_gym.tools.policy_spec import PolicySpec, SupportsPredict, make_policy, policy_label
 
 #: Per-step trace fields recorded with ``record=True``: name -> description [unit].
@@ -271,6 +272,11 @@ def evaluate(
         )
     pol = make_policy(policy)
     env = make_env(scenario, **dict(env_kwargs or {}))
+    try:
+        check_control_period(pol, env)
+    except ConfigError:
+        env.close()
+        raise
     rows: list[dict[str, Any]] = []
     it: Iterable[int] = range(int(episodes))
     if progress:

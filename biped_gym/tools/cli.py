@@ -22,7 +22,6 @@ import json
 import os
 import sys
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must precede `import mujoco`
@@ -38,6 +37,11 @@ from biped_gym.tools.commands import (  # noqa: E402
     run_pushmap,
     run_robustness,
     run_train,
+)
+from biped_gym.tools.outputs import (  # noqa: E402
+    atomic_write_text,
+    check_out_dir,
+    check_out_file,
 )
 
 
@@ -82,6 +86,19 @@ def _policy_arg(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _out_mode_args(p: argparse.ArgumentParser, resume: bool = True) -> None:
+    """--overwrite (and --resume): what to do with an earlier report in --out."""
+    p.add_argument(
+        "--overwrite", action="store_true", help="replace an earlier report in --out"
+    )
+    if resume:
+        p.add_argument(
+            "--resume",
+            action="store_true",
+            help="keep the finished episodes of an interrupted run in --out; run the rest",
+        )
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``biped-gym`` (exposed for tests and docs)."""
     from biped_gym import __version__
@@ -106,6 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--episodes", type=_positive_int, default=1, help="episodes per scenario")
     ev.add_argument("--seed", type=_nonneg_int, default=0, help="seed of the first episode")
     ev.add_argument("--out", default="reports/baseline", help="report folder")
+    _out_mode_args(ev)
     _policy_arg(ev)
     ev.add_argument(
         "--experiments",
@@ -326,6 +344,7 @@ def _add_robustness_parser(sub: Any) -> None:
     )
     p.add_argument("--workers", type=int, default=2, help="worker processes")
     p.add_argument("--out", default="reports/robustness", help="report folder")
+    _out_mode_args(p, resume=False)
     p.add_argument("--no-plot", action="store_true", help="skip the bar chart")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -362,6 +381,22 @@ def _run_pushmap(args: argparse.Namespace) -> None:
 # --------------------------------------------------------------------------- main
 
 
+def _check_outputs(args: argparse.Namespace) -> None:
+    """The output paths of a command, checked before it runs (ConfigError naming the flag)."""
+    cmd = args.command
+    if cmd == "evaluate" and not (is_agent_zip(args.policy) or args.compare):
+        check_out_dir(args.out, overwrite=args.overwrite, resume=args.resume)
+    elif cmd == "evaluate":
+        out = args.out if args.out != "reports/baseline" else "reports/rl"
+        check_out_dir(out, overwrite=args.overwrite or args.resume)
+    elif cmd == "robustness":
+        check_out_dir(args.out, overwrite=args.overwrite)
+    elif cmd == "render" and args.out:
+        check_out_file(args.out)
+    elif cmd == "bench" and args.json:
+        check_out_file(args.json, key="--json")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``biped-gym``; returns the process exit code."""
     parser = build_parser()
@@ -370,6 +405,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
+        _check_outputs(args)  # every output path, before any work
         if args.command == "evaluate" and (is_agent_zip(args.policy) or args.compare):
             agents = ([] if args.policy == "wbc" else [args.policy]) + list(args.compare or [])
             run_head_to_head(
@@ -392,6 +428,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 workers=args.workers,
                 plots=not args.no_plots,
                 progress=not args.no_progress,
+                overwrite=args.overwrite,
+                resume=args.resume,
             )
         elif args.command == "train":
             run_train(
@@ -418,8 +456,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 env_steps=args.env_steps,
             )
             if args.json:
-                Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-                Path(args.json).write_text(json.dumps(res, indent=2))
+                atomic_write_text(args.json, json.dumps(res, indent=2))
         elif args.command == "render":
             from biped_gym.tools.evaluate import scenario_label
             from biped_gym.tools.video import render_episode

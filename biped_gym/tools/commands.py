@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from biped_gym.errors import ConfigError
+from biped_gym.tools.outputs import atomic_write_text
 from biped_gym.tools.bench import run_bench  # biped-gym bench: the harness itself
 
 
@@ -66,8 +67,14 @@ def run_evaluate(
     plots: bool = True,
     progress: bool = True,
     stream: Any = None,
+    overwrite: bool = False,
+    resume: bool = False,
 ) -> dict[str, Any]:
     """The main job: run experiments/scenarios, print the table, write the report folder.
+
+    Each finished episode is appended to ``OUT/episodes.jsonl`` at once, so Ctrl-C or a crash
+    keeps it; ``resume`` skips the episodes found there (same settings only), ``overwrite``
+    replaces an earlier report. The final files are written atomically.
 
     Args:
         scenarios: Scenario names/files; empty = every experiment of the paper.
@@ -81,6 +88,8 @@ def run_evaluate(
         plots: Write the PNG figures.
         progress: Show a progress bar.
         stream: Where to print the table (default stdout).
+        overwrite: Replace the earlier report in ``out``.
+        resume: Keep the finished episodes of an interrupted run in ``out``; run the rest.
 
     Returns:
         ``{"table": str, "outcomes": [...], "rows": {...}, "files": [...], "wall_s": float}``.
@@ -96,8 +105,19 @@ def run_evaluate(
         verdict,
     )
 
+    from biped_gym.tools.outputs import (
+        EPISODES_FILE,
+        EpisodeLog,
+        check_out_dir,
+        check_resume,
+        load_trace,
+        save_trace,
+    )
+    from biped_gym.tools.results import jsonable
+
     t0 = time.perf_counter()
     stream = stream or sys.stdout
+    outp = check_out_dir(out, overwrite=overwrite, resume=resume)  # before any episode
     if not isinstance(policy, (str, os.PathLike)) or os.fspath(policy) not in ("wbc", "zero"):
         make_policy(policy)  # validate early, with a clear message
     if scenarios:
@@ -120,14 +140,51 @@ def run_evaluate(
             for i in range(n):
                 if (s, seed + sd + i) not in jobs:
                     jobs.append((s, seed + sd + i))
-    rows = run_jobs(jobs, policy, workers=workers, progress=progress) if jobs else {}
+    run = {
+        "policy": os.fspath(policy) if isinstance(policy, (str, os.PathLike)) else repr(policy),
+        "scenarios": [str(s) for s in scenarios],
+        "experiments": list(experiments) if experiments else None,
+        "episodes": episodes,
+        "seed": seed,
+    }
+    kept = check_resume(outp, run, resume)
+    done = {(r["scenario"], r["seed"]) for r in kept}
+    todo = [(s, sd) for s, sd in jobs if (scenario_label(s), sd) not in done]
+    if kept:
+        print(f"resuming: {len(kept)} finished episodes kept, {len(todo)} to run", file=stream)
+    n_done = [len(kept)]
+    with EpisodeLog(outp / EPISODES_FILE) as log:
+
+        def on_row(label: str, row: dict[str, Any]) -> None:
+            rec = {k: v for k, v in row.items() if k not in ("trace", "diagnostics")}
+            if "trace" in row:  # the measures need it (and the diagnostics): kept beside the log
+                rec.update(save_trace(outp, n_done[0], row["trace"], row.get("diagnostics")))
+            log.append(jsonable({**rec, "scenario": label}, keep_nonfinite=True))
+            n_done[0] += 1
+
+        try:
+            rows = (
+                run_jobs(todo, policy, workers=workers, progress=progress, on_row=on_row)
+                if todo
+                else {}
+            )
+        except KeyboardInterrupt:
+            print(f"interrupted: {n_done[0]} finished episodes kept in {log.path}; "
+                  "run again with --resume to finish the rest", file=stream)  # fmt: skip
+            raise
+    for r in kept:  # the kept episodes beside the new ones, by seed
+        if "trace_file" in r:
+            r.update(load_trace(outp, r.pop("trace_file"), r.pop("diagnostics_meta", None)))
+        rows.setdefault(r["scenario"], []).append(r)
+    for rs in rows.values():
+        rs.sort(key=lambda r: r["seed"])
+        for i, r in enumerate(rs):  # numbered by seed, as run_jobs numbers them
+            r["episode"] = i
     results = measure_all(chosen, rows)
     covered = {scenario_label(r.scenario) for e in chosen for r in e.runs}
     results += _scenario_rows(rows, covered)
     table = format_table(results)
     print(table, file=stream)
-    outp = Path(out)
-    outp.mkdir(parents=True, exist_ok=True)
     all_rows = [r for rs in rows.values() for r in rs]
     files = list(write_results(all_rows, outp).values()) if all_rows else []
     exp_json = [
@@ -143,10 +200,10 @@ def run_evaluate(
     ]
     from biped_gym.tools.provenance import provenance
 
-    (outp / "experiments.json").write_text(json.dumps(_jsonable(exp_json), indent=2))
-    (outp / "provenance.json").write_text(json.dumps(provenance(), indent=2))
-    (outp / "table.md").write_text(format_table(results, markdown=True) + "\n")
-    (outp / "table.txt").write_text(table + "\n")
+    atomic_write_text(outp / "experiments.json", json.dumps(_jsonable(exp_json), indent=2))
+    atomic_write_text(outp / "provenance.json", json.dumps(provenance(), indent=2))
+    atomic_write_text(outp / "table.md", format_table(results, markdown=True) + "\n")
+    atomic_write_text(outp / "table.txt", table + "\n")
     files += [outp / x for x in ("experiments.json", "provenance.json", "table.md", "table.txt")]
     if plots:
         from biped_gym.tools.plots import plot_report

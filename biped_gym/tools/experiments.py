@@ -268,8 +268,10 @@ def run_jobs(
     workers: int = 2,
     progress: bool = True,
     max_steps: int | None = None,
+    on_row: Callable[[str, dict[str, Any]], None] | None = None,
 ) -> dict[str, list[dict[str, Any]]]:
-    """Run (scenario, seed) episodes, in a process pool when ``workers > 1``.
+    """Run (scenario, seed) episodes, in a process pool when ``workers > 1``;
+    ``on_row(label, row)`` sees each episode as it finishes.
 
     Each worker builds its own env and policy from ``policy`` (which must then be a
     spec string such as ``"wbc"``, ``"zero"`` or a ``.zip`` path; a policy *object*
@@ -279,6 +281,7 @@ def run_jobs(
         ``{scenario label: [row, ...]}`` sorted by seed, each row with its trace.
     """
     args = [(policy, s, int(seed), max_steps) for s, seed in jobs]
+    each = None if on_row is None else (lambda res: on_row(*res))
     picklable = isinstance(policy, (str, os.PathLike))
     if workers > 1 and picklable:  # each worker builds its env and policy from the spec
         results = parallel_map(
@@ -289,6 +292,7 @@ def run_jobs(
             desc="episodes",
             unit="ep",
             postfix=_label_of,
+            on_result=each,
         )
     else:
         pol = make_policy(policy)
@@ -300,8 +304,9 @@ def run_jobs(
             return label, row
 
         results = parallel_map(
-            job, args, progress=progress, desc="episodes", unit="ep", postfix=_label_of
-        )
+            job, args, progress=progress, desc="episodes", unit="ep", postfix=_label_of,
+            on_result=each,
+        )  # fmt: skip
     out: dict[str, list[dict[str, Any]]] = {}
     for label, row in results:
         out.setdefault(label, []).append(row)

@@ -52,6 +52,7 @@ def parallel_map(
     unit: str = "it",
     postfix: Callable[[R], str] | None = None,
     backend: str = "process",
+    on_result: Callable[[R], None] | None = None,
 ) -> list[R]:
     """``[fn(item) for item in items]``, in ``workers`` processes, with a tqdm bar.
 
@@ -64,6 +65,7 @@ def parallel_map(
         unit: The bar's unit (``"ep"``, ``"cell"``).
         postfix: ``postfix(result)`` is shown beside the bar after each result.
         backend: The executor (:data:`BACKENDS`).
+        on_result: Called with each result as it arrives (in this process), e.g. to log it.
 
     Returns:
         The results, in the order of ``items``.
@@ -83,6 +85,8 @@ def parallel_map(
         bar = tqdm(total=len(jobs), desc=desc, unit=unit)
 
     def done(res: R) -> None:
+        if on_result is not None:
+            on_result(res)
         if bar is not None:
             bar.update(1)
             if postfix is not None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import os
@@ -11,6 +12,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from biped_gym.tools.outputs import atomic_write_text
 
 #: Keys of a row that are not episode metrics of the env.
 ROW_META_KEYS: tuple[str, ...] = (
@@ -25,21 +28,22 @@ ROW_META_KEYS: tuple[str, ...] = (
 )
 
 
-def jsonable(value: Any) -> Any:
-    """Convert numpy scalars/arrays (recursively) to plain Python for JSON."""
+def jsonable(value: Any, keep_nonfinite: bool = False) -> Any:
+    """Convert numpy scalars/arrays (recursively) to plain Python for JSON; NaN and inf
+    become ``None`` unless ``keep_nonfinite`` (the episode log keeps them, to resume)."""
     if isinstance(value, Mapping):
-        return {str(k): jsonable(v) for k, v in value.items()}
+        return {str(k): jsonable(v, keep_nonfinite) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [jsonable(v) for v in value]
+        return [jsonable(v, keep_nonfinite) for v in value]
     if isinstance(value, np.ndarray):
-        return jsonable(value.tolist())
+        return jsonable(value.tolist(), keep_nonfinite)
     if isinstance(value, np.bool_):
         return bool(value)
     if isinstance(value, np.integer):
         return int(value)
     if isinstance(value, (np.floating, float)):
         f = float(value)
-        return f if math.isfinite(f) else None
+        return f if keep_nonfinite or math.isfinite(f) else None
     return value
 
 
@@ -77,7 +81,7 @@ def write_results(rows: Sequence[Mapping[str, Any]], out_dir: str | os.PathLike)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     jpath = out / "results.json"
-    jpath.write_text(json.dumps(rows_for_json(rows), indent=2))
+    atomic_write_text(jpath, json.dumps(rows_for_json(rows), indent=2))
     flat = [_flat_scalars(r) for r in rows]
     cols: list[str] = []
     for key in ROW_META_KEYS:
@@ -88,11 +92,12 @@ def write_results(rows: Sequence[Mapping[str, Any]], out_dir: str | os.PathLike)
             if k not in cols:
                 cols.append(k)
     cpath = out / "results.csv"
-    with cpath.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=cols)
-        w.writeheader()
-        for f in flat:
-            w.writerow({k: ("" if f.get(k) is None else f.get(k)) for k in cols})
+    buf = io.StringIO(newline="")
+    w = csv.DictWriter(buf, fieldnames=cols)
+    w.writeheader()
+    for f in flat:
+        w.writerow({k: ("" if f.get(k) is None else f.get(k)) for k in cols})
+    atomic_write_text(cpath, buf.getvalue())
     return {"json": jpath, "csv": cpath}
 
 

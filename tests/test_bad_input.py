@@ -129,6 +129,10 @@ def test_failed_reset_leaves_the_env_resettable(env):
         ({"command": {"n_steps": {"uniform": [1, 1000]}, "step_period_s": 4}}, "command.n_steps"),
         ({"terrain": {"kind": "stairs", "n_up": {"uniform": [0, 2]}, "n_down": 2}}, "terrain.n_down"),
         ({"terrain": {"kind": "stairs", "n_up": 1}}, "terrain.n_down"),  # default n_down 2
+        (
+            {"terrain": {"choice": [{"kind": "flat"}, {"kind": "stairs", "n_up": 1, "n_down": 2}]}},
+            "terrain.n_down",
+        ),
     ],
 )
 def test_scenario_rules_over_the_whole_range(mapping, key):

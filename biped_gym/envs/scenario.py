@@ -285,9 +285,11 @@ def _check_whole_range(spec: Mapping[str, Any]) -> None:
     """The cross-field rules over every value a random scenario can draw: stairs
     ``n_down <= n_up``; the walk's implied length (its plan's cost) within 3,600 s."""
     ter = spec.get("terrain")
-    if isinstance(ter, Mapping) and ter.get("kind") == "stairs":
-        up = _bounds(ter.get("n_up", StairsTerrain.n_up))
-        down = _bounds(ter.get("n_down", StairsTerrain.n_down))
+    for t in ter.options if isinstance(ter, Choice) else (ter,):  # each terrain it can draw
+        if not (isinstance(t, Mapping) and t.get("kind") == "stairs"):
+            continue
+        up = _bounds(t.get("n_up", StairsTerrain.n_up))
+        down = _bounds(t.get("n_down", StairsTerrain.n_down))
         if down[1] > up[0]:
             raise ScenarioError(
                 f"terrain.n_down: up to {down[1]:g} steps down can exceed n_up = {up[0]:g} "

@@ -179,3 +179,56 @@ def test_yaml_scalar_aliases_still_load(tmp_path):
     p = tmp_path / "ok.yaml"
     p.write_text("a: &x hello\nb: *x\nc: {d: [1, 2.5]}\n")
     assert load_yaml(p) == {"a": "hello", "b": "hello", "c": {"d": [1, 2.5]}}
+
+
+def _zip(path, name="data", text="{}"):
+    import zipfile
+
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr(name, text)
+    return path
+
+
+def test_a_zip_that_is_not_a_model_names_the_file(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from biped_gym.errors import PolicySpecError
+    from biped_gym.tools.policy_spec import load_agent_policy
+
+    p = _zip(tmp_path / "agent.zip", "hello.txt", "hi")
+    with pytest.raises(PolicySpecError, match="not a Stable-Baselines3") as e:
+        load_agent_policy(p)
+    assert str(p) in str(e.value)
+
+
+@pytest.mark.parametrize("text", ["{not json", "[1, 2]", '{"algo": "ppo"}'])
+def test_a_bad_sidecar_names_the_file(tmp_path, text):
+    from biped_gym.errors import PolicySpecError
+    from biped_gym.tools.policy_spec import read_agent_meta, residual_meta_path
+
+    p = tmp_path / "agent.zip"
+    residual_meta_path(p).write_text(text)
+    with pytest.raises(PolicySpecError) as e:
+        read_agent_meta(p)
+    assert str(residual_meta_path(p)) in str(e.value)
+
+
+def test_a_bad_vecnormalize_file_names_the_file(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    import json
+    import shutil
+
+    from biped_gym.errors import PolicySpecError
+    from biped_gym.tools.policy_spec import load_agent_policy, read_agent_meta, residual_meta_path
+
+    src = "models/residual_ppo_push.zip"
+    info = read_agent_meta(src)
+    if info is None or not info.get("vecnormalize"):
+        pytest.skip("the shipped agent has no VecNormalize file")
+    p = tmp_path / "agent.zip"
+    shutil.copy(src, p)
+    residual_meta_path(p).write_text(json.dumps(info))
+    bad = tmp_path / str(info["vecnormalize"])
+    bad.write_bytes(b"not a pickle")
+    with pytest.raises(PolicySpecError, match="VecNormalize") as e:
+        load_agent_policy(p)
+    assert str(bad) in str(e.value)

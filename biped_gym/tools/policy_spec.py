@@ -133,7 +133,17 @@ def read_agent_meta(zip_path: str | os.PathLike) -> dict[str, Any] | None:
     meta = residual_meta_path(zip_path)
     if not meta.is_file():
         return None
-    return json.loads(meta.read_text())
+    try:
+        info = json.loads(meta.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise PolicySpecError(
+            f"{meta}: not a readable sidecar (a JSON object written by biped-gym train): {exc}"
+        ) from None
+    if not isinstance(info, dict):
+        raise PolicySpecError(f"{meta}: the sidecar must be a JSON object, got {info!r:.80}")
+    if "residual_scale" not in info:
+        raise PolicySpecError(f"{meta}: the sidecar lacks 'residual_scale' (see biped-gym train)")
+    return info
 
 
 def vecnormalize_path(zip_path: str | os.PathLike) -> Path:
@@ -164,7 +174,13 @@ def load_agent_policy(zip_path: str | os.PathLike) -> SupportsPredict:
     with optional_import("rl"):
         from stable_baselines3 import PPO, SAC
     Algo = SAC if algo == "sac" else PPO
-    agent = Algo.load(str(zpath), device="cpu")
+    try:
+        agent = Algo.load(str(zpath), device="cpu")
+    except Exception as exc:  # SB3 raises AssertionError, KeyError, zipfile errors ...
+        raise PolicySpecError(
+            f"{zpath}: not a Stable-Baselines3 {Algo.__name__} model (.zip saved by "
+            f"model.save / biped-gym train): {type(exc).__name__}: {exc}"
+        ) from None
     if info is None:
         return agent
     from biped_gym.wrappers import ResidualPolicy
@@ -179,8 +195,18 @@ def load_agent_policy(zip_path: str | os.PathLike) -> SupportsPredict:
             raise PolicySpecError(
                 f"VecNormalize statistics {str(vn_path)!r} (named in meta) missing"
             )
-        with vn_path.open("rb") as fh:
-            norm = pickle.load(fh)  # VecNormalize without its venv: normalize_obs() works
+        try:  # a pickle: load only files from a trusted source (README)
+            with vn_path.open("rb") as fh:
+                norm = pickle.load(fh)  # VecNormalize without its venv: normalize_obs() works
+        except Exception as exc:
+            raise PolicySpecError(
+                f"{vn_path}: not a VecNormalize statistics pickle (VecNormalize.save): "
+                f"{type(exc).__name__}: {exc}"
+            ) from None
+        if not callable(getattr(norm, "normalize_obs", None)):
+            raise PolicySpecError(
+                f"{vn_path}: holds a {type(norm).__name__}, not VecNormalize statistics"
+            )
         norm.training = False
     return ResidualPolicy(
         agent,

@@ -175,3 +175,32 @@ def test_cli_pure_rl_and_head_to_head_table(tmp_path):
     assert rc == 0 and (tmp_path / "rep2" / "head_to_head.md").is_file()
     with pytest.raises(ValueError, match="not an agent"):
         run_head_to_head([tmp_path / "nope.zip"], [str(scen)], progress=False)
+
+
+def test_interrupted_train_leaves_a_loadable_checkpoint(tmp_path, monkeypatch):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    import biped_gym.tools.train as tr
+
+    class CtrlC(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= 32:
+                raise KeyboardInterrupt
+            return True
+
+    real = tr._callbacks
+    monkeypatch.setattr(tr, "_callbacks", lambda *a: [*real(*a), CtrlC()])
+    with pytest.raises(KeyboardInterrupt):
+        train(tiny_config("ppo"), out=tmp_path / "ppo.zip", seed=1, progress=False)
+    last = tmp_path / "ppo_run" / "ppo_interrupted.zip"
+    assert last.is_file() and not (tmp_path / "ppo.zip").exists()
+    assert read_agent_meta(last)["timesteps"] >= 32
+    pol = make_policy(str(last))  # loads, with its VecNormalize statistics
+    assert isinstance(pol, ResidualPolicy) and pol.obs_normalizer is not None
+
+
+def test_failed_train_leaves_no_run_folder(tmp_path):
+    with pytest.raises(ValueError):
+        train(tiny_config("ppo"), out=tmp_path / "ppo.zip", resume=tmp_path / "missing.zip",
+              progress=False)  # fmt: skip
+    assert not (tmp_path / "ppo_run").exists()

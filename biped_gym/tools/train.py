@@ -451,8 +451,7 @@ def train(
     outp = Path(out)
     if outp.suffix != ".zip":
         outp = outp.with_suffix(".zip")
-    run_dir = outp.with_name(outp.stem + "_run")
-    run_dir.mkdir(parents=True, exist_ok=True)
+    run_dir = outp.with_name(outp.stem + "_run")  # made once training starts (no empty one)
     tb_dir: str | None = None
     if tensorboard:
         try:
@@ -513,17 +512,25 @@ def train(
                 import tqdm  # noqa: F401
             except ImportError:
                 use_bar = False
+        run_dir.mkdir(parents=True, exist_ok=True)
         cbs = _callbacks(cfg, run_dir, outp.stem, meta, seed)
         version = code_version_label()  # the source the agent trains with (not the one at save time)
         t0 = time.perf_counter()
         n0 = int(model.num_timesteps)
-        model.learn(
-            total_timesteps=remaining,
-            callback=cbs,
-            progress_bar=use_bar,
-            reset_num_timesteps=reset,
-            tb_log_name=outp.stem,
-        )
+        try:
+            model.learn(
+                total_timesteps=remaining,
+                callback=cbs,
+                progress_bar=use_bar,
+                reset_num_timesteps=reset,
+                tb_log_name=outp.stem,
+            )
+        except KeyboardInterrupt:  # keep a loadable last checkpoint, then stop
+            last = run_dir / f"{outp.stem}_interrupted.zip"
+            save_agent(model, last, {**meta, "timesteps": int(model.num_timesteps)})
+            print(f"interrupted at {model.num_timesteps} agent steps: saved {last} "
+                  f"(continue with --resume {last})")  # fmt: skip
+            raise
         wall = time.perf_counter() - t0
         steps = int(model.num_timesteps) - n0
         meta.update(

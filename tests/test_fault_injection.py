@@ -191,3 +191,23 @@ def test_every_qp_fallback_is_counted():
     assert qp.n_failures - before == 7
     assert d["n_qp_failures"] == 7
     assert not d["qp_ok"][20:27].any()
+
+
+def test_guard_kernel_holds_and_counts():
+    # the kernel alone (also run with NUMBA_DISABLE_JIT by tests/test_nojit.py)
+    from biped_gym.controllers.sensor_guard import GuardState, guard_tick, new_guard_state
+
+    g: GuardState = new_guard_state(0.001, 30.0)
+    clk, qv = _S["clock"].start, _S["joint_vel"].start
+    b = g.nominal.copy()
+    assert guard_tick(b, g, True) == 1  # a new episode
+    good = b.copy()
+    good[clk], good[qv] = 0.001, 0.5
+    b = good.copy()
+    assert guard_tick(b, g, False) == 0 and np.array_equal(b, good)  # valid: untouched
+    b = good.copy()
+    b[clk], b[qv] = np.nan, np.inf
+    assert guard_tick(b, g, False) == 0
+    assert b[clk] == 0.002 and b[qv] == 0.5  # clock runs on by dt, the velocity is held
+    assert list(g.faults) == [0, 1, 0, 0, 1] and list(g.hold) == [0, 1, 0, 0, 1]
+    assert np.isnan(g.log[2, clk])  # the log keeps the reading as it came

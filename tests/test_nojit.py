@@ -24,6 +24,7 @@ KERNEL_TESTS = [
     "tests/test_wbc.py::test_log3_kernel_matches_pinocchio",
     "tests/test_wbc.py::test_qp_at_random_states_is_optimal_and_dynamic",
     "tests/test_env_fast.py::test_hull_and_margin_match_qhull",
+    "tests/test_fault_injection.py::test_guard_kernel_holds_and_counts",
 ]
 
 

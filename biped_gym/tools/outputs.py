@@ -128,7 +128,7 @@ def save_trace(
     fd, tmp = tempfile.mkstemp(prefix=".trace.", suffix=".tmp", dir=p.parent)
     try:
         with os.fdopen(fd, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
+            np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
         os.replace(tmp, p)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -101,6 +101,7 @@ def episode(seed: int, n_faults: int, max_steps: int | None) -> dict:
         sensor_faults=d["n_sensor_faults"],
         stale_ticks=d["n_sensor_stale_ticks"],
         qp_failures=d["n_qp_failures"],
+        step_errors=d["n_step_errors"],
     )
     env.close()
     return rec
@@ -135,7 +136,8 @@ def main() -> int:
         print(f"  faults injected (episodes x group): {dict(inj)}; kinds {dict(kinds)}")
         print(f"  readings rejected (ticks, per group): {counted}")
         print(f"  stale ticks (zero torque): {sum(r['stale_ticks'] for r in recs)}; "
-              f"QP fallbacks: {sum(r['qp_failures'] for r in recs)}")  # fmt: skip
+              f"QP fallbacks: {sum(r['qp_failures'] for r in recs)}; "
+              f"controller errors held: {sum(r['step_errors'] for r in recs)}")  # fmt: skip
         print(f"  falls: {sum(falls.values())} {dict(falls)}")
     print(f"RSS: {rss0:.0f} MB at start, {rss1:.0f} MB after the fault episodes, "
           f"{rss_mb():.0f} MB at the end; {time.perf_counter() - t0:.0f} s")  # fmt: skip

@@ -211,3 +211,27 @@ def test_guard_kernel_holds_and_counts():
     assert b[clk] == 0.002 and b[qv] == 0.5  # clock runs on by dt, the velocity is held
     assert list(g.faults) == [0, 1, 0, 0, 1] and list(g.hold) == [0, 1, 0, 0, 1]
     assert np.isnan(g.log[2, clk])  # the log keeps the reading as it came
+
+
+def test_a_raising_stage_holds_the_torques_counts_and_warns():
+    env = make_env("flat_walk")
+    obs, _ = env.reset(seed=0)
+    pol = WBCPolicy()
+    for _ in range(50):
+        obs, *_ = env.step(pol.predict(obs)[0])
+    ctrl = pol.controllers[0]
+    last = ctrl.action.copy()
+    real = ctrl.zmp.step
+
+    def boom(*a):
+        raise FloatingPointError("injected")
+
+    ctrl.zmp.step = boom
+    with pytest.warns(RuntimeWarning, match="injected"):
+        a, _ = pol.predict(obs)
+    assert np.array_equal(a, last)
+    ctrl.zmp.step = real
+    obs, *_ = env.step(a)
+    assert np.isfinite(pol.predict(obs)[0]).all()
+    d = pol.diagnostics()
+    assert d["n_step_errors"] == 1 and "injected" in d["last_step_error"]

@@ -91,6 +91,8 @@ class WBCController:
         self.action = np.zeros(robot.N_JOINTS, dtype=np.float32)
         self.n_ticks = 0
         self.n_qp_failures = 0
+        self.n_step_errors = 0  # ticks whose step raised (the last torques held), this episode
+        self.last_step_error = ""
         self._timing_sum = np.zeros(len(TIMING_KEYS))
         self._stamps = np.zeros(5)
         self._diag_f = np.zeros((0, 0))
@@ -181,6 +183,8 @@ class WBCController:
         self.ankle_settle.reset()
         self.n_ticks = 0
         self.n_qp_failures = 0
+        self.n_step_errors = 0
+        self.last_step_error = ""
         self._timing_sum[:] = 0.0
         # Float diagnostics share one packed (n, DIAG_WIDTH) array written by a kernel;
         # the dict holds views of its columns.

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import os
+import warnings
 from collections.abc import Mapping
 from typing import Any
 
@@ -12,7 +13,9 @@ import numpy as np
 from biped_gym.controllers.config import ControllerConfig, load_controller_config
 from biped_gym.controllers.controller import WBCController
 from biped_gym.controllers.sensor_guard import fault_counts
-from biped_gym.envs.observation import OBS_DIM, split_obs
+from biped_gym.envs.observation import OBS_DIM, obs_slices, split_obs
+
+_CLOCK_T = obs_slices()["clock"].start  #: index of the gait clock t [s] in the observation
 
 
 
@@ -134,7 +137,19 @@ class WBCPolicy:
         if flags & 2:
             ctrl.action[:] = 0.0
             return ctrl.action
-        return ctrl.step(parts)
+        try:
+            return ctrl.step(parts)
+        except Exception as exc:  # noqa: BLE001  (mid-episode: hold the torques, count, warn)
+            ctrl.n_step_errors += 1
+            if not ctrl.last_step_error:
+                warnings.warn(
+                    f"WBCPolicy: the controller raised {exc!r} at t = {buf[_CLOCK_T]:.3f} s; "
+                    "the last torques are held (diagnostics()['n_step_errors'])",
+                    RuntimeWarning,
+                    stacklevel=3,
+                )
+            ctrl.last_step_error = repr(exc)
+            return ctrl.action
 
     def diagnostics(self, index: int = 0) -> dict[str, Any]:
         """Per-tick diagnostics and counters of one batch index's current episode."""
@@ -143,6 +158,8 @@ class WBCPolicy:
         return {
             "n_ticks": n,
             "n_qp_failures": c.n_qp_failures,
+            "n_step_errors": c.n_step_errors,
+            "last_step_error": c.last_step_error,
             "n_sensor_faults": fault_counts(c.guard),
             "n_sensor_stale_ticks": int(c.guard.counts[0]),
             "n_mpc_failures": c.n_mpc_failures,

@@ -203,6 +203,7 @@ def run_episode(
             "n_base_relax",
             "n_uneven",
             "n_sensor_stale_ticks",
+            "n_step_errors",
         )
         for k in (*counters, "n_ticks"):
             if k in diag:

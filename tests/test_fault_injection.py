@@ -235,3 +235,23 @@ def test_a_raising_stage_holds_the_torques_counts_and_warns():
     assert np.isfinite(pol.predict(obs)[0]).all()
     d = pol.diagnostics()
     assert d["n_step_errors"] == 1 and "injected" in d["last_step_error"]
+
+
+def test_zeroed_clock_mid_episode_is_a_fault_not_a_new_episode():
+    pol, actions, _, _ = _run(_set("clock", 0.0, range(100, 103)), n_max=110)
+    d = pol.diagnostics()
+    assert d["n_ticks"] == 110 and d["n_sensor_faults"]["clock"] == 3
+    assert np.isfinite(actions).all()
+
+
+def test_clock_jump_is_resynced_after_the_hold_bound():
+    # from tick 100 the clock reads 2 s ahead: held (extrapolated), then taken again
+    def fault(n, obs):
+        if n >= 100:
+            obs[_S["clock"].start] += 2.0
+
+    pol, actions, _, _ = _run(fault, n_max=100 + MAX_HOLD_TICKS + 30)
+    d = pol.diagnostics()
+    assert d["n_sensor_faults"]["clock"] == MAX_HOLD_TICKS
+    assert d["n_sensor_stale_ticks"] == 0
+    assert pol._buffers[0][0][_S["clock"].start] == pytest.approx(0.001 * (100 + MAX_HOLD_TICKS + 29) + 2.0)

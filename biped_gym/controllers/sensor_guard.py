@@ -104,14 +104,16 @@ def _accept(buf: np.ndarray, g: GuardState, grp: int, ok: bool, a: int, n: int) 
 @njit(cache=True, nogil=True)
 def guard_tick(buf: np.ndarray, g: GuardState, force_reset: bool) -> int:
     """Validate ``buf`` (one observation) in place and log it as it came. Returns bit 0: a
-    new episode begins (``force_reset`` or the clock reads 0; the counters restart), bit 1:
+    new episode begins (``force_reset`` or the clock reads t = 0; the counters restart), bit 1:
     the tick is stale, bit 2: the log is full (this row is in ``g.raw`` only)."""
     na = robot.N_JOINTS
     for i in range(OBS_DIM):
         g.raw[i] = buf[i]
     t = buf[_CLK]
     t_last = g.last[_CLK]
-    reset = force_reset or t == 0.0  # a negative clock is a fault, not a new episode
+    # a new episode: the env's clock at t = 0 exactly (t, sin, cos = 0, 0, 1); a zeroed or
+    # negative clock alone is a fault
+    reset = force_reset or (t == 0.0 and buf[_CLK + 1] == 0.0 and buf[_CLK + 2] == 1.0)
     if reset:
         g.hold[:] = 0
         g.faults[:] = 0
@@ -120,6 +122,8 @@ def guard_tick(buf: np.ndarray, g: GuardState, force_reset: bool) -> int:
         ok = 0.0 <= t <= MAX_CLOCK_S  # false for NaN
     else:
         ok = t_last <= t <= t_last + MAX_CLOCK_JUMP_S
+        if not ok and g.hold[G_CLOCK] >= MAX_HOLD_TICKS and 0.0 <= t <= MAX_CLOCK_S:
+            ok = True  # held long enough: a plausible reading is taken as the clock again
     if ok:
         g.hold[G_CLOCK] = 0
     else:  # the clock runs on from its last good reading (0 at a new episode)

@@ -81,3 +81,18 @@ def test_residual_wbc_copy_mid_episode_continues_identically(how):
         o1, r1, *_ = w.step(a)
         o2, r2, *_ = w2.step(a)
         assert np.array_equal(o1, o2) and r1 == r2
+
+
+def test_copy_in_a_later_episode_continues_identically():
+    # the copy replays only the current episode: earlier episodes must leave no state behind
+    env = make_env("flat_walk")
+    pol = WBCPolicy()
+    obs, _ = env.reset(seed=0)
+    obs, _ = _walk(pol, env, obs, 500)
+    obs, _ = env.reset(seed=1)
+    obs, _ = _walk(pol, env, obs, 300)
+    dup = pickle.loads(pickle.dumps(pol))
+    for _ in range(200):
+        a, _ = pol.predict(obs)
+        assert np.array_equal(a, dup.predict(obs)[0])
+        obs, *_ = env.step(a)

@@ -119,3 +119,30 @@ def test_cli_out_refused_before_any_work(tmp_path, argv, capsys, monkeypatch):
     assert "--out" in err or "--json" in err
     if "{report}" in argv[-1]:
         assert main([*args, "--overwrite"]) == 0 and ran  # allowed when asked
+
+
+def test_robustness_sweep_interrupted_then_resumed(tmp_path, short, monkeypatch):
+    from biped_gym.tools.robustness import sweep_and_write
+
+    def sweep(out, **kw):
+        return sweep_and_write("wbc", short, 3, 0, out=out, workers=1, progress=False,
+                               plot=False, **kw)  # fmt: skip
+
+    def recs(out):
+        doc = json.loads((out / "robustness.json").read_text())
+        return [{k: v for k, v in r.items() if k not in VOLATILE} for r in doc["records"]]
+
+    sweep(tmp_path / "ref")
+    append = outputs.EpisodeLog.append
+
+    def interrupt_after_one(self, rec):
+        append(self, rec)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(outputs.EpisodeLog, "append", interrupt_after_one)
+    with pytest.raises(KeyboardInterrupt):
+        sweep(tmp_path / "run")
+    monkeypatch.setattr(outputs.EpisodeLog, "append", append)
+    assert len(outputs.read_episodes(tmp_path / "run" / outputs.EPISODES_FILE)) == 1
+    sweep(tmp_path / "run", resume=True)
+    assert recs(tmp_path / "run") == recs(tmp_path / "ref")

@@ -86,17 +86,14 @@ def _policy_arg(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _out_mode_args(p: argparse.ArgumentParser, resume: bool = True) -> None:
-    """--overwrite (and --resume): what to do with an earlier report in --out."""
+def _out_mode_args(p: argparse.ArgumentParser) -> None:
+    """--overwrite and --resume: what to do with an earlier report in --out."""
+    p.add_argument("--overwrite", action="store_true", help="replace an earlier report in --out")
     p.add_argument(
-        "--overwrite", action="store_true", help="replace an earlier report in --out"
+        "--resume",
+        action="store_true",
+        help="keep the finished episodes of an interrupted run in --out; run the rest",
     )
-    if resume:
-        p.add_argument(
-            "--resume",
-            action="store_true",
-            help="keep the finished episodes of an interrupted run in --out; run the rest",
-        )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -344,7 +341,7 @@ def _add_robustness_parser(sub: Any) -> None:
     )
     p.add_argument("--workers", type=int, default=2, help="worker processes")
     p.add_argument("--out", default="reports/robustness", help="report folder")
-    _out_mode_args(p, resume=False)
+    _out_mode_args(p)
     p.add_argument("--no-plot", action="store_true", help="skip the bar chart")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -390,7 +387,7 @@ def _check_outputs(args: argparse.Namespace) -> None:
         out = args.out if args.out != "reports/baseline" else "reports/rl"
         check_out_dir(out, overwrite=args.overwrite or args.resume)
     elif cmd == "robustness":
-        check_out_dir(args.out, overwrite=args.overwrite)
+        check_out_dir(args.out, overwrite=args.overwrite, resume=args.resume)
     elif cmd == "render" and args.out:
         check_out_file(args.out)
     elif cmd == "bench" and args.json:
@@ -497,6 +494,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 workers=args.workers,
                 plot=not args.no_plot,
                 progress=not args.no_progress,
+                resume=args.resume,
             )
     except (ValueError, MissingExtraError) as exc:
         print(f"biped-gym {args.command}: error: {exc}", file=sys.stderr)

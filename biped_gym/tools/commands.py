@@ -444,8 +444,10 @@ def run_robustness(
     workers: int = 2,
     plot: bool = True,
     progress: bool = True,
+    resume: bool = False,
 ) -> dict[str, Any]:
-    """``biped-gym robustness``: the sweep, its table and report (returns the summary)."""
+    """``biped-gym robustness``: the sweep, its table and report (returns the summary);
+    ``resume`` keeps the finished episodes of an interrupted sweep in ``out``."""
     from biped_gym.tools import robustness
     from biped_gym.tools.policy_spec import parse_policy_spec
 
@@ -458,6 +460,7 @@ def run_robustness(
         workers=workers,
         progress=progress,
         plot=plot,
+        resume=resume,
     )
     print(robustness.format_sweep_table(summary))
     meta = json.loads(paths["json"].read_text())["meta"]

@@ -30,17 +30,19 @@ Example:
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import os
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Any
 
 from biped_gym.envs.sensors import PAPER_SENSORS, SensorConfig
 from biped_gym.errors import ConfigError
+from biped_gym.tools.outputs import atomic_write_text
 from biped_gym.tools.parallel import parallel_map
 from biped_gym.tools.policy_spec import cached_policy, policy_spec_label
 from biped_gym.tools.provenance import code_version
@@ -170,8 +172,11 @@ def run_sweep(
     *,
     workers: int = 2,
     progress: bool = True,
+    skip: Iterable[int] = (),
+    on_record: Callable[[dict[str, Any]], None] | None = None,
 ) -> list[dict[str, Any]]:
-    """Run ``episodes`` seeded episodes; records sorted by seed (see :func:`run_one`).
+    """Run ``episodes`` seeded episodes; records sorted by seed (see :func:`run_one`);
+    seeds in ``skip`` are not run, ``on_record`` sees each record as it finishes.
 
     Args:
         policy: ``"wbc"``, ``"zero"``, an SB3 ``.zip`` path, a ``WBCPolicy`` config
@@ -191,7 +196,8 @@ def run_sweep(
     from biped_gym.envs.scenario import load_scenario
 
     load_scenario(scenario)  # validate before starting workers
-    args = [(policy, scenario, s) for s in range(seed, seed + episodes)]
+    done = set(skip)
+    args = [(policy, scenario, s) for s in range(seed, seed + episodes) if s not in done]
     picklable = isinstance(policy, (str, os.PathLike, Mapping))
     out = parallel_map(
         _job,
@@ -200,6 +206,7 @@ def run_sweep(
         progress=progress,
         desc=f"robustness {scenario_label(scenario)}",
         unit="ep",
+        on_result=on_record,
     )
     out.sort(key=lambda r: r["seed"])
     return out
@@ -379,14 +386,15 @@ def write_sweep(
         "md": folder / "robustness.md",
     }
     doc = {"meta": dict(meta or {}), "summary": summary, "records": list(records)}
-    paths["json"].write_text(json.dumps(jsonable(doc), indent=2, allow_nan=False))
-    with paths["csv"].open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(CSV_COLUMNS)
-        for r in records:
-            flat = {**r["drawn"], **{k: v for k, v in r.items() if k != "drawn"}}
-            w.writerow(["" if flat.get(k) is None else flat[k] for k in CSV_COLUMNS])
-    paths["md"].write_text(format_sweep_table(summary, markdown=True) + "\n")
+    atomic_write_text(paths["json"], json.dumps(jsonable(doc), indent=2, allow_nan=False))
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow(CSV_COLUMNS)
+    for r in records:
+        flat = {**r["drawn"], **{k: v for k, v in r.items() if k != "drawn"}}
+        w.writerow(["" if flat.get(k) is None else flat[k] for k in CSV_COLUMNS])
+    atomic_write_text(paths["csv"], buf.getvalue())
+    atomic_write_text(paths["md"], format_sweep_table(summary, markdown=True) + "\n")
     if plot:
         from biped_gym.tools.plots import plot_robustness
 
@@ -404,10 +412,24 @@ def sweep_and_write(
     workers: int = 2,
     progress: bool = True,
     plot: bool = True,
+    resume: bool = False,
 ) -> tuple[dict[str, Any], dict[str, Path]]:
-    """:func:`run_sweep` + :func:`write_sweep`; returns ``(summary, paths)``."""
+    """:func:`run_sweep` + :func:`write_sweep`; returns ``(summary, paths)``. Each record is
+    appended to ``out/episodes.jsonl`` as it finishes; ``resume`` keeps those of an
+    interrupted sweep (same settings) and runs the rest."""
+    from biped_gym.tools.outputs import EPISODES_FILE, EpisodeLog, check_resume
+
     t0 = time.perf_counter()
-    records = run_sweep(policy, scenario, episodes, seed, workers=workers, progress=progress)
+    run = {"policy": str(policy_spec_label(policy)), "scenario": str(scenario_label(scenario)),
+           "episodes": episodes, "seed": seed}  # fmt: skip
+    kept = check_resume(Path(out), run, resume)
+    with EpisodeLog(Path(out) / EPISODES_FILE) as log:
+        new = run_sweep(
+            policy, scenario, episodes, seed, workers=workers, progress=progress,
+            skip=[r["seed"] for r in kept],
+            on_record=lambda r: log.append(jsonable(r, keep_nonfinite=True)),
+        )  # fmt: skip
+    records = sorted(kept + new, key=lambda r: r["seed"])
     wall = time.perf_counter() - t0
     meta = {
         "policy": policy_spec_label(policy),

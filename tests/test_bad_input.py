@@ -43,6 +43,16 @@ def test_wbc_config_of_a_wrong_type():
         WBCPolicy([1, 2])  # type: ignore[arg-type]
 
 
+def test_controller_period_mismatch_warns_in_a_bare_loop():
+    env = make_env("flat_walk")
+    obs, _ = env.reset(seed=0)
+    pol = WBCPolicy({"dt": 0.002})
+    pol.predict(obs)
+    obs, *_ = env.step(np.zeros(12))
+    with pytest.warns(RuntimeWarning, match="dt = 0.002"):
+        pol.predict(obs)
+
+
 def test_controller_period_must_match_the_env():
     with pytest.raises(ConfigError) as e:
         evaluate(WBCPolicy({"dt": 0.002}), "flat_walk", max_steps=2)

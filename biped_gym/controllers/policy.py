@@ -134,6 +134,13 @@ class WBCPolicy:
             if not np.isfinite(parts["command"]).all():  # read once, at a new episode
                 raise ValueError(f"observation: command must be finite, got {parts['command']}")
             ctrl.reset(parts)
+        if flags & 8:
+            warnings.warn(
+                f"WBCPolicy: the observation clock advanced by a step other than the "
+                f"controller's dt = {ctrl.cfg.dt} s; make the config's dt the env's period",
+                RuntimeWarning,
+                stacklevel=3,
+            )
         if flags & 2:
             ctrl.action[:] = 0.0
             return ctrl.action

@@ -105,7 +105,8 @@ def _accept(buf: np.ndarray, g: GuardState, grp: int, ok: bool, a: int, n: int) 
 def guard_tick(buf: np.ndarray, g: GuardState, force_reset: bool) -> int:
     """Validate ``buf`` (one observation) in place and log it as it came. Returns bit 0: a
     new episode begins (``force_reset`` or the clock reads t = 0; the counters restart), bit 1:
-    the tick is stale, bit 2: the log is full (this row is in ``g.raw`` only)."""
+    the tick is stale, bit 2: the log is full (this row is in ``g.raw`` only), bit 3: the
+    clock's first step differs from dt (the env runs at another period)."""
     na = robot.N_JOINTS
     for i in range(OBS_DIM):
         g.raw[i] = buf[i]
@@ -124,6 +125,8 @@ def guard_tick(buf: np.ndarray, g: GuardState, force_reset: bool) -> int:
         ok = t_last <= t <= t_last + MAX_CLOCK_JUMP_S
         if not ok and g.hold[G_CLOCK] >= MAX_HOLD_TICKS and 0.0 <= t <= MAX_CLOCK_S:
             ok = True  # held long enough: a plausible reading is taken as the clock again
+    # the episode's second tick: does the clock advance by the controller's dt?
+    period_off = not reset and ok and g.counts[1] == 1 and abs(t - t_last - g.par[0]) > 1e-9
     if ok:
         g.hold[G_CLOCK] = 0
     else:  # the clock runs on from its last good reading (0 at a new episode)
@@ -165,7 +168,7 @@ def guard_tick(buf: np.ndarray, g: GuardState, force_reset: bool) -> int:
             stale = True
     if stale:
         g.counts[0] += 1
-    return (1 if reset else 0) | (2 if stale else 0) | (4 if full else 0)
+    return (1 if reset else 0) | (2 if stale else 0) | (4 if full else 0) | (8 if period_off else 0)
 
 
 def fault_counts(g: GuardState) -> dict[str, int]:

@@ -146,3 +146,18 @@ def test_robustness_sweep_interrupted_then_resumed(tmp_path, short, monkeypatch)
     assert len(outputs.read_episodes(tmp_path / "run" / outputs.EPISODES_FILE)) == 1
     sweep(tmp_path / "run", resume=True)
     assert recs(tmp_path / "run") == recs(tmp_path / "ref")
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["pushmap", "--workers", "0"],
+        ["pushmap", "--max-impulse", "nan"],
+        ["robustness", "--episodes", "-3"],
+        ["train", "--max-wall-s", "inf"],
+    ],
+)
+def test_cli_numbers_refused_by_the_parser(argv, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 2 and argv[1] in capsys.readouterr().err

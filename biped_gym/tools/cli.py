@@ -55,6 +55,17 @@ def _positive_int(text: str) -> int:
     return v
 
 
+def _positive_float(text: str) -> float:
+    """A finite number > 0 (NaN and inf are refused)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}") from None
+    if not (v > 0.0 and v < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return v
+
+
 def _nonneg_int(text: str) -> int:
     try:
         v = int(text)
@@ -168,7 +179,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--resume", default=None, help="continue from this agent/checkpoint .zip")
     tr.add_argument(
         "--max-wall-s",
-        type=float,
+        type=_positive_float,
         default=None,
         help="stop and save after this wall time [s] (default: the config's max_wall_s)",
     )
@@ -304,12 +315,14 @@ def _add_pushmap_parser(sub: Any) -> None:
     p.add_argument(
         "--phases", type=float, nargs="+", default=list(PHASES), help="fractions of a step"
     )
-    p.add_argument("--step", type=int, default=2, help="step index of the push onset")
+    p.add_argument("--step", type=_nonneg_int, default=2, help="step index of the push onset")
     p.add_argument("--scenario", default="flat_walk", help="the walk (its pushes are replaced)")
-    p.add_argument("--max-impulse", type=float, default=80.0, help="top of the range [N·s]")
-    p.add_argument("--resolution", type=float, default=2.5, help="grid step [N·s]")
-    p.add_argument("--duration", type=float, default=0.1, help="push duration [s]")
-    p.add_argument("--seed", type=int, default=0, help="reset seed of every episode")
+    p.add_argument(
+        "--max-impulse", type=_positive_float, default=80.0, help="top of the range [N·s]"
+    )
+    p.add_argument("--resolution", type=_positive_float, default=2.5, help="grid step [N·s]")
+    p.add_argument("--duration", type=_positive_float, default=0.1, help="push duration [s]")
+    p.add_argument("--seed", type=_nonneg_int, default=0, help="reset seed of every episode")
     p.add_argument("--no-verify", action="store_true", help="skip the monotonicity check")
     p.add_argument(
         "--criterion",
@@ -317,8 +330,9 @@ def _add_pushmap_parser(sub: Any) -> None:
         default="walk",
         help="walk: no fall and >= 90%% of the planned distance; survive: no fall",
     )
-    p.add_argument("--workers", type=int, default=2, help="worker processes")
+    p.add_argument("--workers", type=_positive_int, default=2, help="worker processes")
     p.add_argument("--out", default="reports/push_map", help="report folder")
+    p.add_argument("--overwrite", action="store_true", help="replace an earlier map in --out")
     p.add_argument("--plot", default=None, help="polar plot path (default: OUT/push_map.png)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -332,14 +346,16 @@ def _add_robustness_parser(sub: Any) -> None:
         "by drawn factor and failures by cause; write robustness.json/.csv/.md/.png to --out.",
     )
     p.add_argument("--scenario", default="randomized", help="scenario name, YAML path")
-    p.add_argument("--episodes", type=int, default=100, help="number of seeded episodes")
-    p.add_argument("--seed", type=int, default=0, help="first seed")
+    p.add_argument(
+        "--episodes", type=_positive_int, default=100, help="number of seeded episodes"
+    )
+    p.add_argument("--seed", type=_nonneg_int, default=0, help="first seed")
     p.add_argument(
         "--policy",
         default="wbc",
         help="'wbc', 'zero', an SB3 .zip, or a JSON WBCPolicy config",
     )
-    p.add_argument("--workers", type=int, default=2, help="worker processes")
+    p.add_argument("--workers", type=_positive_int, default=2, help="worker processes")
     p.add_argument("--out", default="reports/robustness", help="report folder")
     _out_mode_args(p)
     p.add_argument("--no-plot", action="store_true", help="skip the bar chart")
@@ -388,6 +404,12 @@ def _check_outputs(args: argparse.Namespace) -> None:
         check_out_dir(out, overwrite=args.overwrite or args.resume)
     elif cmd == "robustness":
         check_out_dir(args.out, overwrite=args.overwrite, resume=args.resume)
+    elif cmd == "pushmap":
+        check_out_dir(args.out, overwrite=args.overwrite)
+        if args.plot:
+            check_out_file(args.plot, key="--plot")
+    elif cmd == "train":
+        check_out_file(args.out)
     elif cmd == "render" and args.out:
         check_out_file(args.out)
     elif cmd == "bench" and args.json:

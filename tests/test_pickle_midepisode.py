@@ -96,3 +96,21 @@ def test_copy_in_a_later_episode_continues_identically():
         a, _ = pol.predict(obs)
         assert np.array_equal(a, dup.predict(obs)[0])
         obs, *_ = env.step(a)
+
+
+def test_copy_after_the_observation_log_grew(monkeypatch):
+    # an episode longer than the log allocated at reset: the log doubles, keeping every row
+    import biped_gym.controllers.controller as ctl
+
+    monkeypatch.setattr(ctl, "LOG_ROWS_MAX", 64)
+    env = make_env("flat_walk")
+    pol = WBCPolicy()
+    obs, _ = env.reset(seed=0)
+    obs, _ = _walk(pol, env, obs, 1100)
+    assert pol.controllers[0].guard.log.shape[0] == 2048
+    assert pol.controllers[0].observation_log().shape[0] == 1100
+    dup = copy.deepcopy(pol)
+    for _ in range(100):
+        a, _ = pol.predict(obs)
+        assert np.array_equal(a, dup.predict(obs)[0])
+        obs, *_ = env.step(a)

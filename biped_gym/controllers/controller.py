@@ -48,7 +48,13 @@ from biped_gym.controllers.estimator import StateEstimator
 from biped_gym.controllers.gait import WalkPlan
 from biped_gym.controllers.planner import GaitPlanner
 from biped_gym.controllers.reference import ReferenceStage
-from biped_gym.controllers.sensor_guard import OBS_DIM, grow_log, guard_tick, new_guard_state
+from biped_gym.controllers.sensor_guard import (
+    LOG_ROWS_MAX,
+    OBS_DIM,
+    grow_log,
+    guard_tick,
+    new_guard_state,
+)
 from biped_gym.controllers.wbc import WbcReference, WholeBodyQP
 from biped_gym.controllers.zmp_mpc import ZmpMpc
 from biped_gym.controllers.zmp_stage import ZmpStage
@@ -189,7 +195,8 @@ class WBCController:
         # Float diagnostics share one packed (n, DIAG_WIDTH) array written by a kernel;
         # the dict holds views of its columns.
         self._diag_f, self.diag = new_diagnostics(plan.n)
-        self.guard = grow_log(self.guard, plan.n + 1)  # the log holds the planned episode
+        # the log holds the planned episode (up to LOG_ROWS_MAX rows; longer ones double it)
+        self.guard = grow_log(self.guard, min(plan.n + 1, LOG_ROWS_MAX))
         self._dx_log = self.diag["mpc_dx"]
         self._bind_log(plan)
 

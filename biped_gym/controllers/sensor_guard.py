@@ -22,6 +22,7 @@ GROUPS = ("joint_pos", "joint_vel", "imu", "ft", "clock")
 G_QPOS, G_QVEL, G_IMU, G_FT, G_CLOCK = range(5)
 
 LOG_ROWS = 1024  #: the raw-observation log's first capacity [ticks]
+LOG_ROWS_MAX = 1 << 14  #: most rows allocated up front at a reset (7 MB; beyond: doubling)
 MAX_HOLD_TICKS = 50  #: longest hold of a last good reading [ticks] before a tick is stale
 MAX_JOINT_POS_RAD = 10.0  #: |joint angle| beyond this is impossible [rad]
 MAX_JOINT_STEP_RAD = 0.5  #: largest joint-angle change per tick (per held tick) [rad]

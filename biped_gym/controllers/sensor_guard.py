@@ -42,16 +42,42 @@ _CLK = _S["clock"].start
 
 
 class GuardState(NamedTuple):
-    """The guard's arrays (in/out, one set per controller)."""
+    """The guard's arrays (in/out, one set per controller), packed in three so that a call
+    unboxes few arrays; the properties name their parts."""
 
-    last: np.ndarray  # (OBS_DIM,) last good observation (nominal readings before the first)
-    nominal: np.ndarray  # (OBS_DIM,) the readings assumed before any good one
-    hold: np.ndarray  # (5,) int64 ticks each group has been held
-    faults: np.ndarray  # (5,) int64 rejected readings per group this episode
-    counts: np.ndarray  # (2,) int64 stale ticks this episode, ticks checked (= log rows)
-    par: np.ndarray  # (1,) the control period dt [s]
-    raw: np.ndarray  # (OBS_DIM,) this tick's observation as it came
+    f: np.ndarray  # (3 * OBS_DIM + 1,) last good observation, nominal readings, raw, dt
+    i: np.ndarray  # (12,) int64 hold ticks (5), faults (5), stale ticks, ticks checked
     log: np.ndarray  # (cap, OBS_DIM) this episode's raw observations (WBCPolicy's pickles)
+
+    @property
+    def last(self) -> np.ndarray:
+        """(OBS_DIM,) last good observation (nominal readings before the first)."""
+        return self.f[:OBS_DIM]
+
+    @property
+    def nominal(self) -> np.ndarray:
+        """(OBS_DIM,) the readings assumed before any good one."""
+        return self.f[OBS_DIM : 2 * OBS_DIM]
+
+    @property
+    def raw(self) -> np.ndarray:
+        """(OBS_DIM,) this tick's observation as it came."""
+        return self.f[2 * OBS_DIM : 3 * OBS_DIM]
+
+    @property
+    def hold(self) -> np.ndarray:
+        """(5,) ticks each group has been held."""
+        return self.i[0:5]
+
+    @property
+    def faults(self) -> np.ndarray:
+        """(5,) rejected readings per group this episode."""
+        return self.i[5:10]
+
+    @property
+    def counts(self) -> np.ndarray:
+        """(2,) stale ticks this episode, ticks checked (= log rows)."""
+        return self.i[10:12]
 
 
 def new_guard_state(dt: float, total_mass_kg: float) -> GuardState:
@@ -61,11 +87,8 @@ def new_guard_state(dt: float, total_mass_kg: float) -> GuardState:
     nominal[_QUAT] = 1.0
     nominal[_QPOS : _QPOS + robot.N_JOINTS] = robot.nominal_joint_positions()
     nominal[_FTR + 2] = nominal[_FTL + 2] = 0.5 * 9.81 * total_mass_kg
-    z = np.zeros
-    return GuardState(
-        nominal.copy(), nominal, z(5, np.int64), z(5, np.int64), z(2, np.int64),
-        np.array([dt]), z(OBS_DIM), z((LOG_ROWS, OBS_DIM)),
-    )  # fmt: skip
+    f = np.concatenate([nominal, nominal, np.zeros(OBS_DIM), [dt]])
+    return GuardState(f, np.zeros(12, np.int64), np.zeros((LOG_ROWS, OBS_DIM)))
 
 
 def grow_log(g: GuardState, rows: int) -> GuardState:
@@ -89,86 +112,93 @@ def _finite_within(buf: np.ndarray, a: int, n: int, lim: float) -> bool:
 
 
 @njit(cache=True, nogil=True)
-def _accept(buf: np.ndarray, g: GuardState, grp: int, ok: bool, a: int, n: int) -> None:
-    """Keep a good group as the last good one, or put the last good one in its place."""
+def _accept(
+    buf: np.ndarray, last: np.ndarray, iv: np.ndarray, grp: int, ok: bool, a: int, n: int
+) -> None:
+    """Keep a good group as the last good one, or put the last good one in its place
+    (``iv``: hold ticks at [grp], faults at [5 + grp])."""
     if ok:
         for i in range(a, a + n):
-            g.last[i] = buf[i]
-        g.hold[grp] = 0
+            last[i] = buf[i]
+        iv[grp] = 0
     else:
         for i in range(a, a + n):
-            buf[i] = g.last[i]
-        g.hold[grp] += 1
-        g.faults[grp] += 1
+            buf[i] = last[i]
+        iv[grp] += 1
+        iv[5 + grp] += 1
 
 
 @njit(cache=True, nogil=True)
 def guard_tick(buf: np.ndarray, g: GuardState, force_reset: bool) -> int:
     """Validate ``buf`` (one observation) in place and log it as it came. Returns bit 0: a
     new episode begins (``force_reset`` or the clock reads t = 0; the counters restart), bit 1:
-    the tick is stale, bit 2: the log is full (this row is in ``g.raw`` only), bit 3: the
+    the tick is stale, bit 2: the log is full (this row is in ``raw`` only), bit 3: the
     clock's first step differs from dt (the env runs at another period)."""
     na = robot.N_JOINTS
+    f, iv = g.f, g.i
+    last, nominal, raw = f[:OBS_DIM], f[OBS_DIM : 2 * OBS_DIM], f[2 * OBS_DIM : 3 * OBS_DIM]
+    dt = f[3 * OBS_DIM]
+    hold, faults, counts = iv[0:5], iv[5:10], iv[10:12]
     for i in range(OBS_DIM):
-        g.raw[i] = buf[i]
+        raw[i] = buf[i]
     t = buf[_CLK]
-    t_last = g.last[_CLK]
+    t_last = last[_CLK]
     # a new episode: the env's clock at t = 0 exactly (t, sin, cos = 0, 0, 1); a zeroed or
     # negative clock alone is a fault
     reset = force_reset or (t == 0.0 and buf[_CLK + 1] == 0.0 and buf[_CLK + 2] == 1.0)
     if reset:
-        g.hold[:] = 0
-        g.faults[:] = 0
-        g.counts[:] = 0
-        g.last[:] = g.nominal
+        hold[:] = 0
+        faults[:] = 0
+        counts[:] = 0
+        last[:] = nominal
         ok = 0.0 <= t <= MAX_CLOCK_S  # false for NaN
     else:
         ok = t_last <= t <= t_last + MAX_CLOCK_JUMP_S
-        if not ok and g.hold[G_CLOCK] >= MAX_HOLD_TICKS and 0.0 <= t <= MAX_CLOCK_S:
+        if not ok and hold[G_CLOCK] >= MAX_HOLD_TICKS and 0.0 <= t <= MAX_CLOCK_S:
             ok = True  # held long enough: a plausible reading is taken as the clock again
     # the episode's second tick: does the clock advance by the controller's dt?
-    period_off = not reset and ok and g.counts[1] == 1 and abs(t - t_last - g.par[0]) > 1e-9
+    period_off = not reset and ok and counts[1] == 1 and abs(t - t_last - dt) > 1e-9
     if ok:
-        g.hold[G_CLOCK] = 0
+        hold[G_CLOCK] = 0
     else:  # the clock runs on from its last good reading (0 at a new episode)
-        t = 0.0 if reset else t_last + g.par[0]
+        t = 0.0 if reset else t_last + dt
         buf[_CLK] = t
-        g.hold[G_CLOCK] += 1
-        g.faults[G_CLOCK] += 1
-    g.last[_CLK] = t
+        hold[G_CLOCK] += 1
+        faults[G_CLOCK] += 1
+    last[_CLK] = t
     # joint angles: bounded, and not jumping more than MAX_JOINT_STEP_RAD per (held) tick
     ok = _finite_within(buf, _QPOS, na, MAX_JOINT_POS_RAD)
     if ok and not reset:
-        step = MAX_JOINT_STEP_RAD * (g.hold[G_QPOS] + 1)
+        step = MAX_JOINT_STEP_RAD * (hold[G_QPOS] + 1)
         for i in range(_QPOS, _QPOS + na):
-            if abs(buf[i] - g.last[i]) > step:
+            if abs(buf[i] - last[i]) > step:
                 ok = False
-    _accept(buf, g, G_QPOS, ok, _QPOS, na)
-    _accept(buf, g, G_QVEL, _finite_within(buf, _QVEL, na, MAX_JOINT_VEL), _QVEL, na)
+    _accept(buf, last, iv, G_QPOS, ok, _QPOS, na)
+    _accept(buf, last, iv, G_QVEL, _finite_within(buf, _QVEL, na, MAX_JOINT_VEL), _QVEL, na)
     ok = _finite_within(buf, _GYRO, 3, MAX_GYRO) and _finite_within(buf, _QUAT, 4, 2.0)
     if ok:
         nq = 0.0
         for i in range(_QUAT, _QUAT + 4):
             nq += buf[i] * buf[i]
         ok = QUAT_NORM_RANGE[0] ** 2 <= nq <= QUAT_NORM_RANGE[1] ** 2
-    _accept(buf, g, G_IMU, ok, _QUAT, 7)  # quaternion and gyro are adjacent
+    _accept(buf, last, iv, G_IMU, ok, _QUAT, 7)  # quaternion and gyro are adjacent
     ok = True
     for a in (_FTR, _FTL):
         ok = ok and _finite_within(buf, a, 3, MAX_FORCE_N)
         ok = ok and _finite_within(buf, a + 3, 3, MAX_MOMENT_NM)
-    _accept(buf, g, G_FT, ok, _FTR, 12)  # the two F/T sensors are adjacent
-    row = g.counts[1]
+    _accept(buf, last, iv, G_FT, ok, _FTR, 12)  # the two F/T sensors are adjacent
+    row = counts[1]
     full = row >= g.log.shape[0]
     if not full:
         for i in range(OBS_DIM):
-            g.log[row, i] = g.raw[i]
-    g.counts[1] = row + 1
+            g.log[row, i] = raw[i]
+    counts[1] = row + 1
     stale = False
     for grp in range(5):
-        if g.hold[grp] > MAX_HOLD_TICKS:
+        if hold[grp] > MAX_HOLD_TICKS:
             stale = True
     if stale:
-        g.counts[0] += 1
+        counts[0] += 1
     return (1 if reset else 0) | (2 if stale else 0) | (4 if full else 0) | (8 if period_off else 0)
 
 

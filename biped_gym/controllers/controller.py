@@ -110,8 +110,9 @@ class WBCController:
         self._guard_tick = bind(guard_tick, np.zeros(OBS_DIM), self.guard, False)
 
     def check(self, obs: np.ndarray, force_reset: bool) -> int:
-        """Validate the flat observation ``obs`` in place (see :mod:`.sensor_guard`);
-        bit 0: reset before this tick, bit 1: a reading held too long (send no torque)."""
+        """Validate the flat observation ``obs`` in place (see :mod:`.sensor_guard`); bit 0:
+        reset before this tick, bit 1: a reading held too long (send no torque), bit 3: the
+        clock's first step is not dt (bit 2, a full log, is handled here)."""
         flags = int(self._guard_tick(obs, self.guard, force_reset))
         if flags & 4:  # the raw-observation log is full: double it (rare)
             row = int(self.guard.counts[1]) - 1

@@ -18,7 +18,6 @@ from biped_gym.envs.observation import OBS_DIM, obs_slices, split_obs
 _CLOCK_T = obs_slices()["clock"].start  #: index of the gait clock t [s] in the observation
 
 
-
 class WBCPolicy:
     """Deterministic model-based policy (preview control → ZMP MPC → whole-body QP).
 
@@ -26,6 +25,10 @@ class WBCPolicy:
     command): it never reads the simulator. It keeps one :class:`WBCController`
     per batch index; an index's controller is reset when ``episode_start`` is
     true for it, or when its gait clock reads t = 0.
+
+    Each tick's readings are validated first (:mod:`~biped_gym.controllers.sensor_guard`):
+    a bad one is held and counted (``diagnostics()["n_sensor_faults"]``), so ``predict``
+    never raises mid-episode. It pickles and deep-copies mid-episode, continuing bit for bit.
 
     Args:
         config: Controller configuration; ``None`` takes the paper's values
@@ -73,12 +76,14 @@ class WBCPolicy:
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__init__(state["config"])  # type: ignore[misc]
-        for i, log in enumerate(state["logs"]):
-            ctrl = self._controller(i)
-            buf, parts = self._buffers[i]
-            for r in range(log.shape[0]):
-                buf[:] = log[r]
-                self._tick(ctrl, buf, parts, r == 0)
+        with warnings.catch_warnings():  # the original already warned of these ticks
+            warnings.simplefilter("ignore", RuntimeWarning)
+            for i, log in enumerate(state["logs"]):
+                ctrl = self._controller(i)
+                buf, parts = self._buffers[i]
+                for r in range(log.shape[0]):
+                    buf[:] = log[r]
+                    self._tick(ctrl, buf, parts, r == 0)
 
     def predict(
         self,

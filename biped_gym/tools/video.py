@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from biped_gym.errors import ConfigError
+from biped_gym.tools.outputs import atomic_path
 
 #: Output extensions accepted for the video.
 VIDEO_EXTS: tuple[str, ...] = (".mp4", ".gif")
@@ -113,26 +114,27 @@ def render_episode(
         env.close()
         if bar is not None:
             bar.close()
-    outp.parent.mkdir(parents=True, exist_ok=True)
-    if outp.suffix.lower() == ".mp4":
-        imageio.mimwrite(outp, frames, fps=fps, codec="libx264", quality=7, macro_block_size=8)  # type: ignore[arg-type]  # imageio: ims is typed list (invariant), not Sequence
-    else:
-        imageio.mimwrite(outp, [f[::2, ::2] for f in frames], duration=1000.0 / fps, loop=0)
+    with atomic_path(outp) as tmp:  # a crash or Ctrl-C never leaves half a video
+        if outp.suffix.lower() == ".mp4":
+            imageio.mimwrite(tmp, frames, fps=fps, codec="libx264", quality=7, macro_block_size=8)  # type: ignore[arg-type]  # imageio: ims is typed list (invariant), not Sequence
+        else:
+            imageio.mimwrite(tmp, [f[::2, ::2] for f in frames], duration=1000.0 / fps, loop=0)
     gif_path = None
     if gif != "" and outp.suffix.lower() == ".mp4":
         gif_path = Path(gif) if gif else outp.with_suffix(".gif")
         step = max(1, fps // 10)
-        imageio.mimwrite(
-            gif_path, [f[::2, ::2] for f in frames[::step]], duration=100.0 * step, loop=0
-        )
+        with atomic_path(gif_path) as tmp:
+            imageio.mimwrite(
+                tmp, [f[::2, ::2] for f in frames[::step]], duration=100.0 * step, loop=0
+            )
     strip_path = None
     if strip != "" and frames:
         strip_path = Path(strip) if strip else outp.with_name(outp.stem + "_strip.png")
         want = _strip_times(row.get("pushes") or [], times[-1], strip_frames)
         tarr = np.asarray(times)
         idx = [int(np.argmin(np.abs(tarr - t))) for t in want] or [len(frames) - 1]
-        strip_path.parent.mkdir(parents=True, exist_ok=True)
-        imageio.imwrite(strip_path, np.concatenate([frames[i] for i in idx], axis=1))
+        with atomic_path(strip_path) as tmp:
+            imageio.imwrite(tmp, np.concatenate([frames[i] for i in idx], axis=1))
     return {
         "video": outp,
         "gif": gif_path,

@@ -308,8 +308,8 @@ def run_head_to_head(
         "wall_s": wall,
         "summary": summary,
     }
-    (outp / "head_to_head.json").write_text(json.dumps(_jsonable(meta), indent=2))
-    (outp / "head_to_head.md").write_text(table + "\n")
+    atomic_write_text(outp / "head_to_head.json", json.dumps(_jsonable(meta), indent=2))
+    atomic_write_text(outp / "head_to_head.md", table + "\n")
     files += [outp / "head_to_head.json", outp / "head_to_head.md"]
     print(f"report written to {outp}/ ({len(files)} files) in {wall:.0f} s", file=stream)
     return {"table": table, "results": res, "files": files, "wall_s": wall}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import json
 import os
 from collections.abc import Mapping
@@ -10,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from biped_gym.errors import ConfigError
+from biped_gym.tools.outputs import atomic_write_text
 from biped_gym.tools.results import jsonable, table_lines
 
 #: Readable direction names for the table.
@@ -131,15 +133,16 @@ def write_push_map(
         "csv": folder / "push_map.csv",
         "md": folder / "push_map.md",
     }
-    paths["json"].write_text(json.dumps(jsonable(dict(maps)), indent=2, allow_nan=False))
-    with paths["csv"].open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(CSV_COLUMNS)
-        for label, m in maps.items():
-            for c in m["cells"]:
-                vals = {**c, "map": label, "n_episodes": len(c["episodes"])}
-                w.writerow(["" if vals.get(k) is None else vals[k] for k in CSV_COLUMNS])
-    paths["md"].write_text(format_push_map_table(maps, markdown=True) + "\n")
+    atomic_write_text(paths["json"], json.dumps(jsonable(dict(maps)), indent=2, allow_nan=False))
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow(CSV_COLUMNS)
+    for label, m in maps.items():
+        for c in m["cells"]:
+            vals = {**c, "map": label, "n_episodes": len(c["episodes"])}
+            w.writerow(["" if vals.get(k) is None else vals[k] for k in CSV_COLUMNS])
+    atomic_write_text(paths["csv"], buf.getvalue())
+    atomic_write_text(paths["md"], format_push_map_table(maps, markdown=True) + "\n")
     if plot:
         from biped_gym.tools.plots import plot_push_map
 

@@ -161,3 +161,36 @@ def test_cli_numbers_refused_by_the_parser(argv, capsys):
     with pytest.raises(SystemExit) as e:
         main(argv)
     assert e.value.code == 2 and argv[1] in capsys.readouterr().err
+
+
+def test_killed_cli_sweep_resumes_to_the_same_records(tmp_path, short):
+    # SIGKILL the evaluate process after 2 finished episodes, then --resume
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")]))
+
+    def cli(out, *extra):
+        return [sys.executable, "-m", "biped_gym.tools.cli", "evaluate", short, "--episodes", "5",
+                "--out", str(out), "--workers", "1", "--no-plots", "--no-progress", *extra]  # fmt: skip
+
+    subprocess.run(cli(tmp_path / "ref"), env=env, check=True, capture_output=True, timeout=300)
+    out = tmp_path / "run"
+    proc = subprocess.Popen(cli(out), env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    log = out / outputs.EPISODES_FILE
+    t0 = time.time()
+    while time.time() - t0 < 240 and proc.poll() is None:
+        if log.exists() and len(log.read_text().splitlines()) >= 2:
+            proc.send_signal(signal.SIGKILL)
+            break
+        time.sleep(0.05)
+    proc.wait(timeout=60)
+    assert proc.returncode == -signal.SIGKILL, "the sweep finished before it was killed"
+    n_kept = len(outputs.read_episodes(log))
+    assert 2 <= n_kept < 5 and not (out / "results.json").exists()
+    subprocess.run(cli(out, "--resume"), env=env, check=True, capture_output=True, timeout=300)
+    assert _records(out) == _records(tmp_path / "ref")

@@ -242,3 +242,14 @@ def test_a_bad_vecnormalize_file_names_the_file(tmp_path):
     with pytest.raises(PolicySpecError, match="VecNormalize") as e:
         load_agent_policy(p)
     assert str(bad) in str(e.value)
+
+
+def test_an_empty_gains_override_is_the_defaults_and_acts():
+    env = make_env("flat_walk")
+    obs, _ = env.reset(seed=0)
+    pol = WBCPolicy({"gains": {}})
+    assert np.array_equal(pol.config.qp.gains.kp_base, WBCPolicy().config.qp.gains.kp_base)
+    for _ in range(5):
+        a, _ = pol.predict(obs)
+        obs, *_ = env.step(a)
+    assert np.isfinite(a).all()

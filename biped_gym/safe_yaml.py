@@ -18,7 +18,7 @@ MAX_BYTES = 1 << 20  #: largest file accepted [bytes]
 
 
 class _Loader(yaml.SafeLoader):
-    """SafeLoader that refuses aliases of collections, duplicate keys, deep nesting and huge integers."""
+    """SafeLoader refusing aliases of collections, duplicate keys, deep nesting, huge ints."""
 
     def __init__(self, stream: str) -> None:
         super().__init__(stream)

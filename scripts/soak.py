@@ -47,7 +47,8 @@ def draw_faults(rng: np.random.Generator, n: int, horizon: int) -> list[tuple[st
     out = []
     for _ in range(n):
         start = int(rng.integers(100, max(101, horizon - 50)))
-        out.append((str(rng.choice(GROUPS)), str(rng.choice(KINDS)), start, int(rng.integers(1, 21))))
+        group, kind = str(rng.choice(GROUPS)), str(rng.choice(KINDS))
+        out.append((group, kind, start, int(rng.integers(1, 21))))
     return out
 
 
@@ -76,7 +77,8 @@ def episode(seed: int, n_faults: int, max_steps: int | None) -> dict:
     env = make_env("randomized")
     pol = WBCPolicy()
     obs, _ = env.reset(seed=seed)
-    horizon = env.unwrapped._n_sim_steps if max_steps is None else max_steps
+    u = env.unwrapped
+    horizon = int(u.scenario.duration_s / u.dt) if max_steps is None else max_steps
     faults = draw_faults(np.random.default_rng(10_000 + seed), n_faults, horizon)
     frozen: dict = {}
     rec = {"seed": seed, "faults": faults, "exception": None, "nonfinite_actions": 0}

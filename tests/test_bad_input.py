@@ -137,7 +137,10 @@ def test_failed_reset_leaves_the_env_resettable(env):
         ({"command": {"speed_kmh": -1}}, "command.speed_kmh"),
         ({"command": {"n_steps": 1000, "step_period_s": 5}}, "command.n_steps"),
         ({"command": {"n_steps": {"uniform": [1, 1000]}, "step_period_s": 4}}, "command.n_steps"),
-        ({"terrain": {"kind": "stairs", "n_up": {"uniform": [0, 2]}, "n_down": 2}}, "terrain.n_down"),
+        (
+            {"terrain": {"kind": "stairs", "n_up": {"uniform": [0, 2]}, "n_down": 2}},
+            "terrain.n_down",
+        ),
         ({"terrain": {"kind": "stairs", "n_up": 1}}, "terrain.n_down"),  # default n_down 2
         (
             {"terrain": {"choice": [{"kind": "flat"}, {"kind": "stairs", "n_up": 1, "n_down": 2}]}},

@@ -254,4 +254,5 @@ def test_clock_jump_is_resynced_after_the_hold_bound():
     d = pol.diagnostics()
     assert d["n_sensor_faults"]["clock"] == MAX_HOLD_TICKS
     assert d["n_sensor_stale_ticks"] == 0
-    assert pol._buffers[0][0][_S["clock"].start] == pytest.approx(0.001 * (100 + MAX_HOLD_TICKS + 29) + 2.0)
+    t_last = 0.001 * (100 + MAX_HOLD_TICKS + 29) + 2.0  # the last tick's reading, taken again
+    assert pol._buffers[0][0][_S["clock"].start] == pytest.approx(t_last)

@@ -172,11 +172,13 @@ def test_killed_cli_sweep_resumes_to_the_same_records(tmp_path, short):
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")]))
+    path = os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")])
+    env = dict(os.environ, PYTHONPATH=path)
 
     def cli(out, *extra):
-        return [sys.executable, "-m", "biped_gym.tools.cli", "evaluate", short, "--episodes", "5",
-                "--out", str(out), "--workers", "1", "--no-plots", "--no-progress", *extra]  # fmt: skip
+        return [sys.executable, "-m", "biped_gym.tools.cli", "evaluate", short,
+                "--episodes", "5", "--out", str(out), "--workers", "1", "--no-plots",
+                "--no-progress", *extra]  # fmt: skip
 
     subprocess.run(cli(tmp_path / "ref"), env=env, check=True, capture_output=True, timeout=300)
     out = tmp_path / "run"

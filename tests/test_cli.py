@@ -13,7 +13,9 @@ import yaml
 import biped_gym
 from biped_gym.tools.cli import HelpFormatter, build_parser, main, run_bench, run_evaluate
 
-SUBCOMMANDS = ("evaluate", "train", "bench", "render", "readme-table", "pushmap", "robustness")
+SUBCOMMANDS = (
+    "evaluate", "train", "bench", "render", "readme-table", "pushmap", "robustness", "soak",
+)  # fmt: skip
 
 
 def test_version(capsys):

@@ -256,3 +256,18 @@ def test_clock_jump_is_resynced_after_the_hold_bound():
     assert d["n_sensor_stale_ticks"] == 0
     t_last = 0.001 * (100 + MAX_HOLD_TICKS + 29) + 2.0  # the last tick's reading, taken again
     assert pol._buffers[0][0][_S["clock"].start] == pytest.approx(t_last)
+
+
+def test_soak_command_reports_and_writes_records(tmp_path, capsys):
+    import json
+
+    from biped_gym.tools.cli import main
+
+    out = tmp_path / "soak.json"
+    argv = ["soak", "--episodes", "2", "--max-steps", "250", "--faults", "4", "--json", str(out)]
+    rc = main(argv)
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "exceptions: 0" in text and "non-finite actions: 0" in text and "RSS:" in text
+    recs = json.loads(out.read_text())["faults"]
+    assert [len(r["faults"]) for r in recs] == [4, 4] and all(r["steps"] == 250 for r in recs)

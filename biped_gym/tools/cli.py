@@ -118,7 +118,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(
-        dest="command", metavar="{evaluate,train,bench,render,readme-table,pushmap,robustness}"
+        dest="command",
+        metavar="{evaluate,train,bench,render,readme-table,pushmap,robustness,soak}",
     )
 
     ev = sub.add_parser(
@@ -268,6 +269,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     _add_pushmap_parser(sub)  # beyond the paper: pushmap, robustness
     _add_robustness_parser(sub)
+    _add_soak_parser(sub)
     for p in sub.choices.values():  # every sub-command's --help shows the defaults
         p.formatter_class = HelpFormatter
     return parser
@@ -335,6 +337,23 @@ def _add_pushmap_parser(sub: Any) -> None:
     p.add_argument("--overwrite", action="store_true", help="replace an earlier map in --out")
     p.add_argument("--plot", default=None, help="polar plot path (default: OUT/push_map.png)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _add_soak_parser(sub: Any) -> None:
+    """The ``soak`` sub-command (:mod:`biped_gym.tools.soak`)."""
+    p = sub.add_parser(
+        "soak",
+        help="WBCPolicy on randomized with injected sensor faults: exceptions, faults, falls, RSS",
+    )
+    p.add_argument("--episodes", type=_positive_int, default=20, help="episodes (seeds)")
+    p.add_argument("--seed", type=_nonneg_int, default=0, help="first seed")
+    p.add_argument("--faults", type=_nonneg_int, default=3, help="faults injected per episode")
+    p.add_argument(
+        "--max-steps", type=_positive_int, default=None, help="cap on ticks (default: whole)"
+    )
+    p.add_argument("--baseline", action="store_true", help="also the same seeds without faults")
+    p.add_argument("--scenario", default="randomized", help="scenario name or YAML")
+    p.add_argument("--json", default=None, help="write every episode's record here")
 
 
 def _add_robustness_parser(sub: Any) -> None:
@@ -412,7 +431,7 @@ def _check_outputs(args: argparse.Namespace) -> None:
         check_out_file(args.out)
     elif cmd == "render" and args.out:
         check_out_file(args.out)
-    elif cmd == "bench" and args.json:
+    elif cmd in ("bench", "soak") and args.json:
         check_out_file(args.json, key="--json")
 
 
@@ -518,6 +537,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                 progress=not args.no_progress,
                 resume=args.resume,
             )
+        elif args.command == "soak":
+            from biped_gym.envs.scenario import load_scenario
+            from biped_gym.tools.soak import run_soak, soak_failed
+
+            load_scenario(args.scenario)  # before any episode
+            runs = run_soak(
+                args.episodes, args.seed, faults=args.faults, max_steps=args.max_steps,
+                baseline=args.baseline, scenario=args.scenario, json_out=args.json,
+            )  # fmt: skip
+            return 1 if soak_failed(runs) else 0
     except (ValueError, MissingExtraError) as exc:
         print(f"biped-gym {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -50,6 +50,13 @@ from biped_gym.controllers.estimator import StateEstimator
 from biped_gym.controllers.gait import WalkPlan
 from biped_gym.controllers.planner import GaitPlanner
 from biped_gym.controllers.reference import ReferenceStage
+from biped_gym.controllers.sensor_guard import (
+    LOG_ROWS_MAX,
+    OBS_DIM,
+    grow_log,
+    guard_tick,
+    new_guard_state,
+)
 from biped_gym.controllers.stepping import SteppingPlanner
 from biped_gym.controllers.wbc import WbcReference, WholeBodyQP
 from biped_gym.controllers.zmp_mpc import ZmpMpc
@@ -95,12 +102,32 @@ class WBCController:
         self.action = np.zeros(robot.N_JOINTS, dtype=np.float32)
         self.n_ticks = 0
         self.n_qp_failures = 0
+        self.n_step_errors = 0  # ticks whose step raised (the last torques held), this episode
+        self.last_step_error = ""
         self._timing_sum = np.zeros(len(TIMING_KEYS))
         self._stamps = np.zeros(5)
         self._diag_f = np.zeros((0, 0))
         self.diag: dict[str, np.ndarray] = {}
         self._now = np.zeros(4)  # finish_tick's per-tick scalars (NOW_*)
         self._log_plan: WalkPlan | None = None
+        # per-tick sensor validation (sensor_guard), bound to a flat observation's type
+        self.guard = new_guard_state(cfg.dt, self.dyn.total_mass)
+        self._guard_tick = bind(guard_tick, np.zeros(OBS_DIM), self.guard, False)
+
+    def check(self, obs: np.ndarray, force_reset: bool) -> int:
+        """Validate the flat observation ``obs`` in place (see :mod:`.sensor_guard`); bit 0:
+        reset before this tick, bit 1: a reading held too long (send no torque), bit 3: the
+        clock's first step is not dt (bit 2, a full log, is handled here)."""
+        flags = int(self._guard_tick(obs, self.guard, force_reset))
+        if flags & 4:  # the raw-observation log is full: double it (rare)
+            row = int(self.guard.counts[1]) - 1
+            self.guard = grow_log(self.guard, row + 1)
+            self.guard.log[row] = self.guard.raw
+        return flags
+
+    def observation_log(self) -> np.ndarray:
+        """This episode's observations as they came (the ticks a replay repeats); a copy."""
+        return self.guard.log[: int(self.guard.counts[1])].copy()
 
     # ------------------------------------------------- stage state, by name
     @property
@@ -168,10 +195,14 @@ class WBCController:
         self.ankle_settle.reset()
         self.n_ticks = 0
         self.n_qp_failures = 0
+        self.n_step_errors = 0
+        self.last_step_error = ""
         self._timing_sum[:] = 0.0
         # Float diagnostics share one packed (n, DIAG_WIDTH) array written by a kernel;
         # the dict holds views of its columns.
         self._diag_f, self.diag = new_diagnostics(plan.n)
+        # the log holds the planned episode (up to LOG_ROWS_MAX rows; longer ones double it)
+        self.guard = grow_log(self.guard, min(plan.n + 1, LOG_ROWS_MAX))
         self._dx_log = self.diag["mpc_dx"]
         self._bind_log(plan)
 
@@ -209,9 +240,11 @@ class WBCController:
         st[2] = time.perf_counter()
         self.zmp.step(k, plan, est, self.uneven_cop.cop_box, self._dx_log)  # ZMP ref: plan's [k]
         st[3] = time.perf_counter()
+        n_fail = self.qp.n_failures
         tau, res = self.qp.solve(ref, est.q[-2:], est.v[-2:])
         st[4] = time.perf_counter()
-        if not res.ok:
+        qp_ok = self.qp.n_failures == n_fail  # every fallback of either solver counts
+        if not qp_ok:
             self.n_qp_failures += 1
         j = min(k, plan.n - 1)
         if plan is not self._log_plan:
@@ -223,7 +256,7 @@ class WBCController:
         now[NOW_T] = t
         now[NOW_K] = k
         self._finish_tick(now, self._log)
-        self.diag["qp_ok"][j] = res.ok
+        self.diag["qp_ok"][j] = qp_ok
         self.diag["qp_iter"][j] = res.iterations
         self.n_ticks += 1
         return self.action

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import os
+import warnings
 from collections.abc import Mapping
 from typing import Any
 
@@ -11,6 +12,7 @@ import numpy as np
 
 from biped_gym.controllers.config import ControllerConfig, load_controller_config
 from biped_gym.controllers.controller import WBCController
+from biped_gym.controllers.sensor_guard import fault_counts
 from biped_gym.envs.observation import OBS_DIM, obs_slices, split_obs
 
 _CLOCK_T = obs_slices()["clock"].start  #: index of the gait clock t [s] in the observation
@@ -23,6 +25,10 @@ class WBCPolicy:
     command): it never reads the simulator. It keeps one :class:`WBCController`
     per batch index; an index's controller is reset when ``episode_start`` is
     true for it, or when its gait clock reads t = 0.
+
+    Each tick's readings are validated first (:mod:`~biped_gym.controllers.sensor_guard`):
+    a bad one is held and counted (``diagnostics()["n_sensor_faults"]``), so ``predict``
+    never raises mid-episode. It pickles and deep-copies mid-episode, continuing bit for bit.
 
     Args:
         config: Controller configuration; ``None`` takes the paper's values
@@ -59,6 +65,26 @@ class WBCPolicy:
         for c in self.controllers:
             c.plan = None
 
+    # A pickle holds the config and each index's observations since its episode began;
+    # unpickling replays them (the controller is deterministic), so it continues bit for bit.
+    def __getstate__(self) -> dict[str, Any]:
+        logs = [
+            c.observation_log() if c.plan is not None else np.zeros((0, OBS_DIM))
+            for c in self.controllers
+        ]
+        return {"config": self.config, "logs": logs}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(state["config"])  # type: ignore[misc]
+        with warnings.catch_warnings():  # the original already warned of these ticks
+            warnings.simplefilter("ignore", RuntimeWarning)
+            for i, log in enumerate(state["logs"]):
+                ctrl = self._controller(i)
+                buf, parts = self._buffers[i]
+                for r in range(log.shape[0]):
+                    buf[:] = log[r]
+                    self._tick(ctrl, buf, parts, r == 0)
+
     def predict(
         self,
         observation: np.ndarray,
@@ -84,9 +110,7 @@ class WBCPolicy:
             ctrl = self.controllers[0]
             buf, parts = self._buffers[0]
             buf[:] = obs
-            if ctrl.plan is None or buf[_CLOCK_T] <= 0.0:
-                ctrl.reset(parts)
-            return ctrl.step(parts).astype(np.float32), state
+            return self._tick(ctrl, buf, parts, False).astype(np.float32), state
         if obs.shape[-1] != OBS_DIM:
             raise ValueError(f"observation must have shape (..., {OBS_DIM}), got {obs.shape}")
         batch = obs.reshape(-1, OBS_DIM)
@@ -101,10 +125,43 @@ class WBCPolicy:
             ctrl = self._controller(i)
             buf, parts = self._buffers[i]
             buf[:] = batch[i]
-            if ctrl.plan is None or starts[i] or buf[_CLOCK_T] <= 0.0:
-                ctrl.reset(parts)
-            out[i] = ctrl.step(parts)
+            out[i] = self._tick(ctrl, buf, parts, bool(starts[i]))
         return (out[0] if single else out), state
+
+    @staticmethod
+    def _tick(
+        ctrl: WBCController, buf: np.ndarray, parts: dict[str, np.ndarray], start: bool
+    ) -> np.ndarray:
+        """One tick of one index: readings validated (bad ones held, counted), a reset at
+        a new episode (clock 0), then the controller; no torque while a reading is stale."""
+        flags = ctrl.check(buf, start or ctrl.plan is None)
+        if flags & 1:
+            if not np.isfinite(parts["command"]).all():  # read once, at a new episode
+                raise ValueError(f"observation: command must be finite, got {parts['command']}")
+            ctrl.reset(parts)
+        if flags & 8:
+            warnings.warn(
+                f"WBCPolicy: the observation clock advanced by a step other than the "
+                f"controller's dt = {ctrl.cfg.dt} s; make the config's dt the env's period",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+        if flags & 2:
+            ctrl.action[:] = 0.0
+            return ctrl.action
+        try:
+            return ctrl.step(parts)
+        except Exception as exc:  # noqa: BLE001  (mid-episode: hold the torques, count, warn)
+            ctrl.n_step_errors += 1
+            if not ctrl.last_step_error:
+                warnings.warn(
+                    f"WBCPolicy: the controller raised {exc!r} at t = {buf[_CLOCK_T]:.3f} s; "
+                    "the last torques are held (diagnostics()['n_step_errors'])",
+                    RuntimeWarning,
+                    stacklevel=3,
+                )
+            ctrl.last_step_error = repr(exc)
+            return ctrl.action
 
     def diagnostics(self, index: int = 0) -> dict[str, Any]:
         """Per-tick diagnostics and counters of one batch index's current episode."""
@@ -113,6 +170,10 @@ class WBCPolicy:
         return {
             "n_ticks": n,
             "n_qp_failures": c.n_qp_failures,
+            "n_step_errors": c.n_step_errors,
+            "last_step_error": c.last_step_error,
+            "n_sensor_faults": fault_counts(c.guard),
+            "n_sensor_stale_ticks": int(c.guard.counts[0]),
             "n_mpc_failures": c.n_mpc_failures,
             "n_step_adjustments": c.n_step_adjustments,
             "n_base_relax": c.n_base_relax,

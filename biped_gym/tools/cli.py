@@ -22,7 +22,6 @@ import json
 import os
 import sys
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must precede `import mujoco`
@@ -39,6 +38,11 @@ from biped_gym.tools.commands import (  # noqa: E402
     run_robustness,
     run_train,
 )
+from biped_gym.tools.outputs import (  # noqa: E402
+    atomic_write_text,
+    check_out_dir,
+    check_out_file,
+)
 
 
 def _positive_int(text: str) -> int:
@@ -48,6 +52,17 @@ def _positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
     if v < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return v
+
+
+def _positive_float(text: str) -> float:
+    """A finite number > 0 (NaN and inf are refused)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}") from None
+    if not (v > 0.0 and v < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
     return v
 
 
@@ -82,6 +97,16 @@ def _policy_arg(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _out_mode_args(p: argparse.ArgumentParser) -> None:
+    """--overwrite and --resume: what to do with an earlier report in --out."""
+    p.add_argument("--overwrite", action="store_true", help="replace an earlier report in --out")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="keep the finished episodes of an interrupted run in --out; run the rest",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``biped-gym`` (exposed for tests and docs)."""
     from biped_gym import __version__
@@ -93,7 +118,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(
-        dest="command", metavar="{evaluate,train,bench,render,readme-table,pushmap,robustness}"
+        dest="command",
+        metavar="{evaluate,train,bench,render,readme-table,pushmap,robustness,soak}",
     )
 
     ev = sub.add_parser(
@@ -106,6 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--episodes", type=_positive_int, default=1, help="episodes per scenario")
     ev.add_argument("--seed", type=_nonneg_int, default=0, help="seed of the first episode")
     ev.add_argument("--out", default="reports/baseline", help="report folder")
+    _out_mode_args(ev)
     _policy_arg(ev)
     ev.add_argument(
         "--experiments",
@@ -153,7 +180,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--resume", default=None, help="continue from this agent/checkpoint .zip")
     tr.add_argument(
         "--max-wall-s",
-        type=float,
+        type=_positive_float,
         default=None,
         help="stop and save after this wall time [s] (default: the config's max_wall_s)",
     )
@@ -242,6 +269,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     _add_pushmap_parser(sub)  # beyond the paper: pushmap, robustness
     _add_robustness_parser(sub)
+    _add_soak_parser(sub)
     for p in sub.choices.values():  # every sub-command's --help shows the defaults
         p.formatter_class = HelpFormatter
     return parser
@@ -289,12 +317,14 @@ def _add_pushmap_parser(sub: Any) -> None:
     p.add_argument(
         "--phases", type=float, nargs="+", default=list(PHASES), help="fractions of a step"
     )
-    p.add_argument("--step", type=int, default=2, help="step index of the push onset")
+    p.add_argument("--step", type=_nonneg_int, default=2, help="step index of the push onset")
     p.add_argument("--scenario", default="flat_walk", help="the walk (its pushes are replaced)")
-    p.add_argument("--max-impulse", type=float, default=80.0, help="top of the range [N·s]")
-    p.add_argument("--resolution", type=float, default=2.5, help="grid step [N·s]")
-    p.add_argument("--duration", type=float, default=0.1, help="push duration [s]")
-    p.add_argument("--seed", type=int, default=0, help="reset seed of every episode")
+    p.add_argument(
+        "--max-impulse", type=_positive_float, default=80.0, help="top of the range [N·s]"
+    )
+    p.add_argument("--resolution", type=_positive_float, default=2.5, help="grid step [N·s]")
+    p.add_argument("--duration", type=_positive_float, default=0.1, help="push duration [s]")
+    p.add_argument("--seed", type=_nonneg_int, default=0, help="reset seed of every episode")
     p.add_argument("--no-verify", action="store_true", help="skip the monotonicity check")
     p.add_argument(
         "--criterion",
@@ -302,10 +332,28 @@ def _add_pushmap_parser(sub: Any) -> None:
         default="walk",
         help="walk: no fall and >= 90%% of the planned distance; survive: no fall",
     )
-    p.add_argument("--workers", type=int, default=2, help="worker processes")
+    p.add_argument("--workers", type=_positive_int, default=2, help="worker processes")
     p.add_argument("--out", default="reports/push_map", help="report folder")
+    p.add_argument("--overwrite", action="store_true", help="replace an earlier map in --out")
     p.add_argument("--plot", default=None, help="polar plot path (default: OUT/push_map.png)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _add_soak_parser(sub: Any) -> None:
+    """The ``soak`` sub-command (:mod:`biped_gym.tools.soak`)."""
+    p = sub.add_parser(
+        "soak",
+        help="WBCPolicy on randomized with injected sensor faults: exceptions, faults, falls, RSS",
+    )
+    p.add_argument("--episodes", type=_positive_int, default=20, help="episodes (seeds)")
+    p.add_argument("--seed", type=_nonneg_int, default=0, help="first seed")
+    p.add_argument("--faults", type=_nonneg_int, default=3, help="faults injected per episode")
+    p.add_argument(
+        "--max-steps", type=_positive_int, default=None, help="cap on ticks (default: whole)"
+    )
+    p.add_argument("--baseline", action="store_true", help="also the same seeds without faults")
+    p.add_argument("--scenario", default="randomized", help="scenario name or YAML")
+    p.add_argument("--json", default=None, help="write every episode's record here")
 
 
 def _add_robustness_parser(sub: Any) -> None:
@@ -317,15 +365,18 @@ def _add_robustness_parser(sub: Any) -> None:
         "by drawn factor and failures by cause; write robustness.json/.csv/.md/.png to --out.",
     )
     p.add_argument("--scenario", default="randomized", help="scenario name, YAML path")
-    p.add_argument("--episodes", type=int, default=100, help="number of seeded episodes")
-    p.add_argument("--seed", type=int, default=0, help="first seed")
+    p.add_argument(
+        "--episodes", type=_positive_int, default=100, help="number of seeded episodes"
+    )
+    p.add_argument("--seed", type=_nonneg_int, default=0, help="first seed")
     p.add_argument(
         "--policy",
         default="wbc",
         help="'wbc', 'zero', an SB3 .zip, or a JSON WBCPolicy config",
     )
-    p.add_argument("--workers", type=int, default=2, help="worker processes")
+    p.add_argument("--workers", type=_positive_int, default=2, help="worker processes")
     p.add_argument("--out", default="reports/robustness", help="report folder")
+    _out_mode_args(p)
     p.add_argument("--no-plot", action="store_true", help="skip the bar chart")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -362,6 +413,28 @@ def _run_pushmap(args: argparse.Namespace) -> None:
 # --------------------------------------------------------------------------- main
 
 
+def _check_outputs(args: argparse.Namespace) -> None:
+    """The output paths of a command, checked before it runs (ConfigError naming the flag)."""
+    cmd = args.command
+    if cmd == "evaluate" and not (is_agent_zip(args.policy) or args.compare):
+        check_out_dir(args.out, overwrite=args.overwrite, resume=args.resume)
+    elif cmd == "evaluate":
+        out = args.out if args.out != "reports/baseline" else "reports/rl"
+        check_out_dir(out, overwrite=args.overwrite or args.resume)
+    elif cmd == "robustness":
+        check_out_dir(args.out, overwrite=args.overwrite, resume=args.resume)
+    elif cmd == "pushmap":
+        check_out_dir(args.out, overwrite=args.overwrite)
+        if args.plot:
+            check_out_file(args.plot, key="--plot")
+    elif cmd == "train":
+        check_out_file(args.out)
+    elif cmd == "render" and args.out:
+        check_out_file(args.out)
+    elif cmd in ("bench", "soak") and args.json:
+        check_out_file(args.json, key="--json")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``biped-gym``; returns the process exit code."""
     parser = build_parser()
@@ -370,6 +443,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
+        _check_outputs(args)  # every output path, before any work
         if args.command == "evaluate" and (is_agent_zip(args.policy) or args.compare):
             agents = ([] if args.policy == "wbc" else [args.policy]) + list(args.compare or [])
             run_head_to_head(
@@ -392,6 +466,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 workers=args.workers,
                 plots=not args.no_plots,
                 progress=not args.no_progress,
+                overwrite=args.overwrite,
+                resume=args.resume,
             )
         elif args.command == "train":
             run_train(
@@ -418,8 +494,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 env_steps=args.env_steps,
             )
             if args.json:
-                Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-                Path(args.json).write_text(json.dumps(res, indent=2))
+                atomic_write_text(args.json, json.dumps(res, indent=2))
         elif args.command == "render":
             from biped_gym.tools.evaluate import scenario_label
             from biped_gym.tools.video import render_episode
@@ -460,7 +535,18 @@ def main(argv: Sequence[str] | None = None) -> int:
                 workers=args.workers,
                 plot=not args.no_plot,
                 progress=not args.no_progress,
+                resume=args.resume,
             )
+        elif args.command == "soak":
+            from biped_gym.envs.scenario import load_scenario
+            from biped_gym.tools.soak import run_soak, soak_failed
+
+            load_scenario(args.scenario)  # before any episode
+            runs = run_soak(
+                args.episodes, args.seed, faults=args.faults, max_steps=args.max_steps,
+                baseline=args.baseline, scenario=args.scenario, json_out=args.json,
+            )  # fmt: skip
+            return 1 if soak_failed(runs) else 0
     except (ValueError, MissingExtraError) as exc:
         print(f"biped-gym {args.command}: error: {exc}", file=sys.stderr)
         return 2

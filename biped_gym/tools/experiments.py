@@ -22,9 +22,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-import yaml
 
 from biped_gym.errors import ConfigError
+from biped_gym.safe_yaml import load_yaml
 from biped_gym.tools.experiment_measures import (
     CRITERION_FIELDS,
     FIG3_R_VALUES,
@@ -194,9 +194,9 @@ def load_experiments(path: str | os.PathLike | None = None) -> list[Experiment]:
     """
     src = Path(path) if path is not None else EXPERIMENTS_FILE
     try:
-        data = yaml.safe_load(src.read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError) as exc:
-        raise ConfigError(f"experiment table {str(src)!r}: {exc}") from None
+        data = load_yaml(src)
+    except ConfigError as exc:
+        raise ConfigError(f"experiment table {exc}") from None
     if not isinstance(data, Mapping) or set(data) != {"seed_sets", "experiments"}:
         raise ConfigError(
             f"{src.name}: expected a mapping with the keys seed_sets and experiments", key=""
@@ -219,7 +219,7 @@ def load_experiments(path: str | os.PathLike | None = None) -> list[Experiment]:
 
 
 def _walking_seeds() -> tuple[int, ...]:
-    data = yaml.safe_load(EXPERIMENTS_FILE.read_text(encoding="utf-8"))
+    data = load_yaml(EXPERIMENTS_FILE)
     return tuple(int(s) for s in data["seed_sets"]["walking"])
 
 
@@ -268,8 +268,10 @@ def run_jobs(
     workers: int = 2,
     progress: bool = True,
     max_steps: int | None = None,
+    on_row: Callable[[str, dict[str, Any]], None] | None = None,
 ) -> dict[str, list[dict[str, Any]]]:
-    """Run (scenario, seed) episodes, in a process pool when ``workers > 1``.
+    """Run (scenario, seed) episodes, in a process pool when ``workers > 1``;
+    ``on_row(label, row)`` sees each episode as it finishes.
 
     Each worker builds its own env and policy from ``policy`` (which must then be a
     spec string such as ``"wbc"``, ``"zero"`` or a ``.zip`` path; a policy *object*
@@ -279,6 +281,7 @@ def run_jobs(
         ``{scenario label: [row, ...]}`` sorted by seed, each row with its trace.
     """
     args = [(policy, s, int(seed), max_steps) for s, seed in jobs]
+    each = None if on_row is None else (lambda res: on_row(*res))
     picklable = isinstance(policy, (str, os.PathLike))
     if workers > 1 and picklable:  # each worker builds its env and policy from the spec
         results = parallel_map(
@@ -289,6 +292,7 @@ def run_jobs(
             desc="episodes",
             unit="ep",
             postfix=_label_of,
+            on_result=each,
         )
     else:
         pol = make_policy(policy)
@@ -300,8 +304,9 @@ def run_jobs(
             return label, row
 
         results = parallel_map(
-            job, args, progress=progress, desc="episodes", unit="ep", postfix=_label_of
-        )
+            job, args, progress=progress, desc="episodes", unit="ep", postfix=_label_of,
+            on_result=each,
+        )  # fmt: skip
     out: dict[str, list[dict[str, Any]]] = {}
     for label, row in results:
         out.setdefault(label, []).append(row)

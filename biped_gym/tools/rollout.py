@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from biped_gym.errors import ConfigError
+from biped_gym.policies import check_control_period
 from biped_gym.tools.policy_spec import PolicySpec, SupportsPredict, make_policy, policy_label
 
 #: Per-step trace fields recorded with ``record=True``: name -> description [unit].
@@ -201,10 +202,14 @@ def run_episode(
             "n_step_adjustments",
             "n_base_relax",
             "n_uneven",
+            "n_sensor_stale_ticks",
+            "n_step_errors",
         )
         for k in (*counters, "n_ticks"):
             if k in diag:
                 row[k] = int(diag[k])
+        if "n_sensor_faults" in diag:  # rejected readings per sensor group
+            row["n_sensor_faults"] = {k: int(v) for k, v in diag["n_sensor_faults"].items()}
         if "timing_s_per_tick" in diag:
             row["timing_us_per_tick"] = {k: 1e6 * v for k, v in diag["timing_s_per_tick"].items()}
     if rec is not None:
@@ -268,6 +273,11 @@ def evaluate(
         )
     pol = make_policy(policy)
     env = make_env(scenario, **dict(env_kwargs or {}))
+    try:
+        check_control_period(pol, env)
+    except ConfigError:
+        env.close()
+        raise
     rows: list[dict[str, Any]] = []
     it: Iterable[int] = range(int(episodes))
     if progress:

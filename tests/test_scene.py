@@ -44,11 +44,14 @@ def test_scene_is_the_env_physics_bit_for_bit():
     env = BipedWBCEnv()  # flat ground, default friction 0.7, no push
     env.reset(seed=0)
     assert np.array_equal(env.data.qpos, d.qpos)
-    for _ in range(300):
-        env.step(np.zeros(12))
+    z0 = float(d.qpos[2])
+    for _ in range(300):  # until the fall ends the episode (stepping on would raise)
+        _, _, term, trunc, _ = env.step(np.zeros(12))
         mujoco.mj_step(m, d)
+        if term or trunc:
+            break
     assert np.array_equal(env.data.qpos, d.qpos) and np.array_equal(env.data.qvel, d.qvel)
-    assert d.qpos[2] < 0.7  # it does fold without a controller: the test saw real motion
+    assert d.qpos[2] < z0 - 0.05  # it does fold without a controller: the test saw real motion
     env.close()
 
 

@@ -1,0 +1,68 @@
+"""The stepping planner's configuration section (``footstep``), used with
+``ControllerConfig.footstep_adjustment``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+from biped_gym.controllers.config_base import (
+    Pair,
+    Section,
+    check_array,
+    check_num,
+    check_pair,
+    config_error,
+)
+
+__all__ = ["FootstepConfig"]
+
+
+@dataclass(kw_only=True)
+class FootstepConfig(Section):
+    """The reactive stepping planner (``footstep``; on with ``footstep_adjustment``): step
+    location and timing re-planned from the measured DCM (see ``stepping.py``)."""
+
+    KEY: ClassVar[str] = "footstep"
+
+    #: foothold x relative to the stance foot [m], -1 <= a < b <= 1 (leg reach)
+    reach_x_m: Pair = (-0.3, 0.5)
+    #: lateral distance between the feet [m], 0 <= a < b <= 1 (no crossing; leg reach)
+    width_m: Pair = (0.12, 0.4)
+    leg_reach_m: float = 0.3  #: foothold within this of the CoM at touch-down (x, y) [m]
+    min_swing_s: float = 0.25  #: shortest lift-off to touch-down [s], (0, 2]
+    max_swing_s: float = 0.8  #: longest lift-off to touch-down [s], >= min_swing_s
+    min_remaining_s: float = 0.1  #: a swing's touch-down is not moved closer than this [s]
+    #: DCM error [m] (forward, backward, sideways) past which a step is re-planned: inside
+    #: it the paper's controller recovers (ankle and hip; the push map's limits), each >= 0
+    trigger_m: tuple[float, float, float] = (0.1, 0.07, 0.04)
+    cop_margin_m: float = 0.03  #: ankle CoP kept this far inside the sole [m], [0, 0.1]
+    dcm_filter_s: float = 0.02  #: time constant of the measured DCM's low-pass [s], [0, 1]
+    #: share of this support's ankle capacity a re-plan leaves to the ankle [-], [0, 1]
+    ankle_share: float = 0.0
+    w_step: float = 1.0  #: cost of moving this step's foothold [1/m^2], > 0
+    w_next: float = 1.0  #: cost of moving the next foothold [1/m^2], > 0
+    w_time: float = 0.002  #: cost of (exp(omega T) - nominal)^2 [-], > 0
+    w_capture: float = 1000.0  #: cost of the capture residual [1/m^2], > 0
+    #: a re-plan is written when the solution moves a foothold or touch-down this much
+    replan_tol: Pair = (0.01, 0.01)  #: ([m], [s]), each > 0
+    return_per_step_m: float = 0.05  #: later footholds return to the plan by this per step
+
+    def validate(self) -> None:
+        k = self._k
+        check_pair(self.reach_x_m, k("reach_x_m"), -1.0, 1.0)
+        check_pair(self.width_m, k("width_m"), 0.0, 1.0)
+        check_num(self.leg_reach_m, k("leg_reach_m"), 0.0, 1.0, lo_open=True)
+        check_num(self.min_swing_s, k("min_swing_s"), 0.0, 2.0, lo_open=True)
+        check_num(self.max_swing_s, k("max_swing_s"), float(self.min_swing_s), 5.0)
+        check_num(self.min_remaining_s, k("min_remaining_s"), 0.0, 1.0)
+        check_num(self.cop_margin_m, k("cop_margin_m"), 0.0, 0.1)
+        check_num(self.ankle_share, k("ankle_share"), 0.0, 1.0)
+        check_array(self.trigger_m, k("trigger_m"), 3)
+        check_num(self.dcm_filter_s, k("dcm_filter_s"), 0.0, 1.0)
+        for name in ("w_step", "w_next", "w_time", "w_capture"):
+            check_num(getattr(self, name), k(name), 0.0, lo_open=True)
+        check_pair(self.replan_tol, k("replan_tol"), 0.0, 1.0, strict=False)
+        if min(float(x) for x in self.replan_tol) <= 0.0:
+            raise config_error(k("replan_tol"), "(m, s), each in (0, 1]", self.replan_tol)
+        check_num(self.return_per_step_m, k("return_per_step_m"), 0.0, 1.0)

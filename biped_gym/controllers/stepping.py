@@ -328,7 +328,8 @@ class SteppingPlanner(GaitPlanner):
             shift = prev - np.clip(prev, -ret, ret)
             if i == n_st - 1:  # the closing step lands beside the last foothold
                 shift = prev
-            steps[i] = self._orig_steps[i] + shift
+            lo, hi = self._box(int(sides[i]))  # and within reach of the foothold before
+            steps[i] = np.clip(self._orig_steps[i] + shift, steps[i - 1] + lo, steps[i - 1] + hi)
         # times: this touch-down as solved, later steps shifted with it
         t_td_new = t + sol.remaining_s
         shift_t = t_td_new - float(times[j, 1])

@@ -39,7 +39,7 @@ class FootstepConfig(Section):
     cop_margin_m: float = 0.03  #: ankle CoP kept this far inside the sole [m], [0, 0.1]
     dcm_filter_s: float = 0.02  #: time constant of the measured DCM's low-pass [s], [0, 1]
     #: share of this support's ankle capacity a re-plan leaves to the ankle [-], [0, 1]
-    ankle_share: float = 0.0
+    ankle_share: float = 1.0
     w_step: float = 1.0  #: cost of moving this step's foothold [1/m^2], > 0
     w_next: float = 1.0  #: cost of moving the next foothold [1/m^2], > 0
     w_time: float = 0.002  #: cost of (exp(omega T) - nominal)^2 [-], > 0

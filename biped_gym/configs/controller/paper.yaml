@@ -105,7 +105,7 @@ footstep:
   min_remaining_s: 0.1
   trigger_m: [0.1, 0.07, 0.04]
   cop_margin_m: 0.03
-  ankle_share: 0.0
+  ankle_share: 1.0
   dcm_filter_s: 0.02
   w_step: 1.0
   w_next: 1.0

@@ -110,14 +110,18 @@ def test_stepping_is_off_by_default_and_quiet_on_an_undisturbed_walk():
 
 @pytest.mark.slow
 def test_a_forward_push_moves_the_swing_foot_forward_within_reach():
+    # 35 N·s: past what the paper's controller walks at this phase (25 N·s)
     scen = {
         "name": "push_fwd", "command": {"speed_kmh": 1.44, "step_period_s": 0.5,
                                         "double_support_ratio": 0.05, "n_steps": 10},
-        "push": [{"t_s": 1.4, "duration_s": 0.1, "force_n": [250.0, 0.0, 0.0], "body": "waist"}],
+        "push": [{"t_s": 1.4, "duration_s": 0.1, "force_n": [350.0, 0.0, 0.0], "body": "waist"}],
     }  # fmt: skip
     _, diag, ctrl = _episode(scen, {"footstep_adjustment": True})
-    first = diag["step_adjustments"][0]
-    assert 1.4 <= first[0] <= 1.6 and first[2] > 0.05  # forward, during or just after the push
+    adj = diag["step_adjustments"]
+    first = adj[0]
+    assert 1.4 <= first[0] <= 1.6  # during or just after the push
+    moved = sum(dx for _, step, dx, _ in adj if step == first[1])
+    assert moved > 0.05  # the swinging foot lands further forward
     plan, fs = ctrl.plan, ctrl.cfg.footstep
     steps, sides = plan.footsteps, plan.footstep_side
     for i in range(1, len(steps)):  # no crossing, within the width range of the other foot

@@ -233,6 +233,7 @@ class SteppingPlanner(GaitPlanner):
         ``c_td``: the CoM expected at the touch-down, which the foothold stays within the
         leg's reach of."""
         fs, b, om = self.fs, self._buf, self._omega
+        assert self.plan is not None
         times, steps, sides = b["step_times"], b["footsteps"], self.plan.footstep_side
         sw = int(sides[j])
         t_lo = float(times[j, 0])
@@ -269,6 +270,7 @@ class SteppingPlanner(GaitPlanner):
         times = self._buf["step_times"]
         if j == 0 or not (times[j, 0] <= t < times[j, 0] + 1.5 * self.cfg.dt):
             return False
+        assert self.plan is not None
         st = 1 - int(self.plan.footstep_side[j])
         td = self.cfg.touchdown
         if self._est.wrench[st, 2] >= td.force_n or t - times[j - 1, 1] > td.late_wait_s:
@@ -428,6 +430,7 @@ class SteppingPlanner(GaitPlanner):
         gait's height profile, its normalised time carried linearly from the current value
         to 1 at touch-down.
         """
+        assert self.plan is not None
         a, params = self._arr, self.plan.params
         p0, v0, a0, s0 = state
         s0 = min(max(s0, 0.0), 1.0)

@@ -7,19 +7,11 @@ import pytest
 
 from biped_gym.controllers import WBCPolicy
 from biped_gym.controllers.qp_solvers import QpResult
-from biped_gym.controllers.sensor_guard import GROUPS, MAX_HOLD_TICKS
+from biped_gym.controllers.sensor_guard import GROUP_SLICES, GROUPS, MAX_HOLD_TICKS
 from biped_gym.envs.observation import obs_slices
 from biped_gym.tools.evaluate import make_env
 
 _S = obs_slices()
-#: The observation entries of each sensor group.
-SLICES = {
-    "joint_pos": [_S["joint_pos"]],
-    "joint_vel": [_S["joint_vel"]],
-    "imu": [_S["imu_quat"], _S["imu_gyro"]],
-    "ft": [_S["ft_right"], _S["ft_left"]],
-    "clock": [slice(_S["clock"].start, _S["clock"].start + 1)],
-}
 
 
 def _run(fault=None, n_max=None, scenario="flat_walk"):
@@ -43,7 +35,7 @@ def _run(fault=None, n_max=None, scenario="flat_walk"):
 def _set(group, value, ticks):
     def fault(n, obs):
         if n in ticks:
-            for s in SLICES[group]:
+            for s in GROUP_SLICES[group]:
                 obs[s] = value
 
     return fault

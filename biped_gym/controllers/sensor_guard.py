@@ -39,6 +39,14 @@ _QPOS, _QVEL = _S["joint_pos"].start, _S["joint_vel"].start
 _QUAT, _GYRO = _S["imu_quat"].start, _S["imu_gyro"].start
 _FTR, _FTL = _S["ft_right"].start, _S["ft_left"].start
 _CLK = _S["clock"].start
+#: The observation entries of each sensor group (the clock group: its time entry).
+GROUP_SLICES: dict[str, list[slice]] = {
+    "joint_pos": [_S["joint_pos"]],
+    "joint_vel": [_S["joint_vel"]],
+    "imu": [_S["imu_quat"], _S["imu_gyro"]],
+    "ft": [_S["ft_right"], _S["ft_left"]],
+    "clock": [slice(_CLK, _CLK + 1)],
+}
 
 
 class GuardState(NamedTuple):

@@ -7,15 +7,17 @@ experiments. :class:`SteppingPlanner` plans the walk like
 
 1. at a lift-off, holds the schedule while the foot that is to carry the robot has not
    landed (measured normal force), the event-driven form of the plan's fixed timing;
-2. measures the DCM error ``e = xi - xi_plan`` against the plan;
-3. leaves to the ankles what they can still cancel: a CoP held ``delta`` from the planned
-   ZMP (up to ``cop_margin_m`` inside the sole) on this support until the touch-down and on
-   the next one over its step cancels ``delta (1 - sigma / tau)`` of DCM error
-   (``tau = exp(omega T)`` of the time left, ``sigma`` of the next step);
+2. measures the DCM error ``e = xi - xi_plan`` against the plan (the measured DCM
+   low-passed over ``dcm_filter_s``);
+3. leaves errors inside ``trigger_m`` to the paper's controller (what its ankle and hip
+   strategies recover without a step, from the push map);
 4. beyond that, solves the step location and timing QP
-   (:class:`~biped_gym.controllers.dcm_step.StepQp`) for all of ``e``: this touch-down's
-   place and time and the next foothold, within the reach box around the stance foot, the
-   leg's reach of the CoM and the no-crossing width;
+   (:class:`~biped_gym.controllers.dcm_step.StepQp`) for the part of ``e`` that this
+   support's ankle cannot cancel by the touch-down (a CoP held up to ``cop_margin_m``
+   inside the sole cancels ``delta (1 - 1/tau)``, ``tau = exp(omega T)`` of the time left;
+   ``ankle_share`` of that is left to it): this touch-down's place and time and the next
+   foothold, within the reach box around the stance foot, the leg's reach of the CoM and
+   the no-crossing width;
 5. when the solution moves a foothold or the touch-down by more than ``replan_tol``,
    re-plans the rest of the walk from the measured state: the in-flight swing re-targets
    from its current reference (position, velocity, acceleration), the later steps keep
@@ -40,10 +42,12 @@ from biped_gym.controllers.config import ControllerConfig
 from biped_gym.controllers.dcm_step import StepQp, StepSolution, capture_time_bounds
 from biped_gym.controllers.dynamics import RobotDynamics
 from biped_gym.controllers.estimator import StateEstimator
-from biped_gym.controllers.gait import DOUBLE, WalkPlan, contact_forces_eq5, swing_height_profile
+from biped_gym.controllers.gait import DOUBLE, WalkPlan, swing_height_profile
 from biped_gym.controllers.planner import GaitPlanner, contact_ramps
 from biped_gym.controllers.walk_planner import (
     PlanArrays,
+    reference_forces,
+    support_box,
     swing_zmp_shift,
     write_support,
     write_swing,
@@ -119,15 +123,14 @@ class SteppingPlanner(GaitPlanner):
         self._est = est
         self._trigger = np.asarray(self.fs.trigger_m, dtype=float)
         self._e_res_step, self._e_res = -1, np.zeros(2)  # a re-plan's uncaptured DCM error
-        self._xi_f = dyn.com[:2] + dyn.com_vel[:2] / self._omega_of(nominal)
+        self._omega = math.sqrt(nominal.g / nominal.com_height_m)
+        self._xi_f = dyn.com[:2] + dyn.com_vel[:2] / self._omega
         tau_f = self.fs.dcm_filter_s
         self._xi_alpha = self.cfg.dt / (self.cfg.dt + tau_f) if tau_f > 0 else 1.0
-        self.n_touchdown_waits = 0
         self._buf = {f: np.array(getattr(nominal, f)) for f in _WRITTEN}  # writable copies
         self.plan = dataclasses.replace(nominal, **{f: b.view() for f, b in self._buf.items()})
         self.contact_ramp = np.array(self.contact_ramp)
         self._orig_steps = nominal.footsteps.copy()
-        self._omega = math.sqrt(nominal.g / nominal.com_height_m)
         self._feet0 = nominal.foot_pos[0, :, :2].copy()
         b = self._buf
         self._arr = PlanArrays(
@@ -135,13 +138,10 @@ class SteppingPlanner(GaitPlanner):
             b["phase"], b["support"], b["swing_s"],
         )  # fmt: skip
         self.n_capture_shortfalls = 0
+        self.n_touchdown_waits = 0
         self.qp.n_failures = 0
         self.last_solution = None
         return self.plan
-
-    @staticmethod
-    def _omega_of(plan: WalkPlan) -> float:
-        return math.sqrt(plan.g / plan.com_height_m)
 
     # ------------------------------------------------------------------ tick
     def step(self, k: int, t: float, dyn: RobotDynamics, mpc: ZmpMpc | None) -> WalkPlan:
@@ -154,10 +154,10 @@ class SteppingPlanner(GaitPlanner):
         # the measured DCM, low-passed: leg odometry jumps for a few ticks at touch-downs
         xi_f = self._xi_f
         xi_f += self._xi_alpha * (dyn.com[:2] + dyn.com_vel[:2] / om - xi_f)
-        later = np.flatnonzero(times[:, 1] > t)  # the step in flight or the next one
-        if len(later) == 0:
+        # the step in flight or the next one (touch-downs stay in order)
+        j = int(np.searchsorted(times[:, 1], t, side="right"))
+        if j == len(times):
             return plan
-        j = int(later[0])
         if self._wait_for_touchdown(k, t, j, dyn, mpc):
             return plan
         if times[j, 0] <= t and times[j, 1] - t < fs.min_remaining_s:
@@ -170,6 +170,13 @@ class SteppingPlanner(GaitPlanner):
         e = self._xi_f - xi_plan
         if not np.all(np.isfinite(e)):
             return plan
+        # what the paper's controller recovers without a step (ankle and hip, measured by the
+        # push map): errors inside this box are left to it, less what the last re-plan of
+        # this step knew it could not capture
+        tb = self._trigger
+        e_t = e - self._e_res if self._e_res_step == j else e
+        if -tb[1] <= e_t[0] <= tb[0] and abs(e_t[1]) <= tb[2]:
+            return plan
         t_lo, t_td = float(times[j, 0]), float(times[j, 1])
         p_st = steps[j - 1] if j > 0 else self._feet0[st]
         # the CoP held to the touch-down: the planned ZMP in flight; before the lift-off the
@@ -180,14 +187,6 @@ class SteppingPlanner(GaitPlanner):
             p0 = p_st + np.array([plan.params.zmp_offset_x_m, 0.0])
         rem_nom = t_td - t
         tau_nom = math.exp(om * rem_nom)
-        # what the paper's controller recovers without a step (ankle and hip, measured by the
-        # push map): errors inside this box are left to it
-        tb = self._trigger
-        # less what the last re-plan of this step knew it could not capture
-        e_t = e - self._e_res if self._e_res_step == j else e
-        if -tb[1] <= e_t[0] <= tb[0] and abs(e_t[1]) <= tb[2]:
-            return plan
-        self.last_error = e.copy()
         m = fs.cop_margin_m
         d_hi = p_st + np.array([SOLE_X_MAX - m, SOLE_Y_HALF - m]) - p0
         d_lo = p_st + np.array([SOLE_X_MIN + m, -(SOLE_Y_HALF - m)]) - p0
@@ -316,10 +315,7 @@ class SteppingPlanner(GaitPlanner):
         dt, n = plan.dt, plan.n
         times, steps, sides = b["step_times"], b["footsteps"], plan.footstep_side
         n_st = len(steps)
-
-        def tick(x: float) -> int:
-            return min(max(int(round(x / dt)), 0), n - 1)
-
+        tick = plan.index
         # footholds: this step and the next as solved, later ones back toward the plan
         steps[j] += sol.du1
         if j + 1 < n_st:
@@ -384,20 +380,11 @@ class SteppingPlanner(GaitPlanner):
         # support boxes, eq. 5 forces, CoM from the measured state, contact ramps
         fp = a.foot_pos[k:, :, :2]
         con = a.contact[k:]
-        lo_f = fp + np.array([SOLE_X_MIN, -SOLE_Y_HALF])
-        hi_f = fp + np.array([SOLE_X_MAX, SOLE_Y_HALF])
-        b["support_lo"][k:] = np.where(con[:, :, None], lo_f, np.inf).min(axis=1)
-        b["support_hi"][k:] = np.where(con[:, :, None], hi_f, -np.inf).max(axis=1)
+        b["support_lo"][k:], b["support_hi"][k:] = support_box(fp, con)
         zmp = b["zmp_ref"][k:]
         off = np.array([params.zmp_offset_x_m, 0.0])
         weight = plan.total_mass_kg * plan.g
-        force = contact_forces_eq5(zmp, fp + off, weight)
-        sup = a.support[k:]
-        single = sup != DOUBLE
-        force[single] = 0.0
-        rows = np.nonzero(single)[0]
-        force[rows, sup[rows]] = weight
-        b["force_ref_z"][k:] = force
+        b["force_ref_z"][k:] = reference_forces(zmp, fp, a.support[k:], off, weight)
         pos, vel, acc = (np.empty((n - k, 2)) for _ in range(3))
         c0 = dyn.com[:2].copy()
         lipm_com(np.ascontiguousarray(zmp), c0, self._omega, dt, pos, vel, acc)

@@ -30,6 +30,8 @@ __all__ = [
     "STANDARD_GRAVITY_MPS2",
     "PlanArrays",
     "plan_walk",
+    "reference_forces",
+    "support_box",
     "swing_zmp_shift",
     "write_support",
     "write_swing",
@@ -186,6 +188,28 @@ def swing_zmp_shift(
     dz = foot_pos[:, :, 2] - com_height_m
     shift = foot_acc[:, :, 2:3] * rel - acc_rel * dz[:, :, None]
     return (shift * swing[:, :, None]).sum(axis=1) * mass_ratio
+
+
+def reference_forces(
+    zmp: np.ndarray, feet_xy: np.ndarray, support: np.ndarray, off: np.ndarray, weight: float
+) -> np.ndarray:
+    """Reference normal forces (m, 2) [N]: eq. 5 in double support, the whole ``weight`` on
+    the support foot in single support."""
+    force = contact_forces_eq5(zmp, feet_xy + off, weight)
+    single = support != DOUBLE
+    force[single] = 0.0
+    rows = np.nonzero(single)[0]
+    force[rows, support[rows]] = weight
+    return force
+
+
+def support_box(feet_xy: np.ndarray, contact: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Corners ``(lo, hi)`` (m, 2) of the box around the contact feet's sole rectangles."""
+    lo_f = feet_xy + np.array([SOLE_X_MIN, -SOLE_Y_HALF])
+    hi_f = feet_xy + np.array([SOLE_X_MAX, SOLE_Y_HALF])
+    lo = np.where(contact[:, :, None], lo_f, np.inf).min(axis=1)
+    hi = np.where(contact[:, :, None], hi_f, -np.inf).max(axis=1)
+    return lo, hi
 
 
 def _start_bump(zmp: np.ndarray, com0: np.ndarray, i_b: int, dt: float, omega: float) -> None:
@@ -349,20 +373,8 @@ def plan_walk(
     com_vel = np.column_stack((vel, np.zeros(n)))
     com_acc = np.column_stack((acc, np.zeros(n)))
 
-    # Reference forces (eq. 5).
-    weight = total_mass_kg * g
-    force = contact_forces_eq5(zmp, foot_pos[:, :, :2] + off, weight)
-    single = support != DOUBLE
-    force[single] = 0.0
-    rows = np.nonzero(single)[0]
-    force[rows, support[rows]] = weight
-
-    # Support polygon bounding box.
-    lo_f = foot_pos[:, :, :2] + np.array([SOLE_X_MIN, -SOLE_Y_HALF])
-    hi_f = foot_pos[:, :, :2] + np.array([SOLE_X_MAX, SOLE_Y_HALF])
-    big = np.inf
-    lo = np.where(contact[:, :, None], lo_f, big).min(axis=1)
-    hi = np.where(contact[:, :, None], hi_f, -big).max(axis=1)
+    force = reference_forces(zmp, foot_pos[:, :, :2], support, off, total_mass_kg * g)
+    lo, hi = support_box(foot_pos[:, :, :2], contact)
 
     return WalkPlan(
         params=params,

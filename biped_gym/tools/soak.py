@@ -22,18 +22,9 @@ from typing import Any, TextIO
 import numpy as np
 
 from biped_gym.controllers import WBCPolicy
-from biped_gym.controllers.sensor_guard import GROUPS
-from biped_gym.envs.observation import obs_slices
+from biped_gym.controllers.sensor_guard import GROUP_SLICES, GROUPS
 from biped_gym.tools.evaluate import make_env
 
-_S = obs_slices()
-SLICES = {
-    "joint_pos": [_S["joint_pos"]],
-    "joint_vel": [_S["joint_vel"]],
-    "imu": [_S["imu_quat"], _S["imu_gyro"]],
-    "ft": [_S["ft_right"], _S["ft_left"]],
-    "clock": [slice(_S["clock"].start, _S["clock"].start + 1)],
-}
 KINDS = ("nan", "inf", "spike", "zero", "freeze")
 
 
@@ -59,7 +50,7 @@ def inject(obs: np.ndarray, n: int, faults, frozen: dict) -> None:
         group, kind, start, length = f
         if not start <= n < start + length:
             continue
-        for s in SLICES[group]:
+        for s in GROUP_SLICES[group]:
             if kind == "nan":
                 obs[s] = np.nan
             elif kind == "inf":

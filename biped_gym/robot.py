@@ -42,6 +42,8 @@ SOLE_X_MAX: float = 0.15
 SOLE_Y_HALF: float = 0.05
 #: Base body (waist) that carries the free joint, the IMU and where pushes act.
 BASE_BODY: str = "waist"
+#: Site of the IMU (orientation, gyro, accelerometer) on the base body.
+IMU_SITE: str = "imu"
 
 #: Nominal standing crouch [rad]: hip pitch, knee, ankle pitch (feet flat, torso upright).
 NOMINAL_HIP_PITCH: float = -0.55

@@ -41,10 +41,11 @@ def _state(m, d, rng, sites, stance: int) -> None:
     mujoco.mj_forward(m, d)
 
 
-def _obs(d, ft_right, ft_left) -> dict[str, np.ndarray]:
+def _obs(d, ft_right, ft_left, acc=(0.0, 0.0, 0.0)) -> dict[str, np.ndarray]:
     return {
         "imu_quat": d.qpos[3:7].copy(),
         "imu_gyro": d.qvel[3:6].copy(),  # free joint: angular velocity in the base frame
+        "imu_acc": np.asarray(acc, float),
         "joint_pos": d.qpos[7:].copy(),
         "joint_vel": d.qvel[6:].copy(),
         "ft_right": np.asarray(ft_right, float),
@@ -108,6 +109,34 @@ def test_no_contact_is_ballistic_and_has_no_zmp(setup):
     pos, vel = est.base_pos.copy(), est.base_vel.copy()
     est.update(_obs(d, np.zeros(6), np.zeros(6)))
     assert np.all(est.contact == 0.0) and np.all(np.isnan(est.zmp))
-    vel[2] -= 9.81 * cfg.dt
-    np.testing.assert_array_equal(est.base_vel, vel)
-    np.testing.assert_array_equal(est.base_pos, pos + vel * cfg.dt)
+    vel[2] -= 9.81 * cfg.dt  # free fall: the accelerometer reads 0
+    np.testing.assert_allclose(est.base_vel, vel, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(est.base_pos, pos + est.base_vel * cfg.dt, rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("sigma", [0.05, 0.0])
+def test_a_loaded_sole_that_moves_is_not_an_anchor(setup, sigma):
+    """Both F/T read load (as a lagged sensor does just after lift-off), but the left sole
+    moves: the IMU's prediction (at rest) singles out the right sole as the anchor."""
+    m, d, dyn, sites = setup
+    d.qpos[:] = robot.nominal_qpos(m)
+    d.qvel[:] = 0.0
+    left = [m.jnt_dofadr[j] for j in range(m.njnt) if m.joint(j).name.startswith("l_")
+            and "shoulder" not in m.joint(j).name]  # fmt: skip
+    d.qvel[left] = np.random.default_rng(2).normal(0, 1.0, len(left))
+    mujoco.mj_forward(m, d)
+    vel = np.zeros(6)
+    mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, sites[1], vel, 0)
+    assert np.linalg.norm(vel[3:]) > 0.1  # the left sole moves
+    g_imu = d.xmat[1].reshape(3, 3).T @ [0.0, 0.0, 9.81]  # specific force at rest
+    load = [0, 0, 400.0, 0, 0, 0]
+    cfg = EstimatorConfig(base_vel_cutoff_hz=0.0, sole_rest_sigma_mps=sigma)
+    est = StateEstimator(dyn, cfg)
+    est.reset(_obs(d, load, load, g_imu))
+    est.update(_obs(d, load, load, g_imu))
+    if sigma > 0:
+        np.testing.assert_allclose(est.base_vel, 0.0, atol=1e-9)  # the resting right sole's
+        assert est.weight[0] == 1.0 and est.weight[1] < 1e-9
+        np.testing.assert_allclose(est.anchor[1], est.sole_pos[1], atol=1e-15)  # carried along
+    else:  # weighted by force alone: half the moving sole's velocity leaks in
+        np.testing.assert_allclose(est.base_vel, -0.5 * (vel[3:] - 0.0), atol=1e-9)

@@ -76,6 +76,9 @@ class EstimatorConfig(Section):
     contact_force_lo: float = 15.0  #: F/T normal force at which contact weight starts [N], >= 0
     contact_force_hi: float = 60.0  #: F/T normal force of full contact weight [N], > lo
     zmp_min_force: float = 20.0  #: below this total normal force there is no ZMP [N], >= 0
+    #: Spread of a resting sole's odometry velocity about the IMU prediction [m/s] (the
+    #: likelihood that weights each sole's odometry); <= 0: weight by normal force only.
+    sole_rest_sigma_mps: float = 0.05
 
     def validate(self) -> None:
         k = self._k
@@ -86,6 +89,7 @@ class EstimatorConfig(Section):
         check_num(self.contact_force_hi, k("contact_force_hi"), float(self.contact_force_lo),
              lo_open=True)  # fmt: skip
         check_num(self.zmp_min_force, k("zmp_min_force"), 0.0)
+        check_num(self.sole_rest_sigma_mps, k("sole_rest_sigma_mps"))
 
 
 @dataclass(kw_only=True)

@@ -6,12 +6,14 @@ No simulator state is read. The floating base is estimated as on a real robot:
   (the IMU frame is the base frame);
 * joint angles from the encoders, joint velocities from the encoders through
   a first-order low-pass filter (paper §4: low-pass on joint velocity);
-* base position and linear velocity by leg odometry: a sole in contact
-  (weighted by its measured normal force) is assumed not to move, so
-  ``p_base = anchor_i − r_i(q)`` and ``v_base = −u_i(q, q̇, ω)`` where ``r_i`` and
-  ``u_i`` are the sole's position and velocity relative to the base; a sole
-  out of contact carries its anchor along, so the anchor is re-set wherever
-  it lands. The odometry frame is the robot's own: at reset the feet's
+* base position and linear velocity by leg odometry fused with the IMU: a sole
+  in contact is assumed not to move, so ``p_base = anchor_i − r_i(q)`` and
+  ``v_base = −u_i(q, q̇, ω)`` where ``r_i`` and ``u_i`` are the sole's position and
+  velocity relative to the base. The velocity is predicted from the accelerometer
+  and corrected toward the soles' odometry, each sole weighted by its measured
+  normal force times its agreement with the prediction, so a sole that already
+  moves while its lagged F/T still reads load is not an anchor. A sole of low
+  weight carries its anchor along, so the anchor is re-set wherever it lands. The odometry frame is the robot's own: at reset the feet's
   midpoint is at x = y = 0 on the ground plane z = 0;
 * contact weights and the measured ZMP from the F/T wrenches (eq. 18).
 """
@@ -21,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from biped_gym import robot
 from biped_gym._jit import bind
 from biped_gym.controllers.config import EstimatorConfig
 from biped_gym.controllers.dynamics import NV, RobotDynamics
@@ -63,6 +66,8 @@ class StateEstimator:
         self.contact = np.zeros(2)
         self.wrench = np.zeros((2, 6))
         self.sole_pos = np.zeros((2, 3))
+        self.site_vel = np.zeros(3)  # IMU site velocity, world frame
+        self.weight = np.zeros(2)  # odometry weight of each sole
         self.sole_rot = np.zeros((2, 3, 3))
         self.zmp = np.full(2, np.nan)
         self._r = np.zeros((2, 3))
@@ -81,13 +86,19 @@ class StateEstimator:
         self._fkb = EstFk(self._r, self._u, self.sole_rot, self.base_rot)
         self._est = EstOut(
             self.wrench, self.contact, self.anchor, self.base_pos, self.base_vel, self.sole_pos,
-            self.q, self.v, self.zmp,
+            self.site_vel, self.weight, self.q, self.v, self.zmp,
         )  # fmt: skip
         c = self.cfg
-        self._params = np.array([self._a_bv, c.contact_force_lo, c.contact_force_hi, c.dt])
+        imu = self._model.frames[self._model.getFrameId(robot.IMU_SITE)]
+        assert imu.parentJoint == 1, "the IMU must sit on the floating base"
+        self._imu_offset = imu.placement.translation.copy()  # in the base frame [m]
+        self._params = np.array([
+            self._a_bv, c.contact_force_lo, c.contact_force_hi, c.dt, c.sole_rest_sigma_mps,
+            *self._imu_offset,
+        ])  # fmt: skip
         n = NV - 6
         z = np.zeros
-        self._obs = EstObs(z(4), z(n), z(n), z(3), z(6), z(6))
+        self._obs = EstObs(z(4), z(n), z(n), z(3), z(3), z(6), z(6))
         zmin = float(c.zmp_min_force)
         self._pre = bind(estimator_pre, self._obs, self._a_jv, self._kin)
         self._post = bind(
@@ -130,6 +141,8 @@ class StateEstimator:
         lowest = self._r[:, 2].min()
         self.base_pos[:] = [-mid[0], -mid[1], -lowest]
         self.base_vel[:] = 0.0
+        # the IMU site's velocity at rest: w x l (world axes)
+        self.site_vel[:] = np.cross(self.base_rot @ obs["imu_gyro"], self.base_rot @ self._imu_offset)
         self.anchor[:] = self.base_pos + self._r
         self.update(obs)
 
@@ -143,6 +156,7 @@ class StateEstimator:
         o.joint_pos[:] = obs["joint_pos"]
         o.joint_vel[:] = obs["joint_vel"]
         o.gyro[:] = obs["imu_gyro"]
+        o.acc[:] = obs["imu_acc"]
         o.ft_right[:] = obs["ft_right"]
         o.ft_left[:] = obs["ft_left"]
         self._pre(o, self._a_jv, self._kin)

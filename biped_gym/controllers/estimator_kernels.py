@@ -42,6 +42,8 @@ class EstOut(NamedTuple):
     base_pos: np.ndarray  # (3,) (in/out)
     base_vel: np.ndarray  # (3,) world frame (in/out)
     sole_pos: np.ndarray  # (2, 3)
+    site_vel: np.ndarray  # (3,) IMU site velocity, world frame (in/out)
+    weight: np.ndarray  # (2,) odometry weights: contact times agreement with the IMU
     q: np.ndarray  # (19,)
     v: np.ndarray  # (18,)
     zmp: np.ndarray  # (2,), NaN without enough normal force
@@ -54,6 +56,7 @@ class EstObs(NamedTuple):
     joint_pos: np.ndarray  # (12,) [rad]
     joint_vel: np.ndarray  # (12,) [rad/s]
     gyro: np.ndarray  # (3,) [rad/s], base frame
+    acc: np.ndarray  # (3,) specific force at the IMU site [m/s^2], base frame
     ft_right: np.ndarray  # (6,) sole wrenches [N, N*m]
     ft_left: np.ndarray  # (6,)
 
@@ -137,41 +140,84 @@ def sole_kinematics(p: KinViews, masks: np.ndarray, vk: np.ndarray, fk: EstFk) -
 @njit(cache=True, nogil=True)
 def estimator_post(
     obs: EstObs,
-    params: np.ndarray,  # a_bv, contact_force_lo, contact_force_hi, dt
+    params: np.ndarray,  # a_bv, contact_force_lo, contact_force_hi, dt, sigma, IMU offset (3)
     zmp_min: float,  # below this total normal force there is no ZMP [N]
     kin: EstKin,
     fk: EstFk,
     est: EstOut,
 ) -> None:
-    """Contact weights, leg odometry, the Pinocchio state and the measured ZMP."""
+    """Contact weights, leg odometry fused with the IMU, the Pinocchio state and the ZMP.
+
+    The base velocity is predicted by integrating the IMU's acceleration and corrected
+    toward the odometry of the soles in contact. A sole's odometry counts by its contact
+    weight times its agreement with the prediction (a Gaussian likelihood of spread
+    ``sigma``, relative to the best-agreeing sole): a sole that moves while its lagged F/T
+    still reads load (lift-off, impact, tipping) is not taken as an anchor.
+    """
     quat, joint_vel = kin.quat, kin.joint_vel
     r, u, sole_rot, base_rot = fk
-    wrench, contact, anchor, base_pos, base_vel, sole_pos, q, v, zmp = est
-    joint_pos, gyro, ft_right, ft_left = obs.joint_pos, obs.gyro, obs.ft_right, obs.ft_left
+    wrench, contact, anchor, base_pos, base_vel, sole_pos, site_vel, weight, q, v, zmp = est
+    joint_pos, gyro, acc = obs.joint_pos, obs.gyro, obs.acc
+    ft_right, ft_left = obs.ft_right, obs.ft_left
     a_bv = params[0]
     f_lo = params[1]
     f_hi = params[2]
     dt = params[3]
+    sigma = params[4]
     for k in range(6):
         wrench[0, k] = ft_right[k]
         wrench[1, k] = ft_left[k]
     for i in range(2):
         c = (wrench[i, 2] - f_lo) / (f_hi - f_lo)
         contact[i] = min(max(c, 0.0), 1.0)
-    cs = contact[0] + contact[1]
+    # world angular velocity w, IMU lever arm l, and w x l
+    w0 = base_rot[0, 0] * gyro[0] + base_rot[0, 1] * gyro[1] + base_rot[0, 2] * gyro[2]
+    w1 = base_rot[1, 0] * gyro[0] + base_rot[1, 1] * gyro[1] + base_rot[1, 2] * gyro[2]
+    w2 = base_rot[2, 0] * gyro[0] + base_rot[2, 1] * gyro[1] + base_rot[2, 2] * gyro[2]
+    l0 = base_rot[0, 0] * params[5] + base_rot[0, 1] * params[6] + base_rot[0, 2] * params[7]
+    l1 = base_rot[1, 0] * params[5] + base_rot[1, 1] * params[6] + base_rot[1, 2] * params[7]
+    l2 = base_rot[2, 0] * params[5] + base_rot[2, 1] * params[6] + base_rot[2, 2] * params[7]
+    wl0 = w1 * l2 - w2 * l1
+    wl1 = w2 * l0 - w0 * l2
+    wl2 = w0 * l1 - w1 * l0
+    # prediction: the IMU site's velocity integrates R f + g; the base's is that minus w x l
+    a0 = base_rot[0, 0] * acc[0] + base_rot[0, 1] * acc[1] + base_rot[0, 2] * acc[2]
+    a1 = base_rot[1, 0] * acc[0] + base_rot[1, 1] * acc[1] + base_rot[1, 2] * acc[2]
+    a2 = base_rot[2, 0] * acc[0] + base_rot[2, 1] * acc[1] + base_rot[2, 2] * acc[2] - 9.81
+    h0 = site_vel[0] + a0 * dt - wl0
+    h1 = site_vel[1] + a1 * dt - wl1
+    h2 = site_vel[2] + a2 * dt - wl2
+    # agreement of each sole's odometry (the base velocity if that sole is at rest) with it
+    d0 = (u[0, 0] + h0) ** 2 + (u[0, 1] + h1) ** 2 + (u[0, 2] + h2) ** 2
+    d1 = (u[1, 0] + h0) ** 2 + (u[1, 1] + h1) ** 2 + (u[1, 2] + h2) ** 2
+    g0 = 1.0
+    g1 = 1.0
+    if sigma > 0.0 and contact[0] > 0.0 and contact[1] > 0.0:
+        dmin = min(d0, d1)
+        g0 = math.exp(-(d0 - dmin) / (2.0 * sigma * sigma))
+        g1 = math.exp(-(d1 - dmin) / (2.0 * sigma * sigma))
+    weight[0] = contact[0] * g0
+    weight[1] = contact[1] * g1
+    cs = weight[0] + weight[1]
     if cs > 1e-6:
-        w0 = contact[0] / cs
-        w1 = contact[1] / cs
+        s0 = weight[0] / cs
+        s1 = weight[1] / cs
         for k in range(3):
-            base_pos[k] = w0 * (anchor[0, k] - r[0, k]) + w1 * (anchor[1, k] - r[1, k])
-            vel = -(w0 * u[0, k] + w1 * u[1, k])
-            base_vel[k] += a_bv * (vel - base_vel[k])
-    else:  # ballistic: no foot on the ground
-        base_vel[2] -= 9.81 * dt
+            base_pos[k] = s0 * (anchor[0, k] - r[0, k]) + s1 * (anchor[1, k] - r[1, k])
+        base_vel[0] = h0 + a_bv * (-(s0 * u[0, 0] + s1 * u[1, 0]) - h0)
+        base_vel[1] = h1 + a_bv * (-(s0 * u[0, 1] + s1 * u[1, 1]) - h1)
+        base_vel[2] = h2 + a_bv * (-(s0 * u[0, 2] + s1 * u[1, 2]) - h2)
+    else:  # no sole on the ground: the IMU alone
+        base_vel[0] = h0
+        base_vel[1] = h1
+        base_vel[2] = h2
         for k in range(3):
             base_pos[k] += base_vel[k] * dt
+    site_vel[0] = base_vel[0] + wl0
+    site_vel[1] = base_vel[1] + wl1
+    site_vel[2] = base_vel[2] + wl2
     for i in range(2):
-        if contact[i] < 0.5:
+        if weight[i] < 0.5:
             for k in range(3):
                 anchor[i, k] = base_pos[k] + r[i, k]
     for i in range(2):

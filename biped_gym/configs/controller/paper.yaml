@@ -11,6 +11,7 @@ estimator:
   contact_force_lo: 15.0
   contact_force_hi: 60.0
   zmp_min_force: 20.0
+  sole_rest_sigma_mps: 0.05
 gait:
   preview_time_s: 1.6
   swing_height_m: 0.07

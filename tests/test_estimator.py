@@ -130,13 +130,13 @@ def test_a_loaded_sole_that_moves_is_not_an_anchor(setup, sigma):
     assert np.linalg.norm(vel[3:]) > 0.1  # the left sole moves
     g_imu = d.xmat[1].reshape(3, 3).T @ [0.0, 0.0, 9.81]  # specific force at rest
     load = [0, 0, 400.0, 0, 0, 0]
-    cfg = EstimatorConfig(base_vel_cutoff_hz=0.0, sole_rest_sigma_mps=sigma)
+    cfg = EstimatorConfig(sole_rest_sigma_mps=sigma)
     est = StateEstimator(dyn, cfg)
-    est.reset(_obs(d, load, load, g_imu))
-    est.update(_obs(d, load, load, g_imu))
+    est.reset(_obs(d, load, np.zeros(6), g_imu))  # the right sole carries the robot
+    est.update(_obs(d, load, load, g_imu))  # the left F/T reads load, the sole moves
     if sigma > 0:
         np.testing.assert_allclose(est.base_vel, 0.0, atol=1e-9)  # the resting right sole's
         assert est.weight[0] == 1.0 and est.weight[1] < 1e-9
         np.testing.assert_allclose(est.anchor[1], est.sole_pos[1], atol=1e-15)  # carried along
     else:  # weighted by force alone: half the moving sole's velocity leaks in
-        np.testing.assert_allclose(est.base_vel, -0.5 * (vel[3:] - 0.0), atol=1e-9)
+        np.testing.assert_allclose(est.base_vel, -0.5 * est._a_bv * vel[3:], atol=1e-9)

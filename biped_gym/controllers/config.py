@@ -72,13 +72,18 @@ class EstimatorConfig(Section):
 
     dt: float = 0.001  #: control period [s]; set from ControllerConfig.dt, not a config key
     joint_vel_cutoff_hz: float = 150.0  #: encoder-velocity low-pass cut-off [Hz] (<= 0: none)
-    base_vel_cutoff_hz: float = 100.0  #: odometry-velocity low-pass cut-off [Hz] (<= 0: none)
+    #: Bandwidth of the odometry's correction of the IMU-predicted base velocity and
+    #: position [Hz] (<= 0: odometry alone, no IMU prediction).
+    base_vel_cutoff_hz: float = 5.0
     contact_force_lo: float = 15.0  #: F/T normal force at which contact weight starts [N], >= 0
     contact_force_hi: float = 60.0  #: F/T normal force of full contact weight [N], > lo
     zmp_min_force: float = 20.0  #: below this total normal force there is no ZMP [N], >= 0
-    #: Spread of a resting sole's odometry velocity about the IMU prediction [m/s] (the
-    #: likelihood that weights each sole's odometry); <= 0: weight by normal force only.
+    #: Spread of a resting sole's odometry velocity about the IMU prediction [m/s]; a sole
+    #: outside the gate it sets is moving and no anchor. <= 0: every loaded sole counts.
     sole_rest_sigma_mps: float = 0.05
+    #: Velocity random walk of the IMU prediction [m/s/sqrt(s)], >= 0: widens the gate
+    #: while no sole is accepted.
+    imu_vel_walk_mps: float = 0.05
 
     def validate(self) -> None:
         k = self._k
@@ -90,6 +95,7 @@ class EstimatorConfig(Section):
              lo_open=True)  # fmt: skip
         check_num(self.zmp_min_force, k("zmp_min_force"), 0.0)
         check_num(self.sole_rest_sigma_mps, k("sole_rest_sigma_mps"))
+        check_num(self.imu_vel_walk_mps, k("imu_vel_walk_mps"), 0.0)
 
 
 @dataclass(kw_only=True)

@@ -68,6 +68,7 @@ class StateEstimator:
         self.sole_pos = np.zeros((2, 3))
         self.site_vel = np.zeros(3)  # IMU site velocity, world frame
         self.weight = np.zeros(2)  # odometry weight of each sole
+        self.gate_var = np.zeros(1)  # variance gathered by the IMU prediction [m^2/s^2]
         self.sole_rot = np.zeros((2, 3, 3))
         self.zmp = np.full(2, np.nan)
         self._r = np.zeros((2, 3))
@@ -86,7 +87,7 @@ class StateEstimator:
         self._fkb = EstFk(self._r, self._u, self.sole_rot, self.base_rot)
         self._est = EstOut(
             self.wrench, self.contact, self.anchor, self.base_pos, self.base_vel, self.sole_pos,
-            self.site_vel, self.weight, self.q, self.v, self.zmp,
+            self.site_vel, self.weight, self.gate_var, self.q, self.v, self.zmp,
         )  # fmt: skip
         c = self.cfg
         imu = self._model.frames[self._model.getFrameId(robot.IMU_SITE)]
@@ -94,7 +95,7 @@ class StateEstimator:
         self._imu_offset = imu.placement.translation.copy()  # in the base frame [m]
         self._params = np.array([
             self._a_bv, c.contact_force_lo, c.contact_force_hi, c.dt, c.sole_rest_sigma_mps,
-            *self._imu_offset,
+            *self._imu_offset, c.imu_vel_walk_mps**2,
         ])  # fmt: skip
         n = NV - 6
         z = np.zeros
@@ -144,7 +145,11 @@ class StateEstimator:
         # the IMU site's velocity at rest: w x l (world axes)
         self.site_vel[:] = np.cross(self.base_rot @ obs["imu_gyro"], self.base_rot @ self._imu_offset)
         self.anchor[:] = self.base_pos + self._r
+        self.gate_var[0] = 0.0
+        gain_sigma = self._params[[0, 4]].copy()
+        self._params[[0, 4]] = (1.0, 0.0)  # the first velocity: the odometry alone
         self.update(obs)
+        self._params[[0, 4]] = gain_sigma
 
     def update(self, obs: dict[str, np.ndarray]) -> None:
         """Estimate the state for this tick; results in ``q``, ``v`` (Pinocchio) and attributes.

@@ -14,6 +14,9 @@ from numba import njit
 
 from biped_gym.controllers.dynamics_kernels import NA
 
+#: 99 % quantile of the chi-square distribution with 3 degrees of freedom (innovation gate).
+CHI2_3_99 = 11.345
+
 
 class EstKin(NamedTuple):
     """The kinematics state of this tick (written by :func:`estimator_pre`)."""
@@ -43,7 +46,8 @@ class EstOut(NamedTuple):
     base_vel: np.ndarray  # (3,) world frame (in/out)
     sole_pos: np.ndarray  # (2, 3)
     site_vel: np.ndarray  # (3,) IMU site velocity, world frame (in/out)
-    weight: np.ndarray  # (2,) odometry weights: contact times agreement with the IMU
+    weight: np.ndarray  # (2,) odometry weights: the contact weight of a sole at rest, else 0
+    gate_var: np.ndarray  # (1,) variance the prediction gathered since accepted odometry
     q: np.ndarray  # (19,)
     v: np.ndarray  # (18,)
     zmp: np.ndarray  # (2,), NaN without enough normal force
@@ -140,7 +144,7 @@ def sole_kinematics(p: KinViews, masks: np.ndarray, vk: np.ndarray, fk: EstFk) -
 @njit(cache=True, nogil=True)
 def estimator_post(
     obs: EstObs,
-    params: np.ndarray,  # a_bv, contact_force_lo, contact_force_hi, dt, sigma, IMU offset (3)
+    params: np.ndarray,  # a_bv, f_lo, f_hi, dt, sigma, IMU offset (3), velocity random walk
     zmp_min: float,  # below this total normal force there is no ZMP [N]
     kin: EstKin,
     fk: EstFk,
@@ -149,14 +153,14 @@ def estimator_post(
     """Contact weights, leg odometry fused with the IMU, the Pinocchio state and the ZMP.
 
     The base velocity is predicted by integrating the IMU's acceleration and corrected
-    toward the odometry of the soles in contact. A sole's odometry counts by its contact
-    weight times its agreement with the prediction (a Gaussian likelihood of spread
-    ``sigma``, relative to the best-agreeing sole): a sole that moves while its lagged F/T
-    still reads load (lift-off, impact, tipping) is not taken as an anchor.
+    toward the odometry of the soles in contact (gain ``a_bv``, times the load). A sole's
+    odometry counts only inside an innovation gate around the prediction: a sole that moves
+    while its lagged F/T still reads load (lift-off, impact, tipping) is not an anchor.
     """
     quat, joint_vel = kin.quat, kin.joint_vel
     r, u, sole_rot, base_rot = fk
-    wrench, contact, anchor, base_pos, base_vel, sole_pos, site_vel, weight, q, v, zmp = est
+    wrench, contact, anchor, base_pos, base_vel, sole_pos, site_vel, weight, gate_var = est[:9]
+    q, v, zmp = est.q, est.v, est.zmp
     joint_pos, gyro, acc = obs.joint_pos, obs.gyro, obs.acc
     ft_right, ft_left = obs.ft_right, obs.ft_left
     a_bv = params[0]
@@ -187,27 +191,30 @@ def estimator_post(
     h0 = site_vel[0] + a0 * dt - wl0
     h1 = site_vel[1] + a1 * dt - wl1
     h2 = site_vel[2] + a2 * dt - wl2
-    # agreement of each sole's odometry (the base velocity if that sole is at rest) with it
+    # innovation gate: a sole's odometry (the base velocity if that sole is at rest) is
+    # accepted when inside the 99 % chi-square bound of its spread sigma plus the variance
+    # the prediction has gathered since the last accepted update (gate_var)
+    var = sigma * sigma + gate_var[0]
     d0 = (u[0, 0] + h0) ** 2 + (u[0, 1] + h1) ** 2 + (u[0, 2] + h2) ** 2
     d1 = (u[1, 0] + h0) ** 2 + (u[1, 1] + h1) ** 2 + (u[1, 2] + h2) ** 2
-    g0 = 1.0
-    g1 = 1.0
-    if sigma > 0.0 and contact[0] > 0.0 and contact[1] > 0.0:
-        dmin = min(d0, d1)
-        g0 = math.exp(-(d0 - dmin) / (2.0 * sigma * sigma))
-        g1 = math.exp(-(d1 - dmin) / (2.0 * sigma * sigma))
-    weight[0] = contact[0] * g0
-    weight[1] = contact[1] * g1
+    gate = sigma <= 0.0 or a_bv >= 1.0  # no prediction to gate with
+    weight[0] = contact[0] if (gate or d0 < CHI2_3_99 * var) else 0.0
+    weight[1] = contact[1] if (gate or d1 < CHI2_3_99 * var) else 0.0
     cs = weight[0] + weight[1]
+    gate_var[0] += params[8] * dt
     if cs > 1e-6:
         s0 = weight[0] / cs
         s1 = weight[1] / cs
-        for k in range(3):
-            base_pos[k] = s0 * (anchor[0, k] - r[0, k]) + s1 * (anchor[1, k] - r[1, k])
-        base_vel[0] = h0 + a_bv * (-(s0 * u[0, 0] + s1 * u[1, 0]) - h0)
-        base_vel[1] = h1 + a_bv * (-(s0 * u[0, 1] + s1 * u[1, 1]) - h1)
-        base_vel[2] = h2 + a_bv * (-(s0 * u[0, 2] + s1 * u[1, 2]) - h2)
-    else:  # no sole on the ground: the IMU alone
+        g = a_bv * min(cs, 1.0)  # correction gain, less with little load
+        gate_var[0] *= 1.0 - g
+        base_vel[0] = h0 + g * (-(s0 * u[0, 0] + s1 * u[1, 0]) - h0)
+        base_vel[1] = h1 + g * (-(s0 * u[0, 1] + s1 * u[1, 1]) - h1)
+        base_vel[2] = h2 + g * (-(s0 * u[0, 2] + s1 * u[1, 2]) - h2)
+        for k in range(3):  # predicted by the velocity, corrected toward the anchors
+            p_hat = base_pos[k] + base_vel[k] * dt
+            p_meas = s0 * (anchor[0, k] - r[0, k]) + s1 * (anchor[1, k] - r[1, k])
+            base_pos[k] = p_hat + g * (p_meas - p_hat)
+    else:  # no sole on the ground, or none at rest: the IMU alone
         base_vel[0] = h0
         base_vel[1] = h1
         base_vel[2] = h2

@@ -7,11 +7,12 @@ qp_solver: daqp
 footstep_adjustment: false
 estimator:
   joint_vel_cutoff_hz: 150.0
-  base_vel_cutoff_hz: 100.0
+  base_vel_cutoff_hz: 5.0
   contact_force_lo: 15.0
   contact_force_hi: 60.0
   zmp_min_force: 20.0
   sole_rest_sigma_mps: 0.05
+  imu_vel_walk_mps: 0.05
 gait:
   preview_time_s: 1.6
   swing_height_m: 0.07

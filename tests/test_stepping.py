@@ -18,7 +18,7 @@ FREE = (np.full(2, -1.0), np.full(2, 1.0))
 
 
 def _qp(w_time: float = 1e-6) -> StepQp:
-    return StepQp(w_step=1.0, w_next=1.0, w_time=w_time, w_capture=1e4)
+    return StepQp(w_step=1.0, w_next=1.0, w_time=w_time, w_capture=1e4, w_cop=0.1)
 
 
 def test_capture_step_matches_the_capture_point_formula():
@@ -54,13 +54,29 @@ def test_a_forward_error_is_captured_by_an_earlier_and_longer_step_within_its_bo
     box = (np.array([-0.1, -0.1]), np.array([0.1, 0.1]))
     tb = capture_time_bounds(OMEGA, 0.1, 0.6)
     sigma = 0.13
-    sol = StepQp(1.0, 1.0, 1e-3, 1e4).solve(d, e, tau, tb, sigma, box, FREE, OMEGA)
+    sol = StepQp(1.0, 1.0, 1e-3, 1e4, 0.1).solve(d, e, tau, tb, sigma, box, FREE, OMEGA)
     assert sol.ok and sol.residual_m < 1e-3
     assert 0.0 < sol.du1[0] <= 0.1 + 1e-9 and abs(sol.du1[1]) < 1e-6
     assert 0.1 - 1e-9 <= sol.remaining_s < 0.4
     tau_new = math.exp(OMEGA * sol.remaining_s)
     lhs = (d + e) * tau_new - d * tau
     np.testing.assert_allclose(lhs, (1 - sigma) * sol.du1 + sigma * sol.du2, atol=1e-3)
+
+
+def test_the_ankle_takes_a_small_error_and_the_step_the_rest():
+    # Fixed time, no next step: the CoP offset dp cancels e tau / (tau - 1); with the sole
+    # allowing 0.05 m, an error needing more saturates dp and the step takes the rest,
+    # du1 = e tau - (tau - 1) 0.05.
+    tau = math.exp(OMEGA * 0.3)
+    cop = (np.full(2, -0.05), np.full(2, 0.05))
+    small = np.array([0.02 * (tau - 1) / tau, 0.0])
+    sol = _qp().solve(np.zeros(2), small, tau, (tau, tau), 0.0, FREE, None, OMEGA, cop)
+    assert sol.ok and sol.residual_m < 1e-3
+    assert sol.dp[0] == pytest.approx(0.02, abs=2e-3) and abs(sol.du1[0]) < 2e-3
+    big = np.array([0.1, 0.0])
+    sol = _qp().solve(np.zeros(2), big, tau, (tau, tau), 0.0, FREE, None, OMEGA, cop)
+    assert sol.ok and sol.residual_m < 1e-3 and sol.dp[0] == pytest.approx(0.05, abs=1e-6)
+    assert sol.du1[0] == pytest.approx(0.1 * tau - (tau - 1) * 0.05, abs=2e-3)
 
 
 def test_infeasible_capture_reports_its_residual_and_does_not_raise():

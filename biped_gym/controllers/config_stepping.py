@@ -38,12 +38,11 @@ class FootstepConfig(Section):
     trigger_m: tuple[float, float, float] = (0.1, 0.07, 0.04)
     cop_margin_m: float = 0.03  #: ankle CoP kept this far inside the sole [m], [0, 0.1]
     dcm_filter_s: float = 0.02  #: time constant of the measured DCM's low-pass [s], [0, 1]
-    #: share of this support's ankle capacity a re-plan leaves to the ankle [-], [0, 1]
-    ankle_share: float = 1.0
     w_step: float = 1.0  #: cost of moving this step's foothold [1/m^2], > 0
     w_next: float = 1.0  #: cost of moving the next foothold [1/m^2], > 0
     w_time: float = 0.002  #: cost of (exp(omega T) - nominal)^2 [-], > 0
     w_capture: float = 1000.0  #: cost of the capture residual [1/m^2], > 0
+    w_cop: float = 0.1  #: cost of the CoP offset held to touch-down (ankle) [1/m^2], > 0
     #: a re-plan is written when the solution moves a foothold or touch-down this much
     replan_tol: Pair = (0.01, 0.01)  #: ([m], [s]), each > 0
     return_per_step_m: float = 0.05  #: later footholds return to the plan by this per step
@@ -57,10 +56,9 @@ class FootstepConfig(Section):
         check_num(self.max_swing_s, k("max_swing_s"), float(self.min_swing_s), 5.0)
         check_num(self.min_remaining_s, k("min_remaining_s"), 0.0, 1.0)
         check_num(self.cop_margin_m, k("cop_margin_m"), 0.0, 0.1)
-        check_num(self.ankle_share, k("ankle_share"), 0.0, 1.0)
         check_array(self.trigger_m, k("trigger_m"), 3)
         check_num(self.dcm_filter_s, k("dcm_filter_s"), 0.0, 1.0)
-        for name in ("w_step", "w_next", "w_time", "w_capture"):
+        for name in ("w_step", "w_next", "w_time", "w_capture", "w_cop"):
             check_num(getattr(self, name), k(name), 0.0, lo_open=True)
         check_pair(self.replan_tol, k("replan_tol"), 0.0, 1.0, strict=False)
         if min(float(x) for x in self.replan_tol) <= 0.0:

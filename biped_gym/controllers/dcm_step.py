@@ -10,16 +10,18 @@ control based on step timing adaptation", T-RO 2020, with the next step added as
 its two-step variant).
 
 The QP is written as a change to a walk plan that captures its own (planned) DCM: with
-``d = xi_plan - p0`` and the measured error ``e = xi - xi_plan`` (the part the ankle
-cannot take, see :class:`~biped_gym.controllers.stepping.SteppingPlanner`), the
-variables ``x = (du1_x, du1_y, du2_x, du2_y, tau)`` satisfy
+``d = xi_plan - p0`` and the measured error ``e = xi - xi_plan``, the variables
+``x = (du1_x, du1_y, du2_x, du2_y, tau, dp_x, dp_y)`` (``dp``: the ankle strategy, a CoP
+offset from ``p0`` held to the touch-down, within the sole) satisfy
 
-    (d + e) tau - (1 - sigma) du1 - sigma du2 = d tau_nom          (per axis)
+    (d + e) tau - (tau_nom - 1) dp - (1 - sigma) du1 - sigma du2 = d tau_nom   (per axis)
 
+(the CoP term ``(tau - 1) dp`` taken at the nominal ``tau``, which keeps the QP convex)
 softly (weight ``w_capture``: what cannot be met is reported as the capture residual),
-while ``w_step |du1|^2 + w_next |du2|^2 + w_time (tau - tau_nom)^2`` is kept small; ``u1``
-stays in the reach box around the stance foot, ``u2 - u1`` in the next step's box, and
-``T`` within its bounds. Without a next step (``sigma = 0``) ``du2`` is fixed at 0.
+while ``w_step |du1|^2 + w_next |du2|^2 + w_time (tau - tau_nom)^2 + w_cop |dp|^2`` is
+kept small; ``u1`` stays in the reach box around the stance foot, ``u2 - u1`` in the
+next step's box, ``dp`` in the sole and ``T`` within its bounds. Without a next step
+(``sigma = 0``) ``du2`` is fixed at 0.
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ class StepSolution:
     Attributes:
         du1: Change of the current step's foothold (2,) [m].
         du2: Change of the next step's foothold (2,) [m].
+        dp: CoP offset held to the touch-down (2,) [m].
         remaining_s: Time left to the touch-down [s].
         residual: Capture residual ``xi(T) - (1 - sigma) u1 - sigma (u2 + b2)`` (2,) [m]
             (0: the plan captures the pendulum; more: the bounds left that much).
@@ -51,6 +54,7 @@ class StepSolution:
 
     du1: np.ndarray
     du2: np.ndarray
+    dp: np.ndarray
     remaining_s: float
     residual: np.ndarray
     residual_m: float
@@ -71,10 +75,11 @@ class StepQp:
         w_next: Weight of ``|du2|^2`` [1/m^2].
         w_time: Weight of ``(tau - tau_nom)^2`` [-].
         w_capture: Weight of the capture residual ``|...|^2`` [1/m^2].
+        w_cop: Weight of ``|dp|^2`` [1/m^2].
         solver: ``"daqp"`` or ``"piqp"``.
     """
 
-    N = 5
+    N = 7
 
     def __init__(
         self,
@@ -82,9 +87,10 @@ class StepQp:
         w_next: float,
         w_time: float,
         w_capture: float,
+        w_cop: float,
         solver: str = "daqp",
     ) -> None:
-        self.w = np.array([w_step, w_step, w_next, w_next, w_time], dtype=float)
+        self.w = np.array([w_step, w_step, w_next, w_next, w_time, w_cop, w_cop], dtype=float)
         self.w_capture = float(w_capture)
         self._solver = make_solver(solver, self.N, 0, 2)
         self._H = np.zeros((self.N, self.N))
@@ -92,7 +98,9 @@ class StepQp:
         self._A = np.zeros((0, self.N))
         self._b = np.zeros(0)
         # rows: (du2 - du1)_x, (du2 - du1)_y
-        self._G = np.array([[-1.0, 0.0, 1.0, 0.0, 0.0], [0.0, -1.0, 0.0, 1.0, 0.0]])
+        self._G = np.zeros((2, self.N))
+        self._G[0, [0, 2]] = -1.0, 1.0
+        self._G[1, [1, 3]] = -1.0, 1.0
         self._hl = np.zeros(2)
         self._hu = np.zeros(2)
         self._xl = np.zeros(self.N)
@@ -111,6 +119,7 @@ class StepQp:
         du1_box: tuple[np.ndarray, np.ndarray],
         rel2_box: tuple[np.ndarray, np.ndarray] | None,
         omega: float,
+        cop_box: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> StepSolution:
         """Solve for the step change.
 
@@ -123,6 +132,7 @@ class StepQp:
             du1_box: ``(lo, hi)`` (2,) each: the allowed ``du1`` [m].
             rel2_box: ``(lo, hi)`` of ``du2 - du1`` [m] (``None``: no next step).
             omega: LIPM natural frequency [1/s] (for the reported time).
+            cop_box: ``(lo, hi)`` of ``dp`` [m] (``None``: the CoP stays at ``p0``).
         """
         M, r = self._M, self._r
         for a in range(2):
@@ -130,6 +140,7 @@ class StepQp:
             M[a, a] = -(1.0 - sigma)
             M[a, 2 + a] = -sigma
             M[a, 4] = d[a] + e[a]
+            M[a, 5 + a] = -(tau_nom - 1.0)
             r[a] = d[a] * tau_nom
         wc = self.w_capture
         H, g = self._H, self._g
@@ -142,6 +153,11 @@ class StepQp:
         xl, xu = self._xl, self._xu
         xl[:2], xu[:2] = du1_box
         xl[4], xu[4] = tau_bounds
+        if cop_box is None:
+            xl[5:7] = 0.0
+            xu[5:7] = 0.0
+        else:
+            xl[5:7], xu[5:7] = cop_box
         if rel2_box is None or sigma <= 0.0:
             xl[2:4] = 0.0
             xu[2:4] = 0.0
@@ -164,6 +180,7 @@ class StepQp:
         return StepSolution(
             du1=x[:2].copy(),
             du2=x[2:4].copy(),
+            dp=x[5:7].copy(),
             remaining_s=math.log(max(x[4], 1.0)) / omega,
             residual=resid,
             residual_m=float(math.hypot(resid[0], resid[1])),

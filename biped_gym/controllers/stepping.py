@@ -111,7 +111,7 @@ class SteppingPlanner(GaitPlanner):
     def __init__(self, cfg: ControllerConfig) -> None:
         super().__init__(cfg)
         fs = self.fs
-        self.qp = StepQp(fs.w_step, fs.w_next, fs.w_time, fs.w_capture, cfg.qp_solver)
+        self.qp = StepQp(fs.w_step, fs.w_next, fs.w_time, fs.w_capture, fs.w_cop, cfg.qp_solver)
         self.n_capture_shortfalls = 0
         self.n_touchdown_waits = 0
         self.last_solution: StepSolution | None = None
@@ -187,15 +187,14 @@ class SteppingPlanner(GaitPlanner):
             p0 = p_st + np.array([plan.params.zmp_offset_x_m, 0.0])
         rem_nom = t_td - t
         tau_nom = math.exp(om * rem_nom)
-        m = fs.cop_margin_m
-        d_hi = p_st + np.array([SOLE_X_MAX - m, SOLE_Y_HALF - m]) - p0
-        d_lo = p_st + np.array([SOLE_X_MIN + m, -(SOLE_Y_HALF - m)]) - p0
-        # beyond the ankles: the step (location and timing) captures the error but the share
-        # this support's ankle takes until the touch-down (ankle_share of its capacity)
-        f1 = (1.0 - 1.0 / tau_nom) * fs.ankle_share
-        e_cap = e - np.clip(e, np.minimum(d_lo, 0.0) * f1, np.maximum(d_hi, 0.0) * f1)
+        cop_box = None
+        if t >= t_lo:  # in flight: the ankle's CoP offset within the stance sole is a variable
+            m = fs.cop_margin_m
+            d_hi = p_st + np.array([SOLE_X_MAX - m, SOLE_Y_HALF - m]) - p0
+            d_lo = p_st + np.array([SOLE_X_MIN + m, -(SOLE_Y_HALF - m)]) - p0
+            cop_box = (np.minimum(d_lo, 0.0), np.maximum(d_hi, 0.0))
         c_td = dyn.com[:2] + dyn.com_vel[:2] * rem_nom  # the CoM near the touch-down
-        sol = self._solve(j, t, p_st, p0, xi_plan, e_cap, rem_nom, tau_nom, c_td)
+        sol = self._solve(j, t, p_st, p0, xi_plan, e, rem_nom, tau_nom, c_td, cop_box)
         self.last_solution = sol
         if not sol.ok:
             return plan
@@ -227,10 +226,12 @@ class SteppingPlanner(GaitPlanner):
         rem_nom: float,
         tau_nom: float,
         c_td: np.ndarray,
+        cop_box: tuple[np.ndarray, np.ndarray] | None,
     ) -> StepSolution:
-        """The step QP for step ``j`` (its foothold and touch-down, and the next foothold);
-        ``c_td``: the CoM expected at the touch-down, which the foothold stays within the
-        leg's reach of."""
+        """The step QP for step ``j`` (its foothold and touch-down, the next foothold and
+        the CoP offset held until then); ``c_td``: the CoM expected at the touch-down, which
+        the foothold stays within the leg's reach of; ``cop_box``: the CoP offset's bounds
+        (``None``: none)."""
         fs, b, om = self.fs, self._buf, self._omega
         assert self.plan is not None
         times, steps, sides = b["step_times"], b["footsteps"], self.plan.footstep_side
@@ -258,7 +259,8 @@ class SteppingPlanner(GaitPlanner):
             rel2 = (lo2 - rel, hi2 - rel)
         else:
             rel2 = None
-        return self.qp.solve(xi_plan - p0, e_step, tau_nom, tau_b, sigma, du1_box, rel2, om)
+        return self.qp.solve(xi_plan - p0, e_step, tau_nom, tau_b, sigma, du1_box, rel2, om,
+                             cop_box)  # fmt: skip
 
     def _wait_for_touchdown(
         self, k: int, t: float, j: int, dyn: RobotDynamics, mpc: ZmpMpc | None
@@ -278,7 +280,7 @@ class SteppingPlanner(GaitPlanner):
         times[j - 1, 2] += dt
         times[j:] += dt
         rem = float(times[j, 1]) - t
-        self._replan(k, t, j, StepSolution(np.zeros(2), np.zeros(2), rem, np.zeros(2), 0.0, True), dyn)
+        self._replan(k, t, j, StepSolution(np.zeros(2), np.zeros(2), np.zeros(2), rem, np.zeros(2), 0.0, True), dyn)
         if mpc is not None:
             mpc.reset()
         self.n_touchdown_waits += 1
@@ -377,6 +379,9 @@ class SteppingPlanner(GaitPlanner):
                     write_swing(a, params, s_i, i_a, max(i_l, i_a + 1), cur[s_i], steps[i], dt)
             cur[s_i] = steps[i]
             write_transfer(a, params, s_i, i_l, i_g, cur, last)
+        # the ankle's CoP offset, held on the stance sole to this touch-down
+        if times[j, 0] <= t:
+            b["zmp_ref"][k : tick(times[j, 1])] += sol.dp
         # support boxes, eq. 5 forces, CoM from the measured state, contact ramps
         fp = a.foot_pos[k:, :, :2]
         con = a.contact[k:]

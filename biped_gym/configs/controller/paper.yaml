@@ -107,11 +107,11 @@ footstep:
   min_remaining_s: 0.1
   trigger_m: [0.1, 0.07, 0.04]
   cop_margin_m: 0.03
-  ankle_share: 1.0
   dcm_filter_s: 0.02
   w_step: 1.0
   w_next: 1.0
   w_time: 0.002
   w_capture: 1000.0
+  w_cop: 0.1
   replan_tol: [0.01, 0.01]
   return_per_step_m: 0.05

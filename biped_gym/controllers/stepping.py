@@ -5,26 +5,22 @@ hip strategies); on with ``ControllerConfig.footstep_adjustment``, off for the p
 experiments. :class:`SteppingPlanner` plans the walk like
 :class:`~biped_gym.controllers.planner.GaitPlanner`, then every tick:
 
-1. at a lift-off, holds the schedule while the foot that is to carry the robot has not
-   landed (measured normal force), the event-driven form of the plan's fixed timing;
-2. measures the DCM error ``e = xi - xi_plan`` against the plan (the measured DCM
+1. measures the DCM error ``e = xi - xi_plan`` against the plan (the measured DCM
    low-passed over ``dcm_filter_s``);
-3. leaves errors inside ``trigger_m`` to the paper's controller (what its ankle and hip
+2. leaves errors inside ``trigger_m`` to the paper's controller (what its ankle and hip
    strategies recover without a step, from the push map);
-4. beyond that, solves the step location and timing QP
-   (:class:`~biped_gym.controllers.dcm_step.StepQp`) for the part of ``e`` that this
-   support's ankle cannot cancel by the touch-down (a CoP held up to ``cop_margin_m``
-   inside the sole cancels ``delta (1 - 1/tau)``, ``tau = exp(omega T)`` of the time left;
-   ``ankle_share`` of that is left to it): this touch-down's place and time and the next
-   foothold, within the reach box around the stance foot, the leg's reach of the CoM and
-   the no-crossing width;
-5. when the solution moves a foothold or the touch-down by more than ``replan_tol``,
+3. beyond that, solves the step location and timing QP
+   (:class:`~biped_gym.controllers.dcm_step.StepQp`) for ``e``: this touch-down's place
+   and time, the next foothold and, in flight, the ankle's CoP offset on the stance sole
+   (up to ``cop_margin_m`` inside it) held to the touch-down, within the reach box around
+   the stance foot, the leg's reach of the CoM and the no-crossing width;
+4. when the solution moves a foothold or the touch-down by more than ``replan_tol``,
    re-plans the rest of the walk from the measured state: the in-flight swing re-targets
    from its current reference (position, velocity, acceleration), the later steps keep
    the gait and return to the planned footholds by ``return_per_step_m`` per step, the
-   ZMP reference follows the new footholds and times, and the CoM reference restarts at
-   the measured CoM on the bounded LIPM solution of the new ZMP reference (the MPC's
-   offsets restart at zero).
+   ZMP reference follows the new footholds and times and the CoP offset, and the CoM
+   reference restarts at the measured CoM on the bounded LIPM solution of the new ZMP
+   reference (the MPC's offsets restart at zero).
 
 The plan object stays the same: its tables are views of buffers written in place from
 the current sample on, so the stages bound to them need no rebinding.
@@ -101,11 +97,10 @@ def lipm_com(
 class SteppingPlanner(GaitPlanner):
     """Command -> walk plan, then footholds and touch-down times re-planned per tick.
 
-    Reads (per tick): the estimated CoM and its velocity, the soles' measured normal
-    forces. Writes: the plan's tables from the current sample on (in place),
-    ``contact_ramp``, ``step_adjustments`` (one row per re-plan), ``n_capture_shortfalls``
-    (re-plans whose bounds left a capture residual over 1 cm), ``n_touchdown_waits``
-    (ticks a lift-off waited for a touch-down); resets the MPC at each re-plan.
+    Reads (per tick): the estimated CoM and its velocity. Writes: the plan's tables from
+    the current sample on (in place), ``contact_ramp``, ``step_adjustments`` (one row per
+    re-plan), ``n_capture_shortfalls`` (re-plans whose bounds left a capture residual over
+    1 cm); resets the MPC at each re-plan.
     """
 
     def __init__(self, cfg: ControllerConfig) -> None:
@@ -113,7 +108,6 @@ class SteppingPlanner(GaitPlanner):
         fs = self.fs
         self.qp = StepQp(fs.w_step, fs.w_next, fs.w_time, fs.w_capture, fs.w_cop, cfg.qp_solver)
         self.n_capture_shortfalls = 0
-        self.n_touchdown_waits = 0
         self.last_solution: StepSolution | None = None
         self._buf: dict[str, np.ndarray] = {}
         self._orig_steps = np.zeros((0, 2))
@@ -138,7 +132,6 @@ class SteppingPlanner(GaitPlanner):
             b["phase"], b["support"], b["swing_s"],
         )  # fmt: skip
         self.n_capture_shortfalls = 0
-        self.n_touchdown_waits = 0
         self.qp.n_failures = 0
         self.last_solution = None
         return self.plan
@@ -157,8 +150,6 @@ class SteppingPlanner(GaitPlanner):
         # the step in flight or the next one (touch-downs stay in order)
         j = int(np.searchsorted(times[:, 1], t, side="right"))
         if j == len(times):
-            return plan
-        if self._wait_for_touchdown(k, t, j, dyn, mpc):
             return plan
         if times[j, 0] <= t and times[j, 1] - t < fs.min_remaining_s:
             return plan  # too close to its touch-down: the next step takes what is left
@@ -261,30 +252,6 @@ class SteppingPlanner(GaitPlanner):
             rel2 = None
         return self.qp.solve(xi_plan - p0, e_step, tau_nom, tau_b, sigma, du1_box, rel2, om,
                              cop_box)  # fmt: skip
-
-    def _wait_for_touchdown(
-        self, k: int, t: float, j: int, dyn: RobotDynamics, mpc: ZmpMpc | None
-    ) -> bool:
-        """At step ``j``'s lift-off, hold it (shift the rest of the walk by one tick) while
-        the foot that is to carry the robot has not landed (its measured normal force under
-        ``touchdown.force_n``), for at most ``touchdown.late_wait_s``."""
-        times = self._buf["step_times"]
-        if j == 0 or not (times[j, 0] <= t < times[j, 0] + 1.5 * self.cfg.dt):
-            return False
-        assert self.plan is not None
-        st = 1 - int(self.plan.footstep_side[j])
-        td = self.cfg.touchdown
-        if self._est.wrench[st, 2] >= td.force_n or t - times[j - 1, 1] > td.late_wait_s:
-            return False
-        dt = self.cfg.dt
-        times[j - 1, 2] += dt
-        times[j:] += dt
-        rem = float(times[j, 1]) - t
-        self._replan(k, t, j, StepSolution(np.zeros(2), np.zeros(2), np.zeros(2), rem, np.zeros(2), 0.0, True), dyn)
-        if mpc is not None:
-            mpc.reset()
-        self.n_touchdown_waits += 1
-        return True
 
     def _sigma(self, j: int) -> float:
         """``exp(-omega T2)`` of the step after ``j`` (0 when ``j`` is the last)."""

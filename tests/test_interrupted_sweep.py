@@ -196,3 +196,182 @@ def test_killed_cli_sweep_resumes_to_the_same_records(tmp_path, short):
     assert 2 <= n_kept < 5 and not (out / "results.json").exists()
     subprocess.run(cli(out, "--resume"), env=env, check=True, capture_output=True, timeout=300)
     assert _records(out) == _records(tmp_path / "ref")
+
+
+# --------------------------------------------------------------------------- push map
+
+
+def _fake_episode(calls):
+    """A push-map episode without the simulator: survived below a threshold per direction,
+    with a non-monotone hole (so the check episode and its second search run too)."""
+    import math
+
+    def episode(policy, scenario, seed, criterion="walk"):
+        push = scenario.get("push") or []
+        f = push[0]["force_n"] if push else [0.0, 0.0, 0.0]
+        j = math.hypot(f[0], f[1]) * (push[0]["duration_s"] if push else 0.0)
+        limit = 37.0 if f[1] == 0.0 else 12.0
+        ok = j <= limit and not (f[1] == 0.0 and abs(j - 17.5) < 1e-6)
+        calls.append(round(j, 6))
+        return {"success": ok, "survived": ok, "fall_reason": None if ok else "tilt",
+                "sim_time_s": 3.5, "distance_m": math.nan if j > 50 else 0.8,
+                "robot_mass_kg": 30.0, "wall_s": 0.01 * len(calls)}  # fmt: skip
+
+    return episode
+
+
+def _map_cfg(**kw):
+    from biped_gym.tools.push_map import PushMapConfig
+
+    walk = {"name": "w", "duration_s": 3.5, "command": {"speed_kmh": 1.44, "step_period_s": 0.5,
+            "double_support_ratio": 0.05, "n_steps": 4}}  # fmt: skip
+    args = {"base_scenario": walk, "step_index": 1, "phases": (0.0, 0.5),
+            "directions_deg": (0.0, 90.0), "impulse_max_ns": 80.0, "resolution_ns": 2.5}
+    return PushMapConfig(**{**args, **kw})
+
+
+def _map_doc(out):
+    """push_map.json without the wall times (which differ run to run)."""
+    doc = json.loads((out / "push_map.json").read_text())
+    for m in doc.values():
+        m.pop("wall_s")
+        for c in m["cells"]:
+            c.pop("wall_s")
+            for e in c["episodes"]:
+                e.pop("wall_s")
+        m["unpushed"].pop("wall_s")
+    return doc
+
+
+@pytest.mark.parametrize("stop_after", [1, 4, 11])
+def test_push_map_interrupted_then_resumed_gives_the_same_map(tmp_path, monkeypatch, stop_after):
+    from biped_gym.tools import push_map as pm
+
+    calls: list[float] = []
+    monkeypatch.setattr(pm, "_episode", _fake_episode(calls))
+    pols = {"a": "zero", "b": "zero"}
+
+    def run(out, **kw):
+        return pm.push_maps_to_folder(pols, _map_cfg(), out, workers=1, progress=False, **kw)
+
+    ref, _ = run(tmp_path / "ref")
+    n_total = len(calls)
+    assert n_total == sum(m["n_episodes"] for m in ref.values())
+    assert not ref["a"]["cells"][0]["monotone"]  # the hole at 17.5 N·s (the check: half of 35)
+    append = outputs.EpisodeLog.append
+    seen = []
+
+    def interrupt(self, rec):
+        append(self, rec)
+        seen.append(rec)
+        if len(seen) == stop_after:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(outputs.EpisodeLog, "append", interrupt)
+    out = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt):
+        run(out)
+    monkeypatch.setattr(outputs.EpisodeLog, "append", append)
+    assert len(outputs.read_episodes(out / outputs.EPISODES_FILE)) == stop_after
+    assert not (out / "push_map.json").exists()
+    with pytest.raises(ConfigError, match="earlier results"):
+        run(out)  # neither --resume nor --overwrite: refused before any episode
+    with pytest.raises(ConfigError, match=r"--resume.*config\.resolution_ns"):
+        pm.push_maps_to_folder(pols, _map_cfg(resolution_ns=5.0), out, workers=1,
+                               progress=False, resume=True)  # fmt: skip
+    del calls[:]
+    run(out, resume=True)
+    assert len(calls) == n_total - stop_after  # the logged episodes were replayed, not re-run
+    assert _map_doc(out) == _map_doc(tmp_path / "ref")
+    assert len(outputs.read_episodes(out / outputs.EPISODES_FILE)) == n_total
+    run(out, overwrite=True)  # replaced when asked
+    assert _map_doc(out) == _map_doc(tmp_path / "ref")
+
+
+def test_push_map_cells_advance_together_in_worker_processes(tmp_path):
+    # workers > 1: the episodes come back from the pool and are logged as they finish
+    from biped_gym.tools import push_map as pm
+
+    serial, _ = pm.push_maps_to_folder({"a": "wbc"}, _tiny_real_cfg(), tmp_path / "s",
+                                       workers=1, progress=False)  # fmt: skip
+    par, _ = pm.push_maps_to_folder({"a": "wbc"}, _tiny_real_cfg(), tmp_path / "p",
+                                    workers=2, progress=False)  # fmt: skip
+    assert serial["a"]["unpushed"]["success"] and len(serial["a"]["cells"]) == 2
+    s, p = _map_doc(tmp_path / "s"), _map_doc(tmp_path / "p")
+    assert (s["a"].pop("workers"), p["a"].pop("workers")) == (1, 2) and s == p
+    logged = outputs.read_episodes(tmp_path / "p" / outputs.EPISODES_FILE)
+    assert len(logged) == par["a"]["n_episodes"]
+    assert {(r["direction_deg"], r["phase"]) for r in logged} == {(None, None), (0.0, 0.0),
+                                                                  (90.0, 0.0)}  # fmt: skip
+
+
+def _tiny_real_cfg():
+    """Two cells, 2 impulses each, of the walk's first 0.5 s (the push at 0.4 s)."""
+    from biped_gym.tools.push_map import PushMapConfig
+
+    walk = {"name": "start", "duration_s": 0.5, "command": {"speed_kmh": 1.44,
+            "step_period_s": 0.5, "double_support_ratio": 0.05, "n_steps": 2}}  # fmt: skip
+    return PushMapConfig(base_scenario=walk, step_index=0, phases=(0.0,),
+                         directions_deg=(0.0, 90.0), impulse_max_ns=10.0, resolution_ns=5.0,
+                         criterion="survive")  # fmt: skip
+
+
+def test_cli_pushmap_resume_flag(tmp_path, monkeypatch, capsys):
+    from biped_gym.tools import push_map as pm
+
+    calls: list[float] = []
+    monkeypatch.setattr(pm, "_episode", _fake_episode(calls))
+    argv = ["pushmap", "--policy", "zero", "--scenario", "flat_walk", "--directions", "0",
+            "--phases", "0", "--resolution", "20", "--max-impulse", "80", "--workers", "1",
+            "--out", str(tmp_path), "--no-progress"]  # fmt: skip
+    assert main(argv) == 0
+    n = len(calls)
+    assert main(argv) == 2 and "earlier results" in capsys.readouterr().err
+    assert main([*argv, "--resume"]) == 0 and len(calls) == n  # all replayed
+    assert main([*argv, "--overwrite"]) == 0 and len(calls) == 2 * n
+
+
+# --------------------------------------------------------------------------- head-to-head
+
+
+def test_head_to_head_interrupted_then_resumed(tmp_path, short, monkeypatch):
+    import io
+
+    from biped_gym.tools import commands
+
+    monkeypatch.setattr(commands, "is_agent_zip", lambda a: True)  # "zero" stands for an agent
+
+    def h2h(out, **kw):
+        return commands.run_head_to_head(["zero"], [short], episodes=3, out=out, workers=1,
+                                         progress=False, stream=io.StringIO(), **kw)  # fmt: skip
+
+    def summary(out):
+        doc = json.loads((out / "head_to_head.json").read_text())
+        return doc["summary"]
+
+    h2h(tmp_path / "ref")
+    append = outputs.EpisodeLog.append
+    seen = []
+
+    def interrupt_after_four(self, rec):
+        append(self, rec)
+        seen.append(rec)
+        if len(seen) == 4:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(outputs.EpisodeLog, "append", interrupt_after_four)
+    with pytest.raises(KeyboardInterrupt):
+        h2h(tmp_path / "run")
+    monkeypatch.setattr(outputs.EpisodeLog, "append", append)
+    kept = outputs.read_episodes(tmp_path / "run" / outputs.EPISODES_FILE)
+    assert [(r["policy"], r["seed"]) for r in kept] == [("WBC alone", 0), ("WBC alone", 1),
+                                                         ("WBC alone", 2), ("zero", 0)]  # fmt: skip
+    with pytest.raises(ConfigError, match="earlier results"):
+        h2h(tmp_path / "run")
+    with pytest.raises(ConfigError, match=r"--resume.*episodes: 3 there, 2 now"):
+        commands.run_head_to_head(["zero"], [short], episodes=2, out=tmp_path / "run",
+                                  workers=1, progress=False, stream=io.StringIO(),
+                                  resume=True)  # fmt: skip
+    h2h(tmp_path / "run", resume=True)
+    assert summary(tmp_path / "run") == summary(tmp_path / "ref")
+    assert _records(tmp_path / "run") == _records(tmp_path / "ref")

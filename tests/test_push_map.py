@@ -270,7 +270,7 @@ def test_cli_pushmap(tmp_path, capsys, monkeypatch):
 
     calls = {}
 
-    def fake_run(policies, cfg, workers, progress):
+    def fake_run(policies, cfg, workers, progress, **kw):
         calls["policies"], calls["cfg"] = policies, cfg
         return {label: {**_fake_map(cfg), "policy": str(spec)} for label, spec in policies.items()}
 

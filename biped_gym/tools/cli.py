@@ -334,7 +334,7 @@ def _add_pushmap_parser(sub: Any) -> None:
     )
     p.add_argument("--workers", type=_positive_int, default=2, help="worker processes")
     p.add_argument("--out", default="reports/push_map", help="report folder")
-    p.add_argument("--overwrite", action="store_true", help="replace an earlier map in --out")
+    _out_mode_args(p)
     p.add_argument("--plot", default=None, help="polar plot path (default: OUT/push_map.png)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -407,6 +407,8 @@ def _run_pushmap(args: argparse.Namespace) -> None:
         out=args.out,
         plot=args.plot,
         progress=not args.no_progress,
+        overwrite=args.overwrite,
+        resume=args.resume,
     )
 
 
@@ -420,11 +422,11 @@ def _check_outputs(args: argparse.Namespace) -> None:
         check_out_dir(args.out, overwrite=args.overwrite, resume=args.resume)
     elif cmd == "evaluate":
         out = args.out if args.out != "reports/baseline" else "reports/rl"
-        check_out_dir(out, overwrite=args.overwrite or args.resume)
+        check_out_dir(out, overwrite=args.overwrite, resume=args.resume)
     elif cmd == "robustness":
         check_out_dir(args.out, overwrite=args.overwrite, resume=args.resume)
     elif cmd == "pushmap":
-        check_out_dir(args.out, overwrite=args.overwrite)
+        check_out_dir(args.out, overwrite=args.overwrite, resume=args.resume)
         if args.plot:
             check_out_file(args.plot, key="--plot")
     elif cmd == "train":
@@ -454,6 +456,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 out=args.out if args.out != "reports/baseline" else "reports/rl",
                 workers=args.workers,
                 progress=not args.no_progress,
+                overwrite=args.overwrite,
+                resume=args.resume,
             )
         elif args.command == "evaluate":
             run_evaluate(

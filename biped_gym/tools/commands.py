@@ -237,6 +237,8 @@ def run_head_to_head(
     workers: int = 1,
     progress: bool = True,
     stream: Any = None,
+    overwrite: bool = False,
+    resume: bool = False,
 ) -> dict[str, Any]:
     """WBC alone vs trained agents (residual / pure RL) on the same scenarios and seeds.
 
@@ -244,7 +246,9 @@ def run_head_to_head(
     ``results.json``/``.csv``) one line per scenario and policy: success rate
     (no fall and >= 90 % of the planned distance), survival, mean distance [m],
     mean max tilt [rad] and mean energy [J] (``episode_metrics["energy_j"]``,
-    sum of ``|tau * qdot| * dt``).
+    sum of ``|tau * qdot| * dt``). Each finished episode is appended to
+    ``<out>/episodes.jsonl`` at once (kept on Ctrl-C or a crash); ``resume`` skips those
+    (same settings only), ``overwrite`` replaces an earlier report.
 
     Args:
         agents: Agent ``.zip`` files written by ``biped-gym train``.
@@ -255,6 +259,8 @@ def run_head_to_head(
         workers: Processes.
         progress: Progress bar.
         stream: Where to print (default stdout).
+        overwrite: Replace an earlier report in ``out``.
+        resume: Keep the finished episodes of an interrupted run in ``out``; run the rest.
     """
     from biped_gym.tools.evaluate import (
         _jsonable,
@@ -263,9 +269,12 @@ def run_head_to_head(
         read_agent_meta,
         write_results,
     )
+    from biped_gym.tools.outputs import EPISODES_FILE, EpisodeLog, check_out_dir, check_resume
+    from biped_gym.tools.rollout import scenario_label
 
     stream = stream or sys.stdout
     t0 = time.perf_counter()
+    outp = check_out_dir(out, overwrite=overwrite, resume=resume)  # before any episode
     for a in agents:
         if not is_agent_zip(a):
             raise ConfigError(
@@ -282,19 +291,29 @@ def run_head_to_head(
 
     for s in scen:
         load_scenario(s)
-    res = head_to_head(
-        ["wbc", *[os.fspath(a) for a in agents]],
-        scen,
-        episodes=episodes,
-        seed=seed,
-        workers=workers,
-        progress=progress,
-    )
+    policies = ["wbc", *[os.fspath(a) for a in agents]]
+    run = {"policies": policies, "scenarios": [scenario_label(s) for s in scen],
+           "episodes": episodes, "seed": seed}  # fmt: skip
+    kept = check_resume(outp, run, resume)
+    if kept:
+        print(f"resuming: {len(kept)} finished episodes kept", file=stream)
+    n_done = [len(kept)]
+    with EpisodeLog(outp / EPISODES_FILE) as log:
+
+        def on_row(row: dict[str, Any]) -> None:
+            log.append(_jsonable(row, keep_nonfinite=True))
+            n_done[0] += 1
+
+        try:
+            res = head_to_head(policies, scen, episodes=episodes, seed=seed, workers=workers,
+                               progress=progress, done=kept, on_row=on_row)  # fmt: skip
+        except KeyboardInterrupt:
+            print(f"interrupted: {n_done[0]} finished episodes kept in {log.path}; "
+                  "run again with --resume to finish the rest", file=stream)  # fmt: skip
+            raise
     table = format_head_to_head(res)
     wall = time.perf_counter() - t0
     print(table, file=stream)
-    outp = Path(out)
-    outp.mkdir(parents=True, exist_ok=True)
     rows = [r for per in res.values() for s in per.values() for r in s["rows"]]
     files = list(write_results(rows, outp).values())
     summary = {
@@ -383,6 +402,8 @@ def run_pushmap(
     out: str | os.PathLike = "reports/push_map",
     plot: str | os.PathLike | None = None,
     progress: bool = True,
+    overwrite: bool = False,
+    resume: bool = False,
 ) -> dict[str, Any]:
     """``biped-gym pushmap``: map ``policy`` (and ``compare``), print the table, write the report.
 
@@ -397,13 +418,17 @@ def run_pushmap(
         out: Report folder.
         plot: Polar plot path (default ``out/push_map.png``).
         progress: Progress bar.
+        overwrite: Replace an earlier report in ``out``.
+        resume: Replay the finished episodes of an interrupted map in ``out``; run the rest.
 
     Returns:
         ``{label: map}``.
     """
     from biped_gym.tools import push_map
+    from biped_gym.tools.outputs import check_out_dir
     from biped_gym.tools.policy_spec import parse_policy_spec
 
+    check_out_dir(out, overwrite=overwrite, resume=resume)  # before any episode
     policies: dict[str, Any] = {label: parse_policy_spec(policy)}
     if footstep_adjustment:
         if compare is not None:
@@ -420,8 +445,10 @@ def run_pushmap(
                 key="--compare-label",
             )
         policies[second] = parse_policy_spec(compare)
-    maps = push_map.run_push_maps(policies, config, workers=workers, progress=progress)
-    paths = push_map.write_push_map(maps, out, plot_path=plot)
+    maps, paths = push_map.push_maps_to_folder(
+        policies, config, out, workers=workers, progress=progress, plot_path=plot,
+        overwrite=overwrite, resume=resume,
+    )  # fmt: skip
     print(push_map.format_push_map_table(maps))
     for name, m in maps.items():
         print(

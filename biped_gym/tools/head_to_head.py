@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -44,15 +44,31 @@ def summarize(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     }
 
 
-def _h2h_job(args: tuple[Any, Any, int]) -> dict[str, Any]:
-    spec, scenario, seed = args
+def _h2h_job(args: tuple[Any, Any, int, str]) -> dict[str, Any]:
+    spec, scenario, seed, label = args
     try:
         import torch
 
         torch.set_num_threads(1)
     except ImportError:
         pass
-    return evaluate(spec, scenario, episodes=1, seed=seed)[0]
+    return {**evaluate(spec, scenario, episodes=1, seed=seed)[0], "policy": label}
+
+
+def row_key(row: Mapping[str, Any]) -> tuple[str, str, int]:
+    """An episode's key: (scenario label, policy label, seed)."""
+    return (str(row["scenario"]), str(row["policy"]), int(row["seed"]))
+
+
+def policy_labels(policies: Sequence[Any]) -> list[str]:
+    """Each policy's table label (:func:`agent_kind`; a duplicate gets its file name)."""
+    labels: list[str] = []
+    for p in policies:
+        lab = agent_kind(p)
+        if lab in labels or lab == "agent":
+            lab = f"{lab} ({Path(os.fspath(p)).stem})" if isinstance(p, (str, os.PathLike)) else lab
+        labels.append(lab)
+    return labels
 
 
 def head_to_head(
@@ -63,6 +79,8 @@ def head_to_head(
     *,
     workers: int = 1,
     progress: bool = True,
+    done: Sequence[Mapping[str, Any]] = (),
+    on_row: Callable[[dict[str, Any]], None] | None = None,
 ) -> dict[str, dict[str, dict[str, Any]]]:
     """Evaluate several policies on the same scenarios and seeds.
 
@@ -74,53 +92,53 @@ def head_to_head(
         seed: First seed.
         workers: Processes (string specs only; objects run in this process).
         progress: tqdm bar over episodes.
+        done: Rows of finished episodes (``--resume``): those episodes are not run again.
+        on_row: Called with each new row as it finishes (in this process), e.g. to log it.
 
     Returns:
         ``{scenario label: {policy label: summarize(rows) + {"rows": rows}}}``.
     """
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ConfigError(f"episodes must be an integer >= 1, got {episodes!r}", key="episodes")
-    labels: list[str] = []
-    for p in policies:
-        lab = agent_kind(p)
-        if lab in labels or lab == "agent":
-            lab = f"{lab} ({Path(os.fspath(p)).stem})" if isinstance(p, (str, os.PathLike)) else lab
-        labels.append(lab)
+    labels = policy_labels(policies)
+    kept = {row_key(r): dict(r) for r in done}
     jobs = [
         (i, p, s, int(seed) + k)
         for s in scenarios
         for i, p in enumerate(policies)
         for k in range(int(episodes))
+        if (scenario_label(s), labels[i], int(seed) + k) not in kept
     ]
     picklable = all(isinstance(p, (str, os.PathLike)) for p in policies)
     if workers > 1 and picklable:  # each worker builds its policies from the specs
         ep_rows = parallel_map(
             _h2h_job,
-            [(p, s, sd) for _, p, s, sd in jobs],
+            [(p, s, sd, labels[i]) for i, p, s, sd in jobs],
             workers=workers,
             progress=progress,
             desc="head-to-head",
             unit="ep",
+            on_result=on_row,
         )
     else:  # in this process, each policy built once
         built = [make_policy(p) for p in policies]
         ep_rows = parallel_map(
-            lambda job: evaluate(built[job[0]], job[2], episodes=1, seed=job[3])[0],
+            lambda job: {**evaluate(built[job[0]], job[2], episodes=1, seed=job[3])[0],
+                         "policy": labels[job[0]]},  # fmt: skip
             jobs,
             progress=progress,
             desc="head-to-head",
             unit="ep",
+            on_result=on_row,
         )
-    results: dict[tuple[str, int], list[dict[str, Any]]] = {}
-    for (i, _, s, _), row in zip(jobs, ep_rows, strict=True):
-        results.setdefault((scenario_label(s), i), []).append(row)
+    results: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for row in [*kept.values(), *ep_rows]:
+        results.setdefault((str(row["scenario"]), str(row["policy"])), []).append(row)
     out: dict[str, dict[str, dict[str, Any]]] = {}
     for s in scenarios:
         sl = scenario_label(s)
-        for i, lab in enumerate(labels):
-            rows = results.get((sl, i), [])
-            for r in rows:
-                r["policy"] = lab
+        for lab in labels:
+            rows = sorted(results.get((sl, lab), []), key=lambda r: int(r["seed"]))
             out.setdefault(sl, {})[lab] = {**summarize(rows), "rows": rows}
     return out
 
@@ -143,4 +161,4 @@ def format_head_to_head(res: Mapping[str, Mapping[str, Mapping[str, Any]]]) -> s
     return "\n".join(lines)
 
 
-__all__ = ["format_head_to_head", "head_to_head", "summarize"]
+__all__ = ["format_head_to_head", "head_to_head", "policy_labels", "row_key", "summarize"]

@@ -20,7 +20,9 @@ from biped_gym.errors import ConfigError
 EPISODES_FILE = "episodes.jsonl"  #: the per-episode log of a report folder
 RUN_FILE = "run.json"  #: what the episodes of a report folder were run with
 #: Files that mark a folder as an earlier report (replaced only with --overwrite/--resume).
-RESULT_MARKERS = ("results.json", EPISODES_FILE, "robustness.json", "push_map.json")
+RESULT_MARKERS = (
+    "results.json", EPISODES_FILE, "robustness.json", "push_map.json", "head_to_head.json"
+)
 
 
 def _writable_ancestor(path: Path, key: str) -> None:
@@ -201,9 +203,11 @@ def check_resume(outp: Path, run: Mapping[str, Any], resume: bool) -> list[dict[
     log, meta = outp / EPISODES_FILE, outp / RUN_FILE
     if resume and log.exists():
         old = json.loads(meta.read_text(encoding="utf-8")) if meta.exists() else None
-        if old is not None and old != json.loads(json.dumps(run)):
+        new = json.loads(json.dumps(run))
+        if old is not None and old != new:
+            diff = "; ".join(f"{k}: {a!r} there, {b!r} now" for k, a, b in _differences(old, new))
             raise ConfigError(
-                f"--resume: {outp} was run with {old}, not {dict(run)}; allowed: the same "
+                f"--resume: {outp} was run with other settings ({diff}); allowed: the same "
                 "settings, or --overwrite",
                 key="--resume",
             )
@@ -215,6 +219,16 @@ def check_resume(outp: Path, run: Mapping[str, Any], resume: bool) -> list[dict[
     _clear_traces(outp)
     atomic_write_text(meta, json.dumps(run, indent=2))
     return []
+
+
+def _differences(old: Any, new: Any, key: str = "") -> list[tuple[str, Any, Any]]:
+    """``(dotted key, old, new)`` of each setting that differs (``key`` names the level)."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        out: list[tuple[str, Any, Any]] = []
+        for k in [*old, *(k for k in new if k not in old)]:
+            out += _differences(old.get(k), new.get(k), f"{key}.{k}" if key else str(k))
+        return out
+    return [] if old == new else [(key or "settings", old, new)]
 
 
 def _rewrite(path: Path, records: Iterable[Mapping[str, Any]]) -> None:

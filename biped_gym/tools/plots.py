@@ -28,11 +28,19 @@ def _plt() -> Any:
     return plt
 
 
+def _savefig(fig: Any, p: Path, dpi: int) -> None:
+    """``fig.savefig`` through a temporary file and a rename (never half a PNG)."""
+    from biped_gym.tools.outputs import atomic_path
+
+    with atomic_path(p) as tmp:
+        fig.savefig(tmp, dpi=dpi)
+
+
 def _save(fig: Any, path: str | os.PathLike) -> Path:
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(p, dpi=110)
+    _savefig(fig, p, 110)
     _plt().close(fig)
     return p
 
@@ -292,7 +300,7 @@ def plot_push_map(
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout(rect=(0, 0.11, 1, 0.95))
-    fig.savefig(p, dpi=dpi)
+    _savefig(fig, p, dpi)
     plt.close(fig)
     return p
 
@@ -343,7 +351,7 @@ def plot_robustness(summary: Mapping[str, Any], path: str | os.PathLike, *, dpi:
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(p, dpi=dpi)
+    _savefig(fig, p, dpi)
     plt.close(fig)
     return p
 

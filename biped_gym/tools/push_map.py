@@ -48,6 +48,11 @@ the monotonicity assumption, and the flag shows where it was seen to break.
 Determinism: each cell depends only on (policy, cell, config), never on the
 order in which cells run or the number of worker processes.
 
+Nothing finished is lost (:func:`push_maps_to_folder`, ``biped-gym pushmap``): each
+episode is appended to ``OUT/episodes.jsonl`` as it finishes; ``--resume`` replays the
+logged episodes (keyed by map, cell and impulse) through the same bisection instead of
+running them again, so the resumed map equals an uninterrupted one.
+
 Example:
     >>> from biped_gym.tools.push_map import run_push_map, write_push_map
     >>> maps = {"paper-faithful": run_push_map("wbc", workers=2)}
@@ -60,7 +65,7 @@ import copy
 import math
 import os
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Generator, Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -211,6 +216,50 @@ def _grid_size(impulse_max_ns: float, resolution_ns: float) -> int:
     return int(round(n))
 
 
+def bisect_steps(
+    impulse_max_ns: float, resolution_ns: float, *, verify: bool = True
+) -> Generator[float, bool, BisectResult]:
+    """:func:`bisect_limit` as a generator: yields each impulse to run and is sent whether
+    it was survived; returns the :class:`BisectResult`. The push map drives many cells'
+    searches at once this way (and replays recorded episodes on ``--resume``)."""
+    n = _grid_size(impulse_max_ns, resolution_ns)
+    seen: dict[int, bool] = {}
+    order: list[tuple[float, bool]] = []
+
+    def run(i: int) -> Generator[float, bool, bool]:
+        if i not in seen:
+            ok = bool((yield i * resolution_ns))
+            seen[i] = ok
+            order.append((i * resolution_ns, ok))
+        return seen[i]
+
+    def search(lo: int, hi: int) -> Generator[float, bool, int]:
+        # invariant: lo survived (or is 0), hi failed (or is the untested top)
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if (yield from run(mid)):
+                lo = mid
+            else:
+                hi = mid
+        return lo
+
+    lo = yield from search(0, n)
+    censored = False
+    if lo == n - 1 and (yield from run(n)):
+        lo, censored = n, True
+    res = BisectResult(
+        limit_ns=lo * resolution_ns, censored=censored, conservative_limit_ns=lo * resolution_ns
+    )
+    if verify and lo >= 2:
+        check = lo // 2
+        res.check_ns = check * resolution_ns
+        if not (yield from run(check)):
+            res.monotone = False
+            res.conservative_limit_ns = (yield from search(0, check)) * resolution_ns
+    res.evaluations = order
+    return res
+
+
 def bisect_limit(
     survives: Callable[[float], bool],
     impulse_max_ns: float,
@@ -239,42 +288,13 @@ def bisect_limit(
     Raises:
         ValueError: ``resolution_ns`` not > 0 or not a divisor of ``impulse_max_ns``.
     """
-    n = _grid_size(impulse_max_ns, resolution_ns)
-    seen: dict[int, bool] = {}
-    order: list[tuple[float, bool]] = []
-
-    def run(i: int) -> bool:
-        if i not in seen:
-            ok = bool(survives(i * resolution_ns))
-            seen[i] = ok
-            order.append((i * resolution_ns, ok))
-        return seen[i]
-
-    def search(lo: int, hi: int) -> int:
-        # invariant: lo survived (or is 0), hi failed (or is the untested top)
-        while hi - lo > 1:
-            mid = (lo + hi) // 2
-            if run(mid):
-                lo = mid
-            else:
-                hi = mid
-        return lo
-
-    lo = search(0, n)
-    censored = False
-    if lo == n - 1 and run(n):
-        lo, censored = n, True
-    res = BisectResult(
-        limit_ns=lo * resolution_ns, censored=censored, conservative_limit_ns=lo * resolution_ns
-    )
-    if verify and lo >= 2:
-        check = lo // 2
-        res.check_ns = check * resolution_ns
-        if not run(check):
-            res.monotone = False
-            res.conservative_limit_ns = search(0, check) * resolution_ns
-    res.evaluations = order
-    return res
+    steps = bisect_steps(impulse_max_ns, resolution_ns, verify=verify)
+    try:
+        impulse = next(steps)
+        while True:
+            impulse = steps.send(bool(survives(impulse)))
+    except StopIteration as stop:
+        return stop.value
 
 
 # --------------------------------------------------------------------------- scenarios
@@ -397,37 +417,110 @@ def _episode(
     }
 
 
-def _cell_job(args: tuple[PolicySpec, Mapping[str, Any], float, float, PushMapConfig]) -> dict:
-    """Bisection of one (direction, phase) cell; runs in a worker process."""
-    spec, base, direction, phase, cfg = args
-    policy = cached_policy(spec)
-    onset = push_onset_s(base, cfg.step_index, phase)
-    episodes: list[dict[str, Any]] = []
-    t0 = time.perf_counter()
+#: A map episode's key in ``episodes.jsonl``: (map label, direction [deg], phase, impulse
+#: [N·s]); the unpushed walk has direction and phase ``None``.
+EpisodeKey = tuple[str, float | None, float | None, float]
+#: The keys a logged episode carries beside :func:`_episode`'s record.
+_KEY_FIELDS = ("map", "direction_deg", "phase")
 
-    def survives(impulse: float) -> bool:
+_Job = tuple[str, PolicySpec, Mapping[str, Any], float | None, float | None, float, PushMapConfig]
+
+
+def episode_key(rec: Mapping[str, Any]) -> EpisodeKey:
+    """The key of a logged map episode (see :data:`EpisodeKey`)."""
+    d, ph = rec.get("direction_deg"), rec.get("phase")
+    return (
+        str(rec["map"]),
+        None if d is None else float(d),
+        None if ph is None else float(ph),
+        float(rec["impulse_ns"]),
+    )
+
+
+def _job_key(job: _Job) -> EpisodeKey:
+    label, _, _, d, ph, impulse, _ = job
+    return (label, d, ph, float(impulse))
+
+
+def _episode_job(job: _Job) -> dict[str, Any]:
+    """One episode of a map (in a worker process): the walk pushed with ``impulse`` in cell
+    (direction, phase), or unpushed (direction ``None``); its record with its key."""
+    label, spec, base, direction, phase, impulse, cfg = job
+    if direction is None or phase is None:
+        scen = push_scenario(base, 0.0, 0.0, 0.0)
+    else:
+        onset = push_onset_s(base, cfg.step_index, phase)
         scen = push_scenario(base, direction, impulse, onset, cfg.duration_s, cfg.body)
-        ep = _episode(policy, scen, cfg.seed, cfg.criterion)
-        ep["impulse_ns"] = float(impulse)
-        episodes.append(ep)
-        return bool(ep["success"])
+    ep = _episode(cached_policy(spec), scen, cfg.seed, cfg.criterion)
+    return {"map": label, "direction_deg": direction, "phase": phase, **ep,
+            "impulse_ns": float(impulse)}  # fmt: skip
 
-    res = bisect_limit(survives, cfg.impulse_max_ns, cfg.resolution_ns, verify=cfg.verify)
-    mass = next((e["robot_mass_kg"] for e in episodes if math.isfinite(e["robot_mass_kg"])), None)
-    return {
-        "direction_deg": float(direction),
-        "phase": float(phase),
-        "onset_s": onset,
-        "limit_ns": res.limit_ns,
-        "censored": res.censored,
-        "force_n": res.limit_ns / cfg.duration_s,
-        "delta_v_mps": (res.limit_ns / mass) if mass else None,
-        "monotone": res.monotone,
-        "check_ns": res.check_ns,
-        "conservative_limit_ns": res.conservative_limit_ns,
-        "episodes": episodes,
-        "wall_s": time.perf_counter() - t0,
-    }
+
+def _plain(rec: Mapping[str, Any]) -> dict[str, Any]:
+    """A logged record as the map stores it (without its key fields)."""
+    return {k: v for k, v in rec.items() if k not in _KEY_FIELDS}
+
+
+class _Cell:
+    """One (direction, phase) cell's bisection, driven one episode at a time."""
+
+    def __init__(self, label: str, spec: PolicySpec, base: Mapping[str, Any], direction: float,
+                 phase: float, cfg: PushMapConfig) -> None:  # fmt: skip
+        self.label, self.spec, self.base, self.cfg = label, spec, base, cfg
+        self.direction, self.phase = direction, phase
+        self.onset = push_onset_s(base, cfg.step_index, phase)
+        self.steps = bisect_steps(cfg.impulse_max_ns, cfg.resolution_ns, verify=cfg.verify)
+        self.episodes: list[dict[str, Any]] = []
+        self.result: BisectResult | None = None
+        self.pending: float | None = next(self.steps)  # bisection always runs one at least
+
+    def job(self) -> _Job:
+        assert self.pending is not None
+        return (self.label, self.spec, self.base, self.direction, self.phase, self.pending,
+                self.cfg)  # fmt: skip
+
+    def feed(self, ep: dict[str, Any]) -> None:
+        """The pending episode's record: on to the next impulse, or the result."""
+        self.episodes.append(ep)
+        try:
+            self.pending = self.steps.send(bool(ep["success"]))
+        except StopIteration as stop:
+            self.result, self.pending = stop.value, None
+
+    def record(self) -> dict[str, Any]:
+        res, cfg = self.result, self.cfg
+        assert res is not None
+        eps = self.episodes
+        mass = next((e["robot_mass_kg"] for e in eps if math.isfinite(e["robot_mass_kg"])), None)
+        return {
+            "direction_deg": float(self.direction),
+            "phase": float(self.phase),
+            "onset_s": self.onset,
+            "limit_ns": res.limit_ns,
+            "censored": res.censored,
+            "force_n": res.limit_ns / cfg.duration_s,
+            "delta_v_mps": (res.limit_ns / mass) if mass else None,
+            "monotone": res.monotone,
+            "check_ns": res.check_ns,
+            "conservative_limit_ns": res.conservative_limit_ns,
+            "episodes": eps,
+            "wall_s": sum(float(e["wall_s"]) for e in eps),  # its episodes' (so resume keeps it)
+        }
+
+
+def _checked(
+    policies: Mapping[str, PolicySpec], config: PushMapConfig | None, workers: int
+) -> tuple[PushMapConfig, dict[str, Any]]:
+    """The config and base walk, every input checked (before any episode)."""
+    cfg = config or PushMapConfig()
+    if not policies:
+        raise ConfigError("policies: at least one {label: spec} is needed", key="policies")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ConfigError(f"workers must be an integer >= 1, got {workers!r}", key="workers")
+    base = base_scenario_mapping(cfg.base_scenario)
+    for ph in cfg.phases:
+        push_onset_s(base, cfg.step_index, ph)
+    return cfg, base
 
 
 def run_push_maps(
@@ -436,8 +529,15 @@ def run_push_maps(
     *,
     workers: int = 2,
     progress: bool = True,
+    done: Mapping[EpisodeKey, Mapping[str, Any]] | None = None,
+    on_episode: Callable[[dict[str, Any]], None] | None = None,
 ) -> dict[str, dict[str, Any]]:
-    """Push-recovery maps of several policies, their cells sharing one process pool.
+    """Push-recovery maps of several policies, their episodes sharing one process pool.
+
+    The cells' bisections advance together, one episode per active cell a round, so each
+    finished episode reaches ``on_episode`` (in this process) at once; an episode found in
+    ``done`` (keyed by :func:`episode_key`) is replayed instead of run, so a resumed map
+    is the one an uninterrupted run gives.
 
     Args:
         policies: ``{label: spec}``, e.g. ``{"paper-faithful": "wbc",
@@ -446,6 +546,8 @@ def run_push_maps(
         config: What to measure (:class:`PushMapConfig`).
         workers: Worker processes (≥ 1); the result does not depend on it.
         progress: Show a tqdm bar over cells.
+        done: Recorded episodes to replay (``--resume``).
+        on_episode: Called with each episode run (its record and key fields).
 
     Returns:
         ``{label: map}`` with each map a JSON-ready dict: ``policy``, ``config``,
@@ -457,60 +559,116 @@ def run_push_maps(
     Raises:
         ValueError: Empty ``policies``, bad ``workers`` or an invalid configuration.
     """
-    cfg = config or PushMapConfig()
-    if not policies:
-        raise ConfigError("policies: at least one {label: spec} is needed", key="policies")
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise ConfigError(f"workers must be an integer >= 1, got {workers!r}", key="workers")
-    base = base_scenario_mapping(cfg.base_scenario)
-    for ph in cfg.phases:
-        push_onset_s(base, cfg.step_index, ph)  # validate before any run
+    cfg, base = _checked(policies, config, workers)
     t_start = time.perf_counter()
+    done = done or {}
     picklable = all(isinstance(s, (str, os.PathLike, Mapping)) for s in policies.values())
-    # The unpushed walk, once per policy.
-    unpushed: dict[str, dict[str, Any]] = {}
-    for label, spec in policies.items():
-        pol = cached_policy(spec)
-        unpushed[label] = _episode(pol, push_scenario(base, 0.0, 0.0, 0.0), cfg.seed, cfg.criterion)
-    jobs: list[tuple[str, tuple]] = []
-    for label, spec in policies.items():
-        if not unpushed[label]["success"]:
-            continue
-        for d in cfg.directions_deg:
-            for ph in cfg.phases:
-                jobs.append((label, (spec, base, float(d), float(ph), cfg)))
-    cells = parallel_map(
-        _cell_job,
-        [a for _, a in jobs],
-        workers=workers if picklable else 1,
-        progress=progress,
-        desc="push-map cells",
-        unit="cell",
-    )
-    results: dict[str, list[dict[str, Any]]] = {label: [] for label in policies}
-    for (label, _), cell in zip(jobs, cells, strict=True):
-        results[label].append(cell)
+    n_proc = workers if picklable else 1
+
+    def run_all(jobs: list[_Job], n: int) -> list[dict[str, Any]]:
+        todo = [j for j in jobs if _job_key(j) not in done]
+        new = parallel_map(_episode_job, todo, workers=n, on_result=on_episode)
+        got = {_job_key(j): r for j, r in zip(todo, new, strict=True)}
+        return [_plain(done.get(_job_key(j)) or got[_job_key(j)]) for j in jobs]
+
+    # The unpushed walk, once per policy, in this process (which builds each policy once;
+    # the forked workers inherit them).
+    first = run_all([(lb, sp, base, None, None, 0.0, cfg) for lb, sp in policies.items()], 1)
+    unpushed = {lb: {k: v for k, v in ep.items() if k != "impulse_ns"}
+                for lb, ep in zip(policies, first, strict=True)}  # fmt: skip
+    cells = [
+        _Cell(label, spec, base, float(d), float(ph), cfg)
+        for label, spec in policies.items()
+        if unpushed[label]["success"]
+        for d in cfg.directions_deg
+        for ph in cfg.phases
+    ]
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(cells), desc="push-map cells", unit="cell")
+    try:
+        while active := [c for c in cells if c.pending is not None]:
+            for c, ep in zip(active, run_all([c.job() for c in active], n_proc), strict=True):
+                c.feed(ep)
+                if bar is not None and c.pending is None:
+                    bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
     wall = time.perf_counter() - t_start
     version = code_version()
     out: dict[str, dict[str, Any]] = {}
     for label, spec in policies.items():
-        cells = sorted(results[label], key=lambda c: (c["direction_deg"], c["phase"]))
+        recs = sorted(
+            (c.record() for c in cells if c.label == label),
+            key=lambda c: (c["direction_deg"], c["phase"]),
+        )
         mins: dict[str, float | None] = {}
         for d in cfg.directions_deg:
-            vals = [c["limit_ns"] for c in cells if c["direction_deg"] == float(d)]
+            vals = [c["limit_ns"] for c in recs if c["direction_deg"] == float(d)]
             mins[f"{float(d):g}"] = min(vals) if vals else None
         out[label] = {
             "policy": policy_spec_label(spec),
             "config": _config_dict(cfg),
             "unpushed": unpushed[label],
-            "cells": cells,
+            "cells": recs,
             "min_over_phases_ns": mins,
-            "n_episodes": 1 + sum(len(c["episodes"]) for c in cells),
+            "n_episodes": 1 + sum(len(c["episodes"]) for c in recs),
             "wall_s": wall,
-            "workers": workers if picklable else 1,
+            "workers": n_proc,
             "code": version,
         }
     return out
+
+
+def push_maps_to_folder(
+    policies: Mapping[str, PolicySpec],
+    config: PushMapConfig | None = None,
+    out: str | os.PathLike = "reports/push_map",
+    *,
+    workers: int = 2,
+    progress: bool = True,
+    plot_path: str | os.PathLike | None = None,
+    overwrite: bool = False,
+    resume: bool = False,
+    stream: Any = None,
+) -> tuple[dict[str, dict[str, Any]], dict[str, Path]]:
+    """:func:`run_push_maps` + :func:`write_push_map` into the report folder ``out``, never
+    losing a finished episode: each is appended to ``out/episodes.jsonl`` as it finishes
+    (kept on Ctrl-C or a crash); ``resume`` replays them (same policies and config only),
+    ``overwrite`` replaces an earlier report; without either an earlier one is refused.
+    Everything is checked before the first episode. Returns ``(maps, paths)``."""
+    import sys
+
+    from biped_gym.tools.outputs import EPISODES_FILE, EpisodeLog, check_out_dir, check_resume
+    from biped_gym.tools.results import jsonable
+
+    stream = stream or sys.stdout
+    outp = check_out_dir(out, overwrite=overwrite, resume=resume)
+    cfg, _ = _checked(policies, config, workers)
+    run = {"policies": {lb: policy_spec_label(sp) for lb, sp in policies.items()},
+           "config": _config_dict(cfg)}  # fmt: skip
+    kept = check_resume(outp, jsonable(run), resume)
+    if kept:
+        print(f"resuming: {len(kept)} finished episodes kept", file=stream)
+    n_done = [len(kept)]
+    with EpisodeLog(outp / EPISODES_FILE) as log:
+
+        def on_episode(rec: dict[str, Any]) -> None:
+            log.append(jsonable(rec, keep_nonfinite=True))
+            n_done[0] += 1
+
+        try:
+            maps = run_push_maps(policies, cfg, workers=workers, progress=progress,
+                                 done={episode_key(r): r for r in kept},
+                                 on_episode=on_episode)  # fmt: skip
+        except KeyboardInterrupt:
+            print(f"interrupted: {n_done[0]} finished episodes kept in {log.path}; "
+                  "run again with --resume to finish the rest", file=stream)  # fmt: skip
+            raise
+    return maps, write_push_map(maps, outp, plot_path=plot_path)
 
 
 def run_push_map(
@@ -551,6 +709,9 @@ __all__ = [
     "push_force",
     "push_onset_s",
     "push_scenario",
+    "bisect_steps",
+    "episode_key",
+    "push_maps_to_folder",
     "run_push_map",
     "run_push_maps",
 ]

@@ -7,7 +7,7 @@ import pytest
 
 from biped_gym.controllers import WBCPolicy
 from biped_gym.controllers.qp_solvers import QpResult
-from biped_gym.controllers.sensor_guard import GROUP_SLICES, GROUPS, MAX_HOLD_TICKS
+from biped_gym.controllers.sensor_guard import FROZEN_TICKS, GROUP_SLICES, GROUPS, MAX_HOLD_TICKS
 from biped_gym.envs.observation import obs_slices
 from biped_gym.tools.evaluate import make_env
 
@@ -115,7 +115,8 @@ def test_clock_going_back_or_negative_is_a_fault_not_a_reset():
 
 
 def test_frozen_readings_never_raise():
-    # every reading frozen at tick 100's for 200 ticks: valid values, so no fault, no raise
+    # every reading frozen at tick 100's for 200 ticks: valid values, so no fault, no raise;
+    # frozen from the 20th repeat on (held, then stale), counted apart
     frozen = {}
 
     def fault(n, obs):
@@ -126,9 +127,76 @@ def test_frozen_readings_never_raise():
             obs[:] = frozen["obs"]
             obs[_S["clock"]] = clock
 
-    pol, actions, _, _ = _run(fault, n_max=300)
+    pol, actions, _, n_run = _run(fault, n_max=300)
     assert np.isfinite(actions).all()
-    assert sum(pol.diagnostics()["n_sensor_faults"].values()) == 0
+    d = pol.diagnostics()
+    assert sum(d["n_sensor_faults"].values()) == 0
+    n = (n_run - 101) - FROZEN_TICKS[0] + 1  # ticks 101.. repeat tick 100's (until a fall)
+    assert d["n_sensor_frozen"] == {"joint_pos": n, "joint_vel": n, "imu": n, "ft": n, "clock": 0}
+    assert d["n_sensor_stale_ticks"] == n - MAX_HOLD_TICKS
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("group", GROUPS)
+def test_frozen_group_mid_walk_is_counted_and_the_walk_finishes(group):
+    # the soak's freeze fault: 40 ms of one group stuck at its first tick's reading
+    from biped_gym.tools.soak import inject
+
+    faults, frozen = [(group, "freeze", 2000, 40)], {}
+    pol, actions, term, n = _run(lambda n, obs: inject(obs, n, faults, frozen))
+    assert not term and n == 6900  # the whole paper walk, no fall
+    assert np.isfinite(actions).all()
+    d = pol.diagnostics()
+    held = 39 - FROZEN_TICKS[GROUPS.index(group)] + 1  # 39 repeats, held from the bound on
+    assert d["n_sensor_frozen"] == {g: (held if g == group else 0) for g in GROUPS}
+    assert sum(d["n_sensor_faults"].values()) == 0 and d["n_sensor_stale_ticks"] == 0
+
+
+def test_frozen_group_is_held_then_stale_then_recovers():
+    # joint velocities stuck for 100 ticks: accepted for FROZEN_TICKS repeats, then held
+    # (counted), zero torque past the hold bound, control back when they move again
+    def fault(n, obs):
+        if n == 100:
+            fault.q = obs[_S["joint_vel"]].copy()
+        if 100 < n < 200:
+            obs[_S["joint_vel"]] = fault.q
+
+    pol, actions, _, _ = _run(fault, n_max=220)
+    d = pol.diagnostics()
+    held = 99 - FROZEN_TICKS[1] + 1
+    assert d["n_sensor_frozen"]["joint_vel"] == held and d["n_sensor_faults"]["joint_vel"] == 0
+    assert d["n_sensor_stale_ticks"] == held - MAX_HOLD_TICKS
+    first_stale = 100 + FROZEN_TICKS[1] + MAX_HOLD_TICKS  # held from the 20th repeat
+    assert np.all(actions[first_stale:200] == 0.0) and np.any(actions[first_stale - 1] != 0.0)
+    assert np.any(actions[-5:] != 0.0)
+
+
+def test_frozen_kernel_rules():
+    # the kernel alone: an unloaded (all-zero) F/T never freezes, a repeated clock is frozen
+    # at once, a repeated rejected clock stays a fault
+    from biped_gym.controllers.sensor_guard import guard_tick, new_guard_state
+
+    g = new_guard_state(0.001, 30.0)
+    clk, ft, qv = _S["clock"].start, _S["ft_right"].start, _S["joint_vel"].start
+    qp, gy = _S["joint_pos"].start, _S["imu_gyro"].start
+    b = g.nominal.copy()
+    guard_tick(b, g, True)
+    good = b.copy()
+    good[ft : ft + 12] = 0.0  # both feet off the ground, no noise
+    for k in range(1, 60):
+        b = good.copy()
+        b[clk], b[qv], b[qp], b[gy] = 0.001 * k, 0.01 * k, 1e-4 * k, 1e-3 * k
+        guard_tick(b, g, False)
+    assert list(g.frozen) == [0, 0, 0, 0, 0] and list(g.faults) == [0] * 5
+    b = good.copy()
+    b[clk], b[qv] = 0.001 * 59, 1.0  # the clock repeats: frozen, runs on by dt
+    guard_tick(b, g, False)
+    assert b[clk] == 0.001 * 59 + 0.001 and g.frozen[4] == 1 and g.faults[4] == 0
+    for _ in range(2):  # a clock going back, repeated: a fault each time, as before
+        b = good.copy()
+        b[clk], b[qv] = 0.01, 1.0
+        guard_tick(b, g, False)
+    assert g.faults[4] == 2 and g.frozen[4] == 1
 
 
 def test_hold_is_bounded_then_no_torque():

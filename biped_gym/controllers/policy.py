@@ -12,7 +12,7 @@ import numpy as np
 
 from biped_gym.controllers.config import ControllerConfig, load_controller_config
 from biped_gym.controllers.controller import WBCController
-from biped_gym.controllers.sensor_guard import fault_counts
+from biped_gym.controllers.sensor_guard import fault_counts, frozen_counts
 from biped_gym.envs.observation import OBS_DIM, obs_slices, split_obs
 
 _CLOCK_T = obs_slices()["clock"].start  #: index of the gait clock t [s] in the observation
@@ -27,8 +27,9 @@ class WBCPolicy:
     true for it, or when its gait clock reads t = 0.
 
     Each tick's readings are validated first (:mod:`~biped_gym.controllers.sensor_guard`):
-    a bad one is held and counted (``diagnostics()["n_sensor_faults"]``), so ``predict``
-    never raises mid-episode. It pickles and deep-copies mid-episode, continuing bit for bit.
+    a bad one is held and counted (``diagnostics()["n_sensor_faults"]``; a valid but frozen
+    one, ``["n_sensor_frozen"]``), so ``predict`` never raises mid-episode. It pickles and
+    deep-copies mid-episode, continuing bit for bit.
 
     Args:
         config: Controller configuration; ``None`` takes the paper's values
@@ -173,6 +174,7 @@ class WBCPolicy:
             "n_step_errors": c.n_step_errors,
             "last_step_error": c.last_step_error,
             "n_sensor_faults": fault_counts(c.guard),
+            "n_sensor_frozen": frozen_counts(c.guard),
             "n_sensor_stale_ticks": int(c.guard.counts[0]),
             "n_mpc_failures": c.n_mpc_failures,
             "n_step_adjustments": c.n_step_adjustments,

@@ -208,8 +208,9 @@ def run_episode(
         for k in (*counters, "n_ticks"):
             if k in diag:
                 row[k] = int(diag[k])
-        if "n_sensor_faults" in diag:  # rejected readings per sensor group
-            row["n_sensor_faults"] = {k: int(v) for k, v in diag["n_sensor_faults"].items()}
+        for k in ("n_sensor_faults", "n_sensor_frozen"):  # rejected / frozen readings per group
+            if k in diag:
+                row[k] = {g: int(v) for g, v in diag[k].items()}
         if "timing_s_per_tick" in diag:
             row["timing_us_per_tick"] = {k: 1e6 * v for k, v in diag["timing_s_per_tick"].items()}
     if rec is not None:

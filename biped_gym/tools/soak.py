@@ -95,6 +95,7 @@ def episode(seed: int, n_faults: int, max_steps: int | None, scenario: Any = "ra
         fell=bool(term),
         fall_reason=(info.get("episode_metrics") or {}).get("fall_reason") if term else None,
         sensor_faults=d["n_sensor_faults"],
+        sensor_frozen=d["n_sensor_frozen"],
         stale_ticks=d["n_sensor_stale_ticks"],
         qp_failures=d["n_qp_failures"],
         step_errors=d["n_step_errors"],
@@ -126,6 +127,7 @@ def run_soak(
         inj = collections.Counter(g for r in recs for g, *_ in r["faults"])
         kinds = collections.Counter(k for r in recs for _, k, *_ in r["faults"])
         counted = {g: sum(r["sensor_faults"][g] for r in recs) for g in GROUPS}
+        frozen = {g: sum(r["sensor_frozen"][g] for r in recs) for g in GROUPS}
         falls = collections.Counter(r["fall_reason"] for r in recs if r["fell"])
         exc = [r for r in recs if r["exception"]]
         lines = [
@@ -135,6 +137,7 @@ def run_soak(
             f"  non-finite actions: {sum(r['nonfinite_actions'] for r in recs)}",
             f"  faults injected (episodes x group): {dict(inj)}; kinds {dict(kinds)}",
             f"  readings rejected (ticks, per group): {counted}",
+            f"  frozen readings held (ticks, per group): {frozen}",
             f"  stale ticks (zero torque): {sum(r['stale_ticks'] for r in recs)}; "
             f"QP fallbacks: {sum(r['qp_failures'] for r in recs)}; "
             f"controller errors held: {sum(r['step_errors'] for r in recs)}",

@@ -49,6 +49,9 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
+
+from biped_gym._jit import fma
 
 __all__ = ["PreviewGains", "PreviewController", "solve_dare", "preview_gains"]
 
@@ -258,7 +261,8 @@ class PreviewController:
         The feed-forward sum :math:`\\sum_j G_p(j) p^{ref}_{k+j}` is computed for
         all k at once by correlating the reference (padded at the end with its
         last value for :math:`N_L` samples) with :math:`G_p`; only the 3-state
-        feedback loop runs sample by sample (both axes together).
+        feedback loop runs sample by sample (both axes together, compiled:
+        :func:`_servo`). Cost: O(n N_L) for the correlation, O(n) for the loop.
 
         Args:
             zmp_ref: ZMP reference [m] sampled every ``dt``, shape (n,) or (n, d)
@@ -296,18 +300,44 @@ class PreviewController:
         # with X_0; with X_0 != 0 and a zero integrator it kicks hard at k = 0).
         ff0 = gn.gp @ np.concatenate((ref2, np.repeat(ref2[-1:], nl, axis=0)), axis=0)[:nl]
         ff -= ff0
-        a, b, c = gn.a, gn.b, gn.c
-        gi, gx = gn.gi, gn.gx
-        x_init = x.copy()
-        out = np.empty((n, 3, d))
-        err_sum = np.zeros(d)
-        for k in range(n):
-            out[k] = x
-            err_sum += c @ x - ref2[k]
-            u = -gi * err_sum - gx @ (x - x_init) - ff[k]
-            x = a @ x + np.outer(b, u)
-        pos, vel, acc = out[:, 0], out[:, 1], out[:, 2]
+        x = np.ascontiguousarray(x)
+        pos, vel, acc = np.empty((n, d)), np.empty((n, d)), np.empty((n, d))
+        _servo(ref2, ff, x, gn.a, gn.b, gn.c, gn.gi, gn.gx, pos, vel, acc)
         zmp = pos - (self.com_height_m / self.g) * acc
         if one_d:
             return pos[:, 0], vel[:, 0], acc[:, 0], zmp[:, 0]
         return pos, vel, acc, zmp
+
+
+@njit(cache=True, nogil=True)
+def _servo(
+    ref: np.ndarray,
+    ff: np.ndarray,
+    x: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    c: np.ndarray,
+    gi: float,
+    gx: np.ndarray,
+    pos: np.ndarray,
+    vel: np.ndarray,
+    acc: np.ndarray,
+) -> None:
+    """The servo's sample loop (eq. 4, incremental form) from the state ``x`` (3, d): writes
+    ``X_k`` into ``pos``, ``vel``, ``acc`` (n, d). Each product rounds as the numpy loop it
+    replaces did (OpenBLAS): the dot products ``c X`` and ``G_x dX`` term by term, ``A X``
+    by fused multiply-adds, so the plan is bit for bit the same."""
+    n, d = ref.shape
+    for ax in range(d):
+        x0, x1, x2 = x[0, ax], x[1, ax], x[2, ax]
+        i0, i1, i2 = x0, x1, x2
+        err = 0.0
+        for k in range(n):
+            pos[k, ax], vel[k, ax], acc[k, ax] = x0, x1, x2
+            err += ((c[0] * x0 + c[1] * x1) + c[2] * x2) - ref[k, ax]
+            fb = (gx[0] * (x0 - i0) + gx[1] * (x1 - i1)) + gx[2] * (x2 - i2)
+            u = -gi * err - fb - ff[k, ax]
+            y0 = fma(a[0, 2], x2, fma(a[0, 1], x1, a[0, 0] * x0)) + b[0] * u
+            y1 = fma(a[1, 2], x2, fma(a[1, 1], x1, a[1, 0] * x0)) + b[1] * u
+            y2 = fma(a[2, 2], x2, fma(a[2, 1], x1, a[2, 0] * x0)) + b[2] * u
+            x0, x1, x2 = y0, y1, y2

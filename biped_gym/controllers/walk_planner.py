@@ -123,9 +123,12 @@ def write_swing(
     start: np.ndarray,
     goal: np.ndarray,
     dt: float,
+    until: int | None = None,
 ) -> None:
     """Foot ``sw``'s swing from ``start`` (lift-off at ``i_a``) to ``goal`` (touch-down at
-    ``i_l``), then standing on ``goal`` to the end of the tables; ``swing_s`` on ``[i_a, i_l)``."""
+    ``i_l``), then standing on ``goal`` to ``until`` (default: the end of the tables; a plan
+    whose next swing of this foot rewrites the rest stops there, so it costs O(step), not
+    O(plan)); ``swing_s`` on ``[i_a, i_l)``."""
     ts = (i_l - i_a) * dt
     idx = np.arange(i_a, i_l + 1)
     sn = (idx - i_a) * dt / ts
@@ -147,15 +150,23 @@ def write_swing(
     fp[idx, sw, 2] = z
     fv[idx, sw, 2] = dz / ts
     fa[idx, sw, 2] = ddz / ts**2
-    fp[i_l:, sw, :2] = goal
-    fp[i_l:, sw, 2] = 0.0
+    fp[i_l:until, sw, :2] = goal
+    fp[i_l:until, sw, 2] = 0.0
 
 
 def write_transfer(
-    a: PlanArrays, params: GaitParams, sw: int, i_l: int, i_g: int, cur: np.ndarray, last: bool
+    a: PlanArrays,
+    params: GaitParams,
+    sw: int,
+    i_l: int,
+    i_g: int,
+    cur: np.ndarray,
+    last: bool,
+    until: int | None = None,
 ) -> None:
     """Double support after foot ``sw`` lands at ``i_l`` (feet ``cur``): the ZMP moves to
-    the landed foot by ``i_g`` (to mid-feet after the ``last`` step) and stays there."""
+    the landed foot by ``i_g`` (to mid-feet after the ``last`` step) and stays there, to
+    ``until`` (default: the end of the tables; see :func:`write_swing`)."""
     sup = 1 - sw
     off = np.array([params.zmp_offset_x_m, 0.0])
     sw_end = np.array([params.zmp_sweep_m[1], 0.0])
@@ -168,7 +179,7 @@ def write_transfer(
         sd = (np.arange(i_l, i_g + 1) - i_l) / (i_g - i_l)
         bd, _, _ = cubic_blend(sd)
         a.zmp[i_l : i_g + 1] = start + (goal - start) * bd[:, None]
-    a.zmp[i_g:] = goal
+    a.zmp[i_g:until] = goal
 
 
 def swing_zmp_shift(
@@ -347,10 +358,16 @@ def plan_walk(
         step_times[k] = (i_a * dt, i_l * dt, i_e * dt)
         last = k == n_steps - 1
         i_g = tick(step_times[k, 1] + max(ratio * T, 0.5 * T)) if last else i_e
+        # the holds after a step end where later steps rewrite the tables (linear cost): the
+        # foot's stand at its next lift-off (step k + 2), the ZMP's at the next step's end
+        foot_until = tick(t0 + (k + 2) * T) if k + 2 < n_steps else None
+        zmp_until = None if last else tick(t0 + (k + 2) * T) + 1
         write_support(arr, params, k, int(sides[k]), i_a, i_l, i_e, cur)
-        write_swing(arr, params, int(sides[k]), i_a, i_l, cur[sides[k]], steps[k], dt)
+        write_swing(
+            arr, params, int(sides[k]), i_a, i_l, cur[sides[k]], steps[k], dt, foot_until
+        )
         cur[sides[k]] = steps[k]
-        write_transfer(arr, params, int(sides[k]), i_l, i_g, cur, last)
+        write_transfer(arr, params, int(sides[k]), i_l, i_g, cur, last, zmp_until)
 
     # Make the initial stand consistent with starting at rest (see _start_bump),
     # then the CoM by preview control from rest at the initial CoM.

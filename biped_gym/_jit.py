@@ -63,6 +63,6 @@ def _fma(a: Any, b: Any, c: Any) -> Any:
     """Compiled calls to :func:`fma` use the intrinsic."""
 
     def impl(a: Any, b: Any, c: Any) -> Any:
-        return _llvm_fma(a, b, c)
+        return _llvm_fma(a, b, c)  # type: ignore[call-arg]
 
     return impl

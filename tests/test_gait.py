@@ -357,3 +357,74 @@ def test_plan_walk_still_resolves_from_gait():
     assert gait.plan_walk is walk_planner.plan_walk
     with pytest.raises(AttributeError):
         _ = gait.no_such_name
+
+
+@pytest.mark.parametrize(
+    "params",
+    [
+        PAPER,
+        FAST,
+        dataclasses.replace(PAPER, ramp_steps=2, first_swing="left", swing_zmp_mass_kg=2.0),
+        dataclasses.replace(PAPER, double_support_ratio=0.5, n_steps=3, final_stand_s=0.0),
+        dataclasses.replace(PAPER, n_steps=1, zmp_sweep_m=(-0.02, 0.03)),
+    ],
+)
+def test_holds_written_up_to_the_next_rewrite_give_the_same_plan(params, monkeypatch) -> None:
+    # plan_walk writes a foot's stand and the ZMP's hold only up to where a later step
+    # rewrites them (linear cost); holding them to the end of the tables (as the stepping
+    # planner's re-plan does) gives the same plan, bit for bit
+    from biped_gym.controllers import walk_planner as wp
+
+    def plan():
+        return plan_walk(params, init_feet_xy=FEET, com_height_m=ZC, total_mass_kg=MASS)
+
+    got = plan()
+    swing, transfer = wp.write_swing, wp.write_transfer
+    monkeypatch.setattr(wp, "write_swing", lambda *a: swing(*a[:8]))
+    monkeypatch.setattr(wp, "write_transfer", lambda *a: transfer(*a[:7]))
+    want = plan()
+    for f in dataclasses.fields(WalkPlan):
+        x, y = getattr(want, f.name), getattr(got, f.name)
+        if isinstance(x, np.ndarray):
+            assert np.array_equal(x, y), f.name
+
+
+def test_plan_kernels_match_their_numpy_formulas() -> None:
+    # support_box, reference_forces and swing_zmp_shift run sample by sample; they round as
+    # the numpy formulas do (NaN, ±inf and signed zeros included)
+    from biped_gym.controllers.walk_planner import reference_forces, support_box, swing_zmp_shift
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        m = int(rng.integers(1, 300))
+
+        def arr(*shape):
+            a = np.round(rng.normal(0, 1, shape), 1)
+            mask = rng.random(shape) < 0.05
+            a[mask] = rng.choice([0.0, -0.0, np.nan, np.inf, -np.inf], mask.sum())
+            return a
+
+        fp, fa, com, cacc, zmp = arr(m, 2, 3), arr(m, 2, 3), arr(m, 2), arr(m, 2), arr(m, 2)
+        contact = rng.random((m, 2)) < 0.6
+        support = rng.integers(0, 3, m)
+        fxy, off = fp[:, :, :2], np.array([0.01, 0.0])
+        with np.errstate(all="ignore"):
+            lo_f = fxy + np.array([SOLE_X_MIN, -SOLE_Y_HALF])
+            hi_f = fxy + np.array([SOLE_X_MAX, SOLE_Y_HALF])
+            lo = np.where(contact[:, :, None], lo_f, np.inf).min(axis=1)
+            hi = np.where(contact[:, :, None], hi_f, -np.inf).max(axis=1)
+            force = contact_forces_eq5(zmp, fxy + off, 300.0)
+            single = support != DOUBLE
+            force[single] = 0.0
+            force[np.nonzero(single)[0], support[single]] = 300.0
+            rel = fp[:, :, :2] - com[:, None, :]
+            acc_rel = fa[:, :, :2] - cacc[:, None, :]
+            dz = fp[:, :, 2] - 0.68
+            sh = fa[:, :, 2:3] * rel - acc_rel * dz[:, :, None]
+            shift = (sh * ~contact[:, :, None]).sum(axis=1) * 0.002
+            got = (*support_box(fxy, contact), reference_forces(zmp, fxy, support, off, 300.0),
+                   swing_zmp_shift(fp, fa, contact, com, cacc, 0.68, 0.002))  # fmt: skip
+        for w, g in zip((lo, hi, force, shift), got, strict=True):
+            assert np.array_equal(w, g, equal_nan=True)
+            num = ~np.isnan(w)  # (a NaN's sign bit means nothing)
+            assert np.array_equal(np.signbit(w[num]), np.signbit(g[num]))

@@ -25,6 +25,10 @@ KERNEL_TESTS = [
     "tests/test_wbc.py::test_qp_at_random_states_is_optimal_and_dynamic",
     "tests/test_env_fast.py::test_hull_and_margin_match_qhull",
     "tests/test_fault_injection.py::test_guard_kernel_holds_and_counts",
+    "tests/test_fault_injection.py::test_frozen_kernel_rules",
+    "tests/test_preview.py::test_servo_kernel_matches_the_numpy_loop",
+    "tests/test_preview.py::test_fma_rounds_once",
+    "tests/test_gait.py::test_plan_kernels_match_their_numpy_formulas",
 ]
 
 

@@ -242,3 +242,29 @@ def test_predict_does_not_grow_memory_per_tick():
         tracemalloc.stop()
     print(f"\npredict: net growth {growth / 1000:.1f} B per tick over 1,000 ticks")
     assert growth / 1000 < 20.0
+
+
+def test_diagnostics_rows_grow_as_the_episode_reaches_them(monkeypatch):
+    # a reset allocates DIAG_ROWS rows (a long plan's cost grows as it runs); more come by
+    # doubling, the rows kept: the same actions and diagnostics as with all rows at once
+    from biped_gym.controllers import controller
+    from biped_gym.tools.evaluate import make_env
+
+    def run(rows):
+        monkeypatch.setattr(controller, "DIAG_ROWS", rows)
+        env = make_env("flat_walk")
+        obs, _ = env.reset(seed=0)
+        pol, acts = WBCPolicy(), []
+        for _ in range(300):
+            a, _ = pol.predict(obs)
+            acts.append(a)
+            obs, *_ = env.step(a)
+        env.close()
+        return np.array(acts), pol.diagnostics()
+
+    ref_a, ref_d = run(1 << 13)
+    got_a, got_d = run(64)
+    assert np.array_equal(ref_a, got_a)
+    assert len(ref_d["t"]) == 6901 and 300 <= len(got_d["t"]) <= 512
+    for k in ("t", "com_ref", "zmp_meas", "mpc_dx", "qp_ok", "qp_iter"):
+        assert np.array_equal(ref_d[k][:300], got_d[k][:300]), k

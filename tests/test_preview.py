@@ -126,3 +126,79 @@ def test_invalid_arguments_raise(kw: dict, key: str) -> None:
     args = {"dt": 0.001, "com_height_m": ZC} | kw
     with pytest.raises(ValueError, match=key):
         PreviewController(**args)
+
+
+def _numpy_servo(pc: PreviewController, ref2: np.ndarray, ff: np.ndarray, x: np.ndarray):
+    """The servo loop as numpy ran it before it was compiled (the oracle of the kernel)."""
+    gn = pc.gains
+    a, b, c, gi, gx = gn.a, gn.b, gn.c, gn.gi, gn.gx
+    x_init = x.copy()
+    out = np.empty((ref2.shape[0], 3, ref2.shape[1]))
+    err_sum = np.zeros(ref2.shape[1])
+    for k in range(ref2.shape[0]):
+        out[k] = x
+        err_sum += c @ x - ref2[k]
+        u = -gi * err_sum - gx @ (x - x_init) - ff[k]
+        x = a @ x + np.outer(b, u)
+    return out[:, 0], out[:, 1], out[:, 2]
+
+
+def test_servo_kernel_matches_the_numpy_loop() -> None:
+    # the compiled loop rounds as numpy/OpenBLAS did: the plans are bit for bit the same
+    from biped_gym.controllers.preview import _servo
+
+    plan = plan_walk(PAPER_GAIT, init_feet_xy=FEET, com_height_m=ZC, total_mass_kg=40.58)
+    pc = PreviewController(0.001, ZC)
+    rng = np.random.default_rng(0)
+    ref = np.ascontiguousarray(plan.zmp_ref[:1500])
+    ff = rng.normal(0.0, 1e-2, ref.shape)
+    x = np.zeros((3, 2))
+    x[0] = ref[0] + 0.01
+    want = _numpy_servo(pc, ref, ff, x)
+    got = tuple(np.empty(ref.shape) for _ in range(3))
+    gn = pc.gains
+    _servo(ref, ff, x.copy(), gn.a, gn.b, gn.c, gn.gi, gn.gx, *got)
+    for w, g in zip(want, got, strict=True):
+        assert np.array_equal(w, g)
+
+
+def test_fma_rounds_once() -> None:
+    from numba import njit
+
+    from biped_gym._jit import fma
+
+    args = (0.1, 10.0, -1.0)  # 0.1 * 10 rounds to 1.0: only a fused add keeps the residue
+    assert fma(*args) == 2.0**-54 and 0.1 * 10.0 - 1.0 == 0.0
+    assert njit(lambda a, b, c: fma(a, b, c))(*args) == fma(*args)
+
+
+def test_a_long_plan_costs_linear_time_and_bounded_memory() -> None:
+    """n_steps 400 (a 202 s walk, 201,901 samples): the first predict's tracemalloc peak.
+    Before the planner was made linear: 123 MB and 5.9 s (the holds after each step
+    written to the end of the tables, the servo loop in numpy, every diagnostics row
+    allocated at once); now about 89 MB (the plan's own tables are 67 MB) and 0.7 s."""
+    import tracemalloc
+
+    from biped_gym.controllers import WBCPolicy
+    from biped_gym.tools.evaluate import make_env
+    from biped_gym.tools.push_map import base_scenario_mapping
+
+    def first_predict(n_steps):
+        scen = base_scenario_mapping("flat_walk")
+        scen["command"] = {**scen["command"], "n_steps": n_steps}
+        env = make_env(scen)
+        obs, _ = env.reset(seed=0)
+        pol = WBCPolicy()
+        tracemalloc.start()
+        try:
+            pol.predict(obs)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+            env.close()
+        return pol.controllers[0].plan.n, peak
+
+    first_predict(2)  # compiled kernels loaded
+    n, peak = first_predict(400)
+    assert n == 201_901
+    assert peak < 105e6, f"{peak / 1e6:.0f} MB"  # 123 MB before

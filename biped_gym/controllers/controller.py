@@ -36,6 +36,7 @@ from biped_gym._jit import bind
 from biped_gym.controllers.adaptations import AnkleSettle, BaseRelax, UnevenCop, scheduled_gains
 from biped_gym.controllers.config import STIFF_SLOW_BASE, ControllerConfig
 from biped_gym.controllers.diagnostics import (
+    DIAG_ROWS,
     NOW_K,
     NOW_ROW,
     NOW_SOLVE_S,
@@ -198,11 +199,23 @@ class WBCController:
         self.n_step_errors = 0
         self.last_step_error = ""
         self._timing_sum[:] = 0.0
-        # Float diagnostics share one packed (n, DIAG_WIDTH) array written by a kernel;
-        # the dict holds views of its columns.
-        self._diag_f, self.diag = new_diagnostics(plan.n)
+        # Float diagnostics share one packed (rows, DIAG_WIDTH) array written by a kernel;
+        # the dict holds views of its columns. Rows are plan samples: the first DIAG_ROWS
+        # now, more as the episode reaches them (so a long plan costs memory as it runs).
+        self._diag_f, self.diag = new_diagnostics(min(plan.n, DIAG_ROWS))
         # the log holds the planned episode (up to LOG_ROWS_MAX rows; longer ones double it)
         self.guard = grow_log(self.guard, min(plan.n + 1, LOG_ROWS_MAX))
+        self._dx_log = self.diag["mpc_dx"]
+        self._bind_log(plan)
+
+    def _grow_diagnostics(self, rows: int, plan: WalkPlan) -> None:
+        """Room for ``rows`` diagnostics rows (doubling, at most the plan's), rows kept."""
+        old_f, old = self._diag_f, self.diag
+        n_old = old_f.shape[0]
+        self._diag_f, self.diag = new_diagnostics(max(rows, min(2 * n_old, plan.n)))
+        self._diag_f[:n_old] = old_f
+        for key in ("qp_ok", "qp_iter"):
+            self.diag[key][:n_old] = old[key]
         self._dx_log = self.diag["mpc_dx"]
         self._bind_log(plan)
 
@@ -238,6 +251,9 @@ class WBCController:
         if self.uneven_cop.enabled:
             self.uneven_cop.step(t, est, self.base_relax.s)
         st[2] = time.perf_counter()
+        j = min(k, plan.n - 1)  # this tick's diagnostics row
+        if j >= self._diag_f.shape[0]:
+            self._grow_diagnostics(j + 1, plan)
         self.zmp.step(k, plan, est, self.uneven_cop.cop_box, self._dx_log)  # ZMP ref: plan's [k]
         st[3] = time.perf_counter()
         n_fail = self.qp.n_failures
@@ -246,7 +262,6 @@ class WBCController:
         qp_ok = self.qp.n_failures == n_fail  # every fallback of either solver counts
         if not qp_ok:
             self.n_qp_failures += 1
-        j = min(k, plan.n - 1)
         if plan is not self._log_plan:
             self._bind_log(plan)
         assert tau is self.qp.tau  # the bundle's array

@@ -29,6 +29,9 @@ DIAG_COLUMNS = {
     "tick_time_s": (16, 21),
 }
 DIAG_WIDTH = 21
+#: Diagnostics rows allocated at a reset (more as a longer episode reaches them): 8192 rows
+#: (1.4 MB) hold a whole paper walk (6,901 ticks) in one allocation.
+DIAG_ROWS = 1 << 13
 
 
 class TickLog(NamedTuple):
@@ -87,7 +90,7 @@ def finish_tick(now: np.ndarray, log: TickLog) -> None:
 
 
 def new_diagnostics(n: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """The packed (n, DIAG_WIDTH) array of an n-tick plan and the named views of it."""
+    """The packed (n, DIAG_WIDTH) array of n plan samples and the named views of it."""
     packed = np.zeros((n, DIAG_WIDTH))
     diag = {
         name: packed[:, a] if b - a == 1 else packed[:, a:b]

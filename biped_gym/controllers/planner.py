@@ -148,15 +148,17 @@ def lower_com(plan: WalkPlan, z0: float) -> WalkPlan:
     z1 = plan.com_height_m
     lift = np.flatnonzero(~plan.contact.all(axis=1))
     t_end = 0.75 * (lift[0] * plan.dt if len(lift) else 0.4)
-    t = np.arange(plan.n) * plan.dt
+    # the blend's samples (t < t_end); after them the quintic is 1 and its rates 0, which
+    # are the plan's own values (z1, 0, 0): only the blend is computed (O(stand), not O(n))
+    m = int(np.searchsorted(plan.t, t_end, side="left"))
+    t = np.arange(m) * plan.dt
     s = np.clip(t / t_end, 0.0, 1.0)
     dz = z0 - z1
     pos, vel, acc = plan.com_pos.copy(), plan.com_vel.copy(), plan.com_acc.copy()
-    pos[:, 2] = z1 + dz * (1 - (10 * s**3 - 15 * s**4 + 6 * s**5))
-    in_ramp = t < t_end
+    pos[:m, 2] = z1 + dz * (1 - (10 * s**3 - 15 * s**4 + 6 * s**5))
     ds = 1.0 / t_end
-    vel[:, 2] = np.where(in_ramp, -dz * (30 * s**2 - 60 * s**3 + 30 * s**4) * ds, 0.0)
-    acc[:, 2] = np.where(in_ramp, -dz * (60 * s - 180 * s**2 + 120 * s**3) * ds * ds, 0.0)
+    vel[:m, 2] = -dz * (30 * s**2 - 60 * s**3 + 30 * s**4) * ds
+    acc[:m, 2] = -dz * (60 * s - 180 * s**2 + 120 * s**3) * ds * ds
     for arr in (pos, vel, acc):
         arr.setflags(write=False)
     return dataclasses.replace(plan, com_pos=pos, com_vel=vel, com_acc=acc)

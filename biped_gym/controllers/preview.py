@@ -298,6 +298,7 @@ class PreviewController:
         # (p_{k+j} - p_{j-1}), which makes it invariant to where the robot stands
         # (the positional form of eq. 4 assumes an integrator state consistent
         # with X_0; with X_0 != 0 and a zero integrator it kicks hard at k = 0).
+        del padded
         ff0 = gn.gp @ np.concatenate((ref2, np.repeat(ref2[-1:], nl, axis=0)), axis=0)[:nl]
         ff -= ff0
         x = np.ascontiguousarray(x)

@@ -336,16 +336,14 @@ class ReferenceStage:
         g = self.arm_gain
         fp, fv, fa = plan.foot_pos, plan.foot_vel, plan.foot_acc
         sep = fp[:, 0, 0] - fp[:, 1, 0]
-        sep = sep - sep[0]
+        sep -= sep[0]
         sgn = np.array([1.0, -1.0])
-        self._arm_ref = np.stack(
-            [
-                arm0 + g * sep[:, None] * sgn,
-                g * (fv[:, 0, 0] - fv[:, 1, 0])[:, None] * sgn,
-                g * (fa[:, 0, 0] - fa[:, 1, 0])[:, None] * sgn,
-            ],
-            axis=1,
-        )  # (n, 3, 2)
+        # (n, 3, 2): arm0 + g sep sgn, g (v_R - v_L) sgn, g (a_R - a_L) sgn, in place
+        arm = self._arm_ref = np.empty((sep.shape[0], 3, 2))
+        for i, d in enumerate((sep, fv[:, 0, 0] - fv[:, 1, 0], fa[:, 0, 0] - fa[:, 1, 0])):
+            np.multiply(g, d[:, None], out=arm[:, i])
+            np.multiply(arm[:, i], sgn, out=arm[:, i])
+        np.add(arm0, arm[:, 0], out=arm[:, 0])
         for i in range(2):
             ref.foot_rot[i] = np.eye(3)
         self._early[:] = False

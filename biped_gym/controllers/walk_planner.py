@@ -11,6 +11,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from biped_gym.controllers.gait import (
     DOUBLE,
@@ -18,7 +19,6 @@ from biped_gym.controllers.gait import (
     RIGHT,
     GaitParams,
     WalkPlan,
-    contact_forces_eq5,
     cubic_blend,
     swing_height_profile,
     swing_profile,
@@ -192,35 +192,102 @@ def swing_zmp_shift(
     mass_ratio: float,
 ) -> np.ndarray:
     """The ZMP shift (m, 2) of swing-foot point masses about the CoM (see
-    ``GaitParams.swing_zmp_mass_kg``); ``mass_ratio`` = swing mass / (total mass x g)."""
-    swing = ~contact  # (m, 2)
-    rel = foot_pos[:, :, :2] - com_xy[:, None, :]
-    acc_rel = foot_acc[:, :, :2] - com_acc_xy[:, None, :]
-    dz = foot_pos[:, :, 2] - com_height_m
-    shift = foot_acc[:, :, 2:3] * rel - acc_rel * dz[:, :, None]
-    return (shift * swing[:, :, None]).sum(axis=1) * mass_ratio
+    ``GaitParams.swing_zmp_mass_kg``); ``mass_ratio`` = swing mass / (total mass x g):
+    per swing foot ``z̈_f (p_f - c) - (p̈_f - c̈) (z_f - z_c)``, summed, times the ratio."""
+    out = np.empty((contact.shape[0], 2))
+    _swing_zmp_shift(foot_pos, foot_acc, contact, com_xy, com_acc_xy, com_height_m,
+                     mass_ratio, out)  # fmt: skip
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _swing_zmp_shift(
+    fp: np.ndarray,
+    fa: np.ndarray,
+    contact: np.ndarray,
+    com: np.ndarray,
+    com_acc: np.ndarray,
+    zc: float,
+    ratio: float,
+    out: np.ndarray,
+) -> None:
+    """:func:`swing_zmp_shift` sample by sample (no (m, 2, 2) temporaries; the same
+    roundings: a stance foot's term times 0, the feet's terms added to 0 in order)."""
+    for i in range(contact.shape[0]):
+        for a in range(2):
+            tot = 0.0
+            for f in range(2):
+                rel = fp[i, f, a] - com[i, a]
+                acc_rel = fa[i, f, a] - com_acc[i, a]
+                dz = fp[i, f, 2] - zc
+                tot += (fa[i, f, 2] * rel - acc_rel * dz) * (0.0 if contact[i, f] else 1.0)
+            out[i, a] = tot * ratio
 
 
 def reference_forces(
     zmp: np.ndarray, feet_xy: np.ndarray, support: np.ndarray, off: np.ndarray, weight: float
 ) -> np.ndarray:
-    """Reference normal forces (m, 2) [N]: eq. 5 in double support, the whole ``weight`` on
-    the support foot in single support."""
-    force = contact_forces_eq5(zmp, feet_xy + off, weight)
-    single = support != DOUBLE
-    force[single] = 0.0
-    rows = np.nonzero(single)[0]
-    force[rows, support[rows]] = weight
+    """Reference normal forces (m, 2) [N]: eq. 5 (``gait.contact_forces_eq5``) in double
+    support, the whole ``weight`` on the support foot in single support."""
+    force = np.empty((support.shape[0], 2))
+    _reference_forces(zmp, feet_xy, support, np.asarray(off, dtype=float), float(weight), force)
     return force
 
 
+@njit(cache=True, nogil=True)
+def _reference_forces(
+    zmp: np.ndarray,
+    feet: np.ndarray,
+    support: np.ndarray,
+    off: np.ndarray,
+    weight: float,
+    out: np.ndarray,
+) -> None:
+    """:func:`reference_forces` sample by sample, with eq. 5's roundings
+    (``gait.contact_forces_eq5``: distances ``sqrt(dx² + dy²)``, an even split at tot = 0)."""
+    for i in range(support.shape[0]):
+        sup = support[i]
+        if sup != DOUBLE:
+            out[i, 0] = weight if sup == 0 else 0.0
+            out[i, 1] = weight if sup == 1 else 0.0
+            continue
+        dx0 = (feet[i, 0, 0] + off[0]) - zmp[i, 0]
+        dy0 = (feet[i, 0, 1] + off[1]) - zmp[i, 1]
+        dx1 = (feet[i, 1, 0] + off[0]) - zmp[i, 0]
+        dy1 = (feet[i, 1, 1] + off[1]) - zmp[i, 1]
+        s0 = np.sqrt(dx0 * dx0 + dy0 * dy0)
+        s1 = np.sqrt(dx1 * dx1 + dy1 * dy1)
+        tot = s0 + s1
+        w0, w1 = (s1 / tot, s0 / tot) if tot > 0.0 else (0.5, 0.5)
+        out[i, 0] = w0 * weight
+        out[i, 1] = w1 * weight
+
+
 def support_box(feet_xy: np.ndarray, contact: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Corners ``(lo, hi)`` (m, 2) of the box around the contact feet's sole rectangles."""
-    lo_f = feet_xy + np.array([SOLE_X_MIN, -SOLE_Y_HALF])
-    hi_f = feet_xy + np.array([SOLE_X_MAX, SOLE_Y_HALF])
-    lo = np.where(contact[:, :, None], lo_f, np.inf).min(axis=1)
-    hi = np.where(contact[:, :, None], hi_f, -np.inf).max(axis=1)
+    """Corners ``(lo, hi)`` (m, 2) of the box around the contact feet's sole rectangles
+    (±inf where neither foot is in contact)."""
+    lo, hi = np.empty((contact.shape[0], 2)), np.empty((contact.shape[0], 2))
+    _support_box(feet_xy, contact, lo, hi)
     return lo, hi
+
+
+@njit(cache=True, nogil=True)
+def _support_box(feet: np.ndarray, contact: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
+    """:func:`support_box` sample by sample (a NaN corner stays NaN, as numpy's min/max)."""
+    lo_off = (SOLE_X_MIN, -SOLE_Y_HALF)
+    hi_off = (SOLE_X_MAX, SOLE_Y_HALF)
+    for i in range(contact.shape[0]):
+        for a in range(2):
+            mn, mx = np.inf, -np.inf
+            for f in range(2):
+                if contact[i, f]:
+                    v = feet[i, f, a] + lo_off[a]
+                    w = feet[i, f, a] + hi_off[a]
+                    if v < mn or v != v:  # once NaN, nothing is smaller
+                        mn = v
+                    if w > mx or w != w:
+                        mx = w
+            lo[i, a], hi[i, a] = mn, mx
 
 
 def _start_bump(zmp: np.ndarray, com0: np.ndarray, i_b: int, dt: float, omega: float) -> None:
@@ -382,13 +449,18 @@ def plan_walk(
         # Multi-body ZMP correction (see GaitParams.swing_zmp_mass_kg): ZMP shift of the
         # swing-foot point mass about the planned CoM, from the first pass's CoM; the
         # second pass plans the CoM against the reference minus that shift.
+        del vel, zmp_com  # (the first pass's tables go before the second's are made)
         shift = swing_zmp_shift(
             foot_pos, foot_acc, contact, pos, acc, com_height_m, m_sw / (total_mass_kg * g)
         )
+        del pos, acc
         pos, vel, acc, zmp_com = pc.run(zmp - shift, x0=x0)
-    com_pos = np.column_stack((pos, np.full(n, com_height_m)))
-    com_vel = np.column_stack((vel, np.zeros(n)))
-    com_acc = np.column_stack((acc, np.zeros(n)))
+        del shift
+    # the CoM tables: the plan's xy, a constant height (filled in place, no temporaries)
+    com_pos, com_vel, com_acc = np.empty((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
+    com_pos[:, :2], com_pos[:, 2] = pos, com_height_m
+    com_vel[:, :2], com_acc[:, :2] = vel, acc
+    del pos, vel, acc
 
     force = reference_forces(zmp, foot_pos[:, :, :2], support, off, total_mass_kg * g)
     lo, hi = support_box(foot_pos[:, :, :2], contact)

@@ -35,6 +35,7 @@ MAX_JOINT_POS_RAD = 10.0  #: |joint angle| beyond this is impossible [rad]
 MAX_JOINT_STEP_RAD = 0.5  #: largest joint-angle change per tick (per held tick) [rad]
 MAX_JOINT_VEL = 200.0  #: [rad/s]
 MAX_GYRO = 100.0  #: [rad/s]
+MAX_ACC = 2000.0  #: per accelerometer component [m/s^2] (foot impacts stay far below)
 QUAT_NORM_RANGE = (0.5, 2.0)  #: an IMU quaternion's norm outside this is impossible
 MAX_FORCE_N = 1e5  #: per F/T force component [N]
 MAX_MOMENT_NM = 1e4  #: per F/T moment component [N*m]
@@ -46,14 +47,15 @@ FROZEN_TICKS = (20, 20, 20, 20, 1)
 
 _S = obs_slices()
 _QPOS, _QVEL = _S["joint_pos"].start, _S["joint_vel"].start
-_QUAT, _GYRO = _S["imu_quat"].start, _S["imu_gyro"].start
+_QUAT, _GYRO, _ACC = _S["imu_quat"].start, _S["imu_gyro"].start, _S["imu_acc"].start
+assert _GYRO == _QUAT + 4 and _ACC == _GYRO + 3  # the IMU group is checked as one block
 _FTR, _FTL = _S["ft_right"].start, _S["ft_left"].start
 _CLK = _S["clock"].start
 #: The observation entries of each sensor group (the clock group: its time entry).
 GROUP_SLICES: dict[str, list[slice]] = {
     "joint_pos": [_S["joint_pos"]],
     "joint_vel": [_S["joint_vel"]],
-    "imu": [_S["imu_quat"], _S["imu_gyro"]],
+    "imu": [_S["imu_quat"], _S["imu_gyro"], _S["imu_acc"]],
     "ft": [_S["ft_right"], _S["ft_left"]],
     "clock": [slice(_CLK, _CLK + 1)],
 }
@@ -114,6 +116,7 @@ def new_guard_state(dt: float, total_mass_kg: float) -> GuardState:
     robot standing still, upright, each foot carrying half its weight."""
     nominal = np.zeros(OBS_DIM)
     nominal[_QUAT] = 1.0
+    nominal[_ACC + 2] = 9.81  # upright at rest: the specific force is +g on z
     nominal[_QPOS : _QPOS + robot.N_JOINTS] = robot.nominal_joint_positions()
     nominal[_FTR + 2] = nominal[_FTL + 2] = 0.5 * 9.81 * total_mass_kg
     f = np.concatenate([nominal, nominal, np.zeros(OBS_DIM), [dt]])
@@ -201,7 +204,7 @@ def guard_tick(buf: np.ndarray, g: GuardState, force_reset: bool) -> int:
     # each group read the same as last tick? (raw still holds last tick's reading)
     rep_q = _repeated(buf, raw, _QPOS, na)
     rep_v = _repeated(buf, raw, _QVEL, na)
-    rep_i = _repeated(buf, raw, _QUAT, 7)
+    rep_i = _repeated(buf, raw, _QUAT, 10)
     # an unloaded F/T reads exactly 0 without noise: all zeros (|x| <= 0) is no repeat
     rep_f = _repeated(buf, raw, _FTR, 12) and not _finite_within(buf, _FTR, 12, 0.0)
     rep_c = buf[_CLK] == raw[_CLK]
@@ -244,13 +247,14 @@ def guard_tick(buf: np.ndarray, g: GuardState, force_reset: bool) -> int:
     ok = _finite_within(buf, _QVEL, na, MAX_JOINT_VEL)
     _accept(buf, last, iv, G_QVEL, ok, _frozen(iv, G_QVEL, rep_v), _QVEL, na)
     ok = _finite_within(buf, _GYRO, 3, MAX_GYRO) and _finite_within(buf, _QUAT, 4, 2.0)
+    ok = ok and _finite_within(buf, _ACC, 3, MAX_ACC)
     if ok:
         nq = 0.0
         for i in range(_QUAT, _QUAT + 4):
             nq += buf[i] * buf[i]
         ok = QUAT_NORM_RANGE[0] ** 2 <= nq <= QUAT_NORM_RANGE[1] ** 2
-    # quaternion and gyro are adjacent
-    _accept(buf, last, iv, G_IMU, ok, _frozen(iv, G_IMU, rep_i), _QUAT, 7)
+    # quaternion, gyro and accelerometer are adjacent
+    _accept(buf, last, iv, G_IMU, ok, _frozen(iv, G_IMU, rep_i), _QUAT, 10)
     ok = True
     for a in (_FTR, _FTL):
         ok = ok and _finite_within(buf, a, 3, MAX_FORCE_N)

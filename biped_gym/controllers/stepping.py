@@ -94,6 +94,48 @@ def lipm_com(
             c = xi_j + (c - xi_j) * decay
 
 
+@njit(cache=True, nogil=True)
+def step_check(
+    k: int,
+    t: float,
+    com: np.ndarray,  # (3,) estimated CoM [m]
+    com_vel: np.ndarray,  # (3,) its velocity [m/s]
+    par: np.ndarray,  # omega, DCM filter coefficient, min_remaining_s, trigger (3)
+    xi_f: np.ndarray,  # (2,) the low-passed measured DCM (in/out)
+    times: np.ndarray,  # (n, 3) step lift-off, touch-down, end [s]
+    com_pos: np.ndarray,  # (m, 3) the plan's CoM
+    com_vel_plan: np.ndarray,  # (m, 3)
+    e_res: np.ndarray,  # (2,) the last re-plan's uncaptured error, if of step e_res_step
+    e_res_step: int,
+    e: np.ndarray,  # out (2,) the DCM error against the plan
+) -> int:
+    """The per-tick part of :meth:`SteppingPlanner.step`: low-pass the measured DCM, find the
+    step in flight or next, and the DCM error. Returns that step's index, or -1 when there
+    is nothing to solve (no step left, too close to its touch-down, a non-finite error, or
+    an error inside the trigger box)."""
+    om = par[0]
+    alpha = par[1]
+    for a in range(2):
+        xi_f[a] += alpha * (com[a] + com_vel[a] / om - xi_f[a])
+    n = times.shape[0]
+    j = 0
+    while j < n and times[j, 1] <= t:  # touch-downs stay in order
+        j += 1
+    if j == n:
+        return -1
+    if times[j, 0] <= t and times[j, 1] - t < par[2]:
+        return -1  # too close to its touch-down: the next step takes what is left
+    for a in range(2):
+        e[a] = xi_f[a] - (com_pos[k, a] + com_vel_plan[k, a] / om)
+    if not (math.isfinite(e[0]) and math.isfinite(e[1])):
+        return -1
+    ex = e[0] - e_res[0] if e_res_step == j else e[0]
+    ey = e[1] - e_res[1] if e_res_step == j else e[1]
+    if -par[4] <= ex <= par[3] and abs(ey) <= par[5]:
+        return -1
+    return j
+
+
 class SteppingPlanner(GaitPlanner):
     """Command -> walk plan, then footholds and touch-down times re-planned per tick.
 
@@ -115,12 +157,14 @@ class SteppingPlanner(GaitPlanner):
     def reset(self, command: np.ndarray, est: StateEstimator, dyn: RobotDynamics) -> WalkPlan:
         nominal = super().reset(command, est, dyn)
         self._est = est
-        self._trigger = np.asarray(self.fs.trigger_m, dtype=float)
         self._e_res_step, self._e_res = -1, np.zeros(2)  # a re-plan's uncaptured DCM error
         self._omega = math.sqrt(nominal.g / nominal.com_height_m)
         self._xi_f = dyn.com[:2] + dyn.com_vel[:2] / self._omega
         tau_f = self.fs.dcm_filter_s
-        self._xi_alpha = self.cfg.dt / (self.cfg.dt + tau_f) if tau_f > 0 else 1.0
+        alpha = self.cfg.dt / (self.cfg.dt + tau_f) if tau_f > 0 else 1.0
+        tb = [float(x) for x in self.fs.trigger_m]
+        self._check_par = np.array([self._omega, alpha, self.fs.min_remaining_s, *tb])
+        self._e = np.zeros(2)
         self._buf = {f: np.array(getattr(nominal, f)) for f in _WRITTEN}  # writable copies
         self.plan = dataclasses.replace(nominal, **{f: b.view() for f, b in self._buf.items()})
         self.contact_ramp = np.array(self.contact_ramp)
@@ -144,30 +188,19 @@ class SteppingPlanner(GaitPlanner):
             return plan
         fs, b, om = self.fs, self._buf, self._omega
         times, steps, sides = b["step_times"], b["footsteps"], plan.footstep_side
-        # the measured DCM, low-passed: leg odometry jumps for a few ticks at touch-downs
-        xi_f = self._xi_f
-        xi_f += self._xi_alpha * (dyn.com[:2] + dyn.com_vel[:2] / om - xi_f)
-        # the step in flight or the next one (touch-downs stay in order)
-        j = int(np.searchsorted(times[:, 1], t, side="right"))
-        if j == len(times):
+        # the measured DCM low-passed, the step in flight or next, the DCM error against the
+        # plan (the MPC's offsets are the ankle strategy at work; a re-plan absorbs them and
+        # restarts the MPC). Errors inside trigger_m (what the paper's controller recovers
+        # without a step, from the push map) less what the last re-plan of this step knew it
+        # could not capture are left to it: j = -1.
+        e = self._e
+        j = step_check(k, t, dyn.com, dyn.com_vel, self._check_par, self._xi_f, times,
+                       b["com_pos"], b["com_vel"], self._e_res, self._e_res_step, e)  # fmt: skip
+        if j < 0:
             return plan
-        if times[j, 0] <= t and times[j, 1] - t < fs.min_remaining_s:
-            return plan  # too close to its touch-down: the next step takes what is left
         sw = int(sides[j])
         st = 1 - sw
-        # DCM error against the plan (the MPC's offsets are the ankle strategy at work; a
-        # re-plan absorbs them and restarts the MPC)
         xi_plan = b["com_pos"][k, :2] + b["com_vel"][k, :2] / om
-        e = self._xi_f - xi_plan
-        if not np.all(np.isfinite(e)):
-            return plan
-        # what the paper's controller recovers without a step (ankle and hip, measured by the
-        # push map): errors inside this box are left to it, less what the last re-plan of
-        # this step knew it could not capture
-        tb = self._trigger
-        e_t = e - self._e_res if self._e_res_step == j else e
-        if -tb[1] <= e_t[0] <= tb[0] and abs(e_t[1]) <= tb[2]:
-            return plan
         t_lo, t_td = float(times[j, 0]), float(times[j, 1])
         p_st = steps[j - 1] if j > 0 else self._feet0[st]
         # the CoP held to the touch-down: the planned ZMP in flight; before the lift-off the

@@ -11,7 +11,8 @@ import pytest
 import biped_gym  # noqa: F401
 from biped_gym.controllers import WBCPolicy
 from biped_gym.controllers.dcm_step import StepQp, capture_time_bounds
-from biped_gym.controllers.stepping import lipm_com
+from biped_gym.controllers.planner import SWING_PEAK_ACC_FACTOR
+from biped_gym.controllers.stepping import _quintic, lipm_com, swing_time_needed
 
 OMEGA = math.sqrt(9.81 / 0.55)
 FREE = (np.full(2, -1.0), np.full(2, 1.0))
@@ -144,3 +145,22 @@ def test_a_forward_push_moves_the_swing_foot_forward_within_reach():
         gap = (steps[i, 1] - steps[i - 1, 1]) * (1 if sides[i] == 1 else -1)
         assert fs.width_m[0] - 1e-9 <= gap <= fs.width_m[1] + 1e-9
     assert np.all(np.diff(plan.step_times[:, 1]) > 0)  # touch-downs stay in order
+
+
+def test_swing_time_needed_keeps_the_quintic_within_the_budget():
+    # From rest: the rest-to-rest quintic's peak is 10/sqrt(3) D / T^2 (the planner's rule).
+    z = np.zeros(2)
+    dur = swing_time_needed(z, z, z, np.array([0.3, 0.0]), 60.0)
+    assert dur == pytest.approx(math.sqrt(SWING_PEAK_ACC_FACTOR * 0.3 / 60.0), rel=2e-3)
+    # In flight, moving away from the new goal: the quintic of that duration peaks at the
+    # budget (sampled finely), and a shorter one exceeds it.
+    p0, v0, a0, goal = np.array([0.1, 0.0]), np.array([1.0, 0.2]), np.array([5.0, 0.0]), np.zeros(2)
+    dur = swing_time_needed(p0, v0, a0, goal, 60.0)
+
+    def peak(d: float) -> float:
+        tt = np.linspace(0.0, d, 4001)
+        return max(np.abs(np.polyval(np.polyder(_quintic(p0[ax], v0[ax], a0[ax], goal[ax], d), 2),
+                                     tt)).max() for ax in range(2))  # fmt: skip
+
+    assert peak(dur) == pytest.approx(60.0, rel=0.01)
+    assert peak(0.9 * dur) > 60.0

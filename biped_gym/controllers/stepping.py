@@ -39,7 +39,7 @@ from biped_gym.controllers.dcm_step import StepQp, StepSolution, capture_time_bo
 from biped_gym.controllers.dynamics import RobotDynamics
 from biped_gym.controllers.estimator import StateEstimator
 from biped_gym.controllers.gait import DOUBLE, WalkPlan, swing_height_profile
-from biped_gym.controllers.planner import GaitPlanner, contact_ramps
+from biped_gym.controllers.planner import SWING_PEAK_ACC_FACTOR, GaitPlanner, contact_ramps
 from biped_gym.controllers.walk_planner import (
     PlanArrays,
     reference_forces,
@@ -136,6 +136,37 @@ def step_check(
     return j
 
 
+@njit(cache=True, nogil=True)
+def swing_time_needed(
+    p0: np.ndarray, v0: np.ndarray, a0: np.ndarray, goal: np.ndarray, budget: float
+) -> float:
+    """The shortest duration [s] of the quintic from ``(p0, v0, a0)`` (2,) each to rest on
+    ``goal`` (the re-targeted swing's horizontal part) whose peak acceleration stays within
+    ``budget`` [m/s^2] on both axes, or within the starting acceleration where that is larger
+    (bisection on the duration, 1 ms to 2 s)."""
+    lo, hi = 1e-3, 2.0
+    for _ in range(40):
+        dur = 0.5 * (lo + hi)
+        peak = 0.0
+        for ax in range(2):
+            d = goal[ax] - p0[ax] - v0[ax] * dur - 0.5 * a0[ax] * dur * dur
+            v = -v0[ax] - a0[ax] * dur
+            acc = -a0[ax]
+            c3 = (20.0 * d - 8.0 * v * dur + acc * dur * dur) / (2.0 * dur**3)
+            c4 = (-30.0 * d + 14.0 * v * dur - 2.0 * acc * dur * dur) / (2.0 * dur**4)
+            c5 = (12.0 * d - 6.0 * v * dur + acc * dur * dur) / (2.0 * dur**5)
+            lim = max(budget, abs(a0[ax]))
+            for i in range(33):
+                x = dur * i / 32.0
+                a = a0[ax] + 6.0 * c3 * x + 12.0 * c4 * x * x + 20.0 * c5 * x * x * x
+                peak = max(peak, abs(a) / lim)
+        if peak > 1.0:
+            lo = dur
+        else:
+            hi = dur
+    return hi
+
+
 class SteppingPlanner(GaitPlanner):
     """Command -> walk plan, then footholds and touch-down times re-planned per tick.
 
@@ -218,7 +249,15 @@ class SteppingPlanner(GaitPlanner):
             d_lo = p_st + np.array([SOLE_X_MIN + m, -(SOLE_Y_HALF - m)]) - p0
             cop_box = (np.minimum(d_lo, 0.0), np.maximum(d_hi, 0.0))
         c_td = dyn.com[:2] + dyn.com_vel[:2] * rem_nom  # the CoM near the touch-down
-        sol = self._solve(j, t, p_st, p0, xi_plan, e, rem_nom, tau_nom, c_td, cop_box)
+        # the swing must reach its foothold within the gait's acceleration budget: the time
+        # that takes to the planned foothold bounds the solve, to the solved one a re-solve
+        need = self._swing_remaining_s(k, j, t, steps[j])
+        sol = self._solve(j, t, p_st, p0, xi_plan, e, rem_nom, tau_nom, c_td, cop_box, need)
+        if sol.ok:
+            need = self._swing_remaining_s(k, j, t, steps[j] + sol.du1)
+            if sol.remaining_s < need - 1e-3:
+                sol = self._solve(j, t, p_st, p0, xi_plan, e, rem_nom, tau_nom, c_td, cop_box,
+                                  need)  # fmt: skip
         self.last_solution = sol
         if not sol.ok:
             return plan
@@ -251,11 +290,12 @@ class SteppingPlanner(GaitPlanner):
         tau_nom: float,
         c_td: np.ndarray,
         cop_box: tuple[np.ndarray, np.ndarray] | None,
+        min_rem_s: float = 0.0,
     ) -> StepSolution:
         """The step QP for step ``j`` (its foothold and touch-down, the next foothold and
         the CoP offset held until then); ``c_td``: the CoM expected at the touch-down, which
         the foothold stays within the leg's reach of; ``cop_box``: the CoP offset's bounds
-        (``None``: none)."""
+        (``None``: none); ``min_rem_s``: a floor on the time left to the touch-down."""
         fs, b, om = self.fs, self._buf, self._omega
         assert self.plan is not None
         times, steps, sides = b["step_times"], b["footsteps"], self.plan.footstep_side
@@ -267,7 +307,8 @@ class SteppingPlanner(GaitPlanner):
             lo_s = max(fs.min_remaining_s, t_lo + fs.min_swing_s - t)
         else:
             lo_s = self._earliest_liftoff(j, t) + fs.min_swing_s - t
-        hi_s = max(rem_nom, t_lo + fs.max_swing_s - t)
+        lo_s = max(lo_s, min_rem_s)
+        hi_s = max(rem_nom, t_lo + fs.max_swing_s - t, lo_s)
         tau_b = capture_time_bounds(om, lo_s, hi_s)
         u1 = steps[j]
         lo, hi = self._box(sw)
@@ -285,6 +326,26 @@ class SteppingPlanner(GaitPlanner):
             rel2 = None
         return self.qp.solve(xi_plan - p0, e_step, tau_nom, tau_b, sigma, du1_box, rel2, om,
                              cop_box)  # fmt: skip
+
+    def _swing_remaining_s(self, k: int, j: int, t: float, goal: np.ndarray) -> float:
+        """The shortest time to step ``j``'s touch-down [s] in which its swing to ``goal``
+        keeps within the gait's horizontal acceleration budget
+        (``gait.swing_acc_budget_mps2``, as planned swings do). In flight: the re-targeted
+        quintic from the swing's reference at sample ``k``, whose horizontal part ends at
+        ``swing_xy_window[1]`` of the swing; not lifted: a swing from the earliest lift-off
+        moving inside ``swing_xy_window`` (the planner's rest-to-rest rule)."""
+        assert self.plan is not None
+        a, sw = self._arr, int(self.plan.footstep_side[j])
+        budget = self.gait.swing_acc_budget_mps2
+        t_a = float(self._buf["step_times"][j, 0])
+        w0, w1 = self.plan.params.swing_xy_window
+        if t >= t_a:
+            dur = swing_time_needed(a.foot_pos[k, sw, :2], a.foot_vel[k, sw, :2],
+                                    a.foot_acc[k, sw, :2], goal, budget)  # fmt: skip
+            return t_a + (t + dur - t_a) / w1 - t
+        travel = float(np.hypot(*(goal - a.foot_pos[k, sw, :2])))
+        t_sw = math.sqrt(SWING_PEAK_ACC_FACTOR * travel / budget) / (w1 - w0)
+        return self._earliest_liftoff(j, t) + t_sw - t
 
     def _sigma(self, j: int) -> float:
         """``exp(-omega T2)`` of the step after ``j`` (0 when ``j`` is the last)."""
@@ -368,6 +429,8 @@ class SteppingPlanner(GaitPlanner):
                 continue
             s_i = int(sides[i])
             i_a, i_l, i_e = tick(times[i, 0]), tick(times[i, 1]), tick(times[i, 2])
+            if i_a >= n - 1:  # delayed past the plan's end: the feet stand from here on
+                break
             last = i == n_st - 1
             i_g = tick(times[i, 1] + max(ratio * period, 0.5 * period)) if last else i_e
             if times[i, 1] > t:  # not landed: this step's support and swing

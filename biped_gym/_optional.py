@@ -24,6 +24,7 @@ EXTRAS: dict[str, dict[str, str]] = {
         "tensorboard": "tensorboard",
     },
     "video": {"imageio": "imageio", "imageio_ffmpeg": "imageio-ffmpeg", "moviepy": "moviepy"},
+    "ray": {"ray": "ray"},
 }
 
 

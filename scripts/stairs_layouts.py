@@ -21,6 +21,7 @@ import yaml
 from biped_gym.envs.scenario import SCENARIO_DIR
 from biped_gym.tools.evaluate import episode_success, evaluate, make_policy
 from biped_gym.tools.experiments import run_jobs
+from biped_gym.tools.parallel import BACKENDS, check_backend
 
 STAIRS = SCENARIO_DIR / "stairs.yaml"
 OFFSETS_M = (0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35)
@@ -46,14 +47,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--offsets", type=float, nargs="+", default=list(OFFSETS_M), help="[m]")
     ap.add_argument("--policy", default="wbc", help="'wbc' or a JSON WBCPolicy config")
     ap.add_argument("--workers", type=int, default=2, help="worker processes")
+    ap.add_argument("--backend", choices=list(BACKENDS), default="process",
+                    help="process pool, or ray (biped_gym[ray]; local or --address)")
+    ap.add_argument("--address", default=None, help="Ray cluster: 'auto' or HOST:PORT")
     args = ap.parse_args(argv)
     if args.seeds < 1 or args.workers < 1 or args.first_seed < 0:
         ap.error("--seeds and --workers must be >= 1, --first-seed >= 0")
+    try:
+        check_backend(args.backend, args.address, flags=True)  # before any episode
+    except (ValueError, ModuleNotFoundError) as exc:  # a bad --address; ray not installed
+        ap.error(str(exc))
     make_policy(args.policy)  # a clear error for bad JSON or unknown keys, before the pool
     scenarios = [layout(off) for off in args.offsets]
     seeds = range(args.first_seed, args.first_seed + args.seeds)
     jobs = [(sc, s) for sc in scenarios for s in seeds]
-    rows = run_jobs(jobs, args.policy, workers=args.workers, progress=False)
+    rows = run_jobs(jobs, args.policy, workers=args.workers, progress=False,
+                    backend=args.backend, address=args.address)
     print(f"policy {args.policy}; seeds {seeds[0]}-{seeds[-1]}")
     total = 0
     for off, sc in zip(args.offsets, scenarios, strict=True):

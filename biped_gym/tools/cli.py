@@ -43,6 +43,7 @@ from biped_gym.tools.outputs import (  # noqa: E402
     check_out_dir,
     check_out_file,
 )
+from biped_gym.tools.parallel import BACKENDS, check_backend  # noqa: E402
 
 
 def _positive_int(text: str) -> int:
@@ -107,6 +108,23 @@ def _out_mode_args(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _backend_args(p: argparse.ArgumentParser) -> None:
+    """--backend and --address (beside --workers): where the sweep's episodes run."""
+    p.add_argument(
+        "--backend",
+        choices=list(BACKENDS),
+        default="process",
+        help="process: a local process pool of --workers; ray: Ray tasks (biped_gym[ray]), "
+        "a local Ray instance of --workers CPUs or the cluster at --address",
+    )
+    p.add_argument(
+        "--address",
+        default=None,
+        help="with --backend ray: 'auto' (the cluster started by 'ray start' on this "
+        "machine) or HOST:PORT of its head (default: a local Ray instance)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``biped-gym`` (exposed for tests and docs)."""
     from biped_gym import __version__
@@ -141,6 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="only these experiments (name prefixes) (default: all)",
     )
     ev.add_argument("--workers", type=_positive_int, default=2, help="parallel processes")
+    _backend_args(ev)
     ev.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     ev.add_argument(
         "--compare",
@@ -333,6 +352,7 @@ def _add_pushmap_parser(sub: Any) -> None:
         help="walk: no fall and >= 90%% of the planned distance; survive: no fall",
     )
     p.add_argument("--workers", type=_positive_int, default=2, help="worker processes")
+    _backend_args(p)
     p.add_argument("--out", default="reports/push_map", help="report folder")
     _out_mode_args(p)
     p.add_argument("--plot", default=None, help="polar plot path (default: OUT/push_map.png)")
@@ -375,6 +395,7 @@ def _add_robustness_parser(sub: Any) -> None:
         help="'wbc', 'zero', an SB3 .zip, or a JSON WBCPolicy config",
     )
     p.add_argument("--workers", type=_positive_int, default=2, help="worker processes")
+    _backend_args(p)
     p.add_argument("--out", default="reports/robustness", help="report folder")
     _out_mode_args(p)
     p.add_argument("--no-plot", action="store_true", help="skip the bar chart")
@@ -409,6 +430,8 @@ def _run_pushmap(args: argparse.Namespace) -> None:
         progress=not args.no_progress,
         overwrite=args.overwrite,
         resume=args.resume,
+        backend=args.backend,
+        address=args.address,
     )
 
 
@@ -445,6 +468,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
+        if args.command in ("evaluate", "pushmap", "robustness"):  # before any work
+            check_backend(args.backend, args.address, flags=True)
         _check_outputs(args)  # every output path, before any work
         if args.command == "evaluate" and (is_agent_zip(args.policy) or args.compare):
             agents = ([] if args.policy == "wbc" else [args.policy]) + list(args.compare or [])
@@ -458,6 +483,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 progress=not args.no_progress,
                 overwrite=args.overwrite,
                 resume=args.resume,
+                backend=args.backend,
+                address=args.address,
             )
         elif args.command == "evaluate":
             run_evaluate(
@@ -472,6 +499,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 progress=not args.no_progress,
                 overwrite=args.overwrite,
                 resume=args.resume,
+                backend=args.backend,
+                address=args.address,
             )
         elif args.command == "train":
             run_train(
@@ -540,6 +569,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 plot=not args.no_plot,
                 progress=not args.no_progress,
                 resume=args.resume,
+                backend=args.backend,
+                address=args.address,
             )
         elif args.command == "soak":
             from biped_gym.envs.scenario import load_scenario

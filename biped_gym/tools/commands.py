@@ -69,6 +69,8 @@ def run_evaluate(
     stream: Any = None,
     overwrite: bool = False,
     resume: bool = False,
+    backend: str = "process",
+    address: str | None = None,
 ) -> dict[str, Any]:
     """The main job: run experiments/scenarios, print the table, write the report folder.
 
@@ -90,6 +92,8 @@ def run_evaluate(
         stream: Where to print the table (default stdout).
         overwrite: Replace the earlier report in ``out``.
         resume: Keep the finished episodes of an interrupted run in ``out``; run the rest.
+        backend: ``"process"`` or ``"ray"`` (:func:`~biped_gym.tools.parallel.parallel_map`).
+        address: The Ray cluster with ``backend="ray"`` (``None``: a local instance).
 
     Returns:
         ``{"table": str, "outcomes": [...], "rows": {...}, "files": [...], "wall_s": float}``.
@@ -113,11 +117,13 @@ def run_evaluate(
         load_trace,
         save_trace,
     )
+    from biped_gym.tools.parallel import check_backend
     from biped_gym.tools.results import jsonable
 
     t0 = time.perf_counter()
     stream = stream or sys.stdout
     outp = check_out_dir(out, overwrite=overwrite, resume=resume)  # before any episode
+    check_backend(backend, address)
     if not isinstance(policy, (str, os.PathLike)) or os.fspath(policy) not in ("wbc", "zero"):
         make_policy(policy)  # validate early, with a clear message
     if scenarios:
@@ -164,7 +170,8 @@ def run_evaluate(
 
         try:
             rows = (
-                run_jobs(todo, policy, workers=workers, progress=progress, on_row=on_row)
+                run_jobs(todo, policy, workers=workers, progress=progress, on_row=on_row,
+                         backend=backend, address=address)
                 if todo
                 else {}
             )
@@ -239,6 +246,8 @@ def run_head_to_head(
     stream: Any = None,
     overwrite: bool = False,
     resume: bool = False,
+    backend: str = "process",
+    address: str | None = None,
 ) -> dict[str, Any]:
     """WBC alone vs trained agents (residual / pure RL) on the same scenarios and seeds.
 
@@ -261,6 +270,8 @@ def run_head_to_head(
         stream: Where to print (default stdout).
         overwrite: Replace an earlier report in ``out``.
         resume: Keep the finished episodes of an interrupted run in ``out``; run the rest.
+        backend: ``"process"`` or ``"ray"`` (:func:`~biped_gym.tools.parallel.parallel_map`).
+        address: The Ray cluster with ``backend="ray"`` (``None``: a local instance).
     """
     from biped_gym.tools.evaluate import (
         _jsonable,
@@ -270,11 +281,13 @@ def run_head_to_head(
         write_results,
     )
     from biped_gym.tools.outputs import EPISODES_FILE, EpisodeLog, check_out_dir, check_resume
+    from biped_gym.tools.parallel import check_backend
     from biped_gym.tools.rollout import scenario_label
 
     stream = stream or sys.stdout
     t0 = time.perf_counter()
     outp = check_out_dir(out, overwrite=overwrite, resume=resume)  # before any episode
+    check_backend(backend, address)
     for a in agents:
         if not is_agent_zip(a):
             raise ConfigError(
@@ -306,7 +319,8 @@ def run_head_to_head(
 
         try:
             res = head_to_head(policies, scen, episodes=episodes, seed=seed, workers=workers,
-                               progress=progress, done=kept, on_row=on_row)  # fmt: skip
+                               progress=progress, done=kept, on_row=on_row,
+                               backend=backend, address=address)  # fmt: skip
         except KeyboardInterrupt:
             print(f"interrupted: {n_done[0]} finished episodes kept in {log.path}; "
                   "run again with --resume to finish the rest", file=stream)  # fmt: skip
@@ -404,6 +418,8 @@ def run_pushmap(
     progress: bool = True,
     overwrite: bool = False,
     resume: bool = False,
+    backend: str = "process",
+    address: str | None = None,
 ) -> dict[str, Any]:
     """``biped-gym pushmap``: map ``policy`` (and ``compare``), print the table, write the report.
 
@@ -420,15 +436,19 @@ def run_pushmap(
         progress: Progress bar.
         overwrite: Replace an earlier report in ``out``.
         resume: Replay the finished episodes of an interrupted map in ``out``; run the rest.
+        backend: ``"process"`` or ``"ray"`` (:func:`~biped_gym.tools.parallel.parallel_map`).
+        address: The Ray cluster with ``backend="ray"`` (``None``: a local instance).
 
     Returns:
         ``{label: map}``.
     """
     from biped_gym.tools import push_map
     from biped_gym.tools.outputs import check_out_dir
+    from biped_gym.tools.parallel import check_backend
     from biped_gym.tools.policy_spec import parse_policy_spec
 
     check_out_dir(out, overwrite=overwrite, resume=resume)  # before any episode
+    check_backend(backend, address)
     policies: dict[str, Any] = {label: parse_policy_spec(policy)}
     if footstep_adjustment:
         if compare is not None:
@@ -447,7 +467,7 @@ def run_pushmap(
         policies[second] = parse_policy_spec(compare)
     maps, paths = push_map.push_maps_to_folder(
         policies, config, out, workers=workers, progress=progress, plot_path=plot,
-        overwrite=overwrite, resume=resume,
+        overwrite=overwrite, resume=resume, backend=backend, address=address,
     )  # fmt: skip
     print(push_map.format_push_map_table(maps))
     for name, m in maps.items():
@@ -472,9 +492,12 @@ def run_robustness(
     plot: bool = True,
     progress: bool = True,
     resume: bool = False,
+    backend: str = "process",
+    address: str | None = None,
 ) -> dict[str, Any]:
     """``biped-gym robustness``: the sweep, its table and report (returns the summary);
-    ``resume`` keeps the finished episodes of an interrupted sweep in ``out``."""
+    ``resume`` keeps the finished episodes of an interrupted sweep in ``out``; ``backend``
+    and ``address``: see :func:`~biped_gym.tools.parallel.parallel_map`."""
     from biped_gym.tools import robustness
     from biped_gym.tools.policy_spec import parse_policy_spec
 
@@ -488,6 +511,8 @@ def run_robustness(
         progress=progress,
         plot=plot,
         resume=resume,
+        backend=backend,
+        address=address,
     )
     print(robustness.format_sweep_table(summary))
     meta = json.loads(paths["json"].read_text())["meta"]

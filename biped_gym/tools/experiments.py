@@ -50,7 +50,7 @@ from biped_gym.tools.experiment_report import (
     verdict,
     write_readme_table,
 )
-from biped_gym.tools.parallel import parallel_map
+from biped_gym.tools.parallel import check_backend, parallel_map
 from biped_gym.tools.policy_spec import make_policy
 from biped_gym.tools.rollout import evaluate, scenario_label
 
@@ -269,21 +269,26 @@ def run_jobs(
     progress: bool = True,
     max_steps: int | None = None,
     on_row: Callable[[str, dict[str, Any]], None] | None = None,
+    backend: str = "process",
+    address: str | None = None,
 ) -> dict[str, list[dict[str, Any]]]:
-    """Run (scenario, seed) episodes, in a process pool when ``workers > 1``;
+    """Run (scenario, seed) episodes, in a process pool when ``workers > 1`` (or as Ray
+    tasks with ``backend="ray"``, see :func:`~biped_gym.tools.parallel.parallel_map`);
     ``on_row(label, row)`` sees each episode as it finishes.
 
     Each worker builds its own env and policy from ``policy`` (which must then be a
     spec string such as ``"wbc"``, ``"zero"`` or a ``.zip`` path; a policy *object*
-    is run in this process). Results are deterministic per seed.
+    is run in this process, whatever the backend). Results are deterministic per seed.
 
     Returns:
         ``{scenario label: [row, ...]}`` sorted by seed, each row with its trace.
     """
     args = [(policy, s, int(seed), max_steps) for s, seed in jobs]
     each = None if on_row is None else (lambda res: on_row(*res))
+    check_backend(backend, address)
     picklable = isinstance(policy, (str, os.PathLike))
-    if workers > 1 and picklable:  # each worker builds its env and policy from the spec
+    # each worker builds its env and policy from the spec
+    if (workers > 1 or backend == "ray") and picklable:
         results = parallel_map(
             _job,
             args,
@@ -293,6 +298,8 @@ def run_jobs(
             unit="ep",
             postfix=_label_of,
             on_result=each,
+            backend=backend,
+            address=address,
         )
     else:
         pol = make_policy(policy)

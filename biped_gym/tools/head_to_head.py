@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from biped_gym.errors import ConfigError
-from biped_gym.tools.parallel import parallel_map
+from biped_gym.tools.parallel import check_backend, parallel_map
 from biped_gym.tools.policy_spec import agent_kind, make_policy
 from biped_gym.tools.rollout import episode_success, evaluate, scenario_label
 
@@ -81,6 +81,8 @@ def head_to_head(
     progress: bool = True,
     done: Sequence[Mapping[str, Any]] = (),
     on_row: Callable[[dict[str, Any]], None] | None = None,
+    backend: str = "process",
+    address: str | None = None,
 ) -> dict[str, dict[str, dict[str, Any]]]:
     """Evaluate several policies on the same scenarios and seeds.
 
@@ -94,6 +96,9 @@ def head_to_head(
         progress: tqdm bar over episodes.
         done: Rows of finished episodes (``--resume``): those episodes are not run again.
         on_row: Called with each new row as it finishes (in this process), e.g. to log it.
+        backend: ``"process"`` or ``"ray"`` (string specs only), see
+            :func:`~biped_gym.tools.parallel.parallel_map`.
+        address: The Ray cluster with ``backend="ray"`` (``None``: a local instance).
 
     Returns:
         ``{scenario label: {policy label: summarize(rows) + {"rows": rows}}}``.
@@ -109,8 +114,10 @@ def head_to_head(
         for k in range(int(episodes))
         if (scenario_label(s), labels[i], int(seed) + k) not in kept
     ]
+    check_backend(backend, address)
     picklable = all(isinstance(p, (str, os.PathLike)) for p in policies)
-    if workers > 1 and picklable:  # each worker builds its policies from the specs
+    # each worker builds its policies from the specs
+    if (workers > 1 or backend == "ray") and picklable:
         ep_rows = parallel_map(
             _h2h_job,
             [(p, s, sd, labels[i]) for i, p, s, sd in jobs],
@@ -119,6 +126,8 @@ def head_to_head(
             desc="head-to-head",
             unit="ep",
             on_result=on_row,
+            backend=backend,
+            address=address,
         )
     else:  # in this process, each policy built once
         built = [make_policy(p) for p in policies]

@@ -1,4 +1,4 @@
-"""The tools' one parallel map: a process pool, a progress bar, results in input order.
+"""The tools' one parallel map: a process pool or Ray, a progress bar, results in input order.
 
 :func:`parallel_map` runs ``fn(item)`` for every item, in worker processes when
 ``workers > 1``, and returns the results in the order of ``items`` whatever the number
@@ -6,24 +6,37 @@ of workers or the order in which they finish. Each item's result must depend on 
 item only (every tool builds its env, and its policy from a spec, inside ``fn``), so
 the results are the same for any number of workers.
 
-Start method: ``fork`` (``spawn`` on Windows), as the tools always used. ``backend``
-names the executor; ``"process"`` (the multiprocessing pool; in this process when
-``workers == 1``) is the only one today.
+``backend`` names the executor:
+
+* ``"process"``: the multiprocessing pool (in this process when ``workers == 1``); start
+  method ``fork`` (``spawn`` on Windows), as the tools always used.
+* ``"ray"`` (extra ``biped_gym[ray]``): one Ray task per item, on a private local Ray
+  instance of ``workers`` CPUs (``address=None``) or on a running cluster
+  (``address="auto"`` or ``"HOST:PORT"``, whose CPUs are used; ``workers`` is then
+  ignored). A task whose worker process crashed or whose node was lost is re-run (up to
+  :data:`RAY_MAX_RETRIES` times), so no result is lost; Ctrl-C cancels the tasks not yet
+  delivered. Ray stays initialised for the rest of the process (a push map calls
+  :func:`parallel_map` once per bisection round); ``ray.shutdown()`` ends it.
 """
 
 from __future__ import annotations
 
+import logging
 import os
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any, Generic, TypeVar
 
+from biped_gym._optional import MissingExtraError, optional_import
 from biped_gym.errors import ConfigError
 
 T = TypeVar("T")
 R = TypeVar("R")
 
 #: Executors :func:`parallel_map` can use.
-BACKENDS: tuple[str, ...] = ("process",)
+BACKENDS: tuple[str, ...] = ("process", "ray")
+
+#: Re-runs of a Ray task whose worker crashed or whose node died (Ray's ``max_retries``).
+RAY_MAX_RETRIES = 3
 
 
 def start_method() -> str:
@@ -42,6 +55,111 @@ class _Indexed(Generic[T, R]):
         return i, self.fn(item)
 
 
+def _import_ray() -> Any:
+    """The ``ray`` module; :class:`MissingExtraError` naming ``biped_gym[ray]`` if absent."""
+    with optional_import("ray"):
+        import ray
+    return ray
+
+
+def _valid_address(address: str) -> bool:
+    """``"auto"`` or ``HOST:PORT`` (port 1..65535)."""
+    if address == "auto":
+        return True
+    host, sep, port = address.rpartition(":")
+    return bool(sep and host and "/" not in host and port.isdigit() and 0 < int(port) < 65536)
+
+
+def check_backend(backend: str, address: str | None = None, *, flags: bool = False) -> None:
+    """Check ``backend`` and ``address`` before any work (and that ray imports for "ray").
+
+    Args:
+        backend: One of :data:`BACKENDS`.
+        address: ``None`` (a local Ray instance), ``"auto"`` or ``"HOST:PORT"``; only
+            with ``backend="ray"``.
+        flags: Name the CLI flags (``--backend``, ``--address``) in the messages.
+
+    Raises:
+        ConfigError: A bad ``backend`` or ``address`` (``key`` names it).
+        MissingExtraError: ``backend="ray"`` and ray is not installed.
+    """
+    kb, ka = ("--backend", "--address") if flags else ("backend", "address")
+    if backend not in BACKENDS:
+        raise ConfigError(f"{kb} {backend!r}; allowed: {list(BACKENDS)}", key=kb)
+    if address is not None:
+        if backend != "ray":
+            raise ConfigError(f"{ka} {address!r} needs {kb} ray", key=ka)
+        if not isinstance(address, str) or not _valid_address(address):
+            raise ConfigError(
+                f"{ka} {address!r}; allowed: 'auto' (the running cluster) or HOST:PORT "
+                "(e.g. 10.0.0.1:6379), or none for a local Ray instance",
+                key=ka,
+            )
+    if backend == "ray":
+        try:
+            _import_ray()
+        except MissingExtraError as exc:
+            raise MissingExtraError(f"{kb} ray: {exc}", name="ray") from exc
+
+
+def _ray_call(fn: Callable[[T], R], item: T) -> R:
+    """The body of every Ray task (module level, so Ray pickles it by reference)."""
+    return fn(item)
+
+
+_RAY_TASK: Any = None  # ray.remote(_ray_call), made once
+
+
+def _ray_map(
+    fn: Callable[[T], R],
+    jobs: Sequence[T],
+    out: list[Any],
+    done: Callable[[R], None],
+    workers: int,
+    address: str | None,
+) -> None:
+    """Fill ``out`` (input order) with ``fn(job)`` run as Ray tasks, ``done`` as each arrives."""
+    global _RAY_TASK
+    ray = _import_ray()
+    if not ray.is_initialized():
+        # address None: a private local instance ("local"), never another user's cluster
+        local = address is None
+        ray.init(
+            address="local" if local else address,
+            num_cpus=workers if local else None,
+            ignore_reinit_error=True,
+            include_dashboard=False,
+            log_to_driver=False,
+            logging_level=logging.WARNING,
+        )
+    if _RAY_TASK is None:
+        _RAY_TASK = ray.remote(max_retries=RAY_MAX_RETRIES, retry_exceptions=False)(_ray_call)
+    fn_ref = ray.put(fn)  # shipped once, not once per task
+    refs = [_RAY_TASK.remote(fn_ref, job) for job in jobs]
+    index = {ref: i for i, ref in enumerate(refs)}
+    pending = list(refs)
+    try:
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            for ref in ready:
+                try:
+                    res = ray.get(ref)
+                except ray.exceptions.RayTaskError as exc:  # fn raised: re-raise its error
+                    cause = getattr(exc, "cause", None)
+                    if isinstance(cause, BaseException):
+                        raise cause from exc
+                    raise
+                out[index[ref]] = res
+                done(res)
+    except BaseException:  # Ctrl-C, an error: the undelivered tasks are not wanted
+        for ref in pending:
+            try:
+                ray.cancel(ref, force=True)
+            except Exception:  # noqa: BLE001 - already finished or gone: nothing to cancel
+                pass
+        raise
+
+
 def parallel_map(
     fn: Callable[[T], R],
     items: Iterable[T],
@@ -53,30 +171,35 @@ def parallel_map(
     postfix: Callable[[R], str] | None = None,
     backend: str = "process",
     on_result: Callable[[R], None] | None = None,
+    address: str | None = None,
 ) -> list[R]:
-    """``[fn(item) for item in items]``, in ``workers`` processes, with a tqdm bar.
+    """``[fn(item) for item in items]``, in ``workers`` processes or Ray tasks, with a tqdm bar.
 
     Args:
-        fn: A picklable callable (a module-level function) when ``workers > 1``.
-        items: The inputs; picklable when ``workers > 1``.
-        workers: Processes (>= 1); 1 (or a single item) runs in this process.
+        fn: A picklable callable (a module-level function) when ``workers > 1`` or
+            ``backend="ray"``.
+        items: The inputs; picklable when ``workers > 1`` or ``backend="ray"``.
+        workers: Processes (>= 1); 1 (or a single item) runs in this process with the
+            process backend. With ``"ray"``: the CPUs of the local Ray instance it starts.
         progress: Show a tqdm bar over the items (updated as results arrive).
         desc: The bar's label.
         unit: The bar's unit (``"ep"``, ``"cell"``).
         postfix: ``postfix(result)`` is shown beside the bar after each result.
         backend: The executor (:data:`BACKENDS`).
         on_result: Called with each result as it arrives (in this process), e.g. to log it.
+        address: With ``backend="ray"``: ``None`` (a local instance), ``"auto"`` or
+            ``"HOST:PORT"`` of a running Ray cluster.
 
     Returns:
         The results, in the order of ``items``.
 
     Raises:
-        ConfigError: A bad ``workers`` or ``backend``.
+        ConfigError: A bad ``workers``, ``backend`` or ``address``.
+        MissingExtraError: ``backend="ray"`` without ray installed.
     """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ConfigError(f"workers must be an integer >= 1, got {workers!r}", key="workers")
-    if backend not in BACKENDS:
-        raise ConfigError(f"backend {backend!r}; allowed: {list(BACKENDS)}", key="backend")
+    check_backend(backend, address)
     jobs: Sequence[T] = list(items)
     bar = None
     if progress:
@@ -94,7 +217,9 @@ def parallel_map(
 
     out: list[Any] = [None] * len(jobs)
     try:
-        if workers > 1 and len(jobs) > 1:
+        if backend == "ray" and jobs:
+            _ray_map(fn, jobs, out, done, workers, address)
+        elif workers > 1 and len(jobs) > 1:
             import multiprocessing as mp
 
             ctx = mp.get_context(start_method())
@@ -112,4 +237,4 @@ def parallel_map(
     return out
 
 
-__all__ = ["BACKENDS", "parallel_map", "start_method"]
+__all__ = ["BACKENDS", "RAY_MAX_RETRIES", "check_backend", "parallel_map", "start_method"]

@@ -74,7 +74,7 @@ from typing import Any
 from biped_gym.envs.scenario import INITIAL_STAND_S, load_scenario, scenario_dir
 from biped_gym.errors import ConfigError
 from biped_gym.safe_yaml import load_yaml
-from biped_gym.tools.parallel import parallel_map
+from biped_gym.tools.parallel import check_backend, parallel_map
 from biped_gym.tools.policy_spec import PolicySpec, cached_policy, make_policy, policy_spec_label
 from biped_gym.tools.provenance import code_version
 from biped_gym.tools.push_map_report import (
@@ -531,6 +531,8 @@ def run_push_maps(
     progress: bool = True,
     done: Mapping[EpisodeKey, Mapping[str, Any]] | None = None,
     on_episode: Callable[[dict[str, Any]], None] | None = None,
+    backend: str = "process",
+    address: str | None = None,
 ) -> dict[str, dict[str, Any]]:
     """Push-recovery maps of several policies, their episodes sharing one process pool.
 
@@ -548,6 +550,9 @@ def run_push_maps(
         progress: Show a tqdm bar over cells.
         done: Recorded episodes to replay (``--resume``).
         on_episode: Called with each episode run (its record and key fields).
+        backend: ``"process"`` or ``"ray"`` (see :func:`~biped_gym.tools.parallel.parallel_map`;
+            the result does not depend on it); an object spec runs in this process.
+        address: The Ray cluster with ``backend="ray"`` (``None``: a local instance).
 
     Returns:
         ``{label: map}`` with each map a JSON-ready dict: ``policy``, ``config``,
@@ -557,23 +562,28 @@ def run_push_maps(
         ``min_over_phases_ns`` (``{direction: limit}``), ``n_episodes`` and ``wall_s``.
 
     Raises:
-        ValueError: Empty ``policies``, bad ``workers`` or an invalid configuration.
+        ValueError: Empty ``policies``, bad ``workers``, ``backend`` or ``address``, or an
+            invalid configuration.
     """
     cfg, base = _checked(policies, config, workers)
+    check_backend(backend, address)
     t_start = time.perf_counter()
     done = done or {}
     picklable = all(isinstance(s, (str, os.PathLike, Mapping)) for s in policies.values())
     n_proc = workers if picklable else 1
+    pool = backend if picklable else "process"
 
-    def run_all(jobs: list[_Job], n: int) -> list[dict[str, Any]]:
+    def run_all(jobs: list[_Job], n: int, bk: str = pool) -> list[dict[str, Any]]:
         todo = [j for j in jobs if _job_key(j) not in done]
-        new = parallel_map(_episode_job, todo, workers=n, on_result=on_episode)
+        new = parallel_map(_episode_job, todo, workers=n, on_result=on_episode, backend=bk,
+                           address=address if bk == "ray" else None)  # fmt: skip
         got = {_job_key(j): r for j, r in zip(todo, new, strict=True)}
         return [_plain(done.get(_job_key(j)) or got[_job_key(j)]) for j in jobs]
 
     # The unpushed walk, once per policy, in this process (which builds each policy once;
     # the forked workers inherit them).
-    first = run_all([(lb, sp, base, None, None, 0.0, cfg) for lb, sp in policies.items()], 1)
+    first = run_all([(lb, sp, base, None, None, 0.0, cfg) for lb, sp in policies.items()], 1,
+                    "process")  # fmt: skip
     unpushed = {lb: {k: v for k, v in ep.items() if k != "impulse_ns"}
                 for lb, ep in zip(policies, first, strict=True)}  # fmt: skip
     cells = [
@@ -634,12 +644,15 @@ def push_maps_to_folder(
     overwrite: bool = False,
     resume: bool = False,
     stream: Any = None,
+    backend: str = "process",
+    address: str | None = None,
 ) -> tuple[dict[str, dict[str, Any]], dict[str, Path]]:
     """:func:`run_push_maps` + :func:`write_push_map` into the report folder ``out``, never
     losing a finished episode: each is appended to ``out/episodes.jsonl`` as it finishes
     (kept on Ctrl-C or a crash); ``resume`` replays them (same policies and config only),
     ``overwrite`` replaces an earlier report; without either an earlier one is refused.
-    Everything is checked before the first episode. Returns ``(maps, paths)``."""
+    Everything is checked before the first episode. ``backend``/``address``: see
+    :func:`run_push_maps`. Returns ``(maps, paths)``."""
     import sys
 
     from biped_gym.tools.outputs import EPISODES_FILE, EpisodeLog, check_out_dir, check_resume
@@ -648,6 +661,7 @@ def push_maps_to_folder(
     stream = stream or sys.stdout
     outp = check_out_dir(out, overwrite=overwrite, resume=resume)
     cfg, _ = _checked(policies, config, workers)
+    check_backend(backend, address)
     run = {"policies": {lb: policy_spec_label(sp) for lb, sp in policies.items()},
            "config": _config_dict(cfg)}  # fmt: skip
     kept = check_resume(outp, jsonable(run), resume)
@@ -663,7 +677,8 @@ def push_maps_to_folder(
         try:
             maps = run_push_maps(policies, cfg, workers=workers, progress=progress,
                                  done={episode_key(r): r for r in kept},
-                                 on_episode=on_episode)  # fmt: skip
+                                 on_episode=on_episode, backend=backend,
+                                 address=address)  # fmt: skip
         except KeyboardInterrupt:
             print(f"interrupted: {n_done[0]} finished episodes kept in {log.path}; "
                   "run again with --resume to finish the rest", file=stream)  # fmt: skip

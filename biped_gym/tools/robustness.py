@@ -43,7 +43,7 @@ from typing import Any
 from biped_gym.envs.sensors import PAPER_SENSORS, SensorConfig
 from biped_gym.errors import ConfigError
 from biped_gym.tools.outputs import atomic_write_text
-from biped_gym.tools.parallel import parallel_map
+from biped_gym.tools.parallel import check_backend, parallel_map
 from biped_gym.tools.policy_spec import cached_policy, policy_spec_label
 from biped_gym.tools.provenance import code_version
 from biped_gym.tools.results import jsonable, table_lines
@@ -174,6 +174,8 @@ def run_sweep(
     progress: bool = True,
     skip: Iterable[int] = (),
     on_record: Callable[[dict[str, Any]], None] | None = None,
+    backend: str = "process",
+    address: str | None = None,
 ) -> list[dict[str, Any]]:
     """Run ``episodes`` seeded episodes; records sorted by seed (see :func:`run_one`);
     seeds in ``skip`` are not run, ``on_record`` sees each record as it finishes.
@@ -186,15 +188,20 @@ def run_sweep(
         seed: First seed (≥ 0).
         workers: Worker processes (≥ 1); results do not depend on it.
         progress: Show a tqdm bar.
+        backend: ``"process"`` or ``"ray"`` (see :func:`~biped_gym.tools.parallel.parallel_map`);
+            a policy object runs in this process whatever the backend.
+        address: The Ray cluster with ``backend="ray"`` (``None``: a local instance).
 
     Raises:
-        ValueError: Bad ``episodes``, ``seed`` or ``workers``, or an invalid scenario.
+        ValueError: Bad ``episodes``, ``seed``, ``workers``, ``backend`` or ``address``, or
+            an invalid scenario.
     """
     for name, v, lo in (("episodes", episodes, 1), ("seed", seed, 0), ("workers", workers, 1)):
         if isinstance(v, bool) or not isinstance(v, int) or v < lo:
             raise ConfigError(f"{name} must be an integer >= {lo}, got {v!r}", key=name)
     from biped_gym.envs.scenario import load_scenario
 
+    check_backend(backend, address)
     load_scenario(scenario)  # validate before starting workers
     done = set(skip)
     args = [(policy, scenario, s) for s in range(seed, seed + episodes) if s not in done]
@@ -207,6 +214,8 @@ def run_sweep(
         desc=f"robustness {scenario_label(scenario)}",
         unit="ep",
         on_result=on_record,
+        backend=backend if picklable else "process",
+        address=address if picklable else None,
     )
     out.sort(key=lambda r: r["seed"])
     return out
@@ -413,13 +422,17 @@ def sweep_and_write(
     progress: bool = True,
     plot: bool = True,
     resume: bool = False,
+    backend: str = "process",
+    address: str | None = None,
 ) -> tuple[dict[str, Any], dict[str, Path]]:
     """:func:`run_sweep` + :func:`write_sweep`; returns ``(summary, paths)``. Each record is
     appended to ``out/episodes.jsonl`` as it finishes; ``resume`` keeps those of an
-    interrupted sweep (same settings) and runs the rest."""
+    interrupted sweep (same settings) and runs the rest. ``backend``/``address``: see
+    :func:`run_sweep`."""
     from biped_gym.tools.outputs import EPISODES_FILE, EpisodeLog, check_resume
 
     t0 = time.perf_counter()
+    check_backend(backend, address)
     run = {"policy": str(policy_spec_label(policy)), "scenario": str(scenario_label(scenario)),
            "episodes": episodes, "seed": seed}  # fmt: skip
     kept = check_resume(Path(out), run, resume)
@@ -428,6 +441,7 @@ def sweep_and_write(
             policy, scenario, episodes, seed, workers=workers, progress=progress,
             skip=[r["seed"] for r in kept],
             on_record=lambda r: log.append(jsonable(r, keep_nonfinite=True)),
+            backend=backend, address=address,
         )  # fmt: skip
     records = sorted(kept + new, key=lambda r: r["seed"])
     wall = time.perf_counter() - t0
@@ -438,6 +452,7 @@ def sweep_and_write(
         "episodes": episodes,
         "seeds": [seed, seed + episodes - 1],
         "workers": workers,
+        "backend": backend,
         "wall_s": wall,
     }
     paths = write_sweep(records, out, meta=meta, plot=plot)

@@ -163,7 +163,7 @@ def test_parallel_map_same_results_in_input_order_for_any_workers():
     with pytest.raises(ConfigError, match="workers"):
         parallel_map(_slow_square, items, workers=0)
     with pytest.raises(ConfigError, match="backend"):
-        parallel_map(_slow_square, items, backend="ray")
+        parallel_map(_slow_square, items, backend="dask")
 
 
 def test_one_policy_from_spec_helper():

@@ -108,7 +108,8 @@ def test_optional_import_names_the_extra(block_imports):
         with optional_import("rl"):
             import some_other_pkg  # noqa: F401
     assert not isinstance(exc.value, MissingExtraError)
-    with pytest.raises(ValueError, match=r"extra: unknown extra 'gpu'; allowed: \['ray', 'rl', 'video'\]"):
+    allowed = r"allowed: \['ray', 'rl', 'video'\]"
+    with pytest.raises(ValueError, match=r"extra: unknown extra 'gpu'; " + allowed):
         with optional_import("gpu"):
             pass
 

@@ -102,6 +102,42 @@ def check_backend(backend: str, address: str | None = None, *, flags: bool = Fal
             raise MissingExtraError(f"{kb} ray: {exc}", name="ray") from exc
 
 
+def start_backend(backend: str, workers: int = 1, address: str | None = None) -> Any:
+    """Start (or connect to) Ray for ``backend="ray"`` unless this process already has; a
+    no-op for ``"process"``. Called by :func:`parallel_map`; a tool calls it before its
+    first episode so that an unreachable cluster is an error before any work.
+
+    Returns:
+        The ``ray`` module (``None`` for ``"process"``).
+
+    Raises:
+        ConfigError: No Ray cluster at ``address`` (``key="address"``).
+    """
+    check_backend(backend, address)
+    if backend != "ray":
+        return None
+    ray = _import_ray()
+    if not ray.is_initialized():
+        # address None: a private local instance ("local"), never another user's cluster
+        local = address is None
+        try:
+            ray.init(
+                address="local" if local else address,
+                num_cpus=workers if local else None,
+                ignore_reinit_error=True,
+                include_dashboard=False,
+                log_to_driver=False,
+                logging_level=logging.WARNING,
+            )
+        except ConnectionError as exc:
+            raise ConfigError(
+                f"address {address!r}: no Ray cluster to connect to ({exc}); start one with "
+                "'ray start --head', or leave the address out for a local Ray instance",
+                key="address",
+            ) from exc
+    return ray
+
+
 def _ray_call(fn: Callable[[T], R], item: T) -> R:
     """The body of every Ray task (module level, so Ray pickles it by reference)."""
     return fn(item)
@@ -120,18 +156,7 @@ def _ray_map(
 ) -> None:
     """Fill ``out`` (input order) with ``fn(job)`` run as Ray tasks, ``done`` as each arrives."""
     global _RAY_TASK
-    ray = _import_ray()
-    if not ray.is_initialized():
-        # address None: a private local instance ("local"), never another user's cluster
-        local = address is None
-        ray.init(
-            address="local" if local else address,
-            num_cpus=workers if local else None,
-            ignore_reinit_error=True,
-            include_dashboard=False,
-            log_to_driver=False,
-            logging_level=logging.WARNING,
-        )
+    ray = start_backend("ray", workers, address)
     if _RAY_TASK is None:
         _RAY_TASK = ray.remote(max_retries=RAY_MAX_RETRIES, retry_exceptions=False)(_ray_call)
     fn_ref = ray.put(fn)  # shipped once, not once per task
@@ -237,4 +262,11 @@ def parallel_map(
     return out
 
 
-__all__ = ["BACKENDS", "RAY_MAX_RETRIES", "check_backend", "parallel_map", "start_method"]
+__all__ = [
+    "BACKENDS",
+    "RAY_MAX_RETRIES",
+    "check_backend",
+    "parallel_map",
+    "start_backend",
+    "start_method",
+]

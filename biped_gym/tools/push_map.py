@@ -74,7 +74,7 @@ from typing import Any
 from biped_gym.envs.scenario import INITIAL_STAND_S, load_scenario, scenario_dir
 from biped_gym.errors import ConfigError
 from biped_gym.safe_yaml import load_yaml
-from biped_gym.tools.parallel import check_backend, parallel_map
+from biped_gym.tools.parallel import check_backend, parallel_map, start_backend
 from biped_gym.tools.policy_spec import PolicySpec, cached_policy, make_policy, policy_spec_label
 from biped_gym.tools.provenance import code_version
 from biped_gym.tools.push_map_report import (
@@ -580,6 +580,8 @@ def run_push_maps(
         got = {_job_key(j): r for j, r in zip(todo, new, strict=True)}
         return [_plain(done.get(_job_key(j)) or got[_job_key(j)]) for j in jobs]
 
+    if pool == "ray":  # connect before the first episode: an unreachable cluster fails now
+        start_backend("ray", n_proc, address)
     # The unpushed walk, once per policy, in this process (which builds each policy once;
     # the forked workers inherit them).
     first = run_all([(lb, sp, base, None, None, 0.0, cfg) for lb, sp in policies.items()], 1,

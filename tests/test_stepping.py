@@ -147,6 +147,31 @@ def test_a_forward_push_moves_the_swing_foot_forward_within_reach():
     assert np.all(np.diff(plan.step_times[:, 1]) > 0)  # touch-downs stay in order
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("direction_deg", "impulse_ns", "phase", "replans"),
+    [(0.0, 17.5, 0.0, False), (90.0, 10.0, 0.5, True), (180.0, 12.5, 0.0, True),
+     (270.0, 10.0, 0.0, True)],
+)  # fmt: skip
+def test_one_push_per_direction_is_walked_with_stepping(direction_deg, impulse_ns, phase, replans):
+    # Below the stepping map's limits (docs/push_map.md: 20, 12.5, 15, 12.5 N·s in these
+    # cells): the walk finishes (no fall, >= 90 % of its 2 m), every touch-down in order and
+    # the feet never crossing. The sideways and backward pushes are recovered with re-plans;
+    # the forward one stays inside the trigger box (0.1 m), left to the paper's controller.
+    from biped_gym.tools.push_map import base_scenario_mapping, push_onset_s, push_scenario
+
+    base = base_scenario_mapping("flat_walk")
+    scen = push_scenario(base, direction_deg, impulse_ns, push_onset_s(base, 2, phase))
+    m, diag, ctrl = _episode(scen, {"footstep_adjustment": True})
+    assert m["survived"] and m["distance_m"] >= 1.8
+    assert (diag["n_step_adjustments"] >= 1) == replans
+    plan = ctrl.plan
+    assert np.all(np.diff(plan.step_times[:, 1]) > 0)
+    steps, sides = plan.footsteps, plan.footstep_side
+    for i in range(1, len(steps)):
+        assert (steps[i, 1] - steps[i - 1, 1]) * (1 if sides[i] == 1 else -1) > 0
+
+
 def test_swing_time_needed_keeps_the_quintic_within_the_budget():
     # From rest: the rest-to-rest quintic's peak is 10/sqrt(3) D / T^2 (the planner's rule).
     z = np.zeros(2)

@@ -16,8 +16,8 @@ offset from ``p0`` held to the touch-down, within the sole) satisfy
 
     (d + e) tau - (tau_nom - 1) dp - (1 - sigma) du1 - sigma du2 = d tau_nom   (per axis)
 
-(the CoP term ``(tau - 1) dp`` taken at the nominal ``tau``, which keeps the QP convex)
-softly (weight ``w_capture``: what cannot be met is reported as the capture residual),
+softly (weight ``w_capture``: what cannot be met is reported as the capture residual;
+the CoP term ``(tau - 1) dp`` is taken at the nominal ``tau``, which keeps the QP convex),
 while ``w_step |du1|^2 + w_next |du2|^2 + w_time (tau - tau_nom)^2 + w_cop |dp|^2`` is
 kept small; ``u1`` stays in the reach box around the stance foot, ``u2 - u1`` in the
 next step's box, ``dp`` in the sole and ``T`` within its bounds. Without a next step

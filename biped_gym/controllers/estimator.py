@@ -10,11 +10,12 @@ No simulator state is read. The floating base is estimated as on a real robot:
   in contact is assumed not to move, so ``p_base = anchor_i − r_i(q)`` and
   ``v_base = −u_i(q, q̇, ω)`` where ``r_i`` and ``u_i`` are the sole's position and
   velocity relative to the base. The velocity is predicted from the accelerometer
-  and corrected toward the soles' odometry, each sole weighted by its measured
-  normal force times its agreement with the prediction, so a sole that already
-  moves while its lagged F/T still reads load is not an anchor. A sole of low
-  weight carries its anchor along, so the anchor is re-set wherever it lands. The odometry frame is the robot's own: at reset the feet's
-  midpoint is at x = y = 0 on the ground plane z = 0;
+  and corrected toward the odometry of the soles that pass an innovation gate around
+  the prediction, each weighted by its measured normal force, so a sole that already
+  moves while its lagged F/T still reads load is not an anchor. A sole of low weight
+  carries its anchor along, so the anchor is re-set wherever it lands. The odometry
+  frame is the robot's own: at reset the feet's midpoint is at x = y = 0 on the
+  ground plane z = 0;
 * contact weights and the measured ZMP from the F/T wrenches (eq. 18).
 """
 
@@ -143,7 +144,8 @@ class StateEstimator:
         self.base_pos[:] = [-mid[0], -mid[1], -lowest]
         self.base_vel[:] = 0.0
         # the IMU site's velocity at rest: w x l (world axes)
-        self.site_vel[:] = np.cross(self.base_rot @ obs["imu_gyro"], self.base_rot @ self._imu_offset)
+        rot = self.base_rot
+        self.site_vel[:] = np.cross(rot @ obs["imu_gyro"], rot @ self._imu_offset)
         self.anchor[:] = self.base_pos + self._r
         self.gate_var[0] = 0.0
         gain_sigma = self._params[[0, 4]].copy()

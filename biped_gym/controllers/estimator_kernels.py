@@ -197,9 +197,9 @@ def estimator_post(
     var = sigma * sigma + gate_var[0]
     d0 = (u[0, 0] + h0) ** 2 + (u[0, 1] + h1) ** 2 + (u[0, 2] + h2) ** 2
     d1 = (u[1, 0] + h0) ** 2 + (u[1, 1] + h1) ** 2 + (u[1, 2] + h2) ** 2
-    gate = sigma <= 0.0 or a_bv >= 1.0  # no prediction to gate with
-    weight[0] = contact[0] if (gate or d0 < CHI2_3_99 * var) else 0.0
-    weight[1] = contact[1] if (gate or d1 < CHI2_3_99 * var) else 0.0
+    accept_all = sigma <= 0.0 or a_bv >= 1.0  # no gate, or no prediction to gate with
+    weight[0] = contact[0] if (accept_all or d0 < CHI2_3_99 * var) else 0.0
+    weight[1] = contact[1] if (accept_all or d1 < CHI2_3_99 * var) else 0.0
     cs = weight[0] + weight[1]
     gate_var[0] += params[8] * dt
     if cs > 1e-6:

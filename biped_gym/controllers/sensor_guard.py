@@ -35,7 +35,8 @@ MAX_JOINT_POS_RAD = 10.0  #: |joint angle| beyond this is impossible [rad]
 MAX_JOINT_STEP_RAD = 0.5  #: largest joint-angle change per tick (per held tick) [rad]
 MAX_JOINT_VEL = 200.0  #: [rad/s]
 MAX_GYRO = 100.0  #: [rad/s]
-MAX_ACC = 2000.0  #: per accelerometer component [m/s^2] (foot impacts stay far below)
+#: per accelerometer component [m/s^2]; the paper's walks, stairs and push read at most 37
+MAX_ACC = 2000.0
 QUAT_NORM_RANGE = (0.5, 2.0)  #: an IMU quaternion's norm outside this is impossible
 MAX_FORCE_N = 1e5  #: per F/T force component [N]
 MAX_MOMENT_NM = 1e4  #: per F/T moment component [N*m]

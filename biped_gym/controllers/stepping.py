@@ -187,7 +187,6 @@ class SteppingPlanner(GaitPlanner):
 
     def reset(self, command: np.ndarray, est: StateEstimator, dyn: RobotDynamics) -> WalkPlan:
         nominal = super().reset(command, est, dyn)
-        self._est = est
         self._e_res_step, self._e_res = -1, np.zeros(2)  # a re-plan's uncaptured DCM error
         self._omega = math.sqrt(nominal.g / nominal.com_height_m)
         self._xi_f = dyn.com[:2] + dyn.com_vel[:2] / self._omega

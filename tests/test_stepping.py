@@ -189,3 +189,45 @@ def test_swing_time_needed_keeps_the_quintic_within_the_budget():
 
     assert peak(dur) == pytest.approx(60.0, rel=0.01)
     assert peak(0.9 * dur) > 60.0
+
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    reason="known: a re-plan writes dp on the freshly written stance ZMP, dropping the CoP "
+    "offsets of earlier re-plans of the step; the fix alone lowers the push results "
+    "(docs/push_map.md, 'What the third look found')",
+)
+def test_in_flight_replans_keep_the_cop_they_solved_for():
+    # Each in-flight re-plan solves for a CoP offset dp from the CoP the plan holds at k
+    # (p0, earlier re-plans' offsets included), so p0 + dp should be held to the touch-down.
+    from biped_gym.controllers.stepping import SteppingPlanner
+    from biped_gym.tools.push_map import base_scenario_mapping, push_onset_s, push_scenario
+
+    base = base_scenario_mapping("flat_walk")
+    scen = push_scenario(base, 0.0, 22.5, push_onset_s(base, 2, 0.5))
+    env = gym.make("BipedWBC-v0", scenario=scen)
+    policy = WBCPolicy({"footstep_adjustment": True})
+    checked = []
+
+    def replan(self, k, t, j, sol, dyn):
+        p0 = self._buf["zmp_ref"][k].copy()  # in flight, the CoP the solve held
+        SteppingPlanner._replan(self, k, t, j, sol, dyn)
+        times = self._buf["step_times"]
+        if times[j, 0] <= t:  # in flight: the CoP is held from k to the touch-down
+            i_td = self.plan.index(float(times[j, 1]))
+            held = self._buf["zmp_ref"][k:i_td]
+            checked.append(float(np.abs(held - (p0 + sol.dp)).max()))
+
+    obs, _ = env.reset(seed=0)
+    done = False
+    while not done:
+        act, _ = policy.predict(obs)
+        planner = policy.controllers[0].planner
+        if "_replan" not in vars(planner):  # the first tick built the controller
+            planner._replan = replan.__get__(planner)
+        obs, _, term, trunc, _ = env.step(act)
+        done = term or trunc
+    assert len(checked) >= 3  # several in-flight re-plans, consecutive ones of one step too
+    assert max(checked) < 1e-12

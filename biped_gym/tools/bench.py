@@ -53,7 +53,7 @@ from biped_gym.tools.bench_report import (
 #: QP solvers the controller benchmark can use.
 BENCH_SOLVERS: tuple[str, ...] = ("daqp", "piqp")
 #: What the harness times itself, after the controller's stages in the controller table.
-HARNESS_KEYS: tuple[str, ...] = ("predict", "env_step", "tick")
+HARNESS_KEYS: tuple[str, ...] = ("predict", "env_step", "tick", "mj_step")
 #: Sections of a run, in order.
 SECTIONS: tuple[str, ...] = ("controller", "env", "residual", "alloc")
 #: Control ticks per agent step of the residual benchmark.
@@ -160,7 +160,12 @@ def bench_controller(scenario: Any, solver: str, steps: int, seed: int = 0) -> d
         ``real_time_factor_cpu`` (the same with this thread's CPU time, which other
         processes on the core do not inflate), ``first_tick_us``,
         ``n_ticks``, ``n_episodes``, ``n_qp_failures`` and ``control_rate_hz``.
+        ``mj_step`` is one bare ``mujoco.mj_step`` of the same model from each steady tick's
+        recorded state (replayed after the loop, on a data of its own), the yardstick of
+        ``ratio_to_mj_step`` (``predict``, ``env_step`` and ``tick`` medians over its median).
     """
+    import mujoco
+
     from biped_gym.controllers.policy import WBCPolicy
 
     env = _make_bench_env(scenario)
@@ -174,6 +179,11 @@ def bench_controller(scenario: Any, solver: str, steps: int, seed: int = 0) -> d
     failures = 0
     episodes = 1
     start = _TRUE
+    # each tick's physics state after env.step, for the bare mj_step replay below
+    u = env.unwrapped
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    states = np.zeros((steps, mujoco.mj_stateSize(u.model, spec)))
+    get_state = mujoco.mj_getState
     pc, tt = time.perf_counter, time.thread_time
     cpu_skip = 0.0  # CPU time of first ticks, resets and diagnostics [s]
     cpu0 = tt()
@@ -187,6 +197,9 @@ def bench_controller(scenario: Any, solver: str, steps: int, seed: int = 0) -> d
             cpu_skip += tt() - c
         obs, _r, terminated, truncated, _info = env.step(action)
         t2 = pc()
+        c = tt()
+        get_state(u.model, u.data, states[i], spec)  # not timed: its CPU time is skipped
+        cpu_skip += tt() - c
         t_pred[i] = t1 - t0
         t_step[i] = t2 - t1
         first[i] = start is _TRUE
@@ -205,6 +218,15 @@ def bench_controller(scenario: Any, solver: str, steps: int, seed: int = 0) -> d
     if not ended:
         stages.append(_stage_times(policy))
         failures += int(policy.diagnostics().get("n_qp_failures", 0))
+    # bare mj_step from each recorded state (an env reset may change the model: the last
+    # episode's model is used for all, the same model on the scenarios here)
+    d2 = mujoco.MjData(u.model)
+    t_bare = np.zeros(steps)
+    for i in range(steps):
+        mujoco.mj_setState(u.model, d2, states[i], spec)
+        t0 = pc()
+        mujoco.mj_step(u.model, d2)
+        t_bare[i] = pc() - t0
     env.close()
     keys = stage_keys()
     st = np.concatenate(stages) if stages else np.zeros((0, len(keys)))
@@ -214,6 +236,9 @@ def bench_controller(scenario: Any, solver: str, steps: int, seed: int = 0) -> d
     out["predict"] = stats_us(t_pred[steady])
     out["env_step"] = stats_us(t_step[steady])
     out["tick"] = stats_us(tick[steady])
+    out["mj_step"] = stats_us(t_bare[steady])
+    bare = out["mj_step"]["median"]
+    out["ratio_to_mj_step"] = {k: out[k]["median"] / bare for k in ("predict", "env_step", "tick")}
     out["real_time_factor"] = float(steady.sum() * dt / tick[steady].sum())
     out["real_time_factor_cpu"] = float(steady.sum() * dt / cpu) if cpu > 0 else math.nan
     out["first_tick_us"] = float(t_pred[first].max() * 1e6)

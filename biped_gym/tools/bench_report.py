@@ -75,6 +75,7 @@ def print_controller(res: dict[str, Any], scenario: Any, stream: TextIO) -> None
         "predict": "predict (whole tick)",
         "env_step": "env.step",
         "tick": "predict + env.step",
+        "mj_step": "bare mj_step",
     }
     from biped_gym.tools.bench import tick_keys
 
@@ -85,6 +86,10 @@ def print_controller(res: dict[str, Any], scenario: Any, stream: TextIO) -> None
         )
         print(f"{labels.get(k, k):22s}{cells}", file=stream)
     rows = (
+        (
+            "/ mj_step: pred, step",
+            lambda r: "{predict:.2f}x, {env_step:.2f}x".format(**r["ratio_to_mj_step"]),
+        ),
         ("real-time factor", lambda r: f"{r['real_time_factor']:.2f}x"),
         ("(on CPU time)", lambda r: f"{r['real_time_factor_cpu']:.2f}x"),
         ("1st tick (plan) [µs]", lambda r: f"{r['first_tick_us']:.0f}"),

@@ -26,7 +26,8 @@ from biped_gym import robot
 from biped_gym.checks import check_int, check_num, is_number
 from biped_gym.envs import _kernels as _K
 from biped_gym.envs import terrain as terrain_mod
-from biped_gym.envs.episode import PEAK_SPEED_FILTER_S, EpisodeRecorder
+from biped_gym._jit import bind
+from biped_gym.envs.episode import INFO_LEVELS, PEAK_SPEED_FILTER_S, EpisodeRecorder
 from biped_gym.envs.model import ModelCache, RobotIndex, apply_model_error, build_model
 from biped_gym.envs.observation import OBS_DIM
 from biped_gym.envs.pushes import PushSchedule
@@ -35,7 +36,13 @@ from biped_gym.envs.scenario import Scenario, ScenarioInstance, load_scenario
 from biped_gym.envs.sensors import Readout
 from biped_gym.errors import ConfigError
 
-__all__ = ["MAX_SANE_VELOCITY", "PEAK_SPEED_FILTER_S", "BipedWBCEnv", "build_model"]
+__all__ = [
+    "INFO_LEVELS",
+    "MAX_SANE_VELOCITY",
+    "PEAK_SPEED_FILTER_S",
+    "BipedWBCEnv",
+    "build_model",
+]
 
 _WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQACC,
@@ -43,7 +50,7 @@ _WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQVEL,
 )
 #: Attributes made by ``BipedWBCEnv._bind_views`` (views; never pickled).
-_VIEW_ATTRS: tuple[str, ...] = ("_v",)
+_VIEW_ATTRS: tuple[str, ...] = ("_v", "_prep_action", "_stability")
 #: Entries of the floating base (3 position + 4 quaternion) before the joints in ``qpos``
 #: and (3 linear + 3 angular) in ``qvel``.
 _BASE_NQ, _BASE_NV = 7, 6
@@ -161,6 +168,8 @@ class BipedWBCEnv(gym.Env):
     | ``render_mode`` | ``None`` | ``"rgb_array"``, ``"rgb_array_list"`` or ``"human"`` (below) |
     | ``render_fps`` | ``50`` | frames per second of simulated time (below) |
     | ``record_trace`` | ``False`` | keep a per-step trace in ``env.unwrapped.trace`` |
+    | ``info_level`` | ``"full"`` | per-step ``info``: ``"full"`` (every key) or ``"light"`` |
+    |  |  | (``sim_time``, ``command_speed_mps``, ``reward_*``; episode metrics the same) |
     | ``sim_timestep`` | ``0.001`` | physics step [s] |
     | ``frame_skip`` | ``1`` | physics steps per control step; ``dt = sim_timestep*frame_skip`` |
     | ``reset_noise_scale`` | ``0.0`` | uniform noise on joints/velocities at reset |
@@ -238,6 +247,7 @@ class BipedWBCEnv(gym.Env):
         height: int = 480,
         camera_distance_m: float = 2.5,
         model_cache_size: int = 8,
+        info_level: str = "full",
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -254,6 +264,11 @@ class BipedWBCEnv(gym.Env):
                 f"frame_skip: must be a positive integer, got {frame_skip!r}", key="frame_skip"
             )
         _check_kwargs(locals())
+        if not (isinstance(info_level, str) and info_level in INFO_LEVELS):
+            raise ConfigError(
+                f"info_level: must be one of {list(INFO_LEVELS)}, got {info_level!r}",
+                key="info_level",
+            )
         render_every = check_render_fps(
             render_fps, float(sim_timestep) * int(frame_skip), render_mode is not None
         )
@@ -281,11 +296,13 @@ class BipedWBCEnv(gym.Env):
             min_base_height_m=float(min_base_height_m),
             max_tilt_rad=float(max_tilt_rad),
             record_trace=bool(record_trace),
+            info_level=info_level,
         )
         self._push = PushSchedule()  # this episode's pushes (none before the first reset)
 
         self.action_space = spaces.Box(-1.0, 1.0, (robot.N_JOINTS,), np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float64)
+        self._a = np.zeros(robot.N_JOINTS)  # each step's action as float64, clipped in place
 
         # A first model so that model/data exist before reset (terrain of a
         # deterministic sample of the scenario).
@@ -366,6 +383,13 @@ class BipedWBCEnv(gym.Env):
         self._v: dict[str, Any] = self._ix.data_views(d)
         self._readout.bind_views(d.sensordata)
         self._ep.bind_views(d, self._v, self._readout.raw, self._readout.obs)
+        # the small kernels bound to their arguments' types (no dispatcher typing per step)
+        ix, v = self._ix, self._v
+        self._prep_action = bind(_K.prep_action, self._a, ix.act_to_joint, ix.ctrl_scale, v["ctrl"])
+        self._stability = bind(
+            _K.stability, v["warning"], np.zeros(0, np.int64), np.zeros(0, np.int64), v["qvel"],
+            v["qpos"], MAX_SANE_VELOCITY,
+        )  # fmt: skip
 
     # ------------------------------------------------------------------ reset
 
@@ -460,10 +484,12 @@ class BipedWBCEnv(gym.Env):
         Raises:
             ValueError: The action has the wrong shape or a non-finite entry.
         """
-        ok = isinstance(action, np.ndarray) and action.shape == (robot.N_JOINTS,)
-        if not (ok and action.dtype.kind in "fiu"):
+        a = self._a  # the action as float64, clipped in place below
+        if type(action) is np.ndarray and action.shape == a.shape and action.dtype.kind in "fiu":
+            a[:] = action
+        else:
             self._check_action(action)
-        a = np.array(action, dtype=np.float64).reshape(robot.N_JOINTS)  # a copy: clipped below
+            a[:] = np.asarray(action, dtype=np.float64).reshape(robot.N_JOINTS)
         if not self._episode_started:
             self._check_finite(a)
             raise RuntimeError("call reset() before step()")
@@ -473,7 +499,7 @@ class BipedWBCEnv(gym.Env):
         v = self._v
         ix = self._ix
         # clip in place (== np.clip(a, -1, 1)) and write the actuator torques
-        if not _K.prep_action(a, ix.act_to_joint, ix.ctrl_scale, v["ctrl"]):
+        if not self._prep_action(a, ix.act_to_joint, ix.ctrl_scale, v["ctrl"]):
             self._check_finite(a)
 
         unstable = False
@@ -530,7 +556,7 @@ class BipedWBCEnv(gym.Env):
         """A MuJoCo bad-qacc/qpos/qvel warning since reset, a non-finite ``qpos`` or speeds
         of at least :data:`MAX_SANE_VELOCITY` (also NaN speeds)."""
         v = self._v
-        r = _K.stability(
+        r = self._stability(
             v["warning"], self._warn_idx, self._warn0, v["qvel"], v["qpos"], MAX_SANE_VELOCITY
         )
         if r < 2:

@@ -14,6 +14,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from biped_gym._jit import bind
 from biped_gym.envs import _kernels as _K
 from biped_gym.envs.model import RobotIndex
 from biped_gym.envs.observation import obs_slice
@@ -36,7 +37,16 @@ _VIEW_ATTRS: tuple[str, ...] = (
     "_zmp_out5",
     "_zmp_in_flat",
     "_zmp_out_flat",
+    "_com",
+    "_com_vel",
+    "_waist_xpos",
+    "_k_args",
+    "_step_kernel",
 )
+#: Values of the env's ``info_level``: every per-step ``info`` key (``"full"``, the
+#: default) or only the scalar ones (``"light"``: ``sim_time``, ``command_speed_mps``,
+#: ``reward_*``), the episode metrics exact in both.
+INFO_LEVELS: tuple[str, ...] = ("full", "light")
 #: Keys of the per-step trace (``record_trace=True``), one entry per step, first = reset.
 TRACE_KEYS: tuple[str, ...] = (
     "time",
@@ -75,8 +85,10 @@ class EpisodeRecorder:
         min_base_height_m: float,
         max_tilt_rad: float,
         record_trace: bool,
+        info_level: str = "full",
     ) -> None:
         self.sim_timestep = sim_timestep
+        self.info_level = info_level
         self.frame_skip = frame_skip
         self.dt = sim_timestep * frame_skip
         self.forward_reward_weight = forward_reward_weight
@@ -142,6 +154,24 @@ class EpisodeRecorder:
         self._zmp_in_flat = self._zmp_in.reshape(24)
         self._zmp_out_flat = self._zmp_out.reshape(24)
         self._zmp_out5 = self._zmp_out.reshape(2, 2, 2, 3, 1)
+        self._com, self._com_vel, self._waist_xpos = v["com"], v["com_vel"], v["waist_xpos"]
+        qd = v["joint_qvel"]
+        # the step kernel's arguments that stay the same objects all episode (before the
+        # contacts, the action and the joint velocities; after them)
+        self._k_args = (
+            (v["waist_xmat"], self._zmp_in_flat, self._zmp_out_flat, v["site_xpos"],
+             v["geom_xpos"], v["xpos"], v["xmat"]),
+            (self._k_lut, self._k_ids),
+            (self._tau_max, self._k_par, self._k_out, self._k_mt, self._k_slip_body,
+             self._k_work),
+        )  # fmt: skip
+        a0 = np.zeros(len(self._tau_max))
+        qd0 = qd if qd is not None else v["qvel"][self._joint_dof]
+        pre, lut, post = self._k_args
+        # bound to these arguments' types (skips the dispatcher's typing of 19 arguments);
+        # data.contact.geom is a strided view of the contact structs: any layout ("A")
+        con = np.zeros((2, 4), np.int32)[:, :2]
+        self._step_kernel = bind(_K.step_info, *pre, con, *lut, a0, qd0, *post, True)
 
     # ------------------------------------------------------------------ episode
 
@@ -183,13 +213,15 @@ class EpisodeRecorder:
 
         Per-step cost matters here (it runs at 1 kHz): the numbers come from one compiled
         kernel (:func:`biped_gym.envs._kernels.step_info`) that repeats the floating-point
-        operations of the plain helpers of :mod:`biped_gym.envs.metrics`.
+        operations of the plain helpers of :mod:`biped_gym.envs.metrics`. With
+        ``info_level="light"`` the arrays of ``info`` are not assembled (the metrics, the
+        reward and the trace are the same).
         """
         v = self._v
         t = sim_step * self.sim_timestep
-        com = v["com"].copy()
+        full = self.info_level == "full"
         mujoco.mj_subtreeVel(m, d)
-        com_vel = v["com_vel"].copy()
+        vx = float(self._com_vel[0])
         # sole wrenches, measured and true, rotated to the world in one broadcast matmul
         # (bit for bit each R @ w[:3], R @ w[3:] of zmp_world)
         if not self._soles_adjacent:
@@ -202,25 +234,25 @@ class EpisodeRecorder:
         walks, t0, t1, speed = self._walk
         v_cmd = speed if walks and t0 <= t < t1 else 0.0  # == scenario.command.speed_at(t)
         par = self._k_par
-        par[_K.P_VX] = com_vel[0]
+        par[_K.P_VX] = vx
         par[_K.P_VCMD] = v_cmd
         qd = v["joint_qvel"]
-        _K.step_info(
-            v["waist_xmat"], self._zmp_in_flat, self._zmp_out_flat, v["site_xpos"],
-            v["geom_xpos"], v["xpos"], v["xmat"], d.contact.geom, self._k_lut, self._k_ids,
-            a, qd if qd is not None else v["qvel"][self._joint_dof], self._tau_max, par,
-            self._k_out, self._k_mt, self._k_slip_body, self._k_work, not reset,
+        pre, lut, post = self._k_args
+        self._step_kernel(
+            *pre, d.contact.geom, *lut, a, qd if qd is not None else v["qvel"][self._joint_dof],
+            *post, not reset,
         )  # fmt: skip
-        o = self._k_out.copy()
-        roll, pitch, _yaw, tilt = o[:4].tolist()
-        bad = int(o[_K.O_BAD_GEOM])
+        out = self._k_out
+        roll, pitch = float(out[0]), float(out[1])
+        tilt = float(out[_K.O_TILT])
+        bad = int(out[_K.O_BAD_GEOM])
 
         # falls
         fall: str | None = None
         if events.get("unstable"):
             fall = "sim_unstable"
         elif not reset:
-            bx, by, bz = v["waist_xpos"].tolist()
+            bx, by, bz = self._waist_xpos.tolist()
             if bz - self._height_at(bx, by, t) < self.min_base_height_m:
                 fall = "base_height"
             elif tilt > self.max_tilt_rad:
@@ -233,56 +265,80 @@ class EpisodeRecorder:
 
         # == rpy_from_matrix and the plain reward terms (x ** 2 is pow(x, 2), as there)
         r_track = self.forward_reward_weight * math.exp(
-            -(((float(com_vel[0]) - v_cmd) / self.tracking_sigma_mps) ** 2)
+            -(((vx - v_cmd) / self.tracking_sigma_mps) ** 2)
         )
-        r_ctrl = float(o[_K.O_R_CTRL])
+        r_ctrl = float(out[_K.O_R_CTRL])
         r_tilt = -self.tilt_cost_weight * float(roll**2 + pitch**2)
         r_alive = self.healthy_reward if fall is None else 0.0
         reward = r_track + r_alive + r_ctrl + r_tilt
+        if not reset:
+            self._return += reward
+        if not (full or self.record_trace):
+            info: dict[str, Any] = {
+                "sim_time": t,
+                "command_speed_mps": v_cmd,
+                "reward_tracking": r_track,
+                "reward_alive": r_alive,
+                "reward_ctrl": r_ctrl,
+                "reward_tilt": r_tilt,
+            }
+            return info, reward
+        o = out.copy()
+        com = self._com.copy()
+        com_vel = self._com_vel.copy()
         contact = (o[_K.O_CONTACT_R] > 0.0, o[_K.O_CONTACT_L] > 0.0)
         zin = self._zmp_in_flat.copy()
         w_meas = (zin[0:6], zin[6:12])
         w_true = (zin[12:18], zin[18:24])
         zmp = o[_K.O_ZMP : _K.O_ZMP + 2]
-        info: dict[str, Any] = {
-            "sim_time": t,
-            "zmp": zmp,
-            "zmp_true": o[_K.O_ZMP_TRUE : _K.O_ZMP_TRUE + 2],
-            "cop_right": o[_K.O_COP_R : _K.O_COP_R + 2],
-            "cop_left": o[_K.O_COP_L : _K.O_COP_L + 2],
-            "foot_wrench_right": w_meas[0],
-            "foot_wrench_left": w_meas[1],
-            "foot_wrench_right_true": w_true[0],
-            "foot_wrench_left_true": w_true[1],
-            "foot_contact": np.array(contact),
-            "base_rpy": o[:3],
-            "com": com,
-            "com_vel": com_vel,
-            "push_force": self._pushes.force.copy() if not reset else np.zeros(3),
-            "command_speed_mps": v_cmd,
-            "reward_tracking": r_track,
-            "reward_alive": r_alive,
-            "reward_ctrl": r_ctrl,
-            "reward_tilt": r_tilt,
-        }
-        if not reset:
-            self._return += reward
+        push_force = self._pushes.force.copy() if not reset else np.zeros(3)
+        if full:
+            info = {
+                "sim_time": t,
+                "zmp": zmp,
+                "zmp_true": o[_K.O_ZMP_TRUE : _K.O_ZMP_TRUE + 2],
+                "cop_right": o[_K.O_COP_R : _K.O_COP_R + 2],
+                "cop_left": o[_K.O_COP_L : _K.O_COP_L + 2],
+                "foot_wrench_right": w_meas[0],
+                "foot_wrench_left": w_meas[1],
+                "foot_wrench_right_true": w_true[0],
+                "foot_wrench_left_true": w_true[1],
+                "foot_contact": np.array(contact),
+                "base_rpy": o[:3],
+                "com": com,
+                "com_vel": com_vel,
+                "push_force": push_force,
+                "command_speed_mps": v_cmd,
+                "reward_tracking": r_track,
+                "reward_alive": r_alive,
+                "reward_ctrl": r_ctrl,
+                "reward_tilt": r_tilt,
+            }
+        else:
+            info = {
+                "sim_time": t,
+                "command_speed_mps": v_cmd,
+                "reward_tracking": r_track,
+                "reward_alive": r_alive,
+                "reward_ctrl": r_ctrl,
+                "reward_tilt": r_tilt,
+            }
         if self.record_trace:
             tr = self.trace
             tr["time"].append(t)
             tr["com"].append(com)
             tr["com_vel"].append(com_vel)
             tr["zmp"].append(zmp)
-            tr["zmp_true"].append(info["zmp_true"])
-            tr["base_pos"].append(v["waist_xpos"].copy())
-            tr["base_rpy"].append(info["base_rpy"])
+            tr["zmp_true"].append(o[_K.O_ZMP_TRUE : _K.O_ZMP_TRUE + 2])
+            tr["base_pos"].append(self._waist_xpos.copy())
+            tr["base_rpy"].append(o[:3])
             tr["foot_pos_right"].append(v["sole_xpos_r"].copy())
             tr["foot_pos_left"].append(v["sole_xpos_l"].copy())
             tr["contact_right"].append(contact[0])
             tr["contact_left"].append(contact[1])
             tr["ft_right"].append(w_meas[0])
             tr["ft_left"].append(w_meas[1])
-            tr["push_force"].append(info["push_force"])
+            tr["push_force"].append(push_force)
             tr["command_speed"].append(v_cmd)
             tr["reward"].append(0.0 if reset else reward)
         return info, reward

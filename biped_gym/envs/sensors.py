@@ -24,6 +24,7 @@ import numpy as np
 from numba import njit
 
 from biped_gym import robot
+from biped_gym._jit import bind
 from biped_gym.envs.observation import OBS_DIM, obs_slice
 
 
@@ -118,10 +119,16 @@ class SensorModel:
     def _bind_views(self) -> None:
         self._noise = self._draw[:OBS_DIM]
         self._dq = self._draw[OBS_DIM:]
+        # the kernel bound to its arguments' types (raw and out: flat float64 like _std)
+        self._kernel = bind(
+            _apply_kernel, self._std, self._draw, self._std, self._fidx, self._falpha,
+            self._fstate, self._quat.start, 0.0, self._noisy, True, self._std,
+        )  # fmt: skip
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        del state["_noise"], state["_dq"]  # views of _draw: rebuilt on unpickling
+        # views of _draw and the bound kernel: rebuilt on unpickling
+        del state["_noise"], state["_dq"], state["_kernel"]
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -148,7 +155,7 @@ class SensorModel:
                 norm = math.sqrt(float(dq.dot(dq)))  # == np.linalg.norm(dq), same rounding
             else:
                 rng.standard_normal(out=self._noise)
-        _apply_kernel(
+        self._kernel(
             raw, self._draw, self._std, self._fidx, self._falpha, self._fstate, self._quat.start,
             norm, self._noisy, quat, out,
         )  # fmt: skip

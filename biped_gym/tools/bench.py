@@ -123,10 +123,11 @@ def pin_to_cpu(cpu: int) -> set[int]:
     return allowed
 
 
-def _make_bench_env(scenario: Any) -> Any:
+def _make_bench_env(scenario: Any, info_level: str = "full") -> Any:
     from biped_gym.tools.evaluate import make_env
 
-    return make_env(scenario)
+    # the default passed as no argument: the harness also times code before info_level
+    return make_env(scenario, **({} if info_level == "full" else {"info_level": info_level}))
 
 
 def _stage_times(policy: Any) -> np.ndarray:
@@ -147,8 +148,11 @@ def _stage_times(policy: Any) -> np.ndarray:
 # --------------------------------------------------------------------------- sections
 
 
-def bench_controller(scenario: Any, solver: str, steps: int, seed: int = 0) -> dict[str, Any]:
-    """Closed loop ``predict`` → ``env.step`` for ``steps`` ticks with one QP solver.
+def bench_controller(
+    scenario: Any, solver: str, steps: int, seed: int = 0, info_level: str = "full"
+) -> dict[str, Any]:
+    """Closed loop ``predict`` → ``env.step`` for ``steps`` ticks with one QP solver
+    (the env's ``info_level``: ``"full"``, its default, or ``"light"``).
 
     The first tick of each episode builds the plan (and, in a fresh process, loads
     compiled kernels): it is reported as ``first_tick_us`` (the largest) and left out
@@ -168,7 +172,7 @@ def bench_controller(scenario: Any, solver: str, steps: int, seed: int = 0) -> d
 
     from biped_gym.controllers.policy import WBCPolicy
 
-    env = _make_bench_env(scenario)
+    env = _make_bench_env(scenario, info_level)
     policy = WBCPolicy({"qp_solver": solver})
     dt = float(env.unwrapped.dt)
     obs, _ = env.reset(seed=seed)
@@ -290,6 +294,18 @@ def bench_env_steps(make: Callable[[], Any], steps: int, seed: int = 0) -> dict[
         "n_steps": int(steps),
         "n_resets": int(resets),
     }
+
+
+def _bench_light_env(scenario: Any, steps: int, seed: int = 0) -> dict[str, Any]:
+    """:func:`bench_env_steps` of ``BipedWBC-v0`` with ``info_level="light"``;
+    ``{"error": ...}`` on code without that argument (an A/B run against older code)."""
+    try:
+        _make_bench_env(scenario, "light").close()
+    except TypeError as exc:
+        return {"error": f"TypeError: {exc}"}
+    res = bench_env_steps(lambda: _make_bench_env(scenario, "light"), steps, seed)
+    res["note"] = "the same, info_level='light'"
+    return res
 
 
 def bench_humanoid(steps: int, seed: int = 0) -> dict[str, Any]:
@@ -474,6 +490,7 @@ def run_bench(
     env_steps: int | None = None,
     seed: int = 0,
     stream: TextIO | None = None,
+    info_level: str = "full",
 ) -> dict[str, Any]:
     """Run the benchmark, print one compact table per section and return every number.
 
@@ -489,6 +506,8 @@ def run_bench(
         env_steps: Steps of each env-alone run (default 20000; 300 with ``quick``).
         seed: Seed of every env and of the random actions.
         stream: Where to print (default ``sys.stdout``).
+        info_level: The env's ``info_level`` in the controller loop (``"full"``, the env's
+            default, or ``"light"``); the env section times both.
 
     Returns:
         ``{"machine", "scenario", "controller": {solver: ...}, "env": {name: ...},
@@ -527,13 +546,15 @@ def run_bench(
     out["cpu"] = cpu
     try:
         if "controller" in sections:
-            ctl = {s: bench_controller(scenario, s, steps, seed) for s in solvers}
+            ctl = {s: bench_controller(scenario, s, steps, seed, info_level) for s in solvers}
             out["controller"] = ctl
             print_controller(ctl, scenario, stream)
+            print(f"(env info_level={info_level!r})", file=stream)
         if "env" in sections:
             n = sizes["env_steps"]
             env = {
                 "BipedWBC-v0": bench_env_steps(lambda: _make_bench_env(scenario), n, seed),
+                "BipedWBC light": _bench_light_env(scenario, n, seed),
                 "Humanoid-v5": bench_humanoid(n, seed),
             }
             env["BipedWBC-v0"]["note"] = f"scenario {scenario}, 1 physics step of 1 ms"

@@ -229,6 +229,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     be.add_argument("--quick", action="store_true", help="tiny sizes (a smoke test)")
     be.add_argument(
+        "--info-level",
+        default="full",
+        choices=["full", "light"],
+        help="the env's info_level in the controller loop (the env section times both)",
+    )
+    be.add_argument(
         "--cpu",
         type=_nonneg_int,
         default=None,
@@ -525,6 +531,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 cpu=args.cpu,
                 sections=args.sections,
                 env_steps=args.env_steps,
+                info_level=args.info_level,
             )
             if args.json:
                 atomic_write_text(args.json, json.dumps(res, indent=2))

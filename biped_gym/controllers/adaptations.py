@@ -17,11 +17,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 
 import numpy as np
 from numba import njit
 
 from biped_gym import robot
+from biped_gym._jit import bind
 from biped_gym.controllers.config import (
     AnkleSettleConfig,
     BaseRelaxConfig,
@@ -182,6 +184,7 @@ class UnevenCop:
         self.enabled = False
         self.s = 0.0
         self.n_events = 0
+        self._disagree: Callable[..., bool] | None = None  # soles_disagree, bound
 
     def reset(self, speed: float) -> None:
         """New episode at commanded ``speed`` [m/s]: the whole sole's range (limits) and the
@@ -207,7 +210,12 @@ class UnevenCop:
         cfg = self.cfg
         # a push tips the feet: while the base task yields, only an active range is held
         pushed = cfg.calm_only and base_relax_s > 0.0 and self.s == 0.0
-        if not pushed and soles_disagree(
+        if self._disagree is None:  # bound to the estimator's arrays' types, once
+            self._disagree = bind(
+                soles_disagree, est.wrench, est.sole_pos, est.sole_rot, self.force_n,
+                self._cos, cfg.step_m,
+            )  # fmt: skip
+        if not pushed and self._disagree(
             est.wrench, est.sole_pos, est.sole_rot, self.force_n, self._cos,
             cfg.step_m,
         ):  # fmt: skip
@@ -244,27 +252,35 @@ class AnkleSettle:
         self._lim = qp.tau_max.copy()
         self._was_on = [True, True]
         self._on_since = [-1e9, -1e9]
+        self._frac = [1.0, 1.0]
 
     def reset(self) -> None:
         """Both feet start on the ground; the QP gets its full torque limits."""
         self._was_on = [True, True]  # both feet start on the ground
         self._on_since = [-1e9, -1e9]
         self._lim = self.qp.tau_max.copy()
+        self._frac = [1.0, 1.0]  # each foot's fraction of the ankle limits in _lim
         self.qp.set_torque_limits(self._lim)
 
     def step(self, t: float, contact: np.ndarray) -> None:
         """One tick at time ``t`` [s] with the reference ``contact`` weights (2,)."""
         cfg = self.cfg
         lim, tmax = self._lim, self.qp.tau_max
+        fracs = self._frac
+        changed = False
         for i in range(2):
-            on = contact[i] > 0.0
+            on = bool(contact[i] > 0.0)
             if on and not self._was_on[i]:
                 self._on_since[i] = t
             self._was_on[i] = on
             frac = 1.0
             if on and t - self._on_since[i] < cfg.free_s:
                 frac = cfg.torque_frac
-            j = 5 * i + 3  # ankle pitch, ankle roll of this leg (actuated order)
-            lim[j] = frac * tmax[j]
-            lim[j + 1] = frac * tmax[j + 1]
-        self.qp.set_torque_limits(lim)
+            if frac != fracs[i]:  # the limits are written only when a fraction changes
+                fracs[i] = frac
+                changed = True
+                j = 5 * i + 3  # ankle pitch, ankle roll of this leg (actuated order)
+                lim[j] = frac * tmax[j]
+                lim[j + 1] = frac * tmax[j + 1]
+        if changed:
+            self.qp.set_torque_limits(lim)

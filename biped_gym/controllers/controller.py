@@ -28,6 +28,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import time
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -176,7 +177,7 @@ class WBCController:
         return {k: float(v) for k, v in zip(TIMING_KEYS, self._timing_sum, strict=True)}
 
     # ------------------------------------------------------------------ reset
-    def reset(self, obs: dict[str, np.ndarray]) -> None:
+    def reset(self, obs: Mapping[str, np.ndarray]) -> None:
         """Start a new episode from its first observation (every stage's ``reset``)."""
         cfg, est = self.cfg, self.est
         est.reset(obs)
@@ -231,7 +232,7 @@ class WBCController:
         self._finish_tick = bind(finish_tick, self._now, self._log)
 
     # ------------------------------------------------------------------- step
-    def step(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+    def step(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
         """One control tick: returns normalised torques (12,) in [-1, 1]."""
         plan, ref, est = self.planner.plan, self.ref, self.est
         assert plan is not None

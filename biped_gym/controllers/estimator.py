@@ -21,6 +21,9 @@ No simulator state is read. The floating base is estimated as on a real robot:
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from types import MappingProxyType
+
 import numpy as np
 import pinocchio as pin
 
@@ -38,6 +41,10 @@ from biped_gym.controllers.estimator_kernels import (
     estimator_pre,
     sole_kinematics,
 )
+
+
+#: Observation fields the kernels read, in :class:`EstObs` order.
+_OBS_KEYS = ("imu_quat", "joint_pos", "joint_vel", "imu_gyro", "imu_acc", "ft_right", "ft_left")
 
 
 def _alpha(cutoff_hz: float, dt: float) -> float:
@@ -101,6 +108,8 @@ class StateEstimator:
         n = NV - 6
         z = np.zeros
         self._obs = EstObs(z(4), z(n), z(n), z(3), z(3), z(6), z(6))
+        self._obs_src: object = None  # see _views_of
+        self._obs_views = self._obs
         zmin = float(c.zmp_min_force)
         self._pre = bind(estimator_pre, self._obs, self._a_jv, self._kin)
         self._post = bind(
@@ -131,7 +140,7 @@ class StateEstimator:
         pin.updateFramePlacements(model, data)
         self._sole_kin(self._pin, self.dyn._masks, self._vk, self._fkb)
 
-    def reset(self, obs: dict[str, np.ndarray]) -> None:
+    def reset(self, obs: Mapping[str, np.ndarray]) -> None:
         """Initialise from the first observation.
 
         The odometry frame puts the feet on the ground z = 0 with their midpoint at x = y = 0.
@@ -153,19 +162,42 @@ class StateEstimator:
         self.update(obs)
         self._params[[0, 4]] = gain_sigma
 
-    def update(self, obs: dict[str, np.ndarray]) -> None:
+    def __getstate__(self) -> dict[str, object]:
+        # the remembered observation mapping is the policy's (views of its buffer): a copy
+        # of the estimator starts from its own arrays
+        state = self.__dict__.copy()
+        state["_obs_src"], state["_obs_views"] = None, state["_obs"]
+        return state
+
+    def _views_of(self, obs: Mapping[str, np.ndarray]) -> EstObs:
+        """The kernels' readings for the observation mapping ``obs``: its own arrays when
+        it is read-only (a ``MappingProxyType``, so they cannot be swapped: the policy's
+        views of its buffer, passed every tick) and each is a flat float64 C array of the
+        kernels' size (no copies; remembered for the next tick), else copies into the
+        estimator's arrays."""
+        arrs = [obs[k] for k in _OBS_KEYS]
+        if type(obs) is MappingProxyType and all(
+            type(a) is np.ndarray and a.dtype == np.float64 and a.ndim == 1
+            and a.flags.c_contiguous and a.shape == b.shape
+            for a, b in zip(arrs, self._obs, strict=True)
+        ):  # fmt: skip
+            self._obs_src, self._obs_views = obs, EstObs(*arrs)
+            return self._obs_views
+        self._obs_src = None
+        o = self._obs
+        for dst, a in zip(o, arrs, strict=True):
+            dst[:] = a
+        return o
+
+    def update(self, obs: Mapping[str, np.ndarray]) -> None:
         """Estimate the state for this tick; results in ``q``, ``v`` (Pinocchio) and attributes.
 
         Compiled (:mod:`biped_gym.controllers.estimator_kernels`).
         """
-        o = self._obs  # the readings, copied into the bound kernels' arrays
-        o.quat[:] = obs["imu_quat"]
-        o.joint_pos[:] = obs["joint_pos"]
-        o.joint_vel[:] = obs["joint_vel"]
-        o.gyro[:] = obs["imu_gyro"]
-        o.acc[:] = obs["imu_acc"]
-        o.ft_right[:] = obs["ft_right"]
-        o.ft_left[:] = obs["ft_left"]
+        if obs is self._obs_src:  # the same read-only mapping of views as last tick
+            o = self._obs_views
+        else:
+            o = self._views_of(obs)
         self._pre(o, self._a_jv, self._kin)
         self._fk()
         zmin = float(self.cfg.zmp_min_force)

@@ -6,6 +6,7 @@ import copy
 import os
 import warnings
 from collections.abc import Mapping
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -50,15 +51,16 @@ class WBCPolicy:
         # None: the packaged paper.yaml (equal to ControllerConfig()'s defaults, tested)
         self.config = load_controller_config("paper" if config is None else config)
         self.controllers: list[WBCController] = []
-        self._buffers: list[tuple[np.ndarray, dict[str, np.ndarray]]] = []
+        self._buffers: list[tuple[np.ndarray, Mapping[str, np.ndarray]]] = []
 
     def _controller(self, i: int) -> WBCController:
         while len(self.controllers) <= i:
             self.controllers.append(WBCController(copy.deepcopy(self.config)))
             # Per-index observation buffer and named views of it, made once: each tick
-            # copies the observation in instead of slicing it anew.
+            # copies the observation in instead of slicing it anew. Read-only mapping: the
+            # estimator reads these views in place (no per-tick copies).
             buf = np.zeros(OBS_DIM)
-            self._buffers.append((buf, split_obs(buf)))
+            self._buffers.append((buf, MappingProxyType(split_obs(buf))))
         return self.controllers[i]
 
     def reset(self) -> None:
@@ -131,7 +133,7 @@ class WBCPolicy:
 
     @staticmethod
     def _tick(
-        ctrl: WBCController, buf: np.ndarray, parts: dict[str, np.ndarray], start: bool
+        ctrl: WBCController, buf: np.ndarray, parts: Mapping[str, np.ndarray], start: bool
     ) -> np.ndarray:
         """One tick of one index: readings validated (bad ones held, counted), a reset at
         a new episode (clock 0), then the controller; no torque while a reading is stale."""

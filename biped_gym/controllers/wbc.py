@@ -148,6 +148,8 @@ class WholeBodyQP:
         self.tau = np.zeros(NA)
         self.last: QpResult | None = None
         self.n_failures = 0
+        # wbc_torques bound to the solver's solution type at the first solution
+        self._torques: Callable[..., bool] | None = None
 
     # ---------------------------------------------------------------- structure
     def _build_constant_rows(self) -> None:
@@ -294,9 +296,13 @@ class WholeBodyQP:
         self.last = res
         # a finite solution sets x and the torques; otherwise fall back
         d = self.dyn
+        if res.ok and self._torques is None:  # bound at the first solution (its x's type)
+            self._torques = bind(
+                wbc_torques, res.x, d.M, d.h, d.J_sole_local, self.x, self.tau_max, self.tau
+            )
         if not (
             res.ok
-            and wbc_torques(res.x, d.M, d.h, d.J_sole_local, self.x, self.tau_max, self.tau)
+            and self._torques(res.x, d.M, d.h, d.J_sole_local, self.x, self.tau_max, self.tau)
         ):
             # Fallback: the previous tick's torques (clipped), counted in n_failures.
             self.n_failures += 1

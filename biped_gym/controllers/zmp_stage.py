@@ -9,6 +9,7 @@ plan's ZMP.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
@@ -100,6 +101,9 @@ class ZmpStage:
         self.n_failures = 0
         self._row = np.zeros(1)  # add_com_offsets's log row (per tick)
         self._offs: ComOffsets | None = None
+        # zmp_error and cop_reference bound to their arguments' types at the first step
+        self._zmp_error: Callable[..., bool] | None = None
+        self._cop_reference: Callable[..., None] = cop_reference
 
     def reset(self, plan: WalkPlan) -> None:
         """New episode on ``plan`` (a new MPC for its CoM height)."""
@@ -129,7 +133,12 @@ class ZmpStage:
         # measured (lagged) ZMP against the reference passed through the same lag
         zr = plan.zmp_ref[k]
         err = self._zmp_err
-        finite = zmp_error(zr, self._zmp_ref_lag, self._lag_alpha, est.zmp, err)
+        if self._zmp_error is None:
+            self._zmp_error = bind(zmp_error, zr, self._zmp_ref_lag, self._lag_alpha, est.zmp, err)
+            self._cop_reference = bind(
+                cop_reference, zr, est.sole_pos, est.sole_rot, cop_box, ref.cop
+            )
+        finite = self._zmp_error(zr, self._zmp_ref_lag, self._lag_alpha, est.zmp, err)
         if self.mpc is not None and finite:
             dx, dv, da = self.mpc.step(err, zr, plan.support_lo[k], plan.support_hi[k])
             if self.mpc.last_status != "ok":
@@ -142,5 +151,5 @@ class ZmpStage:
             self._row[0] = min(k, plan.n - 1)
             self._add_com_offsets(self._row, o)
         # Desired CoP per foot: the reference ZMP seen from each sole, clamped to the sole.
-        cop_reference(zr, est.sole_pos, est.sole_rot, cop_box, ref.cop)
+        self._cop_reference(zr, est.sole_pos, est.sole_rot, cop_box, ref.cop)
         return zr

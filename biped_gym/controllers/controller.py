@@ -66,6 +66,8 @@ from biped_gym.controllers.zmp_stage import ZmpStage
 
 __all__ = ["STIFF_SLOW_BASE", "TIMING_KEYS", "ControllerConfig", "WBCController"]
 
+_perf_counter = time.perf_counter  #: the stage stamps' clock (one lookup per tick)
+
 
 class WBCController:
     """Stateful controller for one robot (one environment index): the stages in order."""
@@ -207,6 +209,7 @@ class WBCController:
         # the log holds the planned episode (up to LOG_ROWS_MAX rows; longer ones double it)
         self.guard = grow_log(self.guard, min(plan.n + 1, LOG_ROWS_MAX))
         self._dx_log = self.diag["mpc_dx"]
+        self._qp_ok_log, self._qp_iter_log = self.diag["qp_ok"], self.diag["qp_iter"]
         self._bind_log(plan)
 
     def _grow_diagnostics(self, rows: int, plan: WalkPlan) -> None:
@@ -218,6 +221,7 @@ class WBCController:
         for key in ("qp_ok", "qp_iter"):
             self.diag[key][:n_old] = old[key]
         self._dx_log = self.diag["mpc_dx"]
+        self._qp_ok_log, self._qp_iter_log = self.diag["qp_ok"], self.diag["qp_iter"]
         self._bind_log(plan)
 
     def _bind_log(self, plan: WalkPlan) -> None:
@@ -234,45 +238,48 @@ class WBCController:
     # ------------------------------------------------------------------- step
     def step(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
         """One control tick: returns normalised torques (12,) in [-1, 1]."""
-        plan, ref, est = self.planner.plan, self.ref, self.est
+        planner, ref, est, dyn, qp = self.planner, self.ref, self.est, self.dyn, self.qp
+        plan = planner.plan
         assert plan is not None
         st = self._stamps
-        st[0] = time.perf_counter()
+        pc = _perf_counter
+        st[0] = pc()
         est.update(obs)
-        self.dyn.update(est.q, est.v)
-        st[1] = time.perf_counter()
+        dyn.update(est.q, est.v)
+        st[1] = pc()
         t = float(obs["clock"][0])
         k = plan.index(t)
-        plan = self.planner.step(k, t, self.dyn, self.zmp.mpc)
+        plan = planner.step(k, t, dyn, self.zmp.mpc)
         self.reference.step(k, t, plan, est)
         if self.base_relax.enabled:
             self.base_relax.step(t, est)
         if self.ankle_settle.enabled:
             self.ankle_settle.step(t, ref.contact)
-        if self.uneven_cop.enabled:
-            self.uneven_cop.step(t, est, self.base_relax.s)
-        st[2] = time.perf_counter()
+        uneven = self.uneven_cop
+        if uneven.enabled:
+            uneven.step(t, est, self.base_relax.s)
+        st[2] = pc()
         j = min(k, plan.n - 1)  # this tick's diagnostics row
         if j >= self._diag_f.shape[0]:
             self._grow_diagnostics(j + 1, plan)
-        self.zmp.step(k, plan, est, self.uneven_cop.cop_box, self._dx_log)  # ZMP ref: plan's [k]
-        st[3] = time.perf_counter()
-        n_fail = self.qp.n_failures
-        tau, res = self.qp.solve(ref, est.q[-2:], est.v[-2:])
-        st[4] = time.perf_counter()
-        qp_ok = self.qp.n_failures == n_fail  # every fallback of either solver counts
+        self.zmp.step(k, plan, est, uneven.cop_box, self._dx_log)  # ZMP ref: plan's [k]
+        st[3] = pc()
+        n_fail = qp.n_failures
+        tau, res = qp.solve(ref, est.q_arm, est.v_arm)
+        st[4] = pc()
+        qp_ok = qp.n_failures == n_fail  # every fallback of either solver counts
         if not qp_ok:
             self.n_qp_failures += 1
         if plan is not self._log_plan:
             self._bind_log(plan)
-        assert tau is self.qp.tau  # the bundle's array
+        assert tau is qp.tau  # the bundle's array
         now = self._now
         now[NOW_ROW] = j
         now[NOW_SOLVE_S] = res.solve_time_s
         now[NOW_T] = t
         now[NOW_K] = k
         self._finish_tick(now, self._log)
-        self.diag["qp_ok"][j] = qp_ok
-        self.diag["qp_iter"][j] = res.iterations
+        self._qp_ok_log[j] = qp_ok
+        self._qp_iter_log[j] = res.iterations
         self.n_ticks += 1
         return self.action

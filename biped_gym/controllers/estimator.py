@@ -66,6 +66,8 @@ class StateEstimator:
         self._a_bv = _alpha(self.cfg.base_vel_cutoff_hz, self.cfg.dt)
         self.q = pin.neutral(self._model)
         self.v = np.zeros(NV)
+        # views of the shoulders' angles and velocities (the QP's arm task reads them)
+        self.q_arm, self.v_arm = self.q[-2:], self.v[-2:]
         self.joint_vel = np.zeros(NV - 6)
         self.base_pos = np.zeros(3)
         self.base_vel = np.zeros(3)  # world frame

@@ -108,12 +108,21 @@ class WBCPolicy:
         """
         obs = np.asarray(observation, dtype=np.float64)
         single = obs.ndim == 1
-        if single and episode_start is None and obs.shape[0] == OBS_DIM and self.controllers:
-            # one observation, no episode flags: the loop below for n = 1, without its arrays
-            ctrl = self.controllers[0]
-            buf, parts = self._buffers[0]
-            buf[:] = obs
-            return self._tick(ctrl, buf, parts, False).astype(np.float32), state
+        if single and obs.shape[0] == OBS_DIM and self.controllers:
+            # one observation, no flags or one bool flag (SB3's): the loop below for n = 1,
+            # without its arrays
+            es = episode_start
+            if es is None:
+                start: bool | None = False
+            elif type(es) is np.ndarray and es.dtype == np.bool_ and es.shape == (1,):
+                start = bool(es[0])
+            else:
+                start = None  # any other flags: the general path
+            if start is not None:
+                ctrl = self.controllers[0]
+                buf, parts = self._buffers[0]
+                buf[:] = obs
+                return self._tick(ctrl, buf, parts, start).astype(np.float32), state
         if obs.shape[-1] != OBS_DIM:
             raise ValueError(f"observation must have shape (..., {OBS_DIM}), got {obs.shape}")
         batch = obs.reshape(-1, OBS_DIM)

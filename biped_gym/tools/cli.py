@@ -343,6 +343,13 @@ def _add_pushmap_parser(sub: Any) -> None:
         "--phases", type=float, nargs="+", default=list(PHASES), help="fractions of a step"
     )
     p.add_argument("--step", type=_nonneg_int, default=2, help="step index of the push onset")
+    p.add_argument(
+        "--grid",
+        default="default",
+        help="'default' (these flags), 'fine' (16 directions x 8 phases x both swing feet x "
+        "3 speeds, 1 N·s, both modes) or a YAML grid; its keys replace the flags and "
+        "several maps go to sub-folders of --out",
+    )
     p.add_argument("--scenario", default="flat_walk", help="the walk (its pushes are replaced)")
     p.add_argument(
         "--max-impulse", type=_positive_float, default=80.0, help="top of the range [N·s]"
@@ -438,6 +445,7 @@ def _run_pushmap(args: argparse.Namespace) -> None:
         resume=args.resume,
         backend=args.backend,
         address=args.address,
+        grid=args.grid,
     )
 
 

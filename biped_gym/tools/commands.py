@@ -420,6 +420,7 @@ def run_pushmap(
     resume: bool = False,
     backend: str = "process",
     address: str | None = None,
+    grid: Any = "default",
 ) -> dict[str, Any]:
     """``biped-gym pushmap``: map ``policy`` (and ``compare``), print the table, write the report.
 
@@ -438,9 +439,13 @@ def run_pushmap(
         resume: Replay the finished episodes of an interrupted map in ``out``; run the rest.
         backend: ``"process"`` or ``"ray"`` (:func:`~biped_gym.tools.parallel.parallel_map`).
         address: The Ray cluster with ``backend="ray"`` (``None``: a local instance).
+        grid: ``"default"`` (the config as given), ``"fine"`` or a YAML grid
+            (:func:`~biped_gym.tools.push_map.load_grid`): its keys replace the config's
+            and its ``modes`` the policies; one map per (speed, swing foot), each in a
+            sub-folder of ``out`` when there are several.
 
     Returns:
-        ``{label: map}``.
+        ``{label: map}`` (with several maps ``{"<sub-folder>/<label>": map}``).
     """
     from biped_gym.tools import push_map
     from biped_gym.tools.outputs import check_out_dir
@@ -465,20 +470,34 @@ def run_pushmap(
                 key="--compare-label",
             )
         policies[second] = parse_policy_spec(compare)
-    maps, paths = push_map.push_maps_to_folder(
-        policies, config, out, workers=workers, progress=progress, plot_path=plot,
-        overwrite=overwrite, resume=resume, backend=backend, address=address,
-    )  # fmt: skip
-    print(push_map.format_push_map_table(maps))
-    for name, m in maps.items():
-        print(
-            f"{name}: {m['n_episodes']} episodes; unpushed walk "
-            f"{'ok' if m['unpushed']['success'] else 'FAILS'}"
+    # every map of the grid checked before the first episode
+    runs = push_map.grid_runs(
+        push_map.load_grid(grid), config or push_map.PushMapConfig(), policies
+    )
+    if plot is not None and len(runs) > 1:
+        raise ConfigError(
+            "--plot: a grid of several maps writes one plot per sub-folder; give no --plot",
+            key="--plot",
         )
-    first = next(iter(maps.values()))
-    print(f"wall time {first['wall_s']:.0f} s with {first['workers']} worker(s)")
-    print("wrote " + ", ".join(str(p) for p in paths.values()))
-    return maps
+    out_all: dict[str, Any] = {}
+    for name, cfg, pols in runs:
+        if name:
+            print(f"== {name}")
+        maps, paths = push_map.push_maps_to_folder(
+            pols, cfg, Path(out) / name, workers=workers, progress=progress, plot_path=plot,
+            overwrite=overwrite, resume=resume, backend=backend, address=address,
+        )  # fmt: skip
+        print(push_map.format_push_map_table(maps))
+        for label, m in maps.items():
+            print(
+                f"{label}: {m['n_episodes']} episodes; unpushed walk "
+                f"{'ok' if m['unpushed']['success'] else 'FAILS'}"
+            )
+            out_all[f"{name}/{label}" if name else label] = m
+        first = next(iter(maps.values()))
+        print(f"wall time {first['wall_s']:.0f} s with {first['workers']} worker(s)")
+        print("wrote " + ", ".join(str(p) for p in paths.values()))
+    return out_all
 
 
 def run_robustness(

@@ -62,10 +62,11 @@ Example:
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import os
 import time
-from collections.abc import Callable, Generator, Mapping
+from collections.abc import Callable, Generator, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -295,6 +296,204 @@ def bisect_limit(
             impulse = steps.send(bool(survives(impulse)))
     except StopIteration as stop:
         return stop.value
+
+
+# --------------------------------------------------------------------------- grids
+
+#: The swing foot of a map and the step whose push onset gives it (the right foot swings
+#: in the even steps: step 2 is the documented map's).
+SWING_FOOT_STEP: dict[str, int] = {"right": 2, "left": 3}
+#: Controller modes a grid may name, as policy specs.
+GRID_MODES: dict[str, Any] = {
+    "paper-faithful": "wbc",
+    "footstep adjustment": {"footstep_adjustment": True},
+}
+#: Keys of a grid (``--grid PATH.yaml``); a key left out keeps the command line's value.
+GRID_KEYS: tuple[str, ...] = (
+    "directions", "phases", "swing_feet", "speeds_kmh", "resolution_ns", "impulse_max_ns",
+    "modes",
+)  # fmt: skip
+#: Named grids of ``biped-gym pushmap --grid``: ``default`` is the documented map (the
+#: command line's flags); ``fine`` is issue 18's big map: 16 directions × 8 phases × both
+#: swing feet × 3 walking speeds (the paper's 1.44 km/h, 2.88 and 4.32 km/h on its 0.5 s
+#: steps) bisected to 1 N·s, both controller modes.
+GRIDS: dict[str, dict[str, Any]] = {
+    "default": {},
+    "fine": {
+        "directions": 16,
+        "phases": 8,
+        "swing_feet": ["right", "left"],
+        "speeds_kmh": [1.44, 2.88, 4.32],
+        "resolution_ns": 1.0,
+        "impulse_max_ns": 80.0,
+        "modes": ["paper-faithful", "footstep adjustment"],
+    },
+}
+
+
+@dataclass(frozen=True)
+class PushGrid:
+    """A push-map grid: one map per (walking speed, swing foot), each over ``directions_deg``
+    × ``phases``, for each controller mode. ``None`` fields keep the command line's value
+    (the walk's own speed, the ``--step`` foot, the given policies, ...)."""
+
+    directions_deg: tuple[float, ...] | None = None
+    phases: tuple[float, ...] | None = None
+    swing_feet: tuple[str, ...] | None = None
+    speeds_kmh: tuple[float, ...] | None = None
+    resolution_ns: float | None = None
+    impulse_max_ns: float | None = None
+    modes: tuple[str, ...] | None = None
+
+
+def _grid_values(key: str, value: Any, whole: float) -> tuple[float, ...]:
+    """A count ``n`` (n evenly spaced values in [0, whole)) or a non-empty list of numbers."""
+    if isinstance(value, int) and not isinstance(value, bool):
+        if value < 1:
+            raise ConfigError(f"grid.{key}: a count must be >= 1, got {value!r}", key=f"grid.{key}")
+        return tuple(whole * i / value for i in range(value))
+    if isinstance(value, (list, tuple)) and value and all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+        for v in value
+    ):
+        return tuple(float(v) for v in value)
+    raise ConfigError(
+        f"grid.{key}: expected a count (integer >= 1) or a list of numbers, got {value!r}",
+        key=f"grid.{key}",
+    )
+
+
+def _grid_names(key: str, value: Any, allowed: Sequence[str]) -> tuple[str, ...]:
+    if isinstance(value, str):
+        value = [value]
+    if not (isinstance(value, (list, tuple)) and value):
+        raise ConfigError(
+            f"grid.{key}: expected a non-empty list of {list(allowed)}, got {value!r}",
+            key=f"grid.{key}",
+        )
+    for v in value:
+        if v not in allowed:
+            raise ConfigError(
+                f"grid.{key}: {v!r} is not one of {list(allowed)}", key=f"grid.{key}"
+            )
+    if len(set(value)) != len(value):
+        raise ConfigError(f"grid.{key}: {list(value)} repeats a value", key=f"grid.{key}")
+    return tuple(value)
+
+
+def _grid_number(key: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+        math.isfinite(value) and value > 0
+    ):
+        raise ConfigError(
+            f"grid.{key}: expected a number > 0 [N·s], got {value!r}", key=f"grid.{key}"
+        )
+    return float(value)
+
+
+def load_grid(spec: str | os.PathLike[str] | Mapping[str, Any]) -> PushGrid:
+    """The :class:`PushGrid` of a name of :data:`GRIDS`, a YAML file or a mapping.
+
+    Keys (:data:`GRID_KEYS`): ``directions`` and ``phases`` (a count n: n evenly spaced
+    directions from 0° or phases from 0, or a list), ``swing_feet`` (of ``right``,
+    ``left``), ``speeds_kmh`` (the walk's commanded speeds), ``resolution_ns`` and
+    ``impulse_max_ns`` (the bisection grid), ``modes`` (of :data:`GRID_MODES`).
+
+    Raises:
+        ConfigError: An unknown name or key (named, with the allowed ones) or a bad value
+            (the key named ``grid.<key>``).
+    """
+    if isinstance(spec, Mapping):
+        data, src = dict(spec), "grid"
+    else:
+        text = os.fspath(spec)
+        if text in GRIDS:
+            data, src = dict(GRIDS[text]), text
+        elif text.endswith((".yaml", ".yml")):
+            if not Path(text).is_file():
+                raise ConfigError(f"--grid: no such file {text!r}", key="--grid")
+            data, src = load_yaml(text), text
+            if data is None:
+                data = {}
+            if not isinstance(data, Mapping):
+                raise ConfigError(f"{text}: a grid file must hold a mapping", key="--grid")
+            data = dict(data)
+        else:
+            raise ConfigError(
+                f"--grid: {text!r} is neither a grid name {sorted(GRIDS)} nor a .yaml file",
+                key="--grid",
+            )
+    for k in data:
+        if k not in GRID_KEYS:
+            raise ConfigError(
+                f"{src}: unknown grid key {k!r}; allowed keys: {', '.join(GRID_KEYS)}",
+                key=f"grid.{k}",
+            )
+    g: dict[str, Any] = {}
+    if "directions" in data:
+        g["directions_deg"] = _grid_values("directions", data["directions"], 360.0)
+    if "phases" in data:
+        g["phases"] = _grid_values("phases", data["phases"], 1.0)
+    if "swing_feet" in data:
+        g["swing_feet"] = _grid_names("swing_feet", data["swing_feet"], tuple(SWING_FOOT_STEP))
+    if "speeds_kmh" in data:
+        speeds = data["speeds_kmh"]
+        if isinstance(speeds, (int, float)) and not isinstance(speeds, bool):
+            speeds = [speeds]
+        vals = _grid_values("speeds_kmh", speeds if isinstance(speeds, list) else [], 1.0)
+        if any(v <= 0 for v in vals):
+            raise ConfigError(
+                f"grid.speeds_kmh: walking speeds must be > 0, got {list(vals)}",
+                key="grid.speeds_kmh",
+            )
+        g["speeds_kmh"] = vals
+    for k in ("resolution_ns", "impulse_max_ns"):
+        if k in data:
+            g[k] = _grid_number(k, data[k])
+    if "modes" in data:
+        g["modes"] = _grid_names("modes", data["modes"], tuple(GRID_MODES))
+    return PushGrid(**g)
+
+
+def grid_runs(
+    grid: PushGrid, config: PushMapConfig, policies: Mapping[str, PolicySpec]
+) -> list[tuple[str, PushMapConfig, dict[str, PolicySpec]]]:
+    """The maps a grid asks for: ``(name, config, policies)`` per (speed, swing foot), the
+    name ``""`` when the grid has one speed and one foot (the map goes to the report folder
+    itself), else ``"<speed>kmh_<foot>"`` (a sub-folder). Every config is checked here."""
+    feet = grid.swing_feet
+    if feet is None:  # the --step foot
+        feet = (next((f for f, k in SWING_FOOT_STEP.items() if k % 2 == config.step_index % 2)),)
+    speeds: tuple[float | None, ...] = grid.speeds_kmh or (None,)
+    pols = dict(policies) if grid.modes is None else {m: GRID_MODES[m] for m in grid.modes}
+    base = base_scenario_mapping(config.base_scenario)
+    runs = []
+    for v in speeds:
+        scen = copy.deepcopy(base)
+        if v is not None:
+            cmd = dict(scen.get("command") or {})
+            cmd.pop("speed_mps", None)
+            cmd["speed_kmh"] = float(v)
+            scen["command"] = cmd
+            scen["name"] = f"{base.get('name', 'walk')}@{v:g}kmh"
+        for foot in feet:
+            step = config.step_index
+            if grid.swing_feet is not None:  # the foot's step nearest the --step one
+                step = SWING_FOOT_STEP[foot] + 2 * max(0, (config.step_index - 2) // 2)
+            cfg = dataclasses.replace(
+                config,
+                base_scenario=scen if v is not None else config.base_scenario,
+                step_index=step,
+                directions_deg=grid.directions_deg or config.directions_deg,
+                phases=grid.phases or config.phases,
+                resolution_ns=grid.resolution_ns or config.resolution_ns,
+                impulse_max_ns=grid.impulse_max_ns or config.impulse_max_ns,
+            )
+            _checked(pols, cfg, 1)
+            parts = ([f"{v:g}kmh"] if v is not None else []) + [foot]
+            one = len(speeds) == 1 and len(feet) == 1
+            runs.append(("" if one else "_".join(parts), cfg, pols))
+    return runs
 
 
 # --------------------------------------------------------------------------- scenarios
@@ -717,7 +916,14 @@ __all__ = [
     "write_push_map",
     "policy_spec_label",
     "DIRECTIONS_DEG",
+    "GRIDS",
+    "GRID_KEYS",
+    "GRID_MODES",
     "PHASES",
+    "PushGrid",
+    "SWING_FOOT_STEP",
+    "grid_runs",
+    "load_grid",
     "BisectResult",
     "PushMapConfig",
     "base_scenario_mapping",

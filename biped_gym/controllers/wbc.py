@@ -148,7 +148,7 @@ class WholeBodyQP:
         self.tau = np.zeros(NA)
         self.last: QpResult | None = None
         self.n_failures = 0
-        # wbc_torques bound to the solver's solution type at the first solution
+        # wbc_torques bound at the first solve
         self._torques: Callable[..., bool] | None = None
 
     # ---------------------------------------------------------------- structure
@@ -296,9 +296,10 @@ class WholeBodyQP:
         self.last = res
         # a finite solution sets x and the torques; otherwise fall back
         d = self.dyn
-        if res.ok and self._torques is None:  # bound at the first solution (its x's type)
+        if self._torques is None:  # bound once; the solution taken in any layout ("A")
+            x_any = np.zeros((NX, 2))[:, 0]
             self._torques = bind(
-                wbc_torques, res.x, d.M, d.h, d.J_sole_local, self.x, self.tau_max, self.tau
+                wbc_torques, x_any, d.M, d.h, d.J_sole_local, self.x, self.tau_max, self.tau
             )
         if not (
             res.ok

@@ -134,9 +134,13 @@ class ZmpStage:
         zr = plan.zmp_ref[k]
         err = self._zmp_err
         if self._zmp_error is None:
-            self._zmp_error = bind(zmp_error, zr, self._zmp_ref_lag, self._lag_alpha, est.zmp, err)
+            # a plan's row may be strided (a planner's own table): bound to any layout ("A")
+            zr_any = np.zeros((2, 2))[:, 0]
+            self._zmp_error = bind(
+                zmp_error, zr_any, self._zmp_ref_lag, self._lag_alpha, est.zmp, err
+            )
             self._cop_reference = bind(
-                cop_reference, zr, est.sole_pos, est.sole_rot, cop_box, ref.cop
+                cop_reference, zr_any, est.sole_pos, est.sole_rot, cop_box, ref.cop
             )
         finite = self._zmp_error(zr, self._zmp_ref_lag, self._lag_alpha, est.zmp, err)
         if self.mpc is not None and finite:

@@ -117,7 +117,8 @@ class BaseRelax:
         s0 = s = self.s
         i = 1 if s0 > 0.0 else 0  # relaxed or returning: the keep thresholds
         tilted = est.base_rot[2, 2] < self._cos[i]
-        if tilted or est.v[3] * est.v[3] + est.v[4] * est.v[4] > self._rate2[i]:
+        wx, wy = est.v[3:5].tolist()  # Python floats: the same doubles, cheaper arithmetic
+        if tilted or wx * wx + wy * wy > self._rate2[i]:
             if t >= self._until:
                 self.n_events += 1
             self._until = t + cfg.hold_s

@@ -33,6 +33,9 @@ from biped_gym.controllers.dynamics_kernels import (
 
 __all__ = ["NA", "NQ", "NV", "RobotDynamics", "mj_to_pin"]
 
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED  #: the soles' drift frame (looked up once)
+_frame_classical_acc = pin.getFrameClassicalAcceleration
+
 
 def mj_to_pin(qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Convert MuJoCo ``(qpos, qvel)`` to Pinocchio ``(q, v)``.
@@ -146,9 +149,10 @@ class RobotDynamics:
         pin.centerOfMass(model, data, pin.KinematicLevel.ACCELERATION, False)
         pin.updateFramePlacements(model, data)
         self._extract(self._pin, self.damping, self._masks, self.terms)
-        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        for i, fid in enumerate(self.sole_frames):
-            self.dJv_sole[i] = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector
+        f0, f1 = self.sole_frames
+        dj = self.dJv_sole
+        dj[0] = _frame_classical_acc(model, data, f0, _LWA).vector
+        dj[1] = _frame_classical_acc(model, data, f1, _LWA).vector
         # the base's angular drift is zero (a free flyer has no bias acceleration)
 
     def forward_kinematics_soles(

@@ -41,7 +41,8 @@ def test_the_fine_grid_is_the_issues_big_map():
         assert cfg.step_index == (2 if name.endswith("right") else 3)
         assert cfg.base_scenario["command"]["speed_kmh"] == float(name.split("kmh")[0])
         assert cfg.resolution_ns == 1.0 and len(cfg.directions_deg) == 16
-        assert pols == {"paper-faithful": "wbc", "footstep adjustment": {"footstep_adjustment": True}}
+        stepping = {"footstep_adjustment": True}
+        assert pols == {"paper-faithful": "wbc", "footstep adjustment": stepping}
 
 
 def test_the_default_grid_keeps_the_config_and_policies():

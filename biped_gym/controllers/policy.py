@@ -6,6 +6,7 @@ import copy
 import os
 import warnings
 from collections.abc import Mapping
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -50,15 +51,16 @@ class WBCPolicy:
         # None: the packaged paper.yaml (equal to ControllerConfig()'s defaults, tested)
         self.config = load_controller_config("paper" if config is None else config)
         self.controllers: list[WBCController] = []
-        self._buffers: list[tuple[np.ndarray, dict[str, np.ndarray]]] = []
+        self._buffers: list[tuple[np.ndarray, Mapping[str, np.ndarray]]] = []
 
     def _controller(self, i: int) -> WBCController:
         while len(self.controllers) <= i:
             self.controllers.append(WBCController(copy.deepcopy(self.config)))
             # Per-index observation buffer and named views of it, made once: each tick
-            # copies the observation in instead of slicing it anew.
+            # copies the observation in instead of slicing it anew. Read-only mapping: the
+            # estimator reads these views in place (no per-tick copies).
             buf = np.zeros(OBS_DIM)
-            self._buffers.append((buf, split_obs(buf)))
+            self._buffers.append((buf, MappingProxyType(split_obs(buf))))
         return self.controllers[i]
 
     def reset(self) -> None:
@@ -106,12 +108,21 @@ class WBCPolicy:
         """
         obs = np.asarray(observation, dtype=np.float64)
         single = obs.ndim == 1
-        if single and episode_start is None and obs.shape[0] == OBS_DIM and self.controllers:
-            # one observation, no episode flags: the loop below for n = 1, without its arrays
-            ctrl = self.controllers[0]
-            buf, parts = self._buffers[0]
-            buf[:] = obs
-            return self._tick(ctrl, buf, parts, False).astype(np.float32), state
+        if single and obs.shape[0] == OBS_DIM and self.controllers:
+            # one observation, no flags or one bool flag (SB3's): the loop below for n = 1,
+            # without its arrays
+            es = episode_start
+            if es is None:
+                start: bool | None = False
+            elif type(es) is np.ndarray and es.dtype == np.bool_ and es.shape == (1,):
+                start = bool(es[0])
+            else:
+                start = None  # any other flags: the general path
+            if start is not None:
+                ctrl = self.controllers[0]
+                buf, parts = self._buffers[0]
+                buf[:] = obs
+                return self._tick(ctrl, buf, parts, start).astype(np.float32), state
         if obs.shape[-1] != OBS_DIM:
             raise ValueError(f"observation must have shape (..., {OBS_DIM}), got {obs.shape}")
         batch = obs.reshape(-1, OBS_DIM)
@@ -131,7 +142,7 @@ class WBCPolicy:
 
     @staticmethod
     def _tick(
-        ctrl: WBCController, buf: np.ndarray, parts: dict[str, np.ndarray], start: bool
+        ctrl: WBCController, buf: np.ndarray, parts: Mapping[str, np.ndarray], start: bool
     ) -> np.ndarray:
         """One tick of one index: readings validated (bad ones held, counted), a reset at
         a new episode (clock 0), then the controller; no torque while a reading is stale."""

@@ -53,7 +53,7 @@ from biped_gym.tools.bench_report import (
 #: QP solvers the controller benchmark can use.
 BENCH_SOLVERS: tuple[str, ...] = ("daqp", "piqp")
 #: What the harness times itself, after the controller's stages in the controller table.
-HARNESS_KEYS: tuple[str, ...] = ("predict", "env_step", "tick")
+HARNESS_KEYS: tuple[str, ...] = ("predict", "env_step", "tick", "mj_step")
 #: Sections of a run, in order.
 SECTIONS: tuple[str, ...] = ("controller", "env", "residual", "alloc")
 #: Control ticks per agent step of the residual benchmark.
@@ -123,10 +123,11 @@ def pin_to_cpu(cpu: int) -> set[int]:
     return allowed
 
 
-def _make_bench_env(scenario: Any) -> Any:
+def _make_bench_env(scenario: Any, info_level: str = "full") -> Any:
     from biped_gym.tools.evaluate import make_env
 
-    return make_env(scenario)
+    # the default passed as no argument: the harness also times code before info_level
+    return make_env(scenario, **({} if info_level == "full" else {"info_level": info_level}))
 
 
 def _stage_times(policy: Any) -> np.ndarray:
@@ -147,8 +148,11 @@ def _stage_times(policy: Any) -> np.ndarray:
 # --------------------------------------------------------------------------- sections
 
 
-def bench_controller(scenario: Any, solver: str, steps: int, seed: int = 0) -> dict[str, Any]:
-    """Closed loop ``predict`` → ``env.step`` for ``steps`` ticks with one QP solver.
+def bench_controller(
+    scenario: Any, solver: str, steps: int, seed: int = 0, info_level: str = "full"
+) -> dict[str, Any]:
+    """Closed loop ``predict`` → ``env.step`` for ``steps`` ticks with one QP solver
+    (the env's ``info_level``: ``"full"``, its default, or ``"light"``).
 
     The first tick of each episode builds the plan (and, in a fresh process, loads
     compiled kernels): it is reported as ``first_tick_us`` (the largest) and left out
@@ -160,10 +164,15 @@ def bench_controller(scenario: Any, solver: str, steps: int, seed: int = 0) -> d
         ``real_time_factor_cpu`` (the same with this thread's CPU time, which other
         processes on the core do not inflate), ``first_tick_us``,
         ``n_ticks``, ``n_episodes``, ``n_qp_failures`` and ``control_rate_hz``.
+        ``mj_step`` is one bare ``mujoco.mj_step`` of the same model from each steady tick's
+        recorded state (replayed after the loop, on a data of its own), the yardstick of
+        ``ratio_to_mj_step`` (``predict``, ``env_step`` and ``tick`` medians over its median).
     """
+    import mujoco
+
     from biped_gym.controllers.policy import WBCPolicy
 
-    env = _make_bench_env(scenario)
+    env = _make_bench_env(scenario, info_level)
     policy = WBCPolicy({"qp_solver": solver})
     dt = float(env.unwrapped.dt)
     obs, _ = env.reset(seed=seed)
@@ -174,6 +183,11 @@ def bench_controller(scenario: Any, solver: str, steps: int, seed: int = 0) -> d
     failures = 0
     episodes = 1
     start = _TRUE
+    # each tick's physics state after env.step, for the bare mj_step replay below
+    u = env.unwrapped
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    states = np.zeros((steps, mujoco.mj_stateSize(u.model, spec)))
+    get_state = mujoco.mj_getState
     pc, tt = time.perf_counter, time.thread_time
     cpu_skip = 0.0  # CPU time of first ticks, resets and diagnostics [s]
     cpu0 = tt()
@@ -187,6 +201,9 @@ def bench_controller(scenario: Any, solver: str, steps: int, seed: int = 0) -> d
             cpu_skip += tt() - c
         obs, _r, terminated, truncated, _info = env.step(action)
         t2 = pc()
+        c = tt()
+        get_state(u.model, u.data, states[i], spec)  # not timed: its CPU time is skipped
+        cpu_skip += tt() - c
         t_pred[i] = t1 - t0
         t_step[i] = t2 - t1
         first[i] = start is _TRUE
@@ -205,6 +222,15 @@ def bench_controller(scenario: Any, solver: str, steps: int, seed: int = 0) -> d
     if not ended:
         stages.append(_stage_times(policy))
         failures += int(policy.diagnostics().get("n_qp_failures", 0))
+    # bare mj_step from each recorded state (an env reset may change the model: the last
+    # episode's model is used for all, the same model on the scenarios here)
+    d2 = mujoco.MjData(u.model)
+    t_bare = np.zeros(steps)
+    for i in range(steps):
+        mujoco.mj_setState(u.model, d2, states[i], spec)
+        t0 = pc()
+        mujoco.mj_step(u.model, d2)
+        t_bare[i] = pc() - t0
     env.close()
     keys = stage_keys()
     st = np.concatenate(stages) if stages else np.zeros((0, len(keys)))
@@ -214,6 +240,9 @@ def bench_controller(scenario: Any, solver: str, steps: int, seed: int = 0) -> d
     out["predict"] = stats_us(t_pred[steady])
     out["env_step"] = stats_us(t_step[steady])
     out["tick"] = stats_us(tick[steady])
+    out["mj_step"] = stats_us(t_bare[steady])
+    bare = out["mj_step"]["median"]
+    out["ratio_to_mj_step"] = {k: out[k]["median"] / bare for k in ("predict", "env_step", "tick")}
     out["real_time_factor"] = float(steady.sum() * dt / tick[steady].sum())
     out["real_time_factor_cpu"] = float(steady.sum() * dt / cpu) if cpu > 0 else math.nan
     out["first_tick_us"] = float(t_pred[first].max() * 1e6)
@@ -265,6 +294,18 @@ def bench_env_steps(make: Callable[[], Any], steps: int, seed: int = 0) -> dict[
         "n_steps": int(steps),
         "n_resets": int(resets),
     }
+
+
+def _bench_light_env(scenario: Any, steps: int, seed: int = 0) -> dict[str, Any]:
+    """:func:`bench_env_steps` of ``BipedWBC-v0`` with ``info_level="light"``;
+    ``{"error": ...}`` on code without that argument (an A/B run against older code)."""
+    try:
+        _make_bench_env(scenario, "light").close()
+    except TypeError as exc:
+        return {"error": f"TypeError: {exc}"}
+    res = bench_env_steps(lambda: _make_bench_env(scenario, "light"), steps, seed)
+    res["note"] = "the same, info_level='light'"
+    return res
 
 
 def bench_humanoid(steps: int, seed: int = 0) -> dict[str, Any]:
@@ -449,6 +490,7 @@ def run_bench(
     env_steps: int | None = None,
     seed: int = 0,
     stream: TextIO | None = None,
+    info_level: str = "full",
 ) -> dict[str, Any]:
     """Run the benchmark, print one compact table per section and return every number.
 
@@ -464,6 +506,8 @@ def run_bench(
         env_steps: Steps of each env-alone run (default 20000; 300 with ``quick``).
         seed: Seed of every env and of the random actions.
         stream: Where to print (default ``sys.stdout``).
+        info_level: The env's ``info_level`` in the controller loop (``"full"``, the env's
+            default, or ``"light"``); the env section times both.
 
     Returns:
         ``{"machine", "scenario", "controller": {solver: ...}, "env": {name: ...},
@@ -502,13 +546,15 @@ def run_bench(
     out["cpu"] = cpu
     try:
         if "controller" in sections:
-            ctl = {s: bench_controller(scenario, s, steps, seed) for s in solvers}
+            ctl = {s: bench_controller(scenario, s, steps, seed, info_level) for s in solvers}
             out["controller"] = ctl
             print_controller(ctl, scenario, stream)
+            print(f"(env info_level={info_level!r})", file=stream)
         if "env" in sections:
             n = sizes["env_steps"]
             env = {
                 "BipedWBC-v0": bench_env_steps(lambda: _make_bench_env(scenario), n, seed),
+                "BipedWBC light": _bench_light_env(scenario, n, seed),
                 "Humanoid-v5": bench_humanoid(n, seed),
             }
             env["BipedWBC-v0"]["note"] = f"scenario {scenario}, 1 physics step of 1 ms"

@@ -229,6 +229,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     be.add_argument("--quick", action="store_true", help="tiny sizes (a smoke test)")
     be.add_argument(
+        "--info-level",
+        default="full",
+        choices=["full", "light"],
+        help="the env's info_level in the controller loop (the env section times both)",
+    )
+    be.add_argument(
         "--cpu",
         type=_nonneg_int,
         default=None,
@@ -337,6 +343,13 @@ def _add_pushmap_parser(sub: Any) -> None:
         "--phases", type=float, nargs="+", default=list(PHASES), help="fractions of a step"
     )
     p.add_argument("--step", type=_nonneg_int, default=2, help="step index of the push onset")
+    p.add_argument(
+        "--grid",
+        default="default",
+        help="'default' (these flags), 'fine' (16 directions x 8 phases x both swing feet x "
+        "3 speeds, 1 N·s, both modes) or a YAML grid; its keys replace the flags and "
+        "several maps go to sub-folders of --out",
+    )
     p.add_argument("--scenario", default="flat_walk", help="the walk (its pushes are replaced)")
     p.add_argument(
         "--max-impulse", type=_positive_float, default=80.0, help="top of the range [N·s]"
@@ -432,6 +445,7 @@ def _run_pushmap(args: argparse.Namespace) -> None:
         resume=args.resume,
         backend=args.backend,
         address=args.address,
+        grid=args.grid,
     )
 
 
@@ -525,6 +539,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 cpu=args.cpu,
                 sections=args.sections,
                 env_steps=args.env_steps,
+                info_level=args.info_level,
             )
             if args.json:
                 atomic_write_text(args.json, json.dumps(res, indent=2))

@@ -3,7 +3,7 @@ how far the re-planned DCM starts from the measured one.
 
 Per re-plan: time, step, du1, du2, the CoP offset dp, the time left to the touch-down, the
 capture residual, and the re-planned plan's DCM at that sample minus the filtered measured
-DCM the QP solved for (0 if the QP's two-step model matched the new plan's ZMP table).
+DCM the QP solved for (0 where the new footholds capture the measured DCM exactly).
 Usage::
 
     python scripts/replan_trace.py --direction 0 --impulse 22.5 --phase 0.5
@@ -36,8 +36,8 @@ def main() -> None:
     pol = WBCPolicy(json.loads(a.policy))
     rows = []
 
-    def replan(self, k, t, j, sol, dyn):  # the planner's own re-plan, then a record of it
-        SteppingPlanner._replan(self, k, t, j, sol, dyn)
+    def replan(self, k, t, j, sol):  # the planner's own re-plan, then a record of it
+        SteppingPlanner._replan(self, k, t, j, sol)
         b, om = self._buf, self._omega
         xi_new = b["com_pos"][k, :2] + b["com_vel"][k, :2] / om
         rows.append((t, j, *sol.du1, *sol.du2, *sol.dp, sol.remaining_s, *sol.residual,

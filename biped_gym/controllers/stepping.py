@@ -15,12 +15,15 @@ experiments. :class:`SteppingPlanner` plans the walk like
    (up to ``cop_margin_m`` inside it) held to the touch-down, within the reach box around
    the stance foot, the leg's reach of the CoM and the no-crossing width;
 4. when the solution moves a foothold or the touch-down by more than ``replan_tol``,
-   re-plans the rest of the walk from the measured state: the in-flight swing re-targets
+   re-plans the rest of the walk for the measured DCM: the in-flight swing re-targets
    from its current reference (position, velocity, acceleration), the later steps keep
    the gait and return to the planned footholds by ``return_per_step_m`` per step, the
    ZMP reference follows the new footholds and times and the CoP offset, and the CoM
-   reference restarts at the measured CoM on the bounded LIPM solution of the new ZMP
-   reference (the MPC's offsets restart at zero).
+   reference is the bounded LIPM solution of the new ZMP reference from the plan's own
+   CoM at this sample. The references stay continuous in position and the MPC keeps its
+   offsets, so what the paper's controller is doing about the measured error goes on;
+   the new footholds move the plan's DCM toward the measured one (by the QP's capture
+   condition), which is what the QP solved for.
 
 The plan object stays the same: its tables are views of buffers written in place from
 the current sample on, so the stages bound to them need no rebinding.
@@ -65,7 +68,7 @@ _WRITTEN = (
 @njit(cache=True, nogil=True)
 def lipm_com(
     zmp: np.ndarray,  # (m, 2) ZMP reference from the current sample on [m]
-    c0: np.ndarray,  # (2,) measured CoM [m]
+    c0: np.ndarray,  # (2,) CoM at the first sample [m]
     omega: float,
     dt: float,
     pos: np.ndarray,  # out (m, 2)
@@ -173,7 +176,7 @@ class SteppingPlanner(GaitPlanner):
     Reads (per tick): the estimated CoM and its velocity. Writes: the plan's tables from
     the current sample on (in place), ``contact_ramp``, ``step_adjustments`` (one row per
     re-plan), ``n_capture_shortfalls`` (re-plans whose bounds left a capture residual over
-    1 cm); resets the MPC at each re-plan.
+    1 cm). The MPC (``mpc`` of :meth:`step`) is left as it is.
     """
 
     def __init__(self, cfg: ControllerConfig) -> None:
@@ -219,8 +222,8 @@ class SteppingPlanner(GaitPlanner):
         fs, b, om = self.fs, self._buf, self._omega
         times, steps, sides = b["step_times"], b["footsteps"], plan.footstep_side
         # the measured DCM low-passed, the step in flight or next, the DCM error against the
-        # plan (the MPC's offsets are the ankle strategy at work; a re-plan absorbs them and
-        # restarts the MPC). Errors inside trigger_m (what the paper's controller recovers
+        # plan (the MPC's offsets are the ankle strategy at work, and a re-plan keeps them).
+        # Errors inside trigger_m (what the paper's controller recovers
         # without a step, from the push map) less what the last re-plan of this step knew it
         # could not capture are left to it: j = -1.
         e = self._e
@@ -266,11 +269,9 @@ class SteppingPlanner(GaitPlanner):
             return plan
         if sol.residual_m > 0.01:
             self.n_capture_shortfalls += 1
-        self._replan(k, t, j, sol, dyn)
+        self._replan(k, t, j, sol)
         self._e_res_step = j
         self._e_res = sol.residual / math.exp(om * sol.remaining_s)
-        if mpc is not None:  # the new plan starts at the measured state
-            mpc.reset()
         self.n_step_adjustments += 1
         self.step_adjustments.append(
             (t, j, float(sol.du1[0]), float(sol.du1[1]))
@@ -370,7 +371,7 @@ class SteppingPlanner(GaitPlanner):
         return np.array([x0, w0]), np.array([x1, w1])
 
     # ---------------------------------------------------------------- re-plan
-    def _replan(self, k: int, t: float, j: int, sol: StepSolution, dyn: RobotDynamics) -> None:
+    def _replan(self, k: int, t: float, j: int, sol: StepSolution) -> None:
         """Rewrite the plan from sample ``k`` with step ``j`` moved as ``sol`` says."""
         plan, b, fs = self.plan, self._buf, self.fs
         assert plan is not None
@@ -444,7 +445,7 @@ class SteppingPlanner(GaitPlanner):
         # the ankle's CoP offset, held on the stance sole to this touch-down
         if times[j, 0] <= t:
             b["zmp_ref"][k : tick(times[j, 1])] += sol.dp
-        # support boxes, eq. 5 forces, CoM from the measured state, contact ramps
+        # support boxes, eq. 5 forces, CoM from the plan's own state at k, contact ramps
         fp = a.foot_pos[k:, :, :2]
         con = a.contact[k:]
         b["support_lo"][k:], b["support_hi"][k:] = support_box(fp, con)
@@ -453,7 +454,7 @@ class SteppingPlanner(GaitPlanner):
         weight = plan.total_mass_kg * plan.g
         b["force_ref_z"][k:] = reference_forces(zmp, fp, a.support[k:], off, weight)
         pos, vel, acc = (np.empty((n - k, 2)) for _ in range(3))
-        c0 = dyn.com[:2].copy()
+        c0 = b["com_pos"][k, :2].copy()
         lipm_com(np.ascontiguousarray(zmp), c0, self._omega, dt, pos, vel, acc)
         m_sw = params.swing_zmp_mass_kg
         if m_sw > 0.0:  # the swing legs' share of the ZMP, as plan_walk's second pass

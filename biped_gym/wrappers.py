@@ -59,6 +59,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from biped_gym.controllers.reference_offsets import (
+    DEFAULT_TAU_S,
+    REFERENCE_FIELDS,
+    REFERENCE_UNITS,
+)
 from biped_gym.envs.observation import OBS_DIM, OBS_FIELDS
 from biped_gym.errors import ConfigError, PolicySpecError
 from biped_gym.policies import WBC_NAME, check_control_period, wbc_policy_from_spec
@@ -66,8 +71,82 @@ from biped_gym.policies import WBC_NAME, check_control_period, wbc_policy_from_s
 #: Layout of the agent observation with the base action (``include_base_action=True``).
 AGENT_OBS_FIELDS: tuple[tuple[str, int], ...] = (*OBS_FIELDS, ("base_action", 12))
 
-#: Number of actuated joints (length of every action).
+#: Number of actuated joints (length of a torque residual's action).
 N_ACT: int = 12
+
+#: ``residual`` modes: an added joint torque, or offsets on the controller's references.
+RESIDUAL_MODES: tuple[str, ...] = ("torques", "references")
+#: Default physical range of each reference offset (action 1 -> this offset), in
+#: :data:`~biped_gym.controllers.reference_offsets.REFERENCE_FIELDS` order: CoM x, y [m],
+#: torso pitch, roll [rad].
+REFERENCE_RANGES: tuple[float, ...] = (0.03, 0.03, 0.1, 0.1)
+#: Largest range accepted per reference offset (same order and units).
+REFERENCE_RANGE_MAX: tuple[float, ...] = (0.1, 0.1, 0.3, 0.3)
+#: Agent observation of ``residual="references"``: the env's, the last tick's base action
+#: (``include_base_action``), then the applied offsets divided by their ranges.
+REFERENCE_OBS_FIELDS: tuple[tuple[str, int], ...] = (
+    *OBS_FIELDS,
+    ("base_action", 12),
+    ("reference_offsets", len(REFERENCE_FIELDS)),
+)
+
+
+def _check_mode(residual: Any) -> str:
+    if residual not in RESIDUAL_MODES:
+        raise ConfigError(
+            f"residual: {residual!r}; allowed: {list(RESIDUAL_MODES)}", key="residual"
+        )
+    return str(residual)
+
+
+def _check_ref_scale(scale: Any) -> np.ndarray:
+    """``None`` -> :data:`REFERENCE_RANGES`; else 4 numbers in (0, REFERENCE_RANGE_MAX]."""
+    if scale is None:
+        return np.array(REFERENCE_RANGES)
+    allowed = (
+        f"null (defaults {list(REFERENCE_RANGES)}) or {len(REFERENCE_FIELDS)} numbers "
+        f"{[f'{f} [{u}]' for f, u in zip(REFERENCE_FIELDS, REFERENCE_UNITS, strict=True)]}, "
+        f"each in (0, {list(REFERENCE_RANGE_MAX)}]"
+    )
+    try:
+        arr = np.asarray(scale)
+        ok = (
+            arr.shape == (len(REFERENCE_FIELDS),)
+            and arr.dtype != bool
+            and np.issubdtype(arr.dtype, np.number)
+            and bool(np.all((arr > 0.0) & (arr <= np.array(REFERENCE_RANGE_MAX))))
+        )
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ConfigError(
+            f"residual_scale: with residual='references' must be {allowed}, got {scale!r}",
+            key="residual_scale",
+        )
+    return arr.astype(np.float64)
+
+
+def _check_tau(tau: Any) -> float:
+    if (
+        isinstance(tau, bool)
+        or not isinstance(tau, numbers.Real)
+        or not np.isfinite(float(tau))
+        or not 0.0 <= float(tau) <= 1.0
+    ):
+        raise ConfigError(
+            f"offset_tau_s: must be a number of seconds in [0, 1], got {tau!r}",
+            key="offset_tau_s",
+        )
+    return float(tau)
+
+
+def _check_reference_base(base_policy: Any) -> None:
+    if not callable(getattr(base_policy, "set_reference_offsets", None)):
+        raise ConfigError(
+            "base_policy: residual='references' needs a base with reference offsets; "
+            f"allowed: 'wbc' or a WBCPolicy config mapping, got {base_policy!r:.80}",
+            key="base_policy",
+        )
 
 
 def _check_base_policy(base_policy: Any) -> Any:
@@ -197,6 +276,8 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
         decimation: int = 20,
         residual_scale: float | Any | None = None,
         include_base_action: bool = True,
+        residual: str = "torques",
+        offset_tau_s: float = DEFAULT_TAU_S,
     ) -> None:
         gym.utils.RecordConstructorArgs.__init__(
             self,
@@ -204,15 +285,24 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
             decimation=decimation,
             residual_scale=residual_scale,
             include_base_action=include_base_action,
+            residual=residual,
+            offset_tau_s=offset_tau_s,
         )
         gym.Wrapper.__init__(self, env)
+        #: ``"torques"`` or ``"references"`` (:data:`RESIDUAL_MODES`).
+        self.residual = _check_mode(residual)
         self.base_policy = _check_base_policy(base_policy)
         #: The base as given (see :func:`base_policy_spec`), for an agent's sidecar.
         self.base_policy_spec: Any = base_policy_spec(base_policy)
         self.decimation = _check_decimation(decimation)
-        if residual_scale is None:
-            residual_scale = default_residual_scale(self.base_policy)
-        self.residual_scale = _check_scale(residual_scale)
+        self.offset_tau_s = _check_tau(offset_tau_s)
+        if self.residual == "references":
+            _check_reference_base(self.base_policy)
+            self.residual_scale: float | np.ndarray = _check_ref_scale(residual_scale)
+        else:
+            if residual_scale is None:
+                residual_scale = default_residual_scale(self.base_policy)
+            self.residual_scale = _check_scale(residual_scale)
         if not isinstance(include_base_action, (bool, np.bool_)):
             raise ConfigError(
                 f"include_base_action: must be True or False, got {include_base_action!r}",
@@ -226,13 +316,18 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 f"env: observation space must be a Box of shape ({OBS_DIM},), got {inner}",
                 key="env",
             )
-        if self.include_base_action:
-            low = np.concatenate([inner.low, -np.ones(N_ACT)]).astype(np.float64)
-            high = np.concatenate([inner.high, np.ones(N_ACT)]).astype(np.float64)
+        n_ref = len(REFERENCE_FIELDS) if self.residual == "references" else 0
+        n_extra = (N_ACT if self.include_base_action else 0) + n_ref
+        if n_extra:
+            low = np.concatenate([inner.low, -np.ones(n_extra)]).astype(np.float64)
+            high = np.concatenate([inner.high, np.ones(n_extra)]).astype(np.float64)
             self.observation_space = gym.spaces.Box(low, high, dtype=np.float64)
         else:
             self.observation_space = inner
-        self.action_space = gym.spaces.Box(-1.0, 1.0, (N_ACT,), np.float32)
+        n_act = n_ref or N_ACT
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (n_act,), np.float32)
+        #: The reference offsets applied at the last tick run (SI units; zeros for torques).
+        self.reference_offsets = np.zeros(len(REFERENCE_FIELDS))
         self._obs: np.ndarray | None = None
         self._base: np.ndarray | None = None
         self._start = True
@@ -264,6 +359,12 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     def _agent_obs(self) -> np.ndarray:
         assert self._obs is not None and self._base is not None
+        if self.residual == "references":  # the last tick's base action, the offsets applied
+            parts = [self._obs]
+            if self.include_base_action:
+                parts.append(self.last_base_action.astype(np.float64))
+            parts.append(self.reference_offsets / self.residual_scale)
+            return np.concatenate(parts)
         if self.include_base_action:
             return np.concatenate([self._obs, self._base.astype(np.float64)])
         return self._obs.copy()
@@ -276,8 +377,14 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._obs = np.asarray(obs, dtype=np.float64)
         self._start = True
         self._state = None
-        self._base = self._predict_base(self._obs)
         self.n_ticks = 0
+        if self.residual == "references":  # the base runs once the agent's offsets are set
+            self.base_policy.set_reference_offsets(np.zeros(len(REFERENCE_FIELDS)), 0)
+            self.last_base_action = np.zeros(N_ACT, dtype=np.float32)
+            self.reference_offsets = np.zeros(len(REFERENCE_FIELDS))
+            self._base = self.last_base_action
+            return self._agent_obs(), info
+        self._base = self._predict_base(self._obs)
         return self._agent_obs(), info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -291,16 +398,19 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
             RuntimeError: ``step`` before ``reset`` or after the episode ended.
         """
         a_rl = np.asarray(action, dtype=np.float32)
-        if a_rl.size != N_ACT:
+        n_act = int(self.action_space.shape[0])
+        if a_rl.size != n_act:
             raise ConfigError(
-                f"action must have {N_ACT} elements, got shape {a_rl.shape}",
+                f"action must have {n_act} elements, got shape {a_rl.shape}",
                 key="action",
             )
-        a_rl = a_rl.reshape(N_ACT)
+        a_rl = a_rl.reshape(n_act)
         if not np.all(np.isfinite(a_rl)):
             raise ConfigError("action must be finite", key="action")
         if self._obs is None or self._base is None:
             raise RuntimeError("call reset() before step() (and after an episode ended)")
+        if self.residual == "references":
+            return self._step_references(a_rl)
         res = self.residual_scale * np.clip(a_rl, -1.0, 1.0)
         total_reward = 0.0
         terminated = truncated = False
@@ -331,6 +441,39 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
             return out, total_reward, bool(terminated), bool(truncated), info
         self._base = base
         return self._agent_obs(), total_reward, False, False, info
+
+    def _step_references(
+        self, a_rl: np.ndarray
+    ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """``residual="references"``: the offsets' target for this agent step, then the base
+        (with its offsets) drives every tick; its action goes to the env unchanged."""
+        assert self._obs is not None
+        target = self.residual_scale * np.clip(a_rl.astype(np.float64), -1.0, 1.0)
+        self.base_policy.set_reference_offsets(target, 0, self.offset_tau_s)
+        total_reward = 0.0
+        terminated = truncated = False
+        info: dict[str, Any] = {}
+        k = 0
+        for k in range(1, self.decimation + 1):  # noqa: B007 - k is the tick count after the loop
+            base = self._predict_base(self._obs)
+            obs, reward, terminated, truncated, info = self.env.step(base)
+            total_reward += float(reward)
+            self.last_base_action = base
+            self._obs = np.asarray(obs, dtype=np.float64)
+            if terminated or truncated:
+                break
+        self.reference_offsets = self.base_policy.reference_offsets(0)
+        self.n_ticks = k
+        info = dict(info)
+        info["n_ticks"] = k
+        info["residual_action"] = a_rl
+        info["base_action"] = self.last_base_action
+        info["reference_offsets"] = self.reference_offsets.copy()
+        self._base = self.last_base_action
+        out = self._agent_obs()
+        if terminated or truncated:
+            self._base = None
+        return out, total_reward, bool(terminated), bool(truncated), info
 
 
 class ResidualWBCWrapper(ResidualWBC):
@@ -394,19 +537,29 @@ class ResidualPolicy:
         decimation: int = 1,
         include_base_action: bool = False,
         obs_normalizer: Any = None,
+        residual: str = "torques",
+        offset_tau_s: float = DEFAULT_TAU_S,
     ) -> None:
         if not callable(getattr(agent, "predict", None)):
             raise PolicySpecError(f"agent: {type(agent).__name__} has no predict() method")
         self.agent = agent
+        self.residual = _check_mode(residual)
         self.base_policy = _check_base_policy(base_policy)
         #: The base as given (see :func:`base_policy_spec`), for an agent's sidecar.
         self.base_policy_spec: Any = base_policy_spec(base_policy)
-        self.residual_scale = _check_scale(residual_scale)
+        self.offset_tau_s = _check_tau(offset_tau_s)
+        if self.residual == "references":
+            _check_reference_base(self.base_policy)
+            self.residual_scale: float | np.ndarray = _check_ref_scale(residual_scale)
+        else:
+            self.residual_scale = _check_scale(residual_scale)
         self.decimation = _check_decimation(decimation)
         self.include_base_action = bool(include_base_action) and self.base_policy is not None
         self.obs_normalizer = obs_normalizer
+        self._n_act = len(REFERENCE_FIELDS) if self.residual == "references" else N_ACT
         self._ticks = np.zeros(0, dtype=np.int64)
-        self._held = np.zeros((0, N_ACT), dtype=np.float32)
+        self._held = np.zeros((0, self._n_act), dtype=np.float32)
+        self._last_base = np.zeros((0, N_ACT), dtype=np.float32)
 
     def predict(
         self,
@@ -427,9 +580,12 @@ class ResidualPolicy:
         )
         if self._ticks.shape[0] != n:
             self._ticks = np.zeros(n, dtype=np.int64)
-            self._held = np.zeros((n, N_ACT), dtype=np.float32)
+            self._held = np.zeros((n, self._n_act), dtype=np.float32)
+            self._last_base = np.zeros((n, N_ACT), dtype=np.float32)
             starts = np.ones(n, dtype=bool)
         self._ticks[starts] = 0
+        if self.residual == "references":
+            return self._predict_references(batch, state, starts, deterministic, single)
         if self.base_policy is None:
             base = np.zeros((n, N_ACT), dtype=np.float32)
         else:
@@ -447,6 +603,40 @@ class ResidualPolicy:
         out = np.clip(base + self.residual_scale * self._held, -1.0, 1.0).astype(np.float32)
         return (out[0] if single else out), state
 
+    def _predict_references(
+        self, batch: np.ndarray, state: Any, starts: np.ndarray, deterministic: bool, single: bool
+    ) -> tuple[np.ndarray, Any]:
+        """``residual="references"``: on an agent tick, the agent's offsets (from the
+        observation, the last tick's base action and the offsets applied, as
+        :class:`ResidualWBC` builds them) become the base's target; the base acts."""
+        n = batch.shape[0]
+        n_ref = len(REFERENCE_FIELDS)
+        self._last_base[starts] = 0.0
+        due = self._ticks % self.decimation == 0
+        if due.any():
+            offs = np.zeros((n, n_ref))
+            for i in range(n):
+                if not starts[i]:
+                    offs[i] = self.base_policy.reference_offsets(i)
+            parts = [batch]
+            if self.include_base_action:
+                parts.append(self._last_base.astype(np.float64))
+            parts.append(offs / self.residual_scale)
+            a_obs = np.concatenate(parts, axis=1)
+            if self.obs_normalizer is not None:
+                a_obs = self.obs_normalizer.normalize_obs(a_obs)
+            res, state = self.agent.predict(a_obs, state, starts, deterministic)
+            res = np.clip(np.asarray(res, dtype=np.float32).reshape(n, n_ref), -1.0, 1.0)
+            self._held[due] = res[due]
+            for i in np.flatnonzero(due):
+                target = self.residual_scale * self._held[i].astype(np.float64)
+                self.base_policy.set_reference_offsets(target, int(i), self.offset_tau_s)
+        b, _ = self.base_policy.predict(batch, None, starts, True)
+        out = np.asarray(b, dtype=np.float32).reshape(n, N_ACT)
+        self._last_base[:] = out
+        self._ticks += 1
+        return (out[0].copy() if single else out.copy()), state
+
     def diagnostics(self, index: int = 0) -> dict[str, Any]:
         """The base policy's diagnostics (``WBCPolicy``); ``AttributeError`` if it has none."""
         if self.base_policy is None:
@@ -456,6 +646,10 @@ class ResidualPolicy:
 
 __all__ = [
     "AGENT_OBS_FIELDS",
+    "REFERENCE_FIELDS",
+    "REFERENCE_OBS_FIELDS",
+    "REFERENCE_RANGES",
+    "RESIDUAL_MODES",
     "ResidualPolicy",
     "ResidualWBC",
     "ResidualWBCWrapper",

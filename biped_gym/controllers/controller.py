@@ -20,7 +20,8 @@ The plan assumes flat ground (Kajita preview control, offline as in the paper).
 Where later work plugs in: a different planner stage (footholds, step timing) is passed
 as ``WBCController(config, planner=...)``; offsets on the references (CoM, feet, arms,
 torso ``ref.base_rot``) belong right after :meth:`ReferenceStage.step`, before the ZMP
-stage adds the MPC's CoM offsets.
+stage adds the MPC's CoM offsets: :class:`~.reference_offsets.ReferenceOffsets` (``offsets``,
+CoM x/y and torso pitch/roll, set by ``WBCPolicy.set_reference_offsets``) plugs in there.
 """
 
 from __future__ import annotations
@@ -51,6 +52,7 @@ from biped_gym.controllers.estimator import StateEstimator
 from biped_gym.controllers.gait import WalkPlan
 from biped_gym.controllers.planner import GaitPlanner
 from biped_gym.controllers.reference import ReferenceStage
+from biped_gym.controllers.reference_offsets import ReferenceOffsets
 from biped_gym.controllers.sensor_guard import (
     LOG_ROWS_MAX,
     OBS_DIM,
@@ -94,6 +96,8 @@ class WBCController:
             planner = SteppingPlanner(cfg) if cfg.footstep_adjustment else GaitPlanner(cfg)
         self.planner = planner
         self.reference = ReferenceStage(cfg, self.ref)
+        # offsets on the CoM / torso references (residual RL); inactive unless set
+        self.offsets = ReferenceOffsets(cfg.dt)
         self.base_relax = BaseRelax(ad.base_relax, self.qp, cfg.dt)
         self.ankle_settle = AnkleSettle(ad.ankle_settle, self.qp)
         self.uneven_cop = UnevenCop(
@@ -192,6 +196,7 @@ class WBCController:
         self.uneven_cop.reset(speed)
         plan = self.planner.reset(obs["command"], est, self.dyn)
         self.reference.reset(plan, self.planner.contact_ramp, est, obs["joint_pos"][10:12])
+        self.offsets.reset(self.ref.base_rot)
         self.zmp.reset(plan)
         self.ankle_settle.reset()
         self.n_ticks = 0
@@ -244,6 +249,8 @@ class WBCController:
         k = plan.index(t)
         plan = self.planner.step(k, t, self.dyn, self.zmp.mpc)
         self.reference.step(k, t, plan, est)
+        if self.offsets.active:  # reference offsets (reference_offsets.py), before the ZMP stage
+            self.offsets.apply(ref.com_pos, ref.base_rot)
         if self.base_relax.enabled:
             self.base_relax.step(t, est)
         if self.ankle_settle.enabled:

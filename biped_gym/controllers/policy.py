@@ -61,6 +61,24 @@ class WBCPolicy:
             self._buffers.append((buf, split_obs(buf)))
         return self.controllers[i]
 
+    def set_reference_offsets(
+        self, target: np.ndarray, index: int = 0, tau_s: float | None = None
+    ) -> None:
+        """Offsets on batch index ``index``'s CoM and torso references, from the next tick
+        on (:class:`~biped_gym.controllers.reference_offsets.ReferenceOffsets`: ``com_dx``,
+        ``com_dy`` [m], ``torso_pitch``, ``torso_roll`` [rad], low-passed with time constant
+        ``tau_s`` [s]). Zero offsets leave the controller bit for bit unchanged. Kept across
+        an episode reset (set them before the first tick). Not part of a pickle: a policy
+        driven by offsets does not continue bit for bit after unpickling."""
+        offs = self._controller(index).offsets
+        if tau_s is not None:
+            offs.set_tau(tau_s)
+        offs.set_target(target)
+
+    def reference_offsets(self, index: int = 0) -> np.ndarray:
+        """The offsets applied at batch index ``index``'s last tick (a copy, SI units)."""
+        return self._controller(index).offsets.value.copy()
+
     def reset(self) -> None:
         """Forget every index's controller state (they restart at the next observation)."""
         for c in self.controllers:

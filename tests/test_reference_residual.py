@@ -1,0 +1,185 @@
+"""Tests of the reference-space residual: ResidualWBC(env, residual="references")."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from biped_gym.controllers.policy import WBCPolicy
+from biped_gym.controllers.reference_offsets import REFERENCE_FIELDS
+from biped_gym.tools.evaluate import ZeroPolicy, make_env
+from biped_gym.wrappers import REFERENCE_OBS_FIELDS, REFERENCE_RANGES, ResidualPolicy, ResidualWBC
+
+WALK = {"duration_s": 0.3, "command": {"n_steps": 2, "speed_kmh": 1.44}}
+N_REF = len(REFERENCE_FIELDS)
+
+
+class LinearAgent:
+    """A deterministic stand-in for a trained agent: tanh(W @ obs), 4 outputs."""
+
+    def __init__(self, dim: int, seed: int = 0, gain: float = 0.3) -> None:
+        self.w = np.random.default_rng(seed).normal(0.0, gain, (N_REF, dim))
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        o = np.asarray(observation, dtype=np.float64)
+        return np.tanh(o.reshape(-1, o.shape[-1]) @ self.w.T).astype(np.float32), state
+
+
+class Zero4:
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return np.zeros((np.asarray(observation).shape[0], N_REF), np.float32), state
+
+
+def _base_actions(scenario, seed, n):
+    env = make_env(scenario)
+    pol = WBCPolicy()
+    obs, _ = env.reset(seed=seed)
+    acts, first = [], True
+    for _ in range(n):
+        a, _ = pol.predict(obs[None], None, episode_start=np.array([first]))
+        first = False
+        acts.append(a[0].copy())
+        obs, _, term, trunc, _ = env.step(a[0])
+        if term or trunc:
+            break
+    env.close()
+    return np.array(acts), obs
+
+
+def test_spaces_and_observation_layout():
+    env = ResidualWBC(make_env(WALK), residual="references", decimation=20)
+    assert env.action_space.shape == (N_REF,)
+    assert env.observation_space.shape == (sum(n for _, n in REFERENCE_OBS_FIELDS),) == (72,)
+    np.testing.assert_array_equal(env.residual_scale, REFERENCE_RANGES)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (72,)
+    np.testing.assert_array_equal(obs[56:], 0.0)  # no base action and no offset yet
+    obs, _, _, _, info = env.step(np.ones(N_REF))
+    assert info["n_ticks"] == 20
+    # the offsets low-passed toward the range (tau 20 ms over 20 ticks: 1 - 0.95**20)
+    np.testing.assert_allclose(info["reference_offsets"], (1 - 0.95**20) * np.array(REFERENCE_RANGES))
+    np.testing.assert_allclose(obs[-N_REF:], 1 - 0.95**20)
+    np.testing.assert_array_equal(obs[56:68], info["base_action"])
+    env.close()
+
+
+def test_zero_action_is_bit_identical_to_the_base_controller():
+    base_acts, base_final = _base_actions(WALK, 2, 300)
+    spy_actions = []
+    env = ResidualWBC(make_env(WALK), residual="references", decimation=20)
+    inner_step = env.env.step
+
+    def spy(a):
+        spy_actions.append(np.array(a))
+        return inner_step(a)
+
+    env.env.step = spy
+    env.reset(seed=2)
+    done = False
+    while not done:
+        obs, _, term, trunc, info = env.step(np.zeros(N_REF))
+        done = term or trunc
+    assert len(spy_actions) == len(base_acts) == 300
+    np.testing.assert_array_equal(np.array(spy_actions), base_acts)
+    np.testing.assert_array_equal(obs[:56], base_final)
+    np.testing.assert_array_equal(info["reference_offsets"], 0.0)
+    env.close()
+    # and through ResidualPolicy on the bare env
+    pol = ResidualPolicy(Zero4(), residual="references", decimation=20, include_base_action=True,
+                         residual_scale=None)  # fmt: skip
+    bare = make_env(WALK)
+    obs, _ = bare.reset(seed=2)
+    acts, first = [], True
+    for _ in range(300):
+        a, _ = pol.predict(obs[None], None, episode_start=np.array([first]))
+        first = False
+        acts.append(a[0])
+        obs, *_ = bare.step(a[0])
+    np.testing.assert_array_equal(np.array(acts), base_acts)
+    bare.close()
+
+
+def test_offsets_change_the_actions_and_the_com_reference():
+    base_acts, _ = _base_actions(WALK, 2, 100)
+    pol = WBCPolicy()
+    env = make_env(WALK)
+    obs, _ = env.reset(seed=2)
+    pol.set_reference_offsets([0.02, 0.0, 0.0, 0.0], 0, tau_s=0.0)
+    a, _ = pol.predict(obs[None], None, episode_start=np.array([True]))
+    ctrl = pol.controllers[0]
+    # tau 0: the whole offset at once; the ZMP stage adds its own offset on top afterwards
+    np.testing.assert_allclose(pol.reference_offsets(0), [0.02, 0, 0, 0])
+    assert not np.array_equal(a[0], base_acts[0])
+    assert ctrl.offsets.active
+    pol.set_reference_offsets([0.0, 0.0, 0.05, 0.0], 0, tau_s=0.0)
+    obs, *_ = env.step(a[0])
+    pol.predict(obs[None])
+    rot = ctrl.ref.base_rot
+    np.testing.assert_allclose(rot[0, 2], np.sin(0.05))  # pitch about y: z tilts toward +x
+    np.testing.assert_allclose(rot @ rot.T, np.eye(3), atol=1e-12)
+    env.close()
+
+
+def test_same_seed_same_trajectory_and_policy_reproduces_wrapper():
+    agent = LinearAgent(72)
+    trajs, ticks = [], []
+    for _ in range(2):
+        env = ResidualWBC(make_env(WALK), residual="references", decimation=20)
+        obs, _ = env.reset(seed=3)
+        traj, n, done = [obs], 0, False
+        while not done:
+            act, _ = agent.predict(obs[None])
+            obs, _, term, trunc, info = env.step(act[0])
+            traj.append(obs)
+            n += info["n_ticks"]
+            done = term or trunc
+        trajs.append(np.array(traj))
+        ticks.append(n)
+        env.close()
+    np.testing.assert_array_equal(trajs[0], trajs[1])
+    assert ticks[0] == ticks[1] == 300
+    assert np.abs(trajs[0][:, -N_REF:]).max() > 0.1  # the agent did move the references
+    pol = ResidualPolicy(agent, residual="references", residual_scale=None, decimation=20,
+                         include_base_action=True)  # fmt: skip
+    bare = make_env(WALK)
+    obs, _ = bare.reset(seed=3)
+    first, n, done = True, 0, False
+    while not done:
+        act, _ = pol.predict(obs[None], None, episode_start=np.array([first]))
+        first = False
+        obs, _, term, trunc, _ = bare.step(act[0])
+        n += 1
+        done = term or trunc
+    bare.close()
+    assert n == ticks[0]
+    np.testing.assert_array_equal(obs, trajs[0][-1][:56])
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"residual": "joints"}, r"residual.*\['torques', 'references'\]"),
+        ({"residual": "references", "base_policy": None}, "base_policy.*'wbc'"),
+        ({"residual": "references", "base_policy": ZeroPolicy()}, "base_policy.*'wbc'"),
+        ({"residual": "references", "residual_scale": 0.2}, "residual_scale.*com_dx"),
+        ({"residual": "references", "residual_scale": [0.03, 0.03, 0.1, 0.5]}, "residual_scale"),
+        ({"residual": "references", "residual_scale": [0.03, 0.0, 0.1, 0.1]}, "residual_scale"),
+        ({"residual": "references", "offset_tau_s": -1.0}, "offset_tau_s"),
+        ({"residual": "references", "offset_tau_s": "fast"}, "offset_tau_s"),
+    ],
+)
+def test_bad_arguments_name_the_key_and_allowed_values(kwargs, match):
+    from biped_gym.errors import ConfigError
+
+    env = make_env(WALK)
+    with pytest.raises(ConfigError, match=match):
+        ResidualWBC(env, **kwargs)
+    env.close()
+
+
+def test_bad_action_size():
+    env = ResidualWBC(make_env(WALK), residual="references")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="4 elements"):
+        env.step(np.zeros(12))
+    env.close()

@@ -140,6 +140,51 @@ def _check_tau(tau: Any) -> float:
     return float(tau)
 
 
+def _is_monitor(env: Any) -> bool:
+    try:
+        from stable_baselines3.common.monitor import Monitor
+    except ImportError:  # no SB3: no Monitor to move
+        return False
+    return isinstance(env, Monitor)
+
+
+class _AgentSteps:
+    """What a relocated Monitor wraps: the :class:`ResidualWBC` that holds it, whose
+    ``reset``/``step`` (agent steps) it then counts."""
+
+    def __init__(self, owner: ResidualWBC) -> None:
+        self._owner = owner
+
+    def reset(self, **kwargs: Any) -> Any:
+        return self._owner.reset(**kwargs)
+
+    def step(self, action: Any) -> Any:
+        return self._owner.step(action)
+
+    def close(self) -> None:
+        pass
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("_"):
+            raise AttributeError(name)
+        return getattr(self._owner, name)
+
+
+def _mark_success(info: dict[str, Any], env: Any) -> None:
+    """``info["is_success"]`` at an episode's end, as :func:`biped_gym.evaluate.evaluate`
+    scores it (no fall, >= 90 % of the scenario's planned distance); SB3's EvalCallback
+    records it. Only for the log: the agent never observes it."""
+    metrics = info.get("episode_metrics")
+    if isinstance(metrics, Mapping):
+        from biped_gym.tools.rollout import episode_success
+
+        row = dict(metrics)
+        cmd = getattr(getattr(env.unwrapped, "scenario", None), "command", None)
+        if cmd is not None:
+            row["planned_distance_m"] = float(cmd.n_steps * cmd.step_length_m)
+        info["is_success"] = episode_success(row)
+
+
 def _check_reference_base(base_policy: Any) -> None:
     if not callable(getattr(base_policy, "set_reference_offsets", None)):
         raise ConfigError(
@@ -288,6 +333,14 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
             residual=residual,
             offset_tau_s=offset_tau_s,
         )
+        # An SB3 Monitor directly inside (RL Zoo's make_vec_env puts it there, before
+        # env_wrapper) is moved outside: it then counts agent steps, not control ticks.
+        self._monitor: Any = None
+        self._via_monitor = False
+        if _is_monitor(env):
+            self._monitor = env
+            env = env.env
+            self._monitor.env = _AgentSteps(self)
         gym.Wrapper.__init__(self, env)
         #: ``"torques"`` or ``"references"`` (:data:`RESIDUAL_MODES`).
         self.residual = _check_mode(residual)
@@ -342,6 +395,23 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     # ------------------------------------------------------------------ internals
 
+    def _through_monitor(self, fn: Any, *args: Any, **kwargs: Any) -> Any:
+        """Call the relocated Monitor's ``reset``/``step``; it calls back into this wrapper."""
+        self._via_monitor = True
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            self._via_monitor = False
+
+    def close(self) -> None:
+        """Close the env (and a relocated Monitor's log file)."""
+        if self._monitor is not None:
+            mon, self._monitor = self._monitor, None
+            mon.env = self.env  # its close() then closes the env once
+            mon.close()
+            return
+        super().close()
+
     def _predict_base(self, obs: np.ndarray) -> np.ndarray:
         """Base action for ``obs`` (zeros in pure-RL mode); advances the base policy."""
         if self.base_policy is None:
@@ -373,6 +443,8 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
         """Reset the env and the base policy; returns the agent observation and the env's info."""
+        if self._monitor is not None and not self._via_monitor:
+            return self._through_monitor(self._monitor.reset, **kwargs)  # type: ignore[no-any-return]
         obs, info = self.env.reset(**kwargs)
         self._obs = np.asarray(obs, dtype=np.float64)
         self._start = True
@@ -397,6 +469,8 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
             ValueError: A non-finite action or one of the wrong size.
             RuntimeError: ``step`` before ``reset`` or after the episode ended.
         """
+        if self._monitor is not None and not self._via_monitor:
+            return self._through_monitor(self._monitor.step, action)  # type: ignore[no-any-return]
         a_rl = np.asarray(action, dtype=np.float32)
         n_act = int(self.action_space.shape[0])
         if a_rl.size != n_act:
@@ -432,6 +506,7 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
         info["residual_action"] = a_rl
         info["base_action"] = self.last_base_action
         if terminated or truncated:
+            _mark_success(info, self.env)
             out = (
                 np.concatenate([self._obs, self.last_base_action.astype(np.float64)])
                 if self.include_base_action
@@ -472,6 +547,7 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._base = self.last_base_action
         out = self._agent_obs()
         if terminated or truncated:
+            _mark_success(info, self.env)
             self._base = None
         return out, total_reward, bool(terminated), bool(truncated), info
 

@@ -215,6 +215,8 @@ def load_agent_policy(zip_path: str | os.PathLike) -> SupportsPredict:
         decimation=int(info.get("decimation", 1)),
         include_base_action=bool(info.get("include_base_action", False)),
         obs_normalizer=norm,
+        residual=info.get("residual", "torques"),
+        **({} if info.get("offset_tau_s") is None else {"offset_tau_s": info["offset_tau_s"]}),
     )
 
 

@@ -77,7 +77,19 @@ META_KEYS: tuple[str, ...] = (
     "checkpoint_freq",
     "max_wall_s",
 )
+#: Top-level section of biped-gym train's own keys (RL Zoo reads only the env id's section).
+PROJECT_SECTION: str = "biped_gym"
+#: Keys that may be in :data:`PROJECT_SECTION` (RL Zoo would pass them to the algorithm).
+PROJECT_KEYS: tuple[str, ...] = ("algo", "vec_env", "eval", "checkpoint_freq", "max_wall_s")
+#: The ``env_wrapper`` an RL config names (RL Zoo's dotted path).
+WRAPPER_NAME: str = "biped_gym.wrappers.ResidualWBC"
+#: RL Zoo hyperparameters that biped-gym train does not implement.
+ZOO_UNSUPPORTED: tuple[str, ...] = (
+    "frame_stack", "vec_env_wrapper", "callback", "monitor_kwargs", "noise_type", "noise_std",
+)  # fmt: skip
 ALGOS: tuple[str, ...] = ("ppo", "sac")
+#: Wall time of each held-out evaluation, in ``NAME_run/eval/`` (beside evaluations.npz).
+EVAL_CLOCK_FILE: str = "wall_clock.json"
 VEC_ENVS: tuple[str, ...] = ("subproc", "dummy")
 ACTIVATIONS: tuple[str, ...] = ("tanh", "relu", "elu", "leaky_relu")
 
@@ -114,11 +126,37 @@ def load_rl_config(config: str | os.PathLike | Mapping[str, Any]) -> dict[str, A
         path = resolve_config(config)
         raw = load_yaml(path)
         src = str(path)
+    project: Any = {}
     if isinstance(raw, Mapping) and ENV_ID in raw:
+        extra = sorted(str(k) for k in raw if k not in (ENV_ID, PROJECT_SECTION))
+        if extra:
+            raise ConfigError(
+                f"{src}: unknown top-level keys {extra}; allowed: {ENV_ID!r} (RL Zoo's "
+                f"hyperparameters) and {PROJECT_SECTION!r} (biped-gym train's own keys)"
+            )
+        project = raw.get(PROJECT_SECTION) or {}
         raw = raw[ENV_ID]
     if not isinstance(raw, Mapping):
         raise ConfigError(f"{src}: expected a mapping under the key {ENV_ID!r}")
+    if not isinstance(project, Mapping):
+        raise ConfigError(
+            f"{src}: {PROJECT_SECTION} must be a mapping, got {project!r}", key=PROJECT_SECTION
+        )
     cfg = dict(raw)
+    bad = sorted(str(k) for k in project if k not in PROJECT_KEYS)
+    if bad:
+        raise ConfigError(
+            f"{src}: unknown keys {bad} in {PROJECT_SECTION}; allowed: {list(PROJECT_KEYS)}",
+            key=PROJECT_SECTION,
+        )
+    both = sorted(str(k) for k in project if k in cfg)
+    if both:
+        raise ConfigError(
+            f"{src}: {both} both under {ENV_ID} and under {PROJECT_SECTION}; give each once",
+            key=both[0],
+        )
+    cfg.update(project)
+    _from_rl_zoo(cfg, src)
     algo = str(cfg.get("algo", "ppo")).lower()
     if algo not in ALGOS:
         raise ConfigError(f"{src}: algo {cfg.get('algo')!r}; allowed: {list(ALGOS)}", key="algo")
@@ -164,6 +202,87 @@ def load_rl_config(config: str | os.PathLike | Mapping[str, Any]) -> dict[str, A
             f"and the {algo_cls.__name__} arguments {sorted(allowed)}"
         )
     return cfg
+
+
+def _literal(text: str, key: str) -> Any:
+    """An RL Zoo string value (``"dict(net_arch=[64, 64], activation_fn=nn.Tanh)"``) parsed
+    without ``eval``: ``dict(...)`` calls, literals, lists, and ``nn.<Name>`` (kept as
+    the text ``"nn.<Name>"``, resolved by :func:`_policy_kwargs`)."""
+    import ast
+
+    def conv(node: ast.AST) -> Any:
+        if isinstance(node, ast.Constant):
+            return node.value
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+            v = conv(node.operand)
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                return -v if isinstance(node.op, ast.USub) else v
+        if isinstance(node, (ast.List, ast.Tuple)):
+            return [conv(e) for e in node.elts]
+        if isinstance(node, ast.Dict) and all(k is not None for k in node.keys):
+            return {conv(k): conv(v) for k, v in zip(node.keys, node.values, strict=True)}  # type: ignore[arg-type]
+        if (
+            isinstance(node, ast.Call)
+            and isinstance(node.func, ast.Name)
+            and node.func.id == "dict"
+            and not node.args
+            and all(kw.arg is not None for kw in node.keywords)
+        ):
+            return {kw.arg: conv(kw.value) for kw in node.keywords}
+        if (
+            isinstance(node, ast.Attribute)
+            and isinstance(node.value, ast.Name)
+            and node.value.id == "nn"
+        ):
+            return f"nn.{node.attr}"
+        raise ConfigError(
+            f"{key}: {ast.unparse(node)!r} in {text!r} is not supported; allowed: dict(...), "
+            "numbers, strings, lists, true/false/None and nn.<activation>",
+            key=key,
+        )
+
+    try:
+        tree = ast.parse(text, mode="eval")
+    except SyntaxError as exc:
+        raise ConfigError(f"{key}: not a Python expression: {text!r} ({exc.msg})", key=key) from None
+    return conv(tree.body)
+
+
+def _from_rl_zoo(cfg: dict[str, Any], src: str) -> None:
+    """RL Zoo's spellings -> ours, in place: ``env_wrapper`` (ResidualWBC and its kwargs) ->
+    ``wrapper_kwargs``; string ``policy_kwargs`` / ``normalize`` -> mappings."""
+    for key in ("policy_kwargs", "normalize"):
+        if isinstance(cfg.get(key), str):
+            cfg[key] = _literal(cfg[key], key)
+    unsupported = sorted(k for k in ZOO_UNSUPPORTED if k in cfg)
+    if unsupported:
+        raise ConfigError(
+            f"{src}: RL Zoo keys {unsupported} are not supported by biped-gym train",
+            key=unsupported[0],
+        )
+    if "env_wrapper" not in cfg:
+        return
+    if "wrapper_kwargs" in cfg:
+        raise ConfigError(
+            f"{src}: give env_wrapper (RL Zoo) or wrapper_kwargs, not both", key="env_wrapper"
+        )
+    wrap = cfg.pop("env_wrapper")
+    entries = wrap if isinstance(wrap, list) else [wrap]
+    allowed = f"[{{{WRAPPER_NAME}: {{kwargs}}}}] or {WRAPPER_NAME!r}"
+    if len(entries) != 1:
+        raise ConfigError(
+            f"{src}: env_wrapper must name one wrapper, {allowed}; got {wrap!r}",
+            key="env_wrapper",
+        )
+    entry = entries[0]
+    name, kwargs = (entry, {}) if isinstance(entry, str) else (None, None)
+    if isinstance(entry, Mapping) and len(entry) == 1:
+        name, kwargs = next(iter(entry.items()))
+    if name != WRAPPER_NAME or not isinstance(kwargs or {}, Mapping):
+        raise ConfigError(
+            f"{src}: env_wrapper must be {allowed}; got {wrap!r}", key="env_wrapper"
+        )
+    cfg["wrapper_kwargs"] = dict(kwargs or {})
 
 
 def _algo_class(algo: str) -> Any:
@@ -260,7 +379,10 @@ def _agent_meta(cfg: Mapping[str, Any], wrapper: Any, vn_name: str | None) -> di
         # the base the agent was trained on: "wbc" (the default WBCPolicy of the recorded
         # code version) or a WBCPolicy config mapping
         "base_policy": None if base is None else (spec if isinstance(spec, dict) else "wbc"),
+        # "torques" (added joint torques) or "references" (offsets on the base's references)
+        "residual": getattr(wrapper, "residual", "torques"),
         "residual_scale": scale_to_json(wrapper.residual_scale),
+        "offset_tau_s": getattr(wrapper, "offset_tau_s", None),
         "decimation": wrapper.decimation,
         "include_base_action": wrapper.include_base_action,
         "agent_obs_dim": int(wrapper.observation_space.shape[0]),
@@ -274,6 +396,12 @@ def _scen_text(s: Any) -> Any:
     if s is None or isinstance(s, (str, os.PathLike)):
         return None if s is None else os.fspath(s)
     return dict(s)
+
+
+def curve_path(zip_path: str | os.PathLike) -> Path:
+    """The training curve PNG that :func:`train` writes beside an agent: ``NAME.curve.png``."""
+    p = Path(zip_path)
+    return p.with_name(p.stem + ".curve.png")
 
 
 def save_agent(model: Any, out: str | os.PathLike, meta: Mapping[str, Any]) -> Path:
@@ -348,6 +476,22 @@ def _callbacks(cfg: Mapping[str, Any], run_dir: Path, name: str, meta: dict, see
                 save_agent(self.model, best_dir / "best_model.zip", meta)
                 return True
 
+        t0 = time.perf_counter()
+        clock_path = run_dir / "eval" / EVAL_CLOCK_FILE
+        clock: list[list[float]] = []
+        if clock_path.is_file():  # a resumed run: its earlier evaluations stay
+            clock = json.loads(clock_path.read_text())["evaluations"]
+        w0 = clock[-1][1] if clock else 0.0
+
+        class _EvalClock(BaseCallback):
+            """After each evaluation: (agent steps, wall time [s]) to eval/wall_clock.json."""
+
+            def _on_step(self) -> bool:
+                clock.append([int(self.num_timesteps), w0 + time.perf_counter() - t0])
+                clock_path.parent.mkdir(parents=True, exist_ok=True)
+                clock_path.write_text(json.dumps({"evaluations": clock}))
+                return True
+
         cbs.append(
             EvalCallback(
                 eval_env,
@@ -357,10 +501,65 @@ def _callbacks(cfg: Mapping[str, Any], run_dir: Path, name: str, meta: dict, see
                 best_model_save_path=None,
                 deterministic=True,
                 callback_on_new_best=_SaveBest(),
+                callback_after_eval=_EvalClock(),
                 verbose=1,
             )
         )
     return cbs
+
+
+def plot_training_curve(run_dir: str | os.PathLike, out_png: str | os.PathLike) -> Path | None:
+    """The held-out evaluations of a training run as a PNG: success rate and mean return
+    against agent steps (top) and wall time (bottom). Reads ``eval/evaluations.npz`` (SB3's
+    EvalCallback; success from ``info["is_success"]``) and ``eval/wall_clock.json``;
+    returns ``None`` (no file) when the run made no evaluation."""
+    import numpy as np
+
+    run = Path(run_dir)
+    npz = run / "eval" / "evaluations.npz"
+    if not npz.is_file():
+        return None
+    data = np.load(npz)
+    steps = np.asarray(data["timesteps"], dtype=float)
+    if steps.size == 0:
+        return None
+    ret = np.asarray(data["results"], dtype=float)
+    succ = np.asarray(data["successes"], dtype=float) if "successes" in data.files else None
+    clock_path = run / "eval" / EVAL_CLOCK_FILE
+    wall = None
+    if clock_path.is_file():
+        rows = json.loads(clock_path.read_text())["evaluations"]
+        by_step = {int(a): float(b) for a, b in rows}
+        if all(int(x) in by_step for x in steps):
+            wall = np.array([by_step[int(x)] for x in steps]) / 60.0
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    xs = [(steps, "agent steps")] + ([(wall, "wall time [min]")] if wall is not None else [])
+    fig, axes = plt.subplots(len(xs), 1, figsize=(7, 3.2 * len(xs)), squeeze=False)
+    n_ep = ret.shape[1] if ret.ndim == 2 else 1
+    for ax, (x, label) in zip(axes[:, 0], xs, strict=True):
+        mean = ret.mean(axis=1) if ret.ndim == 2 else ret
+        ax.plot(x, mean, "o-", color="tab:blue", label="mean return")
+        if ret.ndim == 2:
+            ax.fill_between(x, ret.min(axis=1), ret.max(axis=1), color="tab:blue", alpha=0.15)
+        ax.set_xlabel(label)
+        ax.set_ylabel("return (held-out)", color="tab:blue")
+        if succ is not None:
+            ax2 = ax.twinx()
+            ax2.plot(x, 100.0 * succ.mean(axis=1), "s--", color="tab:red", label="success")
+            ax2.set_ylim(-5, 105)
+            ax2.set_ylabel("success [%]", color="tab:red")
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_title(f"{run.name}: held-out evaluations ({n_ep} episodes each)")
+    fig.tight_layout()
+    out = Path(out_png)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out
 
 
 def train(
@@ -550,6 +749,12 @@ def train(
         saved = save_agent(model, outp, meta)
     finally:
         venv.close()
+        try:  # the curve so far, also after an interruption
+            curve = plot_training_curve(run_dir, curve_path(outp))
+            if curve is not None:
+                print(f"training curve: {curve}")
+        except Exception as exc:  # noqa: BLE001 - a plot must not lose the trained agent
+            print(f"no training curve: {type(exc).__name__}: {exc}")
     print(
         f"saved {cfg['algo'].upper()} agent ({meta['timesteps']} agent steps, "
         f"{steps} this run in {wall:.0f} s = {steps / max(wall, 1e-9):.1f} steps/s) to {saved}"
@@ -562,7 +767,9 @@ __all__ = [
     "EVAL_SEED_OFFSET",
     "RL_CONFIG_DIR",
     "TRAIN_SEED_OFFSET",
+    "curve_path",
     "load_rl_config",
+    "plot_training_curve",
     "make_wrapped_env",
     "resolve_config",
     "save_agent",

@@ -226,10 +226,16 @@ def run_evaluate(
 
 
 def is_agent_zip(spec: Any) -> bool:
-    """True for a path to an agent ``.zip`` saved by ``biped-gym train`` (with its sidecar)."""
+    """True for a path to an agent ``.zip`` saved by ``biped-gym train`` (with its sidecar),
+    or to an RL Zoo run folder of ``BipedWBC-v0`` (``rl_zoo3.train``'s ``logs/ppo/BipedWBC-v0_1``)."""
     from biped_gym.tools.evaluate import residual_meta_path
+    from biped_gym.tools.policy_spec import ZOO_ENV_ID
 
-    if not isinstance(spec, (str, os.PathLike)) or not os.fspath(spec).endswith(".zip"):
+    if not isinstance(spec, (str, os.PathLike)):
+        return False
+    if Path(spec).is_dir():
+        return (Path(spec) / ZOO_ENV_ID / "config.yml").is_file()
+    if not os.fspath(spec).endswith(".zip"):
         return False
     return residual_meta_path(spec).is_file()
 
@@ -292,7 +298,7 @@ def run_head_to_head(
         if not is_agent_zip(a):
             raise ConfigError(
                 f"policy {os.fspath(a)!r}: not an agent saved by 'biped-gym train' "
-                "(a .zip with its .residual.json beside it)"
+                "(a .zip with its .residual.json beside it) nor an RL Zoo run folder"
             )
     scen = list(scenarios)
     if not scen:

@@ -90,6 +90,10 @@ def make_policy(spec: PolicySpec = "wbc") -> SupportsPredict:
     if text == "zero":
         return ZeroPolicy()
     path = Path(text)
+    if path.is_dir():
+        return load_zoo_run(path)
+    if path.suffix == ".zip" and zoo_config_path(path) is not None and read_agent_meta(path) is None:
+        return load_zoo_run(path.parent, path)
     if path.suffix == ".zip" or path.with_suffix(".zip").is_file():
         zpath = path if path.suffix == ".zip" else path.with_suffix(".zip")
         if not zpath.is_file():
@@ -129,7 +133,10 @@ AGENT_ALGOS: tuple[str, ...] = ("ppo", "sac")
 
 
 def read_agent_meta(zip_path: str | os.PathLike) -> dict[str, Any] | None:
-    """The sidecar metadata of a trained agent (:func:`residual_meta_path`), or ``None``."""
+    """The sidecar metadata of a trained agent (:func:`residual_meta_path`), or ``None``;
+    for an RL Zoo run folder, :func:`zoo_run_meta`."""
+    if Path(zip_path).is_dir():
+        return zoo_run_meta(zip_path)
     meta = residual_meta_path(zip_path)
     if not meta.is_file():
         return None
@@ -152,6 +159,114 @@ def vecnormalize_path(zip_path: str | os.PathLike) -> Path:
     return p.with_name(p.stem + ".vecnormalize.pkl")
 
 
+#: Env id of the RL Zoo runs :func:`load_zoo_run` reads.
+ZOO_ENV_ID: str = "BipedWBC-v0"
+
+
+def zoo_config_path(zip_path: str | os.PathLike) -> Path | None:
+    """``<run>/BipedWBC-v0/config.yml`` of an RL Zoo run folder holding ``zip_path``, or ``None``."""
+    p = Path(zip_path).parent / ZOO_ENV_ID / "config.yml"
+    return p if p.is_file() else None
+
+
+def _read_zoo_yaml(path: Path) -> dict[str, Any]:
+    """RL Zoo's ``config.yml`` / ``args.yml``: an OrderedDict dumped by PyYAML (its
+    ``!!python/object/apply:collections.OrderedDict`` tag read as a list of pairs; no other
+    Python tag is accepted)."""
+    import yaml
+
+    class _ZooLoader(yaml.SafeLoader):
+        pass
+
+    def _odict(loader: Any, node: Any) -> dict[str, Any]:
+        pairs = loader.construct_sequence(node.value[0], deep=True) if node.value else []
+        return {k: v for k, v in pairs}
+
+    _ZooLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", _odict)
+    try:
+        data = yaml.load(path.read_text(encoding="utf-8"), Loader=_ZooLoader)  # noqa: S506
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        raise PolicySpecError(f"{path}: not a readable RL Zoo file: {exc}") from None
+    if not isinstance(data, dict):
+        raise PolicySpecError(f"{path}: expected a mapping (RL Zoo's saved hyperparameters)")
+    return data
+
+
+def load_zoo_run(run_dir: str | os.PathLike, zip_path: str | os.PathLike | None = None) -> SupportsPredict:
+    """An agent trained by ``python -m rl_zoo3.train --env BipedWBC-v0 ... --conf-file
+    biped_gym/configs/rl/X.yaml`` as a 1 kHz policy: its run folder (``logs/ppo/BipedWBC-v0_1``,
+    or a ``.zip`` in it: default the final ``BipedWBC-v0.zip``) holds the model, the
+    ``BipedWBC-v0/config.yml`` hyperparameters (the ``env_wrapper`` ResidualWBC and its
+    kwargs: the base, residual mode, scale, decimation) and ``vecnormalize.pkl``; ``args.yml``
+    names the algorithm. The result is the :class:`~biped_gym.wrappers.ResidualPolicy` that
+    :func:`load_agent_policy` builds from our own sidecar.
+
+    Raises:
+        PolicySpecError: Not an RL Zoo run of BipedWBC-v0 with a ResidualWBC env_wrapper.
+    """
+    run = Path(run_dir)
+    cfg_path = run / ZOO_ENV_ID / "config.yml"
+    if not cfg_path.is_file():
+        raise PolicySpecError(
+            f"policy folder {str(run)!r}: not an RL Zoo run of {ZOO_ENV_ID} (no "
+            f"{ZOO_ENV_ID}/config.yml); allowed: such a folder or an SB3 .zip"
+        )
+    zpath = Path(zip_path) if zip_path is not None else run / f"{ZOO_ENV_ID}.zip"
+    if not zpath.is_file():
+        raise PolicySpecError(f"{run}: no model {zpath.name} (the run did not finish?)")
+    return _agent_from_meta(zpath, zoo_run_meta(run))
+
+
+def zoo_run_meta(run_dir: str | os.PathLike) -> dict[str, Any]:
+    """The sidecar-like metadata of an RL Zoo run folder (see :func:`load_zoo_run`):
+    algo, base_policy, residual, residual_scale, decimation, include_base_action,
+    offset_tau_s, vecnormalize (a path), train_scenario and eval_scenario (the run's
+    ``--eval-env-kwargs`` scenario, else its training scenario)."""
+    run = Path(run_dir)
+    cfg_path = run / ZOO_ENV_ID / "config.yml"
+    if not cfg_path.is_file():
+        raise PolicySpecError(
+            f"policy folder {str(run)!r}: not an RL Zoo run of {ZOO_ENV_ID} (no "
+            f"{ZOO_ENV_ID}/config.yml); allowed: such a folder or an SB3 .zip"
+        )
+    cfg = _read_zoo_yaml(cfg_path)
+    args_path = run / ZOO_ENV_ID / "args.yml"
+    args = _read_zoo_yaml(args_path) if args_path.is_file() else {}
+    algo = str(args.get("algo", "ppo"))
+    from biped_gym.tools.train import WRAPPER_NAME, _from_rl_zoo
+
+    try:
+        _from_rl_zoo(cfg, str(cfg_path))
+    except ValueError as exc:
+        raise PolicySpecError(str(exc)) from None
+    if "wrapper_kwargs" not in cfg:
+        raise PolicySpecError(f"{cfg_path}: no env_wrapper {WRAPPER_NAME}; only such runs load")
+    kw = dict(cfg["wrapper_kwargs"])
+    base = kw.get("base_policy", "wbc")
+    residual = kw.get("residual", "torques")
+    scale = kw.get("residual_scale")
+    if scale is None and residual == "torques":
+        from biped_gym.wrappers import default_residual_scale
+
+        scale = default_residual_scale(base)
+    vn = run / ZOO_ENV_ID / "vecnormalize.pkl"
+    train_scen = (cfg.get("env_kwargs") or {}).get("scenario")
+    eval_kw = args.get("eval_env_kwargs") or {}
+    return {
+        "algo": algo,
+        "base_policy": base,
+        "residual": residual,
+        "residual_scale": scale,
+        "decimation": int(kw.get("decimation", 20)),
+        "include_base_action": bool(kw.get("include_base_action", True)),
+        "offset_tau_s": kw.get("offset_tau_s"),
+        "vecnormalize": str(vn) if vn.is_file() else None,
+        "train_scenario": train_scen,
+        "eval_scenario": eval_kw.get("scenario", train_scen) if isinstance(eval_kw, dict) else train_scen,
+        "source": "rl_zoo3",
+    }
+
+
 def load_agent_policy(zip_path: str | os.PathLike) -> SupportsPredict:
     """Load an SB3 ``.zip`` as a 1 kHz policy for :func:`evaluate`.
 
@@ -163,7 +278,11 @@ def load_agent_policy(zip_path: str | os.PathLike) -> SupportsPredict:
     on the env's observation at every tick.
     """
     zpath = Path(zip_path)
-    info = read_agent_meta(zpath)
+    return _agent_from_meta(zpath, read_agent_meta(zpath))
+
+
+def _agent_from_meta(zpath: Path, info: dict[str, Any] | None) -> SupportsPredict:
+    """The agent ``zpath`` wrapped as its metadata ``info`` says (``None``: bare)."""
     algo = str((info or {}).get("algo", "ppo")).lower()
     if algo not in AGENT_ALGOS:
         raise PolicySpecError(
@@ -190,7 +309,7 @@ def load_agent_policy(zip_path: str | os.PathLike) -> SupportsPredict:
     if vn_name:
         import pickle
 
-        vn_path = zpath.with_name(str(vn_name))
+        vn_path = zpath.parent / str(vn_name)  # a name beside the zip, or a path
         if not vn_path.is_file():
             raise PolicySpecError(
                 f"VecNormalize statistics {str(vn_path)!r} (named in meta) missing"
@@ -255,7 +374,7 @@ def agent_kind(spec: Any) -> str:
         text = os.fspath(spec)
         if text == "wbc":
             return "WBC alone"
-        if text.endswith(".zip"):
+        if text.endswith(".zip") or Path(text).is_dir():
             meta = read_agent_meta(text)
             if meta is None:
                 return "agent"
@@ -272,6 +391,8 @@ __all__ = [
     "agent_kind",
     "cached_policy",
     "load_agent_policy",
+    "load_zoo_run",
+    "zoo_run_meta",
     "make_policy",
     "parse_policy_config",
     "parse_policy_spec",

@@ -183,3 +183,20 @@ def test_bad_action_size():
     with pytest.raises(ValueError, match="4 elements"):
         env.step(np.zeros(12))
     env.close()
+
+
+def test_exact_mcnemar_and_pairing():
+    from biped_gym.tools.head_to_head import mcnemar_exact_p, paired_success
+
+    assert mcnemar_exact_p(10, 2) == pytest.approx(2 * (1 + 12 + 66) / 2**12)
+    assert mcnemar_exact_p(2, 10) == mcnemar_exact_p(10, 2)
+    assert mcnemar_exact_p(0, 0) == 1.0 and mcnemar_exact_p(3, 3) == 1.0
+    assert mcnemar_exact_p(0, 6) == pytest.approx(2 / 64)
+    ok = {"survived": True, "distance_m": 1.0, "planned_distance_m": 1.0}
+    bad = {"survived": False, "distance_m": 0.2, "planned_distance_m": 1.0}
+    base = [{**ok, "seed": 0}, {**bad, "seed": 1}, {**bad, "seed": 2}, {**ok, "seed": 3}]
+    other = [{**ok, "seed": 0}, {**ok, "seed": 1}, {**ok, "seed": 2}, {**bad, "seed": 3},
+             {**ok, "seed": 9}]  # fmt: skip
+    p = paired_success(base, other)
+    assert (p["pairs"], p["both"], p["only_base"], p["only_other"], p["neither"]) == (4, 1, 1, 2, 0)
+    assert p["mcnemar_p"] == pytest.approx(1.0)

@@ -331,7 +331,12 @@ def run_head_to_head(
             print(f"interrupted: {n_done[0]} finished episodes kept in {log.path}; "
                   "run again with --resume to finish the rest", file=stream)  # fmt: skip
             raise
+    from biped_gym.tools.head_to_head import format_paired, paired_success
+
     table = format_head_to_head(res)
+    paired = format_paired(res)
+    if paired:
+        table = f"{table}\n\nPaired by seed (success):\n\n{paired}"
     wall = time.perf_counter() - t0
     print(table, file=stream)
     rows = [r for per in res.values() for s in per.values() for r in s["rows"]]
@@ -346,6 +351,11 @@ def run_head_to_head(
         "episodes": episodes,
         "wall_s": wall,
         "summary": summary,
+        "paired_vs_first": {
+            sl: {lab: paired_success(per[next(iter(per))]["rows"], s["rows"])
+                 for lab, s in list(per.items())[1:]}
+            for sl, per in res.items()
+        },  # fmt: skip
     }
     atomic_write_text(outp / "head_to_head.json", json.dumps(_jsonable(meta), indent=2))
     atomic_write_text(outp / "head_to_head.md", table + "\n")

@@ -152,6 +152,56 @@ def head_to_head(
     return out
 
 
+def mcnemar_exact_p(b: int, c: int) -> float:
+    """Two-sided exact McNemar p-value of ``b`` and ``c`` discordant pairs: the binomial
+    test of ``min(b, c)`` successes in ``b + c`` trials at 1/2 (1.0 when there are none)."""
+    n = int(b) + int(c)
+    if n == 0:
+        return 1.0
+    k = min(int(b), int(c))
+    tail = sum(math.comb(n, i) for i in range(k + 1)) / 2.0**n
+    return min(1.0, 2.0 * tail)
+
+
+def paired_success(
+    base_rows: Sequence[Mapping[str, Any]], rows: Sequence[Mapping[str, Any]]
+) -> dict[str, Any]:
+    """Success paired by seed: ``both``, ``only_base``, ``only_other``, ``neither`` (seeds
+    in both lists only) and the exact McNemar p of the discordant pairs."""
+    a = {int(r["seed"]): episode_success(r) for r in base_rows}
+    b = {int(r["seed"]): episode_success(r) for r in rows}
+    seeds = sorted(set(a) & set(b))
+    n11 = sum(a[s] and b[s] for s in seeds)
+    n10 = sum(a[s] and not b[s] for s in seeds)
+    n01 = sum(b[s] and not a[s] for s in seeds)
+    return {
+        "pairs": len(seeds),
+        "both": n11,
+        "only_base": n10,
+        "only_other": n01,
+        "neither": len(seeds) - n11 - n10 - n01,
+        "mcnemar_p": mcnemar_exact_p(n10, n01),
+    }
+
+
+def format_paired(res: Mapping[str, Mapping[str, Mapping[str, Any]]]) -> str:
+    """Each policy against the first one of its scenario (WBC alone), paired by seed."""
+    lines = []
+    for sl, per in res.items():
+        labs = list(per)
+        if len(labs) < 2:
+            continue
+        base = labs[0]
+        for lab in labs[1:]:
+            p = paired_success(per[base]["rows"], per[lab]["rows"])
+            lines.append(
+                f"{sl}: {lab} vs {base}, {p['pairs']} pairs: both {p['both']}, only {base} "
+                f"{p['only_base']}, only {lab} {p['only_other']}, neither {p['neither']}; "
+                f"exact McNemar p = {p['mcnemar_p']:.3g}"
+            )
+    return "\n".join(lines)
+
+
 def format_head_to_head(res: Mapping[str, Mapping[str, Mapping[str, Any]]]) -> str:
     """Markdown table of :func:`head_to_head`: one line per scenario and policy."""
     head = (
@@ -170,4 +220,13 @@ def format_head_to_head(res: Mapping[str, Mapping[str, Mapping[str, Any]]]) -> s
     return "\n".join(lines)
 
 
-__all__ = ["format_head_to_head", "head_to_head", "policy_labels", "row_key", "summarize"]
+__all__ = [
+    "format_head_to_head",
+    "format_paired",
+    "head_to_head",
+    "mcnemar_exact_p",
+    "paired_success",
+    "policy_labels",
+    "row_key",
+    "summarize",
+]

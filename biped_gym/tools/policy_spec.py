@@ -378,7 +378,9 @@ def agent_kind(spec: Any) -> str:
             meta = read_agent_meta(text)
             if meta is None:
                 return "agent"
-            return "pure RL" if meta.get("base_policy") is None else "residual"
+            if meta.get("base_policy") is None:
+                return "pure RL"
+            return "residual (references)" if meta.get("residual") == "references" else "residual"
     return policy_label(spec)
 
 

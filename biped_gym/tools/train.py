@@ -1,27 +1,43 @@
 """Train residual (or pure) RL agents with Stable-Baselines3 on ``BipedWBC-v0``.
 
-Hyperparameters live in RL-Zoo-style YAML files (``biped_gym/configs/rl/*.yaml``, package
-data; :data:`RL_CONFIG_DIR`): one top-level
-key, the env id ``BipedWBC-v0``, holding
+Hyperparameters live in YAML files in RL Zoo's format (``biped_gym/configs/rl/*.yaml``,
+package data; :data:`RL_CONFIG_DIR`), which ``python -m rl_zoo3.train --algo ALGO --env
+BipedWBC-v0 --gym-packages biped_gym --conf-file FILE`` reads unchanged. Two top-level keys:
+
+``BipedWBC-v0`` (read by RL Zoo and by :func:`train`):
 
 ==================  ===========================================================
-``algo``            ``ppo`` or ``sac``
 ``policy``          SB3 policy name (``MlpPolicy``)
 ``n_timesteps``     agent steps to train (each = ``decimation`` control ticks)
-``n_envs``          parallel envs; ``vec_env``: ``subproc`` (SubprocVecEnv) or ``dummy``
-``normalize``       ``false`` or VecNormalize kwargs (``norm_obs``, ``norm_reward``, ...)
+``n_envs``          parallel envs
+``normalize``       ``false`` or VecNormalize kwargs (``norm_obs``, ``norm_reward``, ...),
+                    a mapping or RL Zoo's ``"dict(...)"`` text
 ``env_kwargs``      ``gymnasium.make`` kwargs; ``scenario`` = the training scenario
-``wrapper_kwargs``  :class:`~biped_gym.wrappers.ResidualWBC` kwargs (``base_policy``:
-                    ``wbc`` or ``null`` = pure RL, ``decimation``, ``residual_scale``,
-                    ``include_base_action``)
+``env_wrapper``     ``[{biped_gym.wrappers.ResidualWBC: {kwargs}}]``: the
+                    :class:`~biped_gym.wrappers.ResidualWBC` kwargs (``residual``:
+                    ``torques``/``references``, ``base_policy``: ``wbc`` or ``null`` = pure
+                    RL, ``decimation``, ``residual_scale``, ``include_base_action``,
+                    ``offset_tau_s``)
+``policy_kwargs``   RL Zoo's text ``"dict(net_arch=[64, 64], activation_fn=nn.Tanh)"``
+                    (parsed here without ``eval``: ``dict``, literals, lists,
+                    ``nn.Tanh``/``ReLU``/``ELU``/``LeakyReLU``) or a mapping
+everything else     keyword arguments of the SB3 algorithm (``n_steps``, ``batch_size``,
+                    ``learning_rate`` ...)
+==================  ===========================================================
+
+``biped_gym`` (:data:`PROJECT_SECTION`; RL Zoo ignores it, its own CLI flags say the same):
+
+==================  ===========================================================
+``algo``            ``ppo`` or ``sac`` (RL Zoo: ``--algo``)
+``vec_env``         ``subproc`` (SubprocVecEnv) or ``dummy`` (RL Zoo: ``--vec-env``)
 ``eval``            ``{scenario, n_episodes, freq}`` of the EvalCallback (held-out
                     scenario; ``freq`` in agent steps, all envs together; 0 = off)
-``checkpoint_freq`` agent steps between checkpoints (0 = off)
+``checkpoint_freq`` agent steps between checkpoints (0 = off; RL Zoo: ``--save-freq``)
 ``max_wall_s``      stop training (and save) after this wall time [s] (0/absent = no limit)
-everything else     keyword arguments of the SB3 algorithm (``n_steps``, ``batch_size``,
-                    ``learning_rate``, ``policy_kwargs`` ...); ``policy_kwargs.activation_fn``
-                    may be ``tanh``/``relu``/``elu``
 ==================  ===========================================================
+
+A mapping (or a file) with the older layout, everything under ``BipedWBC-v0`` and the
+wrapper's kwargs as ``wrapper_kwargs``, still loads.
 
 Outputs of :func:`train` for ``out = models/NAME.zip``: the agent ``NAME.zip``, its
 ``NAME.vecnormalize.pkl`` and ``NAME.residual.json`` (metadata read by
@@ -29,7 +45,10 @@ Outputs of :func:`train` for ``out = models/NAME.zip``: the agent ``NAME.zip``, 
 decimation, agent observation, scenarios, timesteps, wall time, steps/s), and in
 ``models/NAME_run/``: ``checkpoints/`` (CheckpointCallback, with VecNormalize
 statistics), ``best/`` (EvalCallback's best model + its statistics + meta),
-``eval/evaluations.npz`` and ``tb/`` (tensorboard, when installed).
+``eval/evaluations.npz`` (with the success of each episode, ``info["is_success"]``),
+``eval/wall_clock.json`` and ``tb/`` (tensorboard, when installed); and ``NAME.curve.png``
+(:func:`plot_training_curve`: held-out success rate and return against agent steps and wall
+time).
 
 Seeds: the model is seeded with ``seed``; training env ``rank`` is first reset with
 seed ``TRAIN_SEED_OFFSET + seed + rank`` and the EvalCallback's env with

@@ -339,7 +339,7 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._via_monitor = False
         if _is_monitor(env):
             self._monitor = env
-            env = env.env
+            env = env.env  # type: ignore[attr-defined]
             self._monitor.env = _AgentSteps(self)
         gym.Wrapper.__init__(self, env)
         #: ``"torques"`` or ``"references"`` (:data:`RESIDUAL_MODES`).
@@ -472,7 +472,7 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if self._monitor is not None and not self._via_monitor:
             return self._through_monitor(self._monitor.step, action)  # type: ignore[no-any-return]
         a_rl = np.asarray(action, dtype=np.float32)
-        n_act = int(self.action_space.shape[0])
+        n_act = len(REFERENCE_FIELDS) if self.residual == "references" else N_ACT
         if a_rl.size != n_act:
             raise ConfigError(
                 f"action must have {n_act} elements, got shape {a_rl.shape}",
@@ -704,9 +704,9 @@ class ResidualPolicy:
             res, state = self.agent.predict(a_obs, state, starts, deterministic)
             res = np.clip(np.asarray(res, dtype=np.float32).reshape(n, n_ref), -1.0, 1.0)
             self._held[due] = res[due]
-            for i in np.flatnonzero(due):
-                target = self.residual_scale * self._held[i].astype(np.float64)
-                self.base_policy.set_reference_offsets(target, int(i), self.offset_tau_s)
+            for j in np.flatnonzero(due):
+                target = self.residual_scale * self._held[j].astype(np.float64)
+                self.base_policy.set_reference_offsets(target, int(j), self.offset_tau_s)
         b, _ = self.base_policy.predict(batch, None, starts, True)
         out = np.asarray(b, dtype=np.float32).reshape(n, N_ACT)
         self._last_base[:] = out

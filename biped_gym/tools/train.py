@@ -294,7 +294,8 @@ def _from_rl_zoo(cfg: dict[str, Any], src: str) -> None:
             key="env_wrapper",
         )
     entry = entries[0]
-    name, kwargs = (entry, {}) if isinstance(entry, str) else (None, None)
+    name: Any = entry if isinstance(entry, str) else None
+    kwargs: Any = {} if isinstance(entry, str) else None
     if isinstance(entry, Mapping) and len(entry) == 1:
         name, kwargs = next(iter(entry.items()))
     if name != WRAPPER_NAME or not isinstance(kwargs or {}, Mapping):

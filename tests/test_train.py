@@ -96,6 +96,8 @@ def test_ppo_residual_train_save_load_evaluate_resume(tmp_path):
     assert list((run / "checkpoints").glob("ppo_*_steps.zip"))
     assert list((run / "checkpoints").glob("ppo_vecnormalize_*_steps.pkl"))
     assert (run / "eval" / "evaluations.npz").is_file()
+    assert "successes" in np.load(run / "eval" / "evaluations.npz").files  # info["is_success"]
+    assert (tmp_path / "ppo.curve.png").is_file()
     meta = read_agent_meta(out)
     assert meta["algo"] == "ppo" and meta["base_policy"] == "wbc"
     assert meta["decimation"] == 10 and meta["timesteps"] == 64 and meta["agent_obs_dim"] == 68
@@ -204,3 +206,32 @@ def test_failed_train_leaves_no_run_folder(tmp_path):
         train(tiny_config("ppo"), out=tmp_path / "ppo.zip", resume=tmp_path / "missing.zip",
               progress=False)  # fmt: skip
     assert not (tmp_path / "ppo_run").exists()
+
+
+def test_training_curve_png(tmp_path):
+    from biped_gym.tools.train import curve_path, plot_training_curve
+
+    run = tmp_path / "a_run"
+    assert plot_training_curve(run, tmp_path / "x.png") is None  # no evaluation yet
+    (run / "eval").mkdir(parents=True)
+    np.savez(run / "eval" / "evaluations.npz", timesteps=np.array([100, 200]),
+             results=np.array([[1.0, 2.0], [3.0, 5.0]]), ep_lengths=np.array([[5, 5], [5, 5]]),
+             successes=np.array([[0.0, 1.0], [1.0, 1.0]]))  # fmt: skip
+    (run / "eval" / "wall_clock.json").write_text(json.dumps({"evaluations": [[100, 3.0], [200, 7.5]]}))
+    out = plot_training_curve(run, curve_path(tmp_path / "a.zip"))
+    assert out == tmp_path / "a.curve.png"
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_reference_residual_train_and_load(tmp_path):
+    cfg = tiny_config("ppo", wrapper_kwargs={"residual": "references", "decimation": 10,
+                                             "residual_scale": [0.04, 0.04, 0.15, 0.15]})  # fmt: skip
+    out = train(cfg, out=tmp_path / "ref.zip", seed=0, progress=False, tensorboard=False)
+    meta = read_agent_meta(out)
+    assert meta["residual"] == "references" and meta["agent_obs_dim"] == 72
+    assert meta["residual_scale"] == [0.04, 0.04, 0.15, 0.15] and meta["offset_tau_s"] == 0.02
+    pol = make_policy(str(out))
+    assert isinstance(pol, ResidualPolicy) and pol.residual == "references"
+    a, b = _rollout(pol), _rollout(make_policy(str(out)))
+    assert a["n_steps"] == 200 and a["return"] == b["return"]

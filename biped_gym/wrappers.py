@@ -25,6 +25,16 @@ lower rate than the 1 kHz control loop:
   ``RecordVideo``, SB3's ``VecVideoRecorder``) then play in real time with the inner
   env in ``render_mode="rgb_array"``.
 
+**Reference residual** (``residual="references"``): the agent's action (4) is not added
+to the torques but moves the base controller's references: target offsets
+``residual_scale * clip(a_RL, -1, 1)`` on the CoM x/y [m] and torso pitch/roll [rad]
+references (:mod:`biped_gym.controllers.reference_offsets`, low-passed with time
+constant ``offset_tau_s``), and the base's torques go to the env unchanged; a zero action
+gives ``WBCPolicy``'s actions bit for bit. Its agent observation
+(:data:`REFERENCE_OBS_FIELDS`, 72) is the env's observation at the first tick of the agent
+step, the previous tick's base action (zeros at an episode start; with
+``include_base_action``) and the applied offsets divided by ``residual_scale``.
+
 **Agent observation** (:data:`AGENT_OBS_FIELDS`, float64): the env's observation
 at the first tick of the agent step (:data:`biped_gym.envs.observation.OBS_FIELDS`:
 IMU quaternion, gyro, accelerometer, base velocity estimate, joint positions and
@@ -303,6 +313,13 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
             :func:`default_residual_scale` (0.2 residual, 1.0 pure RL).
         include_base_action: Append the base action to the agent observation
             (ignored, i.e. false, when ``base_policy`` is ``None``).
+        residual: ``"torques"`` (default: the agent adds joint torques) or
+            ``"references"`` (the agent's 4 actions move the base ``WBCPolicy``'s CoM x/y
+            and torso pitch/roll references, action 1 = ``residual_scale``: 4 numbers in
+            m, m, rad, rad, default :data:`REFERENCE_RANGES`; see
+            :mod:`biped_gym.controllers.reference_offsets`).
+        offset_tau_s: ``"references"`` only: time constant [s] of the low pass from the
+            agent's target offsets to the applied ones (0: none).
 
     Attributes:
         last_base_action: The base action of the last tick run (12,), float32.
@@ -603,6 +620,9 @@ class ResidualPolicy:
         include_base_action: Whether the agent observation ends with the base action.
         obs_normalizer: Object with ``normalize_obs(obs)`` (a loaded ``VecNormalize``)
             or ``None``.
+        residual: ``"torques"`` or ``"references"`` (as :class:`ResidualWBC`: the agent's
+            held target offsets go to the base ``WBCPolicy`` on each agent tick).
+        offset_tau_s: Low-pass time constant of ``"references"`` [s].
     """
 
     def __init__(

@@ -26,7 +26,9 @@ def test_configs_are_package_data():
     assert sorted(p.stem for p in RL_CONFIG_DIR.glob("*.yaml")) == [
         "ppo_pure",
         "ppo_residual",
+        "ppo_residual_ref",
         "sac_residual",
+        "sac_residual_ref",
     ]
     # no second copy beside the package (the old checkout layout)
     assert not list((PKG.parent / "configs").glob("**/*.yaml"))

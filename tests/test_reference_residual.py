@@ -200,3 +200,35 @@ def test_exact_mcnemar_and_pairing():
     p = paired_success(base, other)
     assert (p["pairs"], p["both"], p["only_base"], p["only_other"], p["neither"]) == (4, 1, 1, 2, 0)
     assert p["mcnemar_p"] == pytest.approx(1.0)
+
+
+def test_committed_reference_agent_loads_and_reproduces_the_wrapper():
+    """models/residual_ref_push.zip through make_policy on the bare env = ResidualWBC + the
+    agent + its VecNormalize statistics, bit for bit (the first 1.5 s of a push_eval episode)."""
+    pytest.importorskip("stable_baselines3")
+    from pathlib import Path
+
+    from biped_gym.evaluate import make_policy, read_agent_meta
+
+    zp = Path(__file__).resolve().parents[1] / "models" / "residual_ref_push.zip"
+    meta = read_agent_meta(zp)
+    assert meta["residual"] == "references" and meta["base_policy"] == "wbc"
+    pol = make_policy(str(zp))
+    assert isinstance(pol, ResidualPolicy) and pol.residual == "references"
+    env = ResidualWBC(make_env("push_eval"), residual="references", decimation=pol.decimation,
+                      residual_scale=pol.residual_scale, offset_tau_s=pol.offset_tau_s)  # fmt: skip
+    obs, _ = env.reset(seed=4)
+    acts = []
+    for _ in range(75):
+        a, _ = pol.agent.predict(pol.obs_normalizer.normalize_obs(obs[None]), deterministic=True)
+        acts.append(a[0])
+        obs, *_ = env.step(a[0])
+    env.close()
+    assert np.abs(np.array(acts)).max() > 0.05  # the agent acts
+    bare = make_env("push_eval")
+    o, _ = bare.reset(seed=4)
+    for t in range(75 * pol.decimation):
+        a, _ = pol.predict(o[None], None, episode_start=np.array([t == 0]))
+        o, *_ = bare.step(a[0])
+    bare.close()
+    np.testing.assert_array_equal(o, obs[:56])

@@ -25,6 +25,16 @@ lower rate than the 1 kHz control loop:
   ``RecordVideo``, SB3's ``VecVideoRecorder``) then play in real time with the inner
   env in ``render_mode="rgb_array"``.
 
+**Reference residual** (``residual="references"``): the agent's action (4) is not added
+to the torques but moves the base controller's references: target offsets
+``residual_scale * clip(a_RL, -1, 1)`` on the CoM x/y [m] and torso pitch/roll [rad]
+references (:mod:`biped_gym.controllers.reference_offsets`, low-passed with time
+constant ``offset_tau_s``), and the base's torques go to the env unchanged; a zero action
+gives ``WBCPolicy``'s actions bit for bit. Its agent observation
+(:data:`REFERENCE_OBS_FIELDS`, 72) is the env's observation at the first tick of the agent
+step, the previous tick's base action (zeros at an episode start; with
+``include_base_action``) and the applied offsets divided by ``residual_scale``.
+
 **Agent observation** (:data:`AGENT_OBS_FIELDS`, float64): the env's observation
 at the first tick of the agent step (:data:`biped_gym.envs.observation.OBS_FIELDS`:
 IMU quaternion, gyro, accelerometer, base velocity estimate, joint positions and
@@ -59,6 +69,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from biped_gym.controllers.reference_offsets import (
+    DEFAULT_TAU_S,
+    REFERENCE_FIELDS,
+    REFERENCE_UNITS,
+)
 from biped_gym.envs.observation import OBS_DIM, OBS_FIELDS
 from biped_gym.errors import ConfigError, PolicySpecError
 from biped_gym.policies import WBC_NAME, check_control_period, wbc_policy_from_spec
@@ -66,8 +81,127 @@ from biped_gym.policies import WBC_NAME, check_control_period, wbc_policy_from_s
 #: Layout of the agent observation with the base action (``include_base_action=True``).
 AGENT_OBS_FIELDS: tuple[tuple[str, int], ...] = (*OBS_FIELDS, ("base_action", 12))
 
-#: Number of actuated joints (length of every action).
+#: Number of actuated joints (length of a torque residual's action).
 N_ACT: int = 12
+
+#: ``residual`` modes: an added joint torque, or offsets on the controller's references.
+RESIDUAL_MODES: tuple[str, ...] = ("torques", "references")
+#: Default physical range of each reference offset (action 1 -> this offset), in
+#: :data:`~biped_gym.controllers.reference_offsets.REFERENCE_FIELDS` order: CoM x, y [m],
+#: torso pitch, roll [rad].
+REFERENCE_RANGES: tuple[float, ...] = (0.03, 0.03, 0.1, 0.1)
+#: Largest range accepted per reference offset (same order and units).
+REFERENCE_RANGE_MAX: tuple[float, ...] = (0.1, 0.1, 0.3, 0.3)
+#: Agent observation of ``residual="references"``: the env's, the last tick's base action
+#: (``include_base_action``), then the applied offsets divided by their ranges.
+REFERENCE_OBS_FIELDS: tuple[tuple[str, int], ...] = (
+    *OBS_FIELDS,
+    ("base_action", 12),
+    ("reference_offsets", len(REFERENCE_FIELDS)),
+)
+
+
+def _check_mode(residual: Any) -> str:
+    if residual not in RESIDUAL_MODES:
+        raise ConfigError(
+            f"residual: {residual!r}; allowed: {list(RESIDUAL_MODES)}", key="residual"
+        )
+    return str(residual)
+
+
+def _check_ref_scale(scale: Any) -> np.ndarray:
+    """``None`` -> :data:`REFERENCE_RANGES`; else 4 numbers in (0, REFERENCE_RANGE_MAX]."""
+    if scale is None:
+        return np.array(REFERENCE_RANGES)
+    allowed = (
+        f"null (defaults {list(REFERENCE_RANGES)}) or {len(REFERENCE_FIELDS)} numbers "
+        f"{[f'{f} [{u}]' for f, u in zip(REFERENCE_FIELDS, REFERENCE_UNITS, strict=True)]}, "
+        f"each in (0, {list(REFERENCE_RANGE_MAX)}]"
+    )
+    try:
+        arr = np.asarray(scale)
+        ok = (
+            arr.shape == (len(REFERENCE_FIELDS),)
+            and arr.dtype != bool
+            and np.issubdtype(arr.dtype, np.number)
+            and bool(np.all((arr > 0.0) & (arr <= np.array(REFERENCE_RANGE_MAX))))
+        )
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ConfigError(
+            f"residual_scale: with residual='references' must be {allowed}, got {scale!r}",
+            key="residual_scale",
+        )
+    return arr.astype(np.float64)
+
+
+def _check_tau(tau: Any) -> float:
+    if (
+        isinstance(tau, bool)
+        or not isinstance(tau, numbers.Real)
+        or not np.isfinite(float(tau))
+        or not 0.0 <= float(tau) <= 1.0
+    ):
+        raise ConfigError(
+            f"offset_tau_s: must be a number of seconds in [0, 1], got {tau!r}",
+            key="offset_tau_s",
+        )
+    return float(tau)
+
+
+def _is_monitor(env: Any) -> bool:
+    try:
+        from stable_baselines3.common.monitor import Monitor
+    except ImportError:  # no SB3: no Monitor to move
+        return False
+    return isinstance(env, Monitor)
+
+
+class _AgentSteps:
+    """What a relocated Monitor wraps: the :class:`ResidualWBC` that holds it, whose
+    ``reset``/``step`` (agent steps) it then counts."""
+
+    def __init__(self, owner: ResidualWBC) -> None:
+        self._owner = owner
+
+    def reset(self, **kwargs: Any) -> Any:
+        return self._owner.reset(**kwargs)
+
+    def step(self, action: Any) -> Any:
+        return self._owner.step(action)
+
+    def close(self) -> None:
+        pass
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("_"):
+            raise AttributeError(name)
+        return getattr(self._owner, name)
+
+
+def _mark_success(info: dict[str, Any], env: Any) -> None:
+    """``info["is_success"]`` at an episode's end, as :func:`biped_gym.evaluate.evaluate`
+    scores it (no fall, >= 90 % of the scenario's planned distance); SB3's EvalCallback
+    records it. Only for the log: the agent never observes it."""
+    metrics = info.get("episode_metrics")
+    if isinstance(metrics, Mapping):
+        from biped_gym.tools.rollout import episode_success
+
+        row = dict(metrics)
+        cmd = getattr(getattr(env.unwrapped, "scenario", None), "command", None)
+        if cmd is not None:
+            row["planned_distance_m"] = float(cmd.n_steps * cmd.step_length_m)
+        info["is_success"] = episode_success(row)
+
+
+def _check_reference_base(base_policy: Any) -> None:
+    if not callable(getattr(base_policy, "set_reference_offsets", None)):
+        raise ConfigError(
+            "base_policy: residual='references' needs a base with reference offsets; "
+            f"allowed: 'wbc' or a WBCPolicy config mapping, got {base_policy!r:.80}",
+            key="base_policy",
+        )
 
 
 def _check_base_policy(base_policy: Any) -> Any:
@@ -179,6 +313,13 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
             :func:`default_residual_scale` (0.2 residual, 1.0 pure RL).
         include_base_action: Append the base action to the agent observation
             (ignored, i.e. false, when ``base_policy`` is ``None``).
+        residual: ``"torques"`` (default: the agent adds joint torques) or
+            ``"references"`` (the agent's 4 actions move the base ``WBCPolicy``'s CoM x/y
+            and torso pitch/roll references, action 1 = ``residual_scale``: 4 numbers in
+            m, m, rad, rad, default :data:`REFERENCE_RANGES`; see
+            :mod:`biped_gym.controllers.reference_offsets`).
+        offset_tau_s: ``"references"`` only: time constant [s] of the low pass from the
+            agent's target offsets to the applied ones (0: none).
 
     Attributes:
         last_base_action: The base action of the last tick run (12,), float32.
@@ -197,6 +338,8 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
         decimation: int = 20,
         residual_scale: float | Any | None = None,
         include_base_action: bool = True,
+        residual: str = "torques",
+        offset_tau_s: float = DEFAULT_TAU_S,
     ) -> None:
         gym.utils.RecordConstructorArgs.__init__(
             self,
@@ -204,15 +347,32 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
             decimation=decimation,
             residual_scale=residual_scale,
             include_base_action=include_base_action,
+            residual=residual,
+            offset_tau_s=offset_tau_s,
         )
+        # An SB3 Monitor directly inside (RL Zoo's make_vec_env puts it there, before
+        # env_wrapper) is moved outside: it then counts agent steps, not control ticks.
+        self._monitor: Any = None
+        self._via_monitor = False
+        if _is_monitor(env):
+            self._monitor = env
+            env = env.env  # type: ignore[attr-defined]
+            self._monitor.env = _AgentSteps(self)
         gym.Wrapper.__init__(self, env)
+        #: ``"torques"`` or ``"references"`` (:data:`RESIDUAL_MODES`).
+        self.residual = _check_mode(residual)
         self.base_policy = _check_base_policy(base_policy)
         #: The base as given (see :func:`base_policy_spec`), for an agent's sidecar.
         self.base_policy_spec: Any = base_policy_spec(base_policy)
         self.decimation = _check_decimation(decimation)
-        if residual_scale is None:
-            residual_scale = default_residual_scale(self.base_policy)
-        self.residual_scale = _check_scale(residual_scale)
+        self.offset_tau_s = _check_tau(offset_tau_s)
+        if self.residual == "references":
+            _check_reference_base(self.base_policy)
+            self.residual_scale: float | np.ndarray = _check_ref_scale(residual_scale)
+        else:
+            if residual_scale is None:
+                residual_scale = default_residual_scale(self.base_policy)
+            self.residual_scale = _check_scale(residual_scale)
         if not isinstance(include_base_action, (bool, np.bool_)):
             raise ConfigError(
                 f"include_base_action: must be True or False, got {include_base_action!r}",
@@ -226,13 +386,18 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 f"env: observation space must be a Box of shape ({OBS_DIM},), got {inner}",
                 key="env",
             )
-        if self.include_base_action:
-            low = np.concatenate([inner.low, -np.ones(N_ACT)]).astype(np.float64)
-            high = np.concatenate([inner.high, np.ones(N_ACT)]).astype(np.float64)
+        n_ref = len(REFERENCE_FIELDS) if self.residual == "references" else 0
+        n_extra = (N_ACT if self.include_base_action else 0) + n_ref
+        if n_extra:
+            low = np.concatenate([inner.low, -np.ones(n_extra)]).astype(np.float64)
+            high = np.concatenate([inner.high, np.ones(n_extra)]).astype(np.float64)
             self.observation_space = gym.spaces.Box(low, high, dtype=np.float64)
         else:
             self.observation_space = inner
-        self.action_space = gym.spaces.Box(-1.0, 1.0, (N_ACT,), np.float32)
+        n_act = n_ref or N_ACT
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (n_act,), np.float32)
+        #: The reference offsets applied at the last tick run (SI units; zeros for torques).
+        self.reference_offsets = np.zeros(len(REFERENCE_FIELDS))
         self._obs: np.ndarray | None = None
         self._base: np.ndarray | None = None
         self._start = True
@@ -246,6 +411,23 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
             self.metadata = {**env.metadata, "render_fps": fps}
 
     # ------------------------------------------------------------------ internals
+
+    def _through_monitor(self, fn: Any, *args: Any, **kwargs: Any) -> Any:
+        """Call the relocated Monitor's ``reset``/``step``; it calls back into this wrapper."""
+        self._via_monitor = True
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            self._via_monitor = False
+
+    def close(self) -> None:
+        """Close the env (and a relocated Monitor's log file)."""
+        if self._monitor is not None:
+            mon, self._monitor = self._monitor, None
+            mon.env = self.env  # its close() then closes the env once
+            mon.close()
+            return
+        super().close()
 
     def _predict_base(self, obs: np.ndarray) -> np.ndarray:
         """Base action for ``obs`` (zeros in pure-RL mode); advances the base policy."""
@@ -264,6 +446,12 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     def _agent_obs(self) -> np.ndarray:
         assert self._obs is not None and self._base is not None
+        if self.residual == "references":  # the last tick's base action, the offsets applied
+            parts = [self._obs]
+            if self.include_base_action:
+                parts.append(self.last_base_action.astype(np.float64))
+            parts.append(self.reference_offsets / self.residual_scale)
+            return np.concatenate(parts)
         if self.include_base_action:
             return np.concatenate([self._obs, self._base.astype(np.float64)])
         return self._obs.copy()
@@ -272,12 +460,20 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
         """Reset the env and the base policy; returns the agent observation and the env's info."""
+        if self._monitor is not None and not self._via_monitor:
+            return self._through_monitor(self._monitor.reset, **kwargs)  # type: ignore[no-any-return]
         obs, info = self.env.reset(**kwargs)
         self._obs = np.asarray(obs, dtype=np.float64)
         self._start = True
         self._state = None
-        self._base = self._predict_base(self._obs)
         self.n_ticks = 0
+        if self.residual == "references":  # the base runs once the agent's offsets are set
+            self.base_policy.set_reference_offsets(np.zeros(len(REFERENCE_FIELDS)), 0)
+            self.last_base_action = np.zeros(N_ACT, dtype=np.float32)
+            self.reference_offsets = np.zeros(len(REFERENCE_FIELDS))
+            self._base = self.last_base_action
+            return self._agent_obs(), info
+        self._base = self._predict_base(self._obs)
         return self._agent_obs(), info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -290,17 +486,22 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
             ValueError: A non-finite action or one of the wrong size.
             RuntimeError: ``step`` before ``reset`` or after the episode ended.
         """
+        if self._monitor is not None and not self._via_monitor:
+            return self._through_monitor(self._monitor.step, action)  # type: ignore[no-any-return]
         a_rl = np.asarray(action, dtype=np.float32)
-        if a_rl.size != N_ACT:
+        n_act = len(REFERENCE_FIELDS) if self.residual == "references" else N_ACT
+        if a_rl.size != n_act:
             raise ConfigError(
-                f"action must have {N_ACT} elements, got shape {a_rl.shape}",
+                f"action must have {n_act} elements, got shape {a_rl.shape}",
                 key="action",
             )
-        a_rl = a_rl.reshape(N_ACT)
+        a_rl = a_rl.reshape(n_act)
         if not np.all(np.isfinite(a_rl)):
             raise ConfigError("action must be finite", key="action")
         if self._obs is None or self._base is None:
             raise RuntimeError("call reset() before step() (and after an episode ended)")
+        if self.residual == "references":
+            return self._step_references(a_rl)
         res = self.residual_scale * np.clip(a_rl, -1.0, 1.0)
         total_reward = 0.0
         terminated = truncated = False
@@ -322,6 +523,7 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
         info["residual_action"] = a_rl
         info["base_action"] = self.last_base_action
         if terminated or truncated:
+            _mark_success(info, self.env)
             out = (
                 np.concatenate([self._obs, self.last_base_action.astype(np.float64)])
                 if self.include_base_action
@@ -331,6 +533,40 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
             return out, total_reward, bool(terminated), bool(truncated), info
         self._base = base
         return self._agent_obs(), total_reward, False, False, info
+
+    def _step_references(
+        self, a_rl: np.ndarray
+    ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """``residual="references"``: the offsets' target for this agent step, then the base
+        (with its offsets) drives every tick; its action goes to the env unchanged."""
+        assert self._obs is not None
+        target = self.residual_scale * np.clip(a_rl.astype(np.float64), -1.0, 1.0)
+        self.base_policy.set_reference_offsets(target, 0, self.offset_tau_s)
+        total_reward = 0.0
+        terminated = truncated = False
+        info: dict[str, Any] = {}
+        k = 0
+        for k in range(1, self.decimation + 1):  # noqa: B007 - k is the tick count after the loop
+            base = self._predict_base(self._obs)
+            obs, reward, terminated, truncated, info = self.env.step(base)
+            total_reward += float(reward)
+            self.last_base_action = base
+            self._obs = np.asarray(obs, dtype=np.float64)
+            if terminated or truncated:
+                break
+        self.reference_offsets = self.base_policy.reference_offsets(0)
+        self.n_ticks = k
+        info = dict(info)
+        info["n_ticks"] = k
+        info["residual_action"] = a_rl
+        info["base_action"] = self.last_base_action
+        info["reference_offsets"] = self.reference_offsets.copy()
+        self._base = self.last_base_action
+        out = self._agent_obs()
+        if terminated or truncated:
+            _mark_success(info, self.env)
+            self._base = None
+        return out, total_reward, bool(terminated), bool(truncated), info
 
 
 class ResidualWBCWrapper(ResidualWBC):
@@ -384,6 +620,9 @@ class ResidualPolicy:
         include_base_action: Whether the agent observation ends with the base action.
         obs_normalizer: Object with ``normalize_obs(obs)`` (a loaded ``VecNormalize``)
             or ``None``.
+        residual: ``"torques"`` or ``"references"`` (as :class:`ResidualWBC`: the agent's
+            held target offsets go to the base ``WBCPolicy`` on each agent tick).
+        offset_tau_s: Low-pass time constant of ``"references"`` [s].
     """
 
     def __init__(
@@ -394,19 +633,29 @@ class ResidualPolicy:
         decimation: int = 1,
         include_base_action: bool = False,
         obs_normalizer: Any = None,
+        residual: str = "torques",
+        offset_tau_s: float = DEFAULT_TAU_S,
     ) -> None:
         if not callable(getattr(agent, "predict", None)):
             raise PolicySpecError(f"agent: {type(agent).__name__} has no predict() method")
         self.agent = agent
+        self.residual = _check_mode(residual)
         self.base_policy = _check_base_policy(base_policy)
         #: The base as given (see :func:`base_policy_spec`), for an agent's sidecar.
         self.base_policy_spec: Any = base_policy_spec(base_policy)
-        self.residual_scale = _check_scale(residual_scale)
+        self.offset_tau_s = _check_tau(offset_tau_s)
+        if self.residual == "references":
+            _check_reference_base(self.base_policy)
+            self.residual_scale: float | np.ndarray = _check_ref_scale(residual_scale)
+        else:
+            self.residual_scale = _check_scale(residual_scale)
         self.decimation = _check_decimation(decimation)
         self.include_base_action = bool(include_base_action) and self.base_policy is not None
         self.obs_normalizer = obs_normalizer
+        self._n_act = len(REFERENCE_FIELDS) if self.residual == "references" else N_ACT
         self._ticks = np.zeros(0, dtype=np.int64)
-        self._held = np.zeros((0, N_ACT), dtype=np.float32)
+        self._held = np.zeros((0, self._n_act), dtype=np.float32)
+        self._last_base = np.zeros((0, N_ACT), dtype=np.float32)
 
     def predict(
         self,
@@ -427,9 +676,12 @@ class ResidualPolicy:
         )
         if self._ticks.shape[0] != n:
             self._ticks = np.zeros(n, dtype=np.int64)
-            self._held = np.zeros((n, N_ACT), dtype=np.float32)
+            self._held = np.zeros((n, self._n_act), dtype=np.float32)
+            self._last_base = np.zeros((n, N_ACT), dtype=np.float32)
             starts = np.ones(n, dtype=bool)
         self._ticks[starts] = 0
+        if self.residual == "references":
+            return self._predict_references(batch, state, starts, deterministic, single)
         if self.base_policy is None:
             base = np.zeros((n, N_ACT), dtype=np.float32)
         else:
@@ -447,6 +699,40 @@ class ResidualPolicy:
         out = np.clip(base + self.residual_scale * self._held, -1.0, 1.0).astype(np.float32)
         return (out[0] if single else out), state
 
+    def _predict_references(
+        self, batch: np.ndarray, state: Any, starts: np.ndarray, deterministic: bool, single: bool
+    ) -> tuple[np.ndarray, Any]:
+        """``residual="references"``: on an agent tick, the agent's offsets (from the
+        observation, the last tick's base action and the offsets applied, as
+        :class:`ResidualWBC` builds them) become the base's target; the base acts."""
+        n = batch.shape[0]
+        n_ref = len(REFERENCE_FIELDS)
+        self._last_base[starts] = 0.0
+        due = self._ticks % self.decimation == 0
+        if due.any():
+            offs = np.zeros((n, n_ref))
+            for i in range(n):
+                if not starts[i]:
+                    offs[i] = self.base_policy.reference_offsets(i)
+            parts = [batch]
+            if self.include_base_action:
+                parts.append(self._last_base.astype(np.float64))
+            parts.append(offs / self.residual_scale)
+            a_obs = np.concatenate(parts, axis=1)
+            if self.obs_normalizer is not None:
+                a_obs = self.obs_normalizer.normalize_obs(a_obs)
+            res, state = self.agent.predict(a_obs, state, starts, deterministic)
+            res = np.clip(np.asarray(res, dtype=np.float32).reshape(n, n_ref), -1.0, 1.0)
+            self._held[due] = res[due]
+            for j in np.flatnonzero(due):
+                target = self.residual_scale * self._held[j].astype(np.float64)
+                self.base_policy.set_reference_offsets(target, int(j), self.offset_tau_s)
+        b, _ = self.base_policy.predict(batch, None, starts, True)
+        out = np.asarray(b, dtype=np.float32).reshape(n, N_ACT)
+        self._last_base[:] = out
+        self._ticks += 1
+        return (out[0].copy() if single else out.copy()), state
+
     def diagnostics(self, index: int = 0) -> dict[str, Any]:
         """The base policy's diagnostics (``WBCPolicy``); ``AttributeError`` if it has none."""
         if self.base_policy is None:
@@ -456,6 +742,10 @@ class ResidualPolicy:
 
 __all__ = [
     "AGENT_OBS_FIELDS",
+    "REFERENCE_FIELDS",
+    "REFERENCE_OBS_FIELDS",
+    "REFERENCE_RANGES",
+    "RESIDUAL_MODES",
     "ResidualPolicy",
     "ResidualWBC",
     "ResidualWBCWrapper",

@@ -226,10 +226,16 @@ def run_evaluate(
 
 
 def is_agent_zip(spec: Any) -> bool:
-    """True for a path to an agent ``.zip`` saved by ``biped-gym train`` (with its sidecar)."""
+    """True for a path to an agent ``.zip`` saved by ``biped-gym train`` (with its sidecar),
+    or to an RL Zoo run folder of ``BipedWBC-v0`` (``rl_zoo3.train``'s ``logs/ppo/BipedWBC-v0_1``)."""
     from biped_gym.tools.evaluate import residual_meta_path
+    from biped_gym.tools.policy_spec import ZOO_ENV_ID
 
-    if not isinstance(spec, (str, os.PathLike)) or not os.fspath(spec).endswith(".zip"):
+    if not isinstance(spec, (str, os.PathLike)):
+        return False
+    if Path(spec).is_dir():
+        return (Path(spec) / ZOO_ENV_ID / "config.yml").is_file()
+    if not os.fspath(spec).endswith(".zip"):
         return False
     return residual_meta_path(spec).is_file()
 
@@ -292,7 +298,7 @@ def run_head_to_head(
         if not is_agent_zip(a):
             raise ConfigError(
                 f"policy {os.fspath(a)!r}: not an agent saved by 'biped-gym train' "
-                "(a .zip with its .residual.json beside it)"
+                "(a .zip with its .residual.json beside it) nor an RL Zoo run folder"
             )
     scen = list(scenarios)
     if not scen:
@@ -325,7 +331,12 @@ def run_head_to_head(
             print(f"interrupted: {n_done[0]} finished episodes kept in {log.path}; "
                   "run again with --resume to finish the rest", file=stream)  # fmt: skip
             raise
+    from biped_gym.tools.head_to_head import format_paired, paired_success
+
     table = format_head_to_head(res)
+    paired = format_paired(res)
+    if paired:
+        table = f"{table}\n\nPaired by seed (success):\n\n{paired}"
     wall = time.perf_counter() - t0
     print(table, file=stream)
     rows = [r for per in res.values() for s in per.values() for r in s["rows"]]
@@ -340,6 +351,11 @@ def run_head_to_head(
         "episodes": episodes,
         "wall_s": wall,
         "summary": summary,
+        "paired_vs_first": {
+            sl: {lab: paired_success(per[next(iter(per))]["rows"], s["rows"])
+                 for lab, s in list(per.items())[1:]}
+            for sl, per in res.items()
+        },  # fmt: skip
     }
     atomic_write_text(outp / "head_to_head.json", json.dumps(_jsonable(meta), indent=2))
     atomic_write_text(outp / "head_to_head.md", table + "\n")

@@ -145,7 +145,9 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path):
     assert str(ROOT) not in info["path"] and str(PKG) not in info["path"]
     assert info["version"] == biped_gym.__version__
     assert info["scenarios"] == sorted(p.stem for p in (PKG / "configs/scenarios").glob("*.yaml"))
-    assert info["rl_configs"] == ["ppo_pure", "ppo_residual", "sac_residual"]
+    assert info["rl_configs"] == [
+        "ppo_pure", "ppo_residual", "ppo_residual_ref", "sac_residual", "sac_residual_ref"
+    ]
     assert info["experiments"] == 11  # configs/experiments.yaml is package data
     assert info["scene_keys"] == 1 and info["evaluate_is_module"]
 

@@ -274,15 +274,7 @@ class EpisodeRecorder:
         if not reset:
             self._return += reward
         if not (full or self.record_trace):
-            info: dict[str, Any] = {
-                "sim_time": t,
-                "command_speed_mps": v_cmd,
-                "reward_tracking": r_track,
-                "reward_alive": r_alive,
-                "reward_ctrl": r_ctrl,
-                "reward_tilt": r_tilt,
-            }
-            return info, reward
+            return _light_info(t, v_cmd, r_track, r_alive, r_ctrl, r_tilt), reward
         o = out.copy()
         com = self._com.copy()
         com_vel = self._com_vel.copy()
@@ -315,14 +307,7 @@ class EpisodeRecorder:
                 "reward_tilt": r_tilt,
             }
         else:
-            info = {
-                "sim_time": t,
-                "command_speed_mps": v_cmd,
-                "reward_tracking": r_track,
-                "reward_alive": r_alive,
-                "reward_ctrl": r_ctrl,
-                "reward_tilt": r_tilt,
-            }
+            info = _light_info(t, v_cmd, r_track, r_alive, r_ctrl, r_tilt)
         if self.record_trace:
             tr = self.trace
             tr["time"].append(t)
@@ -409,3 +394,17 @@ class EpisodeRecorder:
         for k in _VIEW_ATTRS:  # views into data and buffers: rebuilt by the env on unpickling
             state.pop(k, None)
         return state
+
+
+def _light_info(
+    t: float, v_cmd: float, r_track: float, r_alive: float, r_ctrl: float, r_tilt: float
+) -> dict[str, Any]:
+    """The per-step info of ``info_level="light"``: the time, the command and the reward terms."""
+    return {
+        "sim_time": t,
+        "command_speed_mps": v_cmd,
+        "reward_tracking": r_track,
+        "reward_alive": r_alive,
+        "reward_ctrl": r_ctrl,
+        "reward_tilt": r_tilt,
+    }

@@ -205,16 +205,11 @@ def load_zoo_run(run_dir: str | os.PathLike, zip_path: str | os.PathLike | None 
         PolicySpecError: Not an RL Zoo run of BipedWBC-v0 with a ResidualWBC env_wrapper.
     """
     run = Path(run_dir)
-    cfg_path = run / ZOO_ENV_ID / "config.yml"
-    if not cfg_path.is_file():
-        raise PolicySpecError(
-            f"policy folder {str(run)!r}: not an RL Zoo run of {ZOO_ENV_ID} (no "
-            f"{ZOO_ENV_ID}/config.yml); allowed: such a folder or an SB3 .zip"
-        )
+    meta = zoo_run_meta(run)  # raises for a folder that is not an RL Zoo run
     zpath = Path(zip_path) if zip_path is not None else run / f"{ZOO_ENV_ID}.zip"
     if not zpath.is_file():
         raise PolicySpecError(f"{run}: no model {zpath.name} (the run did not finish?)")
-    return _agent_from_meta(zpath, zoo_run_meta(run))
+    return _agent_from_meta(zpath, meta)
 
 
 def zoo_run_meta(run_dir: str | os.PathLike) -> dict[str, Any]:

@@ -517,11 +517,7 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
             if terminated or truncated:
                 break
             base = self._predict_base(self._obs)
-        self.n_ticks = k
-        info = dict(info)
-        info["n_ticks"] = k
-        info["residual_action"] = a_rl
-        info["base_action"] = self.last_base_action
+        info = self._step_info(info, k, a_rl)
         if terminated or truncated:
             _mark_success(info, self.env)
             out = (
@@ -533,6 +529,16 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
             return out, total_reward, bool(terminated), bool(truncated), info
         self._base = base
         return self._agent_obs(), total_reward, False, False, info
+
+    def _step_info(self, info: dict[str, Any], k: int, a_rl: np.ndarray) -> dict[str, Any]:
+        """The last tick's ``info`` with the agent step's ``n_ticks`` (also kept as
+        ``self.n_ticks``), residual action and base action added (a copy)."""
+        self.n_ticks = k
+        out = dict(info)
+        out["n_ticks"] = k
+        out["residual_action"] = a_rl
+        out["base_action"] = self.last_base_action
+        return out
 
     def _step_references(
         self, a_rl: np.ndarray
@@ -555,11 +561,7 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
             if terminated or truncated:
                 break
         self.reference_offsets = self.base_policy.reference_offsets(0)
-        self.n_ticks = k
-        info = dict(info)
-        info["n_ticks"] = k
-        info["residual_action"] = a_rl
-        info["base_action"] = self.last_base_action
+        info = self._step_info(info, k, a_rl)
         info["reference_offsets"] = self.reference_offsets.copy()
         self._base = self.last_base_action
         out = self._agent_obs()

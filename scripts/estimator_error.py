@@ -17,7 +17,7 @@ import numpy as np
 
 from biped_gym.controllers import WBCPolicy
 from biped_gym.tools.evaluate import make_env
-from biped_gym.tools.push_map import base_scenario_mapping, push_onset_s, push_scenario
+from biped_gym.tools.push_map import cell_scenario
 
 
 def main() -> None:
@@ -28,9 +28,7 @@ def main() -> None:
     ap.add_argument("--policy", default="{}", help="WBCPolicy config as JSON")
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args()
-    base = base_scenario_mapping("flat_walk")
-    onset = push_onset_s(base, 2, a.phase)
-    env = make_env(push_scenario(base, a.direction, a.impulse, onset))
+    env = make_env(cell_scenario(a.direction, a.impulse, a.phase))
     pol = WBCPolicy(json.loads(a.policy))
     obs, _ = env.reset(seed=a.seed)
     data = env.unwrapped.data

@@ -16,16 +16,14 @@ from typing import Any
 
 from biped_gym.tools.parallel import parallel_map
 from biped_gym.tools.policy_spec import parse_policy_spec
-from biped_gym.tools.push_map import _episode, base_scenario_mapping, push_onset_s, push_scenario
+from biped_gym.tools.push_map import _episode, cell_scenario
 
 IMPULSES = [5.0 + 2.5 * i for i in range(11)]  # 5 ... 30 N·s
 
 
 def _cell(job: tuple[Any, float, float, float]) -> dict[str, Any]:
     policy, direction, impulse, phase = job
-    base = base_scenario_mapping("flat_walk")
-    scen = push_scenario(base, direction, impulse, push_onset_s(base, 2, phase))
-    return _episode(policy, scen, 0, "walk")
+    return _episode(policy, cell_scenario(direction, impulse, phase), 0, "walk")
 
 
 def main() -> None:

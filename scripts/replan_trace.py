@@ -19,7 +19,7 @@ import numpy as np
 from biped_gym.controllers import WBCPolicy
 from biped_gym.controllers.stepping import SteppingPlanner
 from biped_gym.tools.evaluate import make_env
-from biped_gym.tools.push_map import base_scenario_mapping, push_onset_s, push_scenario
+from biped_gym.tools.push_map import cell_scenario
 
 
 def main() -> None:
@@ -31,8 +31,7 @@ def main() -> None:
                     help="WBCPolicy config as JSON (stepping on)")  # fmt: skip
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args()
-    base = base_scenario_mapping("flat_walk")
-    env = make_env(push_scenario(base, a.direction, a.impulse, push_onset_s(base, 2, a.phase)))
+    env = make_env(cell_scenario(a.direction, a.impulse, a.phase))
     pol = WBCPolicy(json.loads(a.policy))
     rows = []
 

@@ -163,10 +163,9 @@ def test_one_push_per_direction_is_walked_with_stepping(direction_deg, impulse_n
     # touch-down in order and the feet never crossing. The sideways and backward pushes are
     # recovered with re-plans; the forward one stays inside the trigger box (0.1 m), left to
     # the paper's controller.
-    from biped_gym.tools.push_map import base_scenario_mapping, push_onset_s, push_scenario
+    from biped_gym.tools.push_map import cell_scenario
 
-    base = base_scenario_mapping("flat_walk")
-    scen = push_scenario(base, direction_deg, impulse_ns, push_onset_s(base, 2, phase))
+    scen = cell_scenario(direction_deg, impulse_ns, phase)
     m, diag, ctrl = _episode(scen, {"footstep_adjustment": True})
     assert m["survived"] and m["distance_m"] >= 1.8
     assert (diag["n_step_adjustments"] >= 1) == replans
@@ -208,10 +207,9 @@ def test_in_flight_replans_keep_the_cop_they_solved_for():
     # Each in-flight re-plan solves for a CoP offset dp from the CoP the plan holds at k
     # (p0, earlier re-plans' offsets included), so p0 + dp should be held to the touch-down.
     from biped_gym.controllers.stepping import SteppingPlanner
-    from biped_gym.tools.push_map import base_scenario_mapping, push_onset_s, push_scenario
+    from biped_gym.tools.push_map import cell_scenario
 
-    base = base_scenario_mapping("flat_walk")
-    scen = push_scenario(base, 0.0, 22.5, push_onset_s(base, 2, 0.5))
+    scen = cell_scenario(0.0, 22.5, 0.5)
     env = gym.make("BipedWBC-v0", scenario=scen)
     policy = WBCPolicy({"footstep_adjustment": True})
     checked = []
@@ -243,10 +241,9 @@ def test_a_replan_keeps_the_references_continuous():
     # A re-plan re-solves the CoM from the plan's own CoM at its sample (not the measured
     # one) and leaves the MPC's offsets alone: the CoM reference the QP tracks does not jump.
     from biped_gym.controllers.stepping import SteppingPlanner
-    from biped_gym.tools.push_map import base_scenario_mapping, push_onset_s, push_scenario
+    from biped_gym.tools.push_map import cell_scenario
 
-    base = base_scenario_mapping("flat_walk")
-    scen = push_scenario(base, 270.0, 12.5, push_onset_s(base, 2, 0.0))
+    scen = cell_scenario(270.0, 12.5, 0.0)
     env = gym.make("BipedWBC-v0", scenario=scen)
     policy = WBCPolicy({"footstep_adjustment": True})
     jumps, moved = [], []

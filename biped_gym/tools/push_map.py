@@ -593,6 +593,16 @@ def push_scenario(
     return scen
 
 
+def cell_scenario(
+    direction_deg: float, impulse_ns: float, phase: float, step_index: int = 2,
+    base: Any = "flat_walk",
+) -> dict[str, Any]:  # fmt: skip
+    """One cell of the default map as a scenario: the walk ``base`` pushed (0.1 s, waist)
+    at ``phase`` of step ``step_index`` (:func:`push_onset_s`)."""
+    walk = base_scenario_mapping(base)
+    return push_scenario(walk, direction_deg, impulse_ns, push_onset_s(walk, step_index, phase))
+
+
 # --------------------------------------------------------------------------- running
 
 
@@ -910,6 +920,7 @@ def _config_dict(cfg: PushMapConfig) -> dict[str, Any]:
 
 
 __all__ = [
+    "cell_scenario",
     "DIRECTION_NAMES",
     "CSV_COLUMNS",
     "format_push_map_table",

@@ -38,6 +38,10 @@ class FootstepConfig(Section):
     trigger_m: tuple[float, float, float] = (0.1, 0.07, 0.04)
     cop_margin_m: float = 0.03  #: ankle CoP kept this far inside the sole [m], [0, 0.1]
     dcm_filter_s: float = 0.02  #: time constant of the measured DCM's low-pass [s], [0, 1]
+    #: the walk's own DCM error at each phase of a step (its periodic tracking lag, learned
+    #: from the steps before) is left out of the error the planner answers; this share of
+    #: each phase's new error is learned per step, [0, 1]; 0: off (the whole error)
+    gait_error_rate: float = 0.5
     w_step: float = 1.0  #: cost of moving this step's foothold [1/m^2], > 0
     w_next: float = 1.0  #: cost of moving the next foothold [1/m^2], > 0
     w_time: float = 0.002  #: cost of (exp(omega T) - nominal)^2 [-], > 0
@@ -58,6 +62,7 @@ class FootstepConfig(Section):
         check_num(self.cop_margin_m, k("cop_margin_m"), 0.0, 0.1)
         check_array(self.trigger_m, k("trigger_m"), 3)
         check_num(self.dcm_filter_s, k("dcm_filter_s"), 0.0, 1.0)
+        check_num(self.gait_error_rate, k("gait_error_rate"), 0.0, 1.0)
         for name in ("w_step", "w_next", "w_time", "w_capture", "w_cop"):
             check_num(getattr(self, name), k(name), 0.0, lo_open=True)
         check_pair(self.replan_tol, k("replan_tol"), 0.0, 1.0, strict=False)

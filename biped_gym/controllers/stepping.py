@@ -6,7 +6,10 @@ experiments. :class:`SteppingPlanner` plans the walk like
 :class:`~biped_gym.controllers.planner.GaitPlanner`, then every tick:
 
 1. measures the DCM error ``e = xi - xi_plan`` against the plan (the measured DCM
-   low-passed over ``dcm_filter_s``);
+   low-passed over ``dcm_filter_s``), each from its stance foot (the measured sole, the
+   planned foothold), less the walk's own error at this phase of the step: the periodic
+   lag of the closed loop behind its plan, learned per phase from the undisturbed steps
+   before (``gait_error_rate``);
 2. leaves errors inside ``trigger_m`` to the paper's controller (what its ankle and hip
    strategies recover without a step, from the push map);
 3. beyond that, solves the step location and timing QP
@@ -97,25 +100,92 @@ def lipm_com(
             c = xi_j + (c - xi_j) * decay
 
 
+#: Phase bins per step of the walk's own DCM error (``footstep.gait_error_rate``).
+GAIT_ERROR_BINS = 50
+#: Below this plan speed [m/s] the walk's own error is not learned (standing: no lag).
+_LEARN_MIN_SPEED = 0.05
+
+
+@njit(cache=True, nogil=True)
+def gait_error_update(
+    t: float,
+    j: int,  # the step in flight or next
+    e: np.ndarray,  # (2,) the DCM error against the plan at t [m]
+    speed: float,  # the plan's CoM speed at t [m/s]
+    times: np.ndarray,  # (n, 3) step lift-off, touch-down, end [s]
+    sides: np.ndarray,  # (n,) swing foot of each step (0 right, 1 left)
+    rate: float,  # share of a bin's new mean the baseline takes on per visit, (0, 1]
+    learn: bool,  # learn from this tick (the walk is undisturbed)
+    base: np.ndarray,  # (GAIT_ERROR_BINS, 2) lag per phase [s], y for a left swing (in/out)
+    visit: np.ndarray,  # (4,) bin being visited, its ticks, sum x, sum y (in/out)
+    dev: np.ndarray,  # out (2,) e less the walk's own error at this phase [m]
+) -> None:
+    """The walk's own DCM error at each phase of a step, learned from the steps before.
+
+    The closed loop lags its plan by a pattern that repeats every step and grows with the
+    speed (6 km/h: up to 0.15 m; 1.4 km/h: about 0.01 m); it is learned as a lag per
+    phase, ``error / plan speed`` [s], the lateral part mirrored for a right swing. The
+    phase is the fraction of the step's cycle (lift-off to the next lift-off) at ``t``.
+    ``dev = e - speed * lag(phase)`` from the steps before; each visit of a bin in which
+    every tick could ``learn`` moves that bin's lag ``rate`` of the way to the visit's
+    mean. Before the first lift-off there is no phase: ``dev = e``.
+    """
+    c = j if times[j, 0] <= t else j - 1
+    b = -1
+    sg = 1.0
+    if c >= 0:
+        dur = max(times[c, 2] - times[c, 0], 1e-6)
+        b = min(max(int((t - times[c, 0]) / dur * GAIT_ERROR_BINS), 0), GAIT_ERROR_BINS - 1)
+        sg = 1.0 if sides[c] == 1 else -1.0
+    last = int(visit[0])
+    if b != last:
+        if last >= 0 and visit[1] > 0:  # the visit of bin `last` ends
+            base[last, 0] += rate * (visit[2] / visit[1] - base[last, 0])
+            base[last, 1] += rate * (visit[3] / visit[1] - base[last, 1])
+        visit[:] = 0.0
+        visit[0] = b
+    if b < 0:
+        dev[0] = e[0]
+        dev[1] = e[1]
+        return
+    if learn and speed > _LEARN_MIN_SPEED:
+        visit[1] += 1.0
+        visit[2] += e[0] / speed
+        visit[3] += sg * e[1] / speed
+    else:  # a disturbed or standing visit teaches nothing
+        visit[1:] = 0.0
+    dev[0] = e[0] - speed * base[b, 0]
+    dev[1] = e[1] - speed * sg * base[b, 1]
+
+
 @njit(cache=True, nogil=True)
 def step_check(
     k: int,
     t: float,
     com: np.ndarray,  # (3,) estimated CoM [m]
     com_vel: np.ndarray,  # (3,) its velocity [m/s]
-    par: np.ndarray,  # omega, DCM filter coefficient, min_remaining_s, trigger (3)
+    sole_pos: np.ndarray,  # (2, 3) estimated sole positions [m]
+    par: np.ndarray,  # omega, DCM filter coefficient, min_remaining_s, trigger (3), rate
     xi_f: np.ndarray,  # (2,) the low-passed measured DCM (in/out)
     times: np.ndarray,  # (n, 3) step lift-off, touch-down, end [s]
+    sides: np.ndarray,  # (n,) swing foot of each step
     com_pos: np.ndarray,  # (m, 3) the plan's CoM
     com_vel_plan: np.ndarray,  # (m, 3)
+    foot_pos: np.ndarray,  # (m, 2, 3) the plan's feet
     e_res: np.ndarray,  # (2,) the last re-plan's uncaptured error, if of step e_res_step
     e_res_step: int,
-    e: np.ndarray,  # out (2,) the DCM error against the plan
+    learn: bool,  # the walk is undisturbed (gait_error_update)
+    base: np.ndarray,  # the walk's own lag per phase (gait_error_update)
+    visit: np.ndarray,  # (gait_error_update)
+    e_raw: np.ndarray,  # scratch (2,)
+    e: np.ndarray,  # out (2,) the DCM error against the plan, less the walk's own
 ) -> int:
     """The per-tick part of :meth:`SteppingPlanner.step`: low-pass the measured DCM, find the
-    step in flight or next, and the DCM error. Returns that step's index, or -1 when there
-    is nothing to solve (no step left, too close to its touch-down, a non-finite error, or
-    an error inside the trigger box)."""
+    step in flight or next, and the DCM error relative to the stance foot (the measured
+    DCM from the measured sole against the plan's from the plan's: where a foot landed is
+    not a DCM error) less the walk's own at this phase (:func:`gait_error_update`). Returns
+    that step's index, or -1 when there is nothing to solve (no step left, too close to its
+    touch-down, a non-finite error, or an error inside the trigger box)."""
     om = par[0]
     alpha = par[1]
     for a in range(2):
@@ -126,12 +196,20 @@ def step_check(
         j += 1
     if j == n:
         return -1
+    st = 1 - sides[j]  # the stance foot of step j's cycle
+    for a in range(2):
+        e_raw[a] = xi_f[a] - (com_pos[k, a] + com_vel_plan[k, a] / om)
+        e_raw[a] -= sole_pos[st, a] - foot_pos[k, st, a]
+    if not (math.isfinite(e_raw[0]) and math.isfinite(e_raw[1])):
+        return -1
+    if par[6] > 0.0:
+        v = math.hypot(com_vel_plan[k, 0], com_vel_plan[k, 1])
+        gait_error_update(t, j, e_raw, v, times, sides, par[6], learn, base, visit, e)
+    else:
+        e[0] = e_raw[0]
+        e[1] = e_raw[1]
     if times[j, 0] <= t and times[j, 1] - t < par[2]:
         return -1  # too close to its touch-down: the next step takes what is left
-    for a in range(2):
-        e[a] = xi_f[a] - (com_pos[k, a] + com_vel_plan[k, a] / om)
-    if not (math.isfinite(e[0]) and math.isfinite(e[1])):
-        return -1
     ex = e[0] - e_res[0] if e_res_step == j else e[0]
     ey = e[1] - e_res[1] if e_res_step == j else e[1]
     if -par[4] <= ex <= par[3] and abs(ey) <= par[5]:
@@ -196,8 +274,14 @@ class SteppingPlanner(GaitPlanner):
         tau_f = self.fs.dcm_filter_s
         alpha = self.cfg.dt / (self.cfg.dt + tau_f) if tau_f > 0 else 1.0
         tb = [float(x) for x in self.fs.trigger_m]
-        self._check_par = np.array([self._omega, alpha, self.fs.min_remaining_s, *tb])
+        self._check_par = np.array(
+            [self._omega, alpha, self.fs.min_remaining_s, *tb, self.fs.gait_error_rate]
+        )
         self._e = np.zeros(2)
+        self._e_raw = np.zeros(2)
+        self.gait_error = np.zeros((GAIT_ERROR_BINS, 2))
+        self._visit = np.array([-1.0, 0.0, 0.0, 0.0])
+        self._learn_from = 0.0  # the walk's own error is learned from here on [s]
         self._buf = {f: np.array(getattr(nominal, f)) for f in _WRITTEN}  # writable copies
         self.plan = dataclasses.replace(nominal, **{f: b.view() for f, b in self._buf.items()})
         self.contact_ramp = np.array(self.contact_ramp)
@@ -222,13 +306,16 @@ class SteppingPlanner(GaitPlanner):
         fs, b, om = self.fs, self._buf, self._omega
         times, steps, sides = b["step_times"], b["footsteps"], plan.footstep_side
         # the measured DCM low-passed, the step in flight or next, the DCM error against the
-        # plan (the MPC's offsets are the ankle strategy at work, and a re-plan keeps them).
-        # Errors inside trigger_m (what the paper's controller recovers
-        # without a step, from the push map) less what the last re-plan of this step knew it
-        # could not capture are left to it: j = -1.
+        # plan from the stance foot, less the walk's own at this phase (the MPC's offsets are
+        # the ankle strategy at work, and a re-plan keeps them). Errors inside trigger_m (what
+        # the paper's controller recovers without a step, from the push map) less what the
+        # last re-plan of this step knew it could not capture are left to it: j = -1. The
+        # walk's own error is learned while undisturbed: from a stride after a re-plan on.
         e = self._e
-        j = step_check(k, t, dyn.com, dyn.com_vel, self._check_par, self._xi_f, times,
-                       b["com_pos"], b["com_vel"], self._e_res, self._e_res_step, e)  # fmt: skip
+        j = step_check(k, t, dyn.com, dyn.com_vel, dyn.sole_pos, self._check_par, self._xi_f,
+                       times, sides, b["com_pos"], b["com_vel"], b["foot_pos"], self._e_res,
+                       self._e_res_step, t >= self._learn_from, self.gait_error, self._visit,
+                       self._e_raw, e)  # fmt: skip
         if j < 0:
             return plan
         sw = int(sides[j])
@@ -270,6 +357,8 @@ class SteppingPlanner(GaitPlanner):
         if sol.residual_m > 0.01:
             self.n_capture_shortfalls += 1
         self._replan(k, t, j, sol)
+        # a disturbed walk is not the walk's own: learn again a stride after the last re-plan
+        self._learn_from = t + 2.0 * plan.params.step_period_s
         self._e_res_step = j
         self._e_res = sol.residual / math.exp(om * sol.remaining_s)
         self.n_step_adjustments += 1

@@ -12,7 +12,13 @@ import biped_gym  # noqa: F401
 from biped_gym.controllers import WBCPolicy
 from biped_gym.controllers.dcm_step import StepQp, capture_time_bounds
 from biped_gym.controllers.planner import SWING_PEAK_ACC_FACTOR
-from biped_gym.controllers.stepping import _quintic, lipm_com, swing_time_needed
+from biped_gym.controllers.stepping import (
+    GAIT_ERROR_BINS,
+    _quintic,
+    gait_error_update,
+    lipm_com,
+    swing_time_needed,
+)
 
 OMEGA = math.sqrt(9.81 / 0.55)
 FREE = (np.full(2, -1.0), np.full(2, 1.0))
@@ -105,6 +111,71 @@ def test_lipm_com_is_the_bounded_pendulum():
     np.testing.assert_allclose(acc, OMEGA**2 * (pos - p), atol=1e-12)
 
 
+def _run_gait_error(errors, speeds, times, sides, dt=0.001, learn=None):
+    """Feed gait_error_update per tick; returns dev per tick and the learned lag."""
+    base = np.zeros((GAIT_ERROR_BINS, 2))
+    visit = np.array([-1.0, 0.0, 0.0, 0.0])
+    dev = np.zeros(2)
+    out = np.zeros_like(errors)
+    for i, (e, v) in enumerate(zip(errors, speeds, strict=True)):
+        t = i * dt
+        j = int(np.searchsorted(times[:, 1], t, side="right"))
+        ok = True if learn is None else bool(learn[i])
+        gait_error_update(t, j, e, v, times, sides, 0.5, ok, base, visit, dev)
+        out[i] = dev
+    return out, base
+
+
+def _walk_times(n, period):
+    lift = 0.4 + period * np.arange(n)
+    return np.c_[lift, lift + period, lift + period], (np.arange(n) + 1) % 2
+
+
+def test_the_walks_own_lag_is_learned_and_a_push_is_not():
+    # A closed loop that lags its plan by the same pattern every step (x, and y mirrored
+    # with the swing side), scaled by the speed, which ramps from 1 to 1.7 m/s: after a few
+    # steps the deviation is a few percent of the pattern. A 0.1 m jump in the error (a
+    # push) shows in full, and when it is not learned from (a re-plan) it stays in full.
+    period, n, dt = 0.3, 12, 0.001
+    times, sides = _walk_times(n, period)
+    t = np.arange(int((0.4 + period * (n - 1)) / dt)) * dt
+    speed = np.clip(1.0 + 0.7 * (t - 0.4) / 1.5, 1.0, 1.7)
+    j = np.searchsorted(times[:, 1], t, side="right").clip(0, n - 1)
+    ph = ((t - 0.4) % period) / period
+    sgn = np.where(sides[j] == 1, 1.0, -1.0)
+    lag = np.c_[-0.07 * np.sin(2 * np.pi * ph), 0.02 * np.cos(2 * np.pi * ph) * sgn]
+    err = speed[:, None] * lag
+    dev, base = _run_gait_error(err, speed, times, sides)
+    late = t > 0.4 + 6 * period
+    assert np.abs(err[late]).max() > 0.1
+    assert np.abs(dev[late]).max() < 0.1 * np.abs(err[late]).max()
+    np.testing.assert_allclose(base[:, 0].min(), -0.07, atol=0.01)  # the lag [s]
+    push = err.copy()
+    i0 = int(np.argmax(late))
+    push[i0:, 0] += 0.1
+    learn = np.ones(len(t), bool)
+    learn[i0:] = False
+    dev_p, _ = _run_gait_error(push, speed, times, sides, learn=learn)
+    dev_q, _ = _run_gait_error(err, speed, times, sides, learn=learn)
+    np.testing.assert_allclose(dev_p[i0:, 0] - dev_q[i0:, 0], 0.1, atol=1e-12)
+    # standing (speed 0) teaches nothing and subtracts nothing
+    dev_s, base_s = _run_gait_error(err, np.zeros(len(t)), times, sides)
+    np.testing.assert_array_equal(dev_s, err)
+    assert not base_s.any()
+
+
+@pytest.mark.slow
+def test_stepping_leaves_the_fast_walk_with_model_error_to_the_paper_controller():
+    # 6 km/h with +-15 % mass error: the closed loop lags its plan by up to 0.15 m each
+    # step and its feet land off the plan. Neither is a push: no re-plan, and the episode
+    # is the paper controller's, tick for tick.
+    m_s, diag, _ = _episode("fast_walk_model_error", {"footstep_adjustment": True})
+    m_p, _, _ = _episode("fast_walk_model_error", {})
+    assert m_s["survived"] and m_s["distance_m"] >= 4.5  # of 5 m
+    assert diag["n_step_adjustments"] == 0
+    assert m_s["distance_m"] == m_p["distance_m"] and m_s["energy_j"] == m_p["energy_j"]
+
+
 def _episode(scenario, config):
     env = gym.make("BipedWBC-v0", scenario=scenario)
     policy = WBCPolicy(config)
@@ -150,11 +221,7 @@ def test_a_forward_push_moves_the_swing_foot_forward_within_reach():
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ("direction_deg", "impulse_ns", "phase", "replans"),
-    [(0.0, 17.5, 0.0, False), (90.0, 10.0, 0.5, True),
-     pytest.param(180.0, 12.5, 0.0, True, marks=pytest.mark.xfail(strict=True, reason=(
-         "known: since re-plans keep the references continuous this push is survived (tilt "
-         "0.13 rad) but the walk stalls at 0.97 m; 10, 11, 14, 16, 17.5 and 20 N·s are walked "
-         "(docs/push_map.md)"))),
+    [(0.0, 17.5, 0.0, False), (90.0, 10.0, 0.5, True), (180.0, 12.5, 0.0, True),
      (270.0, 10.0, 0.0, True)],
 )  # fmt: skip
 def test_one_push_per_direction_is_walked_with_stepping(direction_deg, impulse_ns, phase, replans):

@@ -225,11 +225,11 @@ def test_a_forward_push_moves_the_swing_foot_forward_within_reach():
      (270.0, 10.0, 0.0, True)],
 )  # fmt: skip
 def test_one_push_per_direction_is_walked_with_stepping(direction_deg, impulse_ns, phase, replans):
-    # At or below the stepping map's limits (docs/push_map.md, third version: 20, 12.5, 20
-    # and 10 N·s in these cells): the walk finishes (no fall, >= 90 % of its 2 m), every
-    # touch-down in order and the feet never crossing. The sideways and backward pushes are
-    # recovered with re-plans; the forward one stays inside the trigger box (0.1 m), left to
-    # the paper's controller.
+    # At or below the stepping map's limits (docs/push_map.md, fourth version: 40, 12.5,
+    # 32.5 and 12.5 N·s in these cells): the walk finishes (no fall, >= 90 % of its 2 m),
+    # every touch-down in order and the feet never crossing. The sideways and backward
+    # pushes are recovered with re-plans; the forward one stays inside the trigger box
+    # (0.1 m), left to the paper's controller.
     from biped_gym.tools.push_map import cell_scenario
 
     scen = cell_scenario(direction_deg, impulse_ns, phase)

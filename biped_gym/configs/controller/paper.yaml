@@ -108,6 +108,7 @@ footstep:
   trigger_m: [0.1, 0.07, 0.04]
   cop_margin_m: 0.03
   dcm_filter_s: 0.02
+  gait_error_rate: 0.5
   w_step: 1.0
   w_next: 1.0
   w_time: 0.002

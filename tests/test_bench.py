@@ -37,7 +37,8 @@ def test_quick_run_has_every_figure():
     buf = io.StringIO()
     res = bench.run_bench("flat_walk", quick=True, stream=buf)
     text = buf.getvalue()
-    for title in ("Controller closed loop", "Env steps alone", "Residual agent", "Allocations"):
+    for title in ("Controller closed loop", "Stepping planner", "Env steps alone",
+                  "Residual agent", "Allocations"):  # fmt: skip
         assert title in text
     assert "Peak memory" in text
     assert set(res["controller"]) == {"daqp", "piqp"}
@@ -47,6 +48,10 @@ def test_quick_run_has_every_figure():
         assert _positive(row["real_time_factor"]) and _positive(row["first_tick_us"])
         assert _positive(row["real_time_factor_cpu"])
         assert row["n_ticks"] == 60 and row["n_qp_failures"] >= 0
+    for mode in ("paper", "stepping"):
+        row = res["stepping"][mode]
+        assert _positive(row["planner"]["median"]) and _positive(row["predict"]["median"])
+        assert row["n_ticks"] == 60
     own = res["env"]["BipedWBC-v0"]
     assert _positive(own["steps_per_s"]) and _positive(own["step_us"]["median"])
     assert _positive(own["steps_per_s_cpu"]) and _positive(own["steps_per_s_with_resets"])

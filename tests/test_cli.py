@@ -70,7 +70,7 @@ def test_parser_defaults_and_subcommands():
     assert p.parse_args(["train"]).timesteps is None  # the config's n_timesteps
     a = p.parse_args(["bench"])
     assert a.solvers == ["daqp", "piqp"] and a.steps is None and not a.quick and a.cpu is None
-    assert a.sections == ["controller", "env", "residual", "alloc"] and a.json is None
+    assert a.sections == ["controller", "stepping", "env", "residual", "alloc"] and a.json is None
     a = p.parse_args(["bench", "--quick", "--cpu", "0", "--json", "o.json", "--steps", "5"])
     assert a.quick and a.cpu == 0 and a.json == "o.json" and a.steps == 5
     assert p.parse_args(["render"]).scenario == "push_walk"

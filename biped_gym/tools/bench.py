@@ -48,6 +48,7 @@ from biped_gym.tools.bench_report import (
     print_controller,
     print_env,
     print_residual,
+    print_stepping,
 )
 
 #: QP solvers the controller benchmark can use.
@@ -55,7 +56,10 @@ BENCH_SOLVERS: tuple[str, ...] = ("daqp", "piqp")
 #: What the harness times itself, after the controller's stages in the controller table.
 HARNESS_KEYS: tuple[str, ...] = ("predict", "env_step", "tick", "mj_step")
 #: Sections of a run, in order.
-SECTIONS: tuple[str, ...] = ("controller", "env", "residual", "alloc")
+SECTIONS: tuple[str, ...] = ("controller", "stepping", "env", "residual", "alloc")
+#: The stepping section's pushed walk: the push map's cell (direction [deg], impulse [N·s],
+#: phase in step 2) of a forward push the stepping planner re-plans for.
+STEPPING_CELL: tuple[float, float, float] = (0.0, 30.0, 0.0)
 #: Control ticks per agent step of the residual benchmark.
 RESIDUAL_DECIMATION: int = 20
 
@@ -149,10 +153,16 @@ def _stage_times(policy: Any) -> np.ndarray:
 
 
 def bench_controller(
-    scenario: Any, solver: str, steps: int, seed: int = 0, info_level: str = "full"
+    scenario: Any,
+    solver: str,
+    steps: int,
+    seed: int = 0,
+    info_level: str = "full",
+    config: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Closed loop ``predict`` → ``env.step`` for ``steps`` ticks with one QP solver
-    (the env's ``info_level``: ``"full"``, its default, or ``"light"``).
+    (the env's ``info_level``: ``"full"``, its default, or ``"light"``; ``config``: more
+    ``WBCPolicy`` keys, such as ``{"footstep_adjustment": True}``).
 
     The first tick of each episode builds the plan (and, in a fresh process, loads
     compiled kernels): it is reported as ``first_tick_us`` (the largest) and left out
@@ -173,7 +183,7 @@ def bench_controller(
     from biped_gym.controllers.policy import WBCPolicy
 
     env = _make_bench_env(scenario, info_level)
-    policy = WBCPolicy({"qp_solver": solver})
+    policy = WBCPolicy({**(config or {}), "qp_solver": solver})
     dt = float(env.unwrapped.dt)
     obs, _ = env.reset(seed=seed)
     t_pred = np.zeros(steps)
@@ -250,6 +260,25 @@ def bench_controller(
     out["n_episodes"] = int(episodes)
     out["n_qp_failures"] = int(failures)
     out["control_rate_hz"] = 1.0 / dt
+    return out
+
+
+def bench_stepping(solver: str, steps: int, seed: int = 0) -> dict[str, Any]:
+    """The stepping planner's cost: the closed loop on the pushed walk of
+    :data:`STEPPING_CELL`, paper-faithful and with ``footstep_adjustment``, one solver.
+
+    Returns:
+        ``{"scenario": (direction, impulse, phase), "paper": ..., "stepping": ...}`` with
+        :func:`bench_controller`'s figures for each, and ``"n_step_adjustments"``: the
+        stepping run's re-plans.
+    """
+    from biped_gym.tools.push_map import cell_scenario
+
+    scen = cell_scenario(*STEPPING_CELL)
+    out: dict[str, Any] = {"scenario": STEPPING_CELL}
+    out["paper"] = bench_controller(scen, solver, steps, seed)
+    out["stepping"] = bench_controller(scen, solver, steps, seed,
+                                       config={"footstep_adjustment": True})  # fmt: skip
     return out
 
 
@@ -510,7 +539,8 @@ def run_bench(
             default, or ``"light"``); the env section times both.
 
     Returns:
-        ``{"machine", "scenario", "controller": {solver: ...}, "env": {name: ...},
+        ``{"machine", "scenario", "controller": {solver: ...}, "stepping": {...},
+        "env": {name: ...},
         "residual": [...], "alloc": {...}, "memory": {...}}`` (see the ``bench_*``
         functions for the inner keys; times in µs, rates per second).
 
@@ -550,6 +580,9 @@ def run_bench(
             out["controller"] = ctl
             print_controller(ctl, scenario, stream)
             print(f"(env info_level={info_level!r})", file=stream)
+        if "stepping" in sections:
+            out["stepping"] = bench_stepping(solvers[0], steps, seed)
+            print_stepping(out["stepping"], solvers[0], stream)
         if "env" in sections:
             n = sizes["env_steps"]
             env = {
@@ -603,6 +636,7 @@ __all__ = [
     "bench_env_steps",
     "bench_humanoid",
     "bench_residual",
+    "bench_stepping",
     "machine_info",
     "make_residual_env",
     "peak_memory",

@@ -99,6 +99,25 @@ def print_controller(res: dict[str, Any], scenario: Any, stream: TextIO) -> None
         print(f"{label:22s}" + "".join(f"| {f(r):>31s} " for r in res.values()), file=stream)
 
 
+def print_stepping(res: dict[str, Any], solver: str, stream: TextIO) -> None:
+    d, j, ph = res["scenario"]
+    n = res["paper"]["n_ticks"]
+    print(
+        f"\nStepping planner: the walk pushed {j:g} N·s at {d:g}° in step 2 (phase {ph:g}), "
+        f"{n} ticks, {solver}, steady state [µs]",
+        file=stream,
+    )
+    print(f"{'':22s}| {'median':>8s} {'p90':>8s} {'max':>9s} | {'median':>8s} {'p90':>8s} "
+          f"{'max':>9s}", file=stream)  # fmt: skip
+    print(f"{'':22s}| {'paper-faithful':>27s} | {'footstep_adjustment':>27s}", file=stream)
+    for k, label in (("planner", "planner stage"), ("predict", "predict (whole tick)")):
+        cells = "".join(
+            f"| {_fmt(r[k]['median']):>8s} {_fmt(r[k]['p90']):>8s} {_fmt(r[k]['max']):>9s} "
+            for r in (res["paper"], res["stepping"])
+        )
+        print(f"{label:22s}{cells}", file=stream)
+
+
 def print_env(res: dict[str, Any], stream: TextIO) -> None:
     print(
         "\nEnv steps alone, random actions [steps/s: wall time, CPU time, 1/median; "

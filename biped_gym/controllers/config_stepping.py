@@ -38,9 +38,10 @@ class FootstepConfig(Section):
     trigger_m: tuple[float, float, float] = (0.1, 0.07, 0.04)
     cop_margin_m: float = 0.03  #: ankle CoP kept this far inside the sole [m], [0, 0.1]
     dcm_filter_s: float = 0.02  #: time constant of the measured DCM's low-pass [s], [0, 1]
-    #: the walk's own DCM error at each phase of a step (its periodic tracking lag, learned
-    #: from the steps before) is left out of the error the planner answers; this share of
-    #: each phase's new error is learned per step, [0, 1]; 0: off (the whole error)
+    #: the walk's own DCM error at each phase of a step (its periodic lag behind the plan,
+    #: learned from the undisturbed steps before as error / plan speed) is left out of the
+    #: error the planner answers; the share of each phase's new lag learned per step,
+    #: [0, 1]; 0: off (the whole error)
     gait_error_rate: float = 0.5
     w_step: float = 1.0  #: cost of moving this step's foothold [1/m^2], > 0
     w_next: float = 1.0  #: cost of moving the next foothold [1/m^2], > 0

@@ -251,10 +251,12 @@ def swing_time_needed(
 class SteppingPlanner(GaitPlanner):
     """Command -> walk plan, then footholds and touch-down times re-planned per tick.
 
-    Reads (per tick): the estimated CoM and its velocity. Writes: the plan's tables from
-    the current sample on (in place), ``contact_ramp``, ``step_adjustments`` (one row per
-    re-plan), ``n_capture_shortfalls`` (re-plans whose bounds left a capture residual over
-    1 cm). The MPC (``mpc`` of :meth:`step`) is left as it is.
+    Reads (per tick): the estimated CoM, its velocity and the sole positions. Writes: the
+    plan's tables from the current sample on (in place), ``contact_ramp``,
+    ``step_adjustments`` (one row per re-plan), ``n_capture_shortfalls`` (re-plans whose
+    bounds left a capture residual over 1 cm), ``gait_error`` (the walk's own lag per phase
+    of a step [s], :func:`gait_error_update`). The MPC (``mpc`` of :meth:`step`) is left as
+    it is.
     """
 
     def __init__(self, cfg: ControllerConfig) -> None:

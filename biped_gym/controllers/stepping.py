@@ -524,15 +524,23 @@ class SteppingPlanner(GaitPlanner):
                 break
             last = i == n_st - 1
             i_g = tick(times[i, 1] + max(ratio * period, 0.5 * period)) if last else i_e
+            # the holds end where a later step rewrites the tables (as plan_walk): the foot's
+            # at its next lift-off, the ZMP's at the next step's end, if those are written
+            foot_until = zmp_until = None
+            if i + 2 < n_st and tick(times[i + 2, 0]) < n - 1:
+                foot_until = tick(times[i + 2, 0])
+            if i + 1 < n_st and tick(times[i + 1, 0]) < n - 1:
+                zmp_until = tick(times[i + 1, 2]) + 1
             if times[i, 1] > t:  # not landed: this step's support and swing
                 write_support(a, params, i, s_i, i_a, i_l, i_e, cur)
                 if times[i, 0] <= t:  # in flight
                     swing = (state[0][s_i], state[1][s_i], state[2][s_i], s_k)
                     self._retarget(k, i_a, i_l, s_i, swing, steps[i], dt)
                 else:
-                    write_swing(a, params, s_i, i_a, max(i_l, i_a + 1), cur[s_i], steps[i], dt)
+                    write_swing(a, params, s_i, i_a, max(i_l, i_a + 1), cur[s_i], steps[i], dt,
+                                foot_until)  # fmt: skip
             cur[s_i] = steps[i]
-            write_transfer(a, params, s_i, i_l, i_g, cur, last)
+            write_transfer(a, params, s_i, i_l, i_g, cur, last, zmp_until)
         # the ankle's CoP offset, held on the stance sole to this touch-down
         if times[j, 0] <= t:
             b["zmp_ref"][k : tick(times[j, 1])] += sol.dp

@@ -30,7 +30,7 @@ class FootstepConfig(Section):
     #: lateral distance between the feet [m], 0 <= a < b <= 1 (no crossing; leg reach)
     width_m: Pair = (0.12, 0.4)
     leg_reach_m: float = 0.3  #: foothold within this of the CoM at touch-down (x, y) [m]
-    min_swing_s: float = 0.25  #: shortest lift-off to touch-down [s], (0, 2]
+    min_swing_s: float = 0.2  #: shortest lift-off to touch-down [s], (0, 2]
     max_swing_s: float = 0.8  #: longest lift-off to touch-down [s], >= min_swing_s
     min_remaining_s: float = 0.1  #: a swing's touch-down is not moved closer than this [s]
     #: DCM error [m] (forward, backward, sideways) past which a step is re-planned: inside

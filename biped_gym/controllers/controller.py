@@ -254,7 +254,11 @@ class WBCController:
         st[1] = pc()
         t = float(obs["clock"][0])
         k = plan.index(t)
-        plan = planner.step(k, t, dyn, self.zmp.mpc)
+        new_plan = planner.step(k, t, dyn, self.zmp.mpc)
+        if new_plan is not plan:  # a longer plan (a recovery from standing): its sample of t
+            plan = new_plan
+            k = plan.index(t)
+            self.reference.follow(plan, planner.contact_ramp)
         self.reference.step(k, t, plan, est)
         if self.offsets.active:  # reference offsets (reference_offsets.py), before the ZMP stage
             self.offsets.apply(ref.com_pos, ref.base_rot)

@@ -7,7 +7,8 @@ exp(omega T)``. A foothold ``u1`` followed, one step of ``T2`` later, by ``u2`` 
 a regular gait captures the pendulum when ``xi(T) = (1 - sigma) u1 + sigma (u2 + b2)``,
 ``sigma = exp(-omega T2)``, ``b2`` the regular gait's DCM offset (Khadiv et al., "Walking
 control based on step timing adaptation", T-RO 2020, with the next step added as in
-its two-step variant).
+its two-step variant). A closing step, which lands beside the foothold before it, moves
+with it (``follow``).
 
 The QP is written as a change to a walk plan that captures its own (planned) DCM: with
 ``d = xi_plan - p0`` and the measured error ``e = xi - xi_plan``, the variables
@@ -120,6 +121,7 @@ class StepQp:
         rel2_box: tuple[np.ndarray, np.ndarray] | None,
         omega: float,
         cop_box: tuple[np.ndarray, np.ndarray] | None = None,
+        follow: bool = False,
     ) -> StepSolution:
         """Solve for the step change.
 
@@ -133,11 +135,14 @@ class StepQp:
             rel2_box: ``(lo, hi)`` of ``du2 - du1`` [m] (``None``: no next step).
             omega: LIPM natural frequency [1/s] (for the reported time).
             cop_box: ``(lo, hi)`` of ``dp`` [m] (``None``: the CoP stays at ``p0``).
+            follow: The next foothold moves with this one (a closing step landing beside
+                it): ``u2`` changes by ``du1 + du2`` and ``rel2_box`` bounds ``du2``.
         """
         M, r = self._M, self._r
+        self._G[0, 0] = self._G[1, 1] = 0.0 if follow else -1.0
         for a in range(2):
             M[a, :] = 0.0
-            M[a, a] = -(1.0 - sigma)
+            M[a, a] = -1.0 if follow else -(1.0 - sigma)
             M[a, 2 + a] = -sigma
             M[a, 4] = d[a] + e[a]
             M[a, 5 + a] = -(tau_nom - 1.0)

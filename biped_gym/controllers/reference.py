@@ -331,24 +331,36 @@ class ReferenceStage:
         self._slope[1] = float(np.mean(est.sole_pos[:, 0]))
         ref.base_rot[:] = np.eye(3)
         ref.arm_pos[:] = arm0
-        arm0 = ref.arm_pos.copy()
-        # Arm swing reference (position, velocity, acceleration) from the planned feet.
+        self._arm0 = ref.arm_pos.copy()
+        self._arm_ref = self._arm_table(plan)
+        for i in range(2):
+            ref.foot_rot[i] = np.eye(3)
+        self._early[:] = False
+        self._late_start[:] = np.nan
+        self._bind(plan, est)
+
+    def _arm_table(self, plan: WalkPlan) -> np.ndarray:
+        """The arm swing reference (n, 3, 2) (position, velocity, acceleration) from the
+        planned feet: ``arm0 + g (x_R - x_L) (1, -1)`` and its rates."""
         g = self.arm_gain
         fp, fv, fa = plan.foot_pos, plan.foot_vel, plan.foot_acc
         sep = fp[:, 0, 0] - fp[:, 1, 0]
         sep -= sep[0]
         sgn = np.array([1.0, -1.0])
         # (n, 3, 2): arm0 + g sep sgn, g (v_R - v_L) sgn, g (a_R - a_L) sgn, in place
-        arm = self._arm_ref = np.empty((sep.shape[0], 3, 2))
+        arm = np.empty((sep.shape[0], 3, 2))
         for i, d in enumerate((sep, fv[:, 0, 0] - fv[:, 1, 0], fa[:, 0, 0] - fa[:, 1, 0])):
             np.multiply(g, d[:, None], out=arm[:, i])
             np.multiply(arm[:, i], sgn, out=arm[:, i])
-        np.add(arm0, arm[:, 0], out=arm[:, 0])
-        for i in range(2):
-            ref.foot_rot[i] = np.eye(3)
-        self._early[:] = False
-        self._late_start[:] = np.nan
-        self._bind(plan, est)
+        np.add(self._arm0, arm[:, 0], out=arm[:, 0])
+        return arm
+
+    def follow(self, plan: WalkPlan, contact_ramp: np.ndarray) -> None:
+        """The planner replaced its plan (a longer one, :class:`SteppingPlanner`'s recovery
+        from standing): its contact ramps and the arm table of its feet from here on."""
+        self._contact_ramp = contact_ramp
+        self._arm_ref = self._arm_table(plan)
+        self._plan_src = None  # rebound at the next step
 
     def _bind(self, plan: WalkPlan, est: StateEstimator) -> None:
         """The bundles of ``plan``'s tables and ``est``'s arrays and the kernels bound to

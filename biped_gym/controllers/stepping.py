@@ -44,7 +44,7 @@ from biped_gym.controllers.config import ControllerConfig
 from biped_gym.controllers.dcm_step import StepQp, StepSolution, capture_time_bounds
 from biped_gym.controllers.dynamics import RobotDynamics
 from biped_gym.controllers.estimator import StateEstimator
-from biped_gym.controllers.gait import DOUBLE, WalkPlan, swing_height_profile
+from biped_gym.controllers.gait import DOUBLE, WalkPlan, cubic_blend, swing_height_profile
 from biped_gym.controllers.planner import SWING_PEAK_ACC_FACTOR, GaitPlanner, contact_ramps
 from biped_gym.controllers.walk_planner import (
     PlanArrays,
@@ -165,7 +165,9 @@ def step_check(
     com: np.ndarray,  # (3,) estimated CoM [m]
     com_vel: np.ndarray,  # (3,) its velocity [m/s]
     sole_pos: np.ndarray,  # (2, 3) estimated sole positions [m]
-    par: np.ndarray,  # omega, DCM filter coefficient, min_remaining_s, trigger (3), rate
+    par: np.ndarray,  # omega, DCM filter coefficient, min_remaining_s, trigger (3), rate,
+    # cop_margin_m
+    filt: bool,  # low-pass the measured DCM this tick (once per tick)
     xi_f: np.ndarray,  # (2,) the low-passed measured DCM (in/out)
     times: np.ndarray,  # (n, 3) step lift-off, touch-down, end [s]
     sides: np.ndarray,  # (n,) swing foot of each step
@@ -184,18 +186,34 @@ def step_check(
     step in flight or next, and the DCM error relative to the stance foot (the measured
     DCM from the measured sole against the plan's from the plan's: where a foot landed is
     not a DCM error) less the walk's own at this phase (:func:`gait_error_update`). Returns
-    that step's index, or -1 when there is nothing to solve (no step left, too close to its
-    touch-down, a non-finite error, or an error inside the trigger box)."""
+    that step's index, or -1 when there is nothing to solve (too close to its touch-down, a
+    non-finite error, an error inside the trigger box; no step left and the DCM inside the
+    support), or -2 when no step is left and the DCM is outside the CoP's reach in double
+    support: standing, the CoP cannot capture it (zero-step capturability, Koolen et al.
+    2012) and a step must be taken. The reach is the soles' box less ``cop_margin_m``
+    fore and aft and, sideways, the outer feet's centre lines (the reference forces split
+    the weight between the feet's centres, so beyond them one ankle holds it all; standing,
+    the paper's controller falls to a side push whose DCM peaks there)."""
     om = par[0]
     alpha = par[1]
-    for a in range(2):
-        xi_f[a] += alpha * (com[a] + com_vel[a] / om - xi_f[a])
+    if filt:
+        for a in range(2):
+            xi_f[a] += alpha * (com[a] + com_vel[a] / om - xi_f[a])
     n = times.shape[0]
     j = 0
     while j < n and times[j, 1] <= t:  # touch-downs stay in order
         j += 1
     if j == n:
-        return -1
+        if n > 0 and times[n - 1, 2] >= t:  # the last step's transfer is still under way
+            return -1
+        m = par[7]
+        lo_x = min(sole_pos[0, 0], sole_pos[1, 0]) + SOLE_X_MIN + m
+        hi_x = max(sole_pos[0, 0], sole_pos[1, 0]) + SOLE_X_MAX - m
+        lo_y = min(sole_pos[0, 1], sole_pos[1, 1])
+        hi_y = max(sole_pos[0, 1], sole_pos[1, 1])
+        if lo_x <= xi_f[0] <= hi_x and lo_y <= xi_f[1] <= hi_y:
+            return -1
+        return -2 if math.isfinite(xi_f[0]) and math.isfinite(xi_f[1]) else -1
     st = 1 - sides[j]  # the stance foot of step j's cycle
     for a in range(2):
         e_raw[a] = xi_f[a] - (com_pos[k, a] + com_vel_plan[k, a] / om)
@@ -277,8 +295,11 @@ class SteppingPlanner(GaitPlanner):
         alpha = self.cfg.dt / (self.cfg.dt + tau_f) if tau_f > 0 else 1.0
         tb = [float(x) for x in self.fs.trigger_m]
         self._check_par = np.array(
-            [self._omega, alpha, self.fs.min_remaining_s, *tb, self.fs.gait_error_rate]
-        )
+            [self._omega, alpha, self.fs.min_remaining_s, *tb, self.fs.gait_error_rate,
+             self.fs.cop_margin_m]
+        )  # fmt: skip
+        self._stand_step, self._stand_liftoff = -1, 0.0  # a recovery from standing's first step
+        self.n_stand_recoveries = 0
         self._e = np.zeros(2)
         self._e_raw = np.zeros(2)
         self.gait_error = np.zeros((GAIT_ERROR_BINS, 2))
@@ -314,17 +335,25 @@ class SteppingPlanner(GaitPlanner):
         # last re-plan of this step knew it could not capture are left to it: j = -1. The
         # walk's own error is learned while undisturbed: from a stride after a re-plan on.
         e = self._e
-        j = step_check(k, t, dyn.com, dyn.com_vel, dyn.sole_pos, self._check_par, self._xi_f,
-                       times, sides, b["com_pos"], b["com_vel"], b["foot_pos"], self._e_res,
-                       self._e_res_step, t >= self._learn_from, self.gait_error, self._visit,
-                       self._e_raw, e)  # fmt: skip
+        j = step_check(k, t, dyn.com, dyn.com_vel, dyn.sole_pos, self._check_par, True,
+                       self._xi_f, times, sides, b["com_pos"], b["com_vel"], b["foot_pos"],
+                       self._e_res, self._e_res_step, t >= self._learn_from, self.gait_error,
+                       self._visit, self._e_raw, e)  # fmt: skip
+        if j == -2:  # standing, the DCM beyond what the CoP can capture: two steps are added
+            k = self._add_recovery_steps(k, t, dyn)
+            plan, b = self.plan, self._buf
+            times, steps, sides = b["step_times"], b["footsteps"], plan.footstep_side
+            j = step_check(k, t, dyn.com, dyn.com_vel, dyn.sole_pos, self._check_par, False,
+                           self._xi_f, times, sides, b["com_pos"], b["com_vel"],
+                           b["foot_pos"], self._e_res, self._e_res_step, False,
+                           self.gait_error, self._visit, self._e_raw, e)  # fmt: skip
         if j < 0:
             return plan
         sw = int(sides[j])
         st = 1 - sw
         xi_plan = b["com_pos"][k, :2] + b["com_vel"][k, :2] / om
         t_lo, t_td = float(times[j, 0]), float(times[j, 1])
-        p_st = steps[j - 1] if j > 0 else self._feet0[st]
+        p_st = self._foothold_before(j, st)
         # the CoP held to the touch-down: the planned ZMP in flight; before the lift-off the
         # stance foot's (not the table's transfer, which a re-plan of this step rewrites)
         if t >= t_lo:
@@ -415,8 +444,10 @@ class SteppingPlanner(GaitPlanner):
             rel2 = (lo2 - rel, hi2 - rel)
         else:
             rel2 = None
+        # the closing step lands beside the step before it: it moves with that foothold
+        follow = j + 2 == len(steps)
         return self.qp.solve(xi_plan - p0, e_step, tau_nom, tau_b, sigma, du1_box, rel2, om,
-                             cop_box)  # fmt: skip
+                             cop_box, follow)  # fmt: skip
 
     def _swing_remaining_s(self, k: int, j: int, t: float, goal: np.ndarray) -> float:
         """The shortest time to step ``j``'s touch-down [s] in which its swing to ``goal``
@@ -447,10 +478,21 @@ class SteppingPlanner(GaitPlanner):
 
     def _earliest_liftoff(self, j: int, t: float) -> float:
         """Step ``j``'s earliest lift-off [s]: now, but not before the previous step's
-        touch-down plus the contact ramp (the other foot must carry the weight)."""
+        touch-down plus the contact ramp (the other foot must carry the weight); a
+        recovery from standing's first step: not before the weight is on its stance foot."""
+        if j == self._stand_step:
+            return max(t, self._stand_liftoff)
         if j == 0:
             return t
         return max(t, float(self._buf["step_times"][j - 1, 1]) + self.gait.contact_ramp_s)
+
+    def _foothold_before(self, j: int, foot: int) -> np.ndarray:
+        """Where ``foot`` stands before step ``j``: its last foothold, or where it started."""
+        sides = self.plan.footstep_side  # type: ignore[union-attr]
+        for i in range(j - 1, -1, -1):
+            if sides[i] == foot:
+                return self._buf["footsteps"][i]
+        return self._feet0[foot]
 
     def _box(self, foot: int) -> tuple[np.ndarray, np.ndarray]:
         """Where foot ``foot`` may land relative to the other foot: ``(lo, hi)`` [m]."""
@@ -460,6 +502,86 @@ class SteppingPlanner(GaitPlanner):
         if foot == 0:  # right foot: to the right of the left one
             return np.array([x0, -w1]), np.array([x1, -w0])
         return np.array([x0, w0]), np.array([x1, w1])
+
+    # ------------------------------------------------------- recovery from standing
+    def _add_recovery_steps(self, k: int, t: float, dyn: RobotDynamics) -> int:
+        """Append a step and a closing step to a plan with none left (standing), nominally in
+        place: the foot on the side the DCM leaves toward swings first (the outward step),
+        after the gait's double-support transfer of the CoP to the other foot; the step QP
+        then places and times them. The tables grow when the plan ends too soon. Returns
+        the plan sample of ``t``."""
+        plan = self.plan
+        assert plan is not None
+        params, dt = plan.params, plan.dt
+        period, ratio = params.step_period_s, params.double_support_ratio
+        ds = ratio * period
+        mid_y = 0.5 * (float(dyn.sole_pos[0, 1]) + float(dyn.sole_pos[1, 1]))
+        sw = 1 if float(self._xi_f[1]) > mid_y else 0  # left foot toward +y
+        st = 1 - sw
+        cur = self._buf["foot_pos"][k, :, :2].copy()  # where the plan's feet stand
+        ticks = lambda x: round(x / dt) * dt  # noqa: E731 (times on the plan's samples)
+        t_lo = ticks(t + ds)
+        t_td = ticks(t_lo + (1.0 - ratio) * period)
+        t_end = ticks(t_td + ds)
+        t_td2 = ticks(t_end + (1.0 - ratio) * period)
+        t_end2 = ticks(t_td2 + ds)
+        # room for the QP's latest touch-down, the closing step and the final stand
+        room = t_lo + self.fs.max_swing_s + ds + period + max(ds, 0.5 * period)
+        self._grow(int(round((room + params.final_stand_s) / dt)) + 1,
+                   np.array([cur[sw], cur[st]]), np.array([sw, st]),
+                   np.array([[t_lo, t_td, t_end], [t_end, t_td2, t_end2]]))  # fmt: skip
+        plan, b = self.plan, self._buf
+        k = plan.index(t)
+        j = len(b["footsteps"]) - 2
+        self._stand_step, self._stand_liftoff = j, t_lo
+        self.gait_error[:] = 0.0  # the walk's own lag is not a recovery's
+        self._learn_from = t + 2.0 * period
+        # the CoP moves to the stance foot by the lift-off (cubic, as the walk's transfers)
+        i_a = plan.index(t_lo)
+        goal = cur[st] + np.array([params.zmp_offset_x_m, 0.0])
+        zmp = b["zmp_ref"]
+        if i_a > k:
+            bd, _, _ = cubic_blend((np.arange(k, i_a + 1) - k) / (i_a - k))
+            zmp[k : i_a + 1] = zmp[k] + (goal - zmp[k]) * bd[:, None]
+        rem = t_td - t
+        self._replan(k, t, j, StepSolution(np.zeros(2), np.zeros(2), np.zeros(2), rem,
+                                           np.zeros(2), 0.0, True))  # fmt: skip
+        self.n_stand_recoveries += 1
+        return k
+
+    def _grow(self, n: int, steps: np.ndarray, sides: np.ndarray, times: np.ndarray) -> None:
+        """A new plan object: ``steps``/``sides``/``times`` appended, the tables ``n`` samples
+        long at least (the rows added hold the last sample)."""
+        plan, old = self.plan, self._buf
+        assert plan is not None
+        n = max(n, plan.n)
+        buf: dict[str, np.ndarray] = {}
+        for f, arr in old.items():
+            if f == "footsteps":
+                buf[f] = np.concatenate([arr, steps])
+            elif f == "step_times":
+                buf[f] = np.concatenate([arr, times])
+            else:
+                new = np.empty((n, *arr.shape[1:]), dtype=arr.dtype)
+                new[: plan.n] = arr
+                new[plan.n :] = arr[-1]
+                buf[f] = new
+        ramp = np.empty((n, 2))
+        ramp[: plan.n] = self.contact_ramp
+        ramp[plan.n :] = self.contact_ramp[-1]
+        self.contact_ramp = ramp
+        self._orig_steps = np.concatenate([self._orig_steps, steps])
+        self._buf = buf
+        t = np.arange(n) * plan.dt
+        side = np.concatenate([plan.footstep_side, sides]).astype(plan.footstep_side.dtype)
+        self.plan = dataclasses.replace(
+            plan, t=t, duration_s=float(t[-1]), footstep_side=side,
+            **{f: a.view() for f, a in buf.items()},
+        )  # fmt: skip
+        self._arr = PlanArrays(
+            buf["foot_pos"], buf["foot_vel"], buf["foot_acc"], buf["contact"], buf["zmp_ref"],
+            buf["phase"], buf["support"], buf["swing_s"],
+        )  # fmt: skip
 
     # ---------------------------------------------------------------- re-plan
     def _replan(self, k: int, t: float, j: int, sol: StepSolution) -> None:
@@ -472,8 +594,8 @@ class SteppingPlanner(GaitPlanner):
         tick = plan.index
         # footholds: this step and the next as solved, later ones back toward the plan
         steps[j] += sol.du1
-        if j + 1 < n_st:
-            steps[j + 1] += sol.du2
+        if j + 1 < n_st:  # the closing step moves with the foothold it lands beside
+            steps[j + 1] += sol.du2 + sol.du1 if j + 2 == n_st else sol.du2
         ret = fs.return_per_step_m
         for i in range(j + 2, n_st):
             prev = steps[i - 1] - self._orig_steps[i - 1]
@@ -489,7 +611,7 @@ class SteppingPlanner(GaitPlanner):
         if t_lo > t:  # not lifted yet: keep the swing's length where there is time
             t_lo = max(self._earliest_liftoff(j, t), min(t_lo, t_td_new - (times[j, 1] - t_lo)))
             times[j, 0] = t_lo
-            if j > 0:
+            if j > 0 and j != self._stand_step:
                 times[j - 1, 2] = t_lo
         times[j, 1] = t_td_new
         times[j, 2] += shift_t

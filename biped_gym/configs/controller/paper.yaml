@@ -102,7 +102,7 @@ footstep:
   reach_x_m: [-0.3, 0.5]
   width_m: [0.12, 0.4]
   leg_reach_m: 0.3
-  min_swing_s: 0.25
+  min_swing_s: 0.2
   max_swing_s: 0.8
   min_remaining_s: 0.1
   trigger_m: [0.1, 0.07, 0.04]

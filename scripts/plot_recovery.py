@@ -6,6 +6,8 @@ its touch-down time::
 
     python scripts/plot_recovery.py --direction 180 --impulse 12.5 --phase 0 \\
         --out docs/recovery_backward.png
+    python scripts/plot_recovery.py --base standing --onset 2 --duration 4 --direction 0 \\
+        --impulse 25 --out docs/recovery_standing_forward_25.png
 """
 
 from __future__ import annotations
@@ -27,10 +29,15 @@ def main() -> None:
     ap.add_argument("--direction", type=float, default=180.0, help="push direction [deg]")
     ap.add_argument("--impulse", type=float, default=12.5, help="push impulse [N·s]")
     ap.add_argument("--phase", type=float, default=0.0, help="push phase in step 2 [-]")
+    ap.add_argument("--base", default="flat_walk", help="the scenario pushed (a walk, standing)")
+    ap.add_argument("--onset", type=float, default=None, help="push start [s] (default: --phase)")
+    ap.add_argument("--duration", type=float, default=None, help="episode length [s]")
     ap.add_argument("--out", default="recovery.png", help="PNG to write")
     a = ap.parse_args()
-    base = base_scenario_mapping("flat_walk")
-    onset = push_onset_s(base, 2, a.phase)
+    base = base_scenario_mapping(a.base)
+    if a.duration is not None:
+        base["duration_s"] = a.duration
+    onset = push_onset_s(base, 2, a.phase) if a.onset is None else a.onset
     env = make_env(push_scenario(base, a.direction, a.impulse, onset))
     pol = WBCPolicy({"footstep_adjustment": True})
     obs, _ = env.reset(seed=0)
@@ -64,8 +71,9 @@ def main() -> None:
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7, ncol=3)
     axes[1].set_xlabel("t [s]")
-    fell = f"fell ({m.get('fall_reason')})" if not m.get("survived") else "walked"
-    axes[0].set_title(f"{a.impulse:g} N·s at {a.direction:g}°, phase {a.phase:g}: {fell}, "
+    fell = f"fell ({m.get('fall_reason')})" if not m.get("survived") else "survived"
+    when = f"phase {a.phase:g}" if a.onset is None else f"t = {a.onset:g} s"
+    axes[0].set_title(f"{a.base}, {a.impulse:g} N·s at {a.direction:g}°, {when}: {fell}, "
                       f"{m.get('distance_m', float('nan')):.2f} m, "
                       f"{pl.n_step_adjustments} re-plans", fontsize=9)  # fmt: skip
     print(f"wrote {_save(fig, a.out)}")

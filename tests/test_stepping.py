@@ -17,6 +17,7 @@ from biped_gym.controllers.stepping import (
     _quintic,
     gait_error_update,
     lipm_com,
+    step_check,
     swing_time_needed,
 )
 
@@ -94,6 +95,77 @@ def test_infeasible_capture_reports_its_residual_and_does_not_raise():
     assert sol.residual_m == pytest.approx(0.5 * tau - 0.05, rel=1e-3)
     bad = _qp().solve(np.full(2, np.nan), np.zeros(2), tau, (tau, tau), 0.0, box, None, OMEGA)
     assert not bad.ok and np.all(bad.du1 == 0.0)
+
+
+def test_a_closing_step_moves_with_the_foothold_it_lands_beside():
+    # follow: the next foothold changes by du1 + du2, so the capture row is
+    # du1 + sigma du2 = e tau; least |du1|^2 + |du2|^2 gives du1 = e tau / (1 + sigma^2),
+    # du2 = sigma du1 (without follow: (1 - sigma) du1 + sigma du2 = e tau). The next
+    # step's box bounds du2 alone.
+    tau, sigma = math.exp(OMEGA * 0.3), 0.3
+    e = np.array([0.05, -0.02])
+    d = np.array([0.04, 0.01])
+    sol = _qp().solve(d, e, tau, (tau, tau), sigma, FREE, FREE, OMEGA, None, True)
+    assert sol.ok
+    np.testing.assert_allclose(sol.du1, e * tau / (1 + sigma**2), atol=1e-3)
+    np.testing.assert_allclose(sol.du2, sigma * sol.du1, atol=1e-3)
+    apart = _qp().solve(d, e, tau, (tau, tau), sigma, FREE, FREE, OMEGA)
+    np.testing.assert_allclose((1 - sigma) * apart.du1 + sigma * apart.du2, e * tau, atol=1e-3)
+    tight = (np.full(2, -1e-3), np.full(2, 1e-3))
+    sol = _qp().solve(d, e, tau, (tau, tau), sigma, FREE, tight, OMEGA, None, True)
+    assert np.all(np.abs(sol.du2) <= 1e-3 + 1e-9)
+    np.testing.assert_allclose(sol.du1 + sigma * sol.du2, e * tau, atol=1e-3)
+
+
+@pytest.mark.parametrize(
+    ("xi", "when", "expected"),
+    [((0.10, 0.0), 1.0, -1), ((0.13, 0.0), 1.0, -2), ((-0.08, 0.0), 1.0, -1),
+     ((-0.10, 0.0), 1.0, -2), ((0.0, 0.075), 1.0, -1), ((0.0, 0.085), 1.0, -2),
+     ((0.0, -0.085), 1.0, -2), ((0.13, 0.0), 0.4, -1), ((0.0, 0.0), 0.4, -1)],
+)  # fmt: skip
+def test_standing_a_step_is_asked_for_when_the_dcm_leaves_the_cops_reach(xi, when, expected):
+    # No step left (a walk's last step ended at 0.5 s): -2 when the DCM leaves the soles'
+    # box less cop_margin_m fore and aft (0.15 - 0.03 ahead, -0.119 + 0.03 behind) or the
+    # outer feet's centre lines sideways (0.08); -1 inside it, and while the last step's
+    # transfer still runs (t = 0.4 s).
+    om, k = 4.0, 0
+    par = np.array([om, 1.0, 0.1, 0.1, 0.07, 0.04, 0.5, 0.03])  # alpha 1: xi_f = xi
+    times, sides = np.array([[0.1, 0.3, 0.5]]), np.array([0])
+    soles = np.array([[0.0, -0.08, 0.0], [0.0, 0.08, 0.0]])
+    com, vel = np.array([0.0, 0.0, 0.55]), np.array([xi[0] * om, xi[1] * om, 0.0])
+    plan_com, plan_vel = np.zeros((1, 3)), np.zeros((1, 3))
+    feet = soles[None, :, :].copy()
+    z2 = np.zeros(2)
+    j = step_check(k, when, com, vel, soles, par, True, np.zeros(2), times, sides, plan_com,
+                   plan_vel, feet, z2, -1, False, np.zeros((GAIT_ERROR_BINS, 2)),
+                   np.array([-1.0, 0.0, 0.0, 0.0]), np.zeros(2), np.zeros(2))  # fmt: skip
+    assert j == expected
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("direction_deg", "impulse_ns"), [(0.0, 25.0), (90.0, 20.0)])
+def test_a_push_while_standing_is_recovered_by_stepping(direction_deg, impulse_ns):
+    # Standing, pushed after the plan's 1.4 s have run out: the paper's controller falls
+    # (it recovers about 15 N·s standing); with stepping the planner adds a step and a
+    # closing step (the plan grows), and the robot stands again on both feet.
+    from biped_gym.tools.push_map import base_scenario_mapping, push_scenario
+
+    base = base_scenario_mapping("standing")
+    base["duration_s"] = 4.0
+    scen = push_scenario(base, direction_deg, impulse_ns, 2.0)
+    m_p, _, _ = _episode(scen, {})
+    assert not m_p["survived"]
+    m, diag, ctrl = _episode(scen, {"footstep_adjustment": True})
+    assert m["survived"]
+    assert diag["n_stand_recoveries"] >= 1 and ctrl.plan.n > 1401
+    est = ctrl.est
+    assert np.all(est.wrench[:, 2] > 50.0)  # both soles carry weight
+    assert np.hypot(*ctrl.dyn.com_vel[:2]) < 0.05  # at rest
+    plan = ctrl.plan
+    assert np.all(np.diff(plan.step_times[:, 1]) > 0)
+    steps, sides = plan.footsteps, plan.footstep_side
+    gap = (steps[-1, 1] - steps[-2, 1]) * (1 if sides[-1] == 1 else -1)
+    assert gap >= ctrl.cfg.footstep.width_m[0] - 1e-9  # the closing step does not cross
 
 
 def test_lipm_com_is_the_bounded_pendulum():

@@ -163,6 +163,11 @@ class WBCController:
         return self.planner.n_step_adjustments
 
     @property
+    def n_stand_recoveries(self) -> int:
+        """Recoveries from standing (a step and a closing step added) this episode."""
+        return self.planner.n_stand_recoveries
+
+    @property
     def step_adjustments(self) -> list[tuple[float, int, float, float]]:
         """(t [s], step index, dx [m], dy [m]) of each footstep adjustment this episode."""
         return self.planner.step_adjustments

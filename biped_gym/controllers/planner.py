@@ -50,6 +50,7 @@ class GaitPlanner:
         self.contact_ramp = np.zeros((0, 2))
         self.window = (0.1, 0.9)  # the horizontal swing window in use
         self.n_step_adjustments = 0
+        self.n_stand_recoveries = 0  # steps a stepping planner added to recover from standing
         #: (t [s], step index, dx [m], dy [m]) of each re-plan this episode.
         self.step_adjustments: list[tuple[float, int, float, float]] = []
 
@@ -131,6 +132,7 @@ class GaitPlanner:
         self.plan = plan
         self.contact_ramp = contact_ramps(plan.contact, gait.contact_ramp_s, cfg.dt)
         self.n_step_adjustments = 0
+        self.n_stand_recoveries = 0
         self.step_adjustments = []
         return plan
 

@@ -207,6 +207,7 @@ class WBCPolicy:
             "n_sensor_stale_ticks": int(c.guard.counts[0]),
             "n_mpc_failures": c.n_mpc_failures,
             "n_step_adjustments": c.n_step_adjustments,
+            "n_stand_recoveries": c.n_stand_recoveries,
             "n_base_relax": c.n_base_relax,
             "n_uneven": c.n_uneven,
             "step_adjustments": list(c.step_adjustments),

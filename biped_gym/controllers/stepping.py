@@ -299,7 +299,6 @@ class SteppingPlanner(GaitPlanner):
              self.fs.cop_margin_m]
         )  # fmt: skip
         self._stand_step, self._stand_liftoff = -1, 0.0  # a recovery from standing's first step
-        self.n_stand_recoveries = 0
         self._e = np.zeros(2)
         self._e_raw = np.zeros(2)
         self.gait_error = np.zeros((GAIT_ERROR_BINS, 2))
@@ -342,6 +341,7 @@ class SteppingPlanner(GaitPlanner):
         if j == -2:  # standing, the DCM beyond what the CoP can capture: two steps are added
             k = self._add_recovery_steps(k, t, dyn)
             plan, b = self.plan, self._buf
+            assert plan is not None
             times, steps, sides = b["step_times"], b["footsteps"], plan.footstep_side
             j = step_check(k, t, dyn.com, dyn.com_vel, dyn.sole_pos, self._check_par, False,
                            self._xi_f, times, sides, b["com_pos"], b["com_vel"],
@@ -531,6 +531,7 @@ class SteppingPlanner(GaitPlanner):
                    np.array([cur[sw], cur[st]]), np.array([sw, st]),
                    np.array([[t_lo, t_td, t_end], [t_end, t_td2, t_end2]]))  # fmt: skip
         plan, b = self.plan, self._buf
+        assert plan is not None
         k = plan.index(t)
         j = len(b["footsteps"]) - 2
         self._stand_step, self._stand_liftoff = j, t_lo

@@ -297,8 +297,8 @@ def test_a_forward_push_moves_the_swing_foot_forward_within_reach():
      (270.0, 10.0, 0.0, True)],
 )  # fmt: skip
 def test_one_push_per_direction_is_walked_with_stepping(direction_deg, impulse_ns, phase, replans):
-    # At or below the stepping map's limits (docs/push_map.md, fourth version: 40, 12.5,
-    # 32.5 and 12.5 N·s in these cells): the walk finishes (no fall, >= 90 % of its 2 m),
+    # At or below the stepping map's limits (docs/push_map.md, sixth version: 40, 12.5,
+    # 30 and 17.5 N·s in these cells): the walk finishes (no fall, >= 90 % of its 2 m),
     # every touch-down in order and the feet never crossing. The sideways and backward
     # pushes are recovered with re-plans; the forward one stays inside the trigger box
     # (0.1 m), left to the paper's controller.
@@ -313,6 +313,20 @@ def test_one_push_per_direction_is_walked_with_stepping(direction_deg, impulse_n
     steps, sides = plan.footsteps, plan.footstep_side
     for i in range(1, len(steps)):
         assert (steps[i, 1] - steps[i - 1, 1]) * (1 if sides[i] == 1 else -1) > 0
+
+
+@pytest.mark.slow
+def test_a_walks_steps_answer_a_share_of_the_error():
+    # 25 N·s forward at mid-swing of step 2: answering the whole error (error_share 1), the
+    # capture step overshoots what the ankle and hip strategies leave, and the walk falls;
+    # at the default share (0.7) it is walked.
+    from biped_gym.tools.push_map import cell_scenario
+
+    scen = cell_scenario(0.0, 25.0, 0.5)
+    m, diag, _ = _episode(scen, {"footstep_adjustment": True})
+    assert m["survived"] and m["distance_m"] >= 1.8 and diag["n_step_adjustments"] >= 1
+    m_all, _, _ = _episode(scen, {"footstep_adjustment": True, "footstep.error_share": 1.0})
+    assert not m_all["survived"]
 
 
 def test_swing_time_needed_keeps_the_quintic_within_the_budget():

@@ -43,6 +43,10 @@ class FootstepConfig(Section):
     #: error the planner answers; the share of each phase's new lag learned per step,
     #: [0, 1]; 0: off (the whole error)
     gait_error_rate: float = 0.5
+    #: the share of a walk's DCM error its steps answer, (0, 1]: the paper's controller's
+    #: ankle and hip strategies take the rest (they act on the same error; stands in for a
+    #: model of that closed loop's DCM feedback); a recovery from standing answers it all
+    error_share: float = 0.7
     w_step: float = 1.0  #: cost of moving this step's foothold [1/m^2], > 0
     w_next: float = 1.0  #: cost of moving the next foothold [1/m^2], > 0
     w_time: float = 0.002  #: cost of (exp(omega T) - nominal)^2 [-], > 0
@@ -64,6 +68,7 @@ class FootstepConfig(Section):
         check_array(self.trigger_m, k("trigger_m"), 3)
         check_num(self.dcm_filter_s, k("dcm_filter_s"), 0.0, 1.0)
         check_num(self.gait_error_rate, k("gait_error_rate"), 0.0, 1.0)
+        check_num(self.error_share, k("error_share"), 0.0, 1.0, lo_open=True)
         for name in ("w_step", "w_next", "w_time", "w_capture", "w_cop"):
             check_num(getattr(self, name), k(name), 0.0, lo_open=True)
         check_pair(self.replan_tol, k("replan_tol"), 0.0, 1.0, strict=False)

@@ -308,6 +308,7 @@ class SteppingPlanner(GaitPlanner):
         self.plan = dataclasses.replace(nominal, **{f: b.view() for f, b in self._buf.items()})
         self.contact_ramp = np.array(self.contact_ramp)
         self._orig_steps = nominal.footsteps.copy()
+        self._n_walk = len(nominal.footsteps)  # the walk's own steps (recoveries come after)
         self._feet0 = nominal.foot_pos[0, :, :2].copy()
         b = self._buf
         self._arr = PlanArrays(
@@ -372,6 +373,11 @@ class SteppingPlanner(GaitPlanner):
         # the swing must reach its foothold within the gait's acceleration budget: the time
         # that takes to the planned foothold bounds the solve, to the solved one a re-solve
         need = self._swing_remaining_s(k, j, t, steps[j])
+        # the step answers error_share of a walk's error: its ankle and hip strategies act on
+        # the same error (the MPC keeps its offsets, its CoP has reach left); a recovery from
+        # standing starts where the CoP has none, and its steps answer the whole error
+        share = fs.error_share if j < self._n_walk else 1.0
+        e = e * share
         sol = self._solve(j, t, p_st, p0, xi_plan, e, rem_nom, tau_nom, c_td, cop_box, need)
         if sol.ok:
             need = self._swing_remaining_s(k, j, t, steps[j] + sol.du1)
@@ -391,7 +397,7 @@ class SteppingPlanner(GaitPlanner):
         # a disturbed walk is not the walk's own: learn again a stride after the last re-plan
         self._learn_from = t + 2.0 * plan.params.step_period_s
         self._e_res_step = j
-        self._e_res = sol.residual / math.exp(om * sol.remaining_s)
+        self._e_res = sol.residual / (share * math.exp(om * sol.remaining_s))
         self.n_step_adjustments += 1
         self.step_adjustments.append(
             (t, j, float(sol.du1[0]), float(sol.du1[1]))

@@ -109,6 +109,7 @@ footstep:
   cop_margin_m: 0.03
   dcm_filter_s: 0.02
   gait_error_rate: 0.5
+  error_share: 0.7
   w_step: 1.0
   w_next: 1.0
   w_time: 0.002

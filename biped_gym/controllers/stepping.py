@@ -450,10 +450,8 @@ class SteppingPlanner(GaitPlanner):
             rel2 = (lo2 - rel, hi2 - rel)
         else:
             rel2 = None
-        # the closing step lands beside the step before it: it moves with that foothold
-        follow = j + 2 == len(steps)
         return self.qp.solve(xi_plan - p0, e_step, tau_nom, tau_b, sigma, du1_box, rel2, om,
-                             cop_box, follow)  # fmt: skip
+                             cop_box, self._closes_after(j))  # fmt: skip
 
     def _swing_remaining_s(self, k: int, j: int, t: float, goal: np.ndarray) -> float:
         """The shortest time to step ``j``'s touch-down [s] in which its swing to ``goal``
@@ -491,6 +489,11 @@ class SteppingPlanner(GaitPlanner):
         if j == 0:
             return t
         return max(t, float(self._buf["step_times"][j - 1, 1]) + self.gait.contact_ramp_s)
+
+    def _closes_after(self, j: int) -> bool:
+        """Step ``j + 1`` is the closing step: it lands beside step ``j``'s foothold, so it
+        moves with it (the step QP's ``follow``)."""
+        return j + 2 == len(self._buf["footsteps"])
 
     def _foothold_before(self, j: int, foot: int) -> np.ndarray:
         """Where ``foot`` stands before step ``j``: its last foothold, or where it started."""
@@ -601,8 +604,8 @@ class SteppingPlanner(GaitPlanner):
         tick = plan.index
         # footholds: this step and the next as solved, later ones back toward the plan
         steps[j] += sol.du1
-        if j + 1 < n_st:  # the closing step moves with the foothold it lands beside
-            steps[j + 1] += sol.du2 + sol.du1 if j + 2 == n_st else sol.du2
+        if j + 1 < n_st:
+            steps[j + 1] += sol.du2 + sol.du1 if self._closes_after(j) else sol.du2
         ret = fs.return_per_step_m
         for i in range(j + 2, n_st):
             prev = steps[i - 1] - self._orig_steps[i - 1]
@@ -618,7 +621,7 @@ class SteppingPlanner(GaitPlanner):
         if t_lo > t:  # not lifted yet: keep the swing's length where there is time
             t_lo = max(self._earliest_liftoff(j, t), min(t_lo, t_td_new - (times[j, 1] - t_lo)))
             times[j, 0] = t_lo
-            if j > 0 and j != self._stand_step:
+            if j > 0 and times[j - 1, 2] >= t:  # the step before ends at this lift-off
                 times[j - 1, 2] = t_lo
         times[j, 1] = t_td_new
         times[j, 2] += shift_t

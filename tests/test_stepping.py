@@ -317,12 +317,12 @@ def test_one_push_per_direction_is_walked_with_stepping(direction_deg, impulse_n
 
 @pytest.mark.slow
 def test_a_walks_steps_answer_a_share_of_the_error():
-    # 25 N·s forward at mid-swing of step 2: answering the whole error (error_share 1), the
-    # capture step overshoots what the ankle and hip strategies leave, and the walk falls;
-    # at the default share (0.7) it is walked.
+    # 22.5 N·s back-left at mid-swing of step 2: answering the whole error (error_share 1),
+    # the capture steps overshoot what the ankle and hip strategies leave, and the walk
+    # falls; at the default share (0.7) it is walked (25 N·s there too, seventh version).
     from biped_gym.tools.push_map import cell_scenario
 
-    scen = cell_scenario(0.0, 25.0, 0.5)
+    scen = cell_scenario(135.0, 22.5, 0.5)
     m, diag, _ = _episode(scen, {"footstep_adjustment": True})
     assert m["survived"] and m["distance_m"] >= 1.8 and diag["n_step_adjustments"] >= 1
     m_all, _, _ = _episode(scen, {"footstep_adjustment": True, "footstep.error_share": 1.0})

@@ -50,7 +50,9 @@ class FootstepConfig(Section):
     w_step: float = 1.0  #: cost of moving this step's foothold [1/m^2], > 0
     w_next: float = 1.0  #: cost of moving the next foothold [1/m^2], > 0
     w_time: float = 0.002  #: cost of (exp(omega T) - nominal)^2 [-], > 0
-    w_capture: float = 1000.0  #: cost of the capture residual [1/m^2], > 0
+    #: cost of the capture residual [1/m^2], > 0 (1: a centimetre of it costs as much as a
+    #: centimetre of foothold change)
+    w_capture: float = 1.0
     w_cop: float = 0.1  #: cost of the CoP offset held to touch-down (ankle) [1/m^2], > 0
     #: a re-plan is written when the solution moves a foothold or touch-down this much
     replan_tol: Pair = (0.01, 0.01)  #: ([m], [s]), each > 0

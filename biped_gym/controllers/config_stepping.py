@@ -50,9 +50,13 @@ class FootstepConfig(Section):
     w_step: float = 1.0  #: cost of moving this step's foothold [1/m^2], > 0
     w_next: float = 1.0  #: cost of moving the next foothold [1/m^2], > 0
     w_time: float = 0.002  #: cost of (exp(omega T) - nominal)^2 [-], > 0
-    #: cost of the capture residual [1/m^2], > 0 (1: a centimetre of it costs as much as a
-    #: centimetre of foothold change)
+    #: cost of a walk's capture residual [1/m^2], > 0 (1: a centimetre of it costs as much
+    #: as a centimetre of foothold change; as error_share, the paper's controller acts on
+    #: what is left)
     w_capture: float = 1.0
+    #: the same for a recovery from standing, > 0: its steps must capture (their trigger is
+    #: the CoP's reach, the ankle has nothing left)
+    w_capture_stand: float = 1000.0
     w_cop: float = 0.1  #: cost of the CoP offset held to touch-down (ankle) [1/m^2], > 0
     #: a re-plan is written when the solution moves a foothold or touch-down this much
     replan_tol: Pair = (0.01, 0.01)  #: ([m], [s]), each > 0
@@ -71,7 +75,7 @@ class FootstepConfig(Section):
         check_num(self.dcm_filter_s, k("dcm_filter_s"), 0.0, 1.0)
         check_num(self.gait_error_rate, k("gait_error_rate"), 0.0, 1.0)
         check_num(self.error_share, k("error_share"), 0.0, 1.0, lo_open=True)
-        for name in ("w_step", "w_next", "w_time", "w_capture", "w_cop"):
+        for name in ("w_step", "w_next", "w_time", "w_capture", "w_capture_stand", "w_cop"):
             check_num(getattr(self, name), k(name), 0.0, lo_open=True)
         check_pair(self.replan_tol, k("replan_tol"), 0.0, 1.0, strict=False)
         if min(float(x) for x in self.replan_tol) <= 0.0:

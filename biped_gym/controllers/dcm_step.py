@@ -122,6 +122,7 @@ class StepQp:
         omega: float,
         cop_box: tuple[np.ndarray, np.ndarray] | None = None,
         follow: bool = False,
+        w_capture: float | None = None,
     ) -> StepSolution:
         """Solve for the step change.
 
@@ -137,6 +138,8 @@ class StepQp:
             cop_box: ``(lo, hi)`` of ``dp`` [m] (``None``: the CoP stays at ``p0``).
             follow: The next foothold moves with this one (a closing step landing beside
                 it): ``u2`` changes by ``du1 + du2`` and ``rel2_box`` bounds ``du2``.
+            w_capture: The capture residual's weight for this solve (``None``: the one
+                given at construction).
         """
         M, r = self._M, self._r
         self._G[0, 0] = self._G[1, 1] = 0.0 if follow else -1.0
@@ -147,7 +150,7 @@ class StepQp:
             M[a, 4] = d[a] + e[a]
             M[a, 5 + a] = -(tau_nom - 1.0)
             r[a] = d[a] * tau_nom
-        wc = self.w_capture
+        wc = self.w_capture if w_capture is None else w_capture
         H, g = self._H, self._g
         np.matmul(M.T, M, out=H)
         H *= 2.0 * wc

@@ -450,8 +450,11 @@ class SteppingPlanner(GaitPlanner):
             rel2 = (lo2 - rel, hi2 - rel)
         else:
             rel2 = None
+        # a walk's steps leave part of the error to the paper's controller (error_share,
+        # w_capture); a recovery from standing's must capture it
+        w_cap = fs.w_capture if j < self._n_walk else fs.w_capture_stand
         return self.qp.solve(xi_plan - p0, e_step, tau_nom, tau_b, sigma, du1_box, rel2, om,
-                             cop_box, self._closes_after(j))  # fmt: skip
+                             cop_box, self._closes_after(j), w_cap)  # fmt: skip
 
     def _swing_remaining_s(self, k: int, j: int, t: float, goal: np.ndarray) -> float:
         """The shortest time to step ``j``'s touch-down [s] in which its swing to ``goal``

@@ -114,6 +114,7 @@ footstep:
   w_next: 1.0
   w_time: 0.002
   w_capture: 1.0
+  w_capture_stand: 1000.0
   w_cop: 0.1
   replan_tol: [0.01, 0.01]
   return_per_step_m: 0.05

@@ -373,17 +373,22 @@ class SteppingPlanner(GaitPlanner):
         # the swing must reach its foothold within the gait's acceleration budget: the time
         # that takes to the planned foothold bounds the solve, to the solved one a re-solve
         need = self._swing_remaining_s(k, j, t, steps[j])
-        # the step answers error_share of a walk's error: its ankle and hip strategies act on
-        # the same error (the MPC keeps its offsets, its CoP has reach left); a recovery from
-        # standing starts where the CoP has none, and its steps answer the whole error
-        share = fs.error_share if j < self._n_walk else 1.0
+        # a walk's step answers error_share of its error and may leave a capture residual
+        # (w_capture): its ankle and hip strategies act on the same error (the MPC keeps its
+        # offsets, its CoP has reach left, its swing foot lands relative to the CoM); a
+        # recovery from standing starts where the CoP has none: its steps answer the whole
+        # error and must capture it (w_capture_stand)
+        walk = j < self._n_walk
+        share = fs.error_share if walk else 1.0
+        w_cap = fs.w_capture if walk else fs.w_capture_stand
         e = e * share
-        sol = self._solve(j, t, p_st, p0, xi_plan, e, rem_nom, tau_nom, c_td, cop_box, need)
+        sol = self._solve(j, t, p_st, p0, xi_plan, e, rem_nom, tau_nom, c_td, cop_box, w_cap,
+                          need)  # fmt: skip
         if sol.ok:
             need = self._swing_remaining_s(k, j, t, steps[j] + sol.du1)
             if sol.remaining_s < need - 1e-3:
                 sol = self._solve(j, t, p_st, p0, xi_plan, e, rem_nom, tau_nom, c_td, cop_box,
-                                  need)  # fmt: skip
+                                  w_cap, need)  # fmt: skip
         self.last_solution = sol
         if not sol.ok:
             return plan
@@ -416,12 +421,14 @@ class SteppingPlanner(GaitPlanner):
         tau_nom: float,
         c_td: np.ndarray,
         cop_box: tuple[np.ndarray, np.ndarray] | None,
+        w_capture: float,
         min_rem_s: float = 0.0,
     ) -> StepSolution:
         """The step QP for step ``j`` (its foothold and touch-down, the next foothold and
         the CoP offset held until then); ``c_td``: the CoM expected at the touch-down, which
         the foothold stays within the leg's reach of; ``cop_box``: the CoP offset's bounds
-        (``None``: none); ``min_rem_s``: a floor on the time left to the touch-down."""
+        (``None``: none); ``w_capture``: the capture residual's weight; ``min_rem_s``: a
+        floor on the time left to the touch-down."""
         fs, b, om = self.fs, self._buf, self._omega
         assert self.plan is not None
         times, steps, sides = b["step_times"], b["footsteps"], self.plan.footstep_side
@@ -450,11 +457,8 @@ class SteppingPlanner(GaitPlanner):
             rel2 = (lo2 - rel, hi2 - rel)
         else:
             rel2 = None
-        # a walk's steps leave part of the error to the paper's controller (error_share,
-        # w_capture); a recovery from standing's must capture it
-        w_cap = fs.w_capture if j < self._n_walk else fs.w_capture_stand
         return self.qp.solve(xi_plan - p0, e_step, tau_nom, tau_b, sigma, du1_box, rel2, om,
-                             cop_box, self._closes_after(j), w_cap)  # fmt: skip
+                             cop_box, self._closes_after(j), w_capture)  # fmt: skip
 
     def _swing_remaining_s(self, k: int, j: int, t: float, goal: np.ndarray) -> float:
         """The shortest time to step ``j``'s touch-down [s] in which its swing to ``goal``

@@ -301,6 +301,7 @@ class SteppingPlanner(GaitPlanner):
         self._stand_step, self._stand_liftoff = -1, 0.0  # a recovery from standing's first step
         self._e = np.zeros(2)
         self._e_raw = np.zeros(2)
+        self._dp_step, self._dp_held = -1, np.zeros(2)  # the CoP offset held in step's swing
         self.gait_error = np.zeros((GAIT_ERROR_BINS, 2))
         self._visit = np.array([-1.0, 0.0, 0.0, 0.0])
         self._learn_from = 0.0  # the walk's own error is learned from here on [s]
@@ -382,6 +383,15 @@ class SteppingPlanner(GaitPlanner):
         share = fs.error_share if walk else 1.0
         w_cap = fs.w_capture if walk else fs.w_capture_stand
         e = e * share
+        # the QP's pendulum holds the CoP at p0 from now, a walk's plan does not (its CoP
+        # moves to the stance foot before the lift-off, its CoM follows the ZMP less the
+        # swing leg's share in flight): a walk's QP starts where its pendulum reaches the
+        # plan's own DCM at the nominal touch-down, so the plan captures itself in the QP's
+        # model; a recovery from standing's plan was laid just now, not followed: its QP
+        # starts from the measured DCM as it is (d + e = xi - p0)
+        if walk:
+            k_td = plan.index(t_td)
+            xi_plan = p0 + (b["com_pos"][k_td, :2] + b["com_vel"][k_td, :2] / om - p0) / tau_nom
         sol = self._solve(j, t, p_st, p0, xi_plan, e, rem_nom, tau_nom, c_td, cop_box, w_cap,
                           need)  # fmt: skip
         if sol.ok:
@@ -681,8 +691,12 @@ class SteppingPlanner(GaitPlanner):
             cur[s_i] = steps[i]
             write_transfer(a, params, s_i, i_l, i_g, cur, last, zmp_until)
         # the ankle's CoP offset, held on the stance sole to this touch-down
+        # (the QP's dp moves the plan's CoP, which holds the offsets of this swing's
+        # re-plans before; the support just written is the nominal one)
         if times[j, 0] <= t:
-            b["zmp_ref"][k : tick(times[j, 1])] += sol.dp
+            held = sol.dp + (self._dp_held if self._dp_step == j else 0.0)
+            b["zmp_ref"][k : tick(times[j, 1])] += held
+            self._dp_held, self._dp_step = held, j
         # support boxes, eq. 5 forces, CoM from the plan's own state at k, contact ramps
         fp = a.foot_pos[k:, :, :2]
         con = a.contact[k:]

@@ -9,7 +9,7 @@ the results are the same for any number of workers.
 ``backend`` names the executor:
 
 * ``"process"``: the multiprocessing pool (in this process when ``workers == 1``); start
-  method ``fork`` (``spawn`` on Windows), as the tools always used.
+  method ``fork`` on Linux, ``spawn`` elsewhere (:func:`start_method`).
 * ``"ray"`` (extra ``biped_gym[ray]``): one Ray task per item, on a private local Ray
   instance of ``workers`` CPUs (``address=None``) or on a running cluster
   (``address="auto"`` or ``"HOST:PORT"``, whose CPUs are used; ``workers`` is then
@@ -22,7 +22,7 @@ the results are the same for any number of workers.
 from __future__ import annotations
 
 import logging
-import os
+import sys
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any, Generic, TypeVar
 
@@ -39,9 +39,14 @@ BACKENDS: tuple[str, ...] = ("process", "ray")
 RAY_MAX_RETRIES = 3
 
 
-def start_method() -> str:
-    """The multiprocessing start method of the pool: ``fork`` (``spawn`` on Windows)."""
-    return "spawn" if os.name == "nt" else "fork"
+def start_method(platform: str | None = None) -> str:
+    """The multiprocessing start method of the pool on ``platform`` (default
+    ``sys.platform``): ``fork`` on Linux (workers start at once, with the modules the parent
+    has imported), ``spawn`` elsewhere: Windows has no fork, and on macOS a forked child of a
+    process that has started system threads can crash (Python's own default there since
+    3.8). Results do not depend on it: each item builds its env and policy inside ``fn``."""
+    plat = sys.platform if platform is None else platform
+    return "fork" if plat.startswith("linux") else "spawn"
 
 
 class _Indexed(Generic[T, R]):

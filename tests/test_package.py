@@ -29,6 +29,7 @@ def test_configs_are_package_data():
         "ppo_residual_ref",
         "sac_residual",
         "sac_residual_ref",
+        "sac_residual_ref_step",
     ]
     # no second copy beside the package (the old checkout layout)
     assert not list((PKG.parent / "configs").glob("**/*.yaml"))

@@ -11,7 +11,10 @@ its two-step variant). A closing step, which lands beside the foothold before it
 with it (``follow``).
 
 The QP is written as a change to a walk plan that captures its own (planned) DCM: with
-``d = xi_plan - p0`` and the measured error ``e = xi - xi_plan``, the variables
+``d = xi_plan - p0`` (for a held CoP; what sets how far the touch-down DCM moves per unit
+of ``tau``, so a caller whose plan does not hold its CoP passes the value at the plan's
+touch-down DCM, ``(xi_plan(T_nom) - p0) / tau_nom``) and the measured error
+``e = xi - xi_plan``, the variables
 ``x = (du1_x, du1_y, du2_x, du2_y, tau, dp_x, dp_y)`` (``dp``: the ankle strategy, a CoP
 offset from ``p0`` held to the touch-down, within the sole) satisfy
 
@@ -127,7 +130,8 @@ class StepQp:
         """Solve for the step change.
 
         Args:
-            d: Planned DCM minus the CoP held to touch-down (2,) [m].
+            d: Planned DCM minus the CoP held to touch-down (2,) [m] (the touch-down DCM
+                moves by ``d + e`` per unit of ``tau``).
             e: DCM error to capture (2,) [m].
             tau_nom: ``exp(omega T_nom)`` of the plan's remaining time.
             tau_bounds: ``(tau_lo, tau_hi)`` (:func:`capture_time_bounds`).

@@ -383,12 +383,13 @@ class SteppingPlanner(GaitPlanner):
         share = fs.error_share if walk else 1.0
         w_cap = fs.w_capture if walk else fs.w_capture_stand
         e = e * share
-        # the QP's pendulum holds the CoP at p0 from now, a walk's plan does not (its CoP
-        # moves to the stance foot before the lift-off, its CoM follows the ZMP less the
-        # swing leg's share in flight): a walk's QP starts where its pendulum reaches the
-        # plan's own DCM at the nominal touch-down, so the plan captures itself in the QP's
-        # model; a recovery from standing's plan was laid just now, not followed: its QP
-        # starts from the measured DCM as it is (d + e = xi - p0)
+        # d sets how the touch-down DCM moves with the step time (d + e per unit of tau):
+        # for a walk, the held-CoP pendulum's at the plan's own DCM at the nominal
+        # touch-down, (xi_td - p0) / tau_nom, not at its DCM now (before the lift-off the
+        # plan's CoP is still on its way to the stance foot, so its DCM can sit behind p0 and
+        # a longer step would read as moving it back; in flight its CoM follows the ZMP less
+        # the swing leg's share); a recovery from standing's plan was laid just now, not
+        # followed: there d + e = xi - p0, the measured DCM's own pendulum
         if walk:
             k_td = plan.index(t_td)
             xi_plan = p0 + (b["com_pos"][k_td, :2] + b["com_vel"][k_td, :2] / om - p0) / tau_nom

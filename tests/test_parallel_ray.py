@@ -1,5 +1,6 @@
-"""The sweeps' Ray backend: the same episode records as the process pool, crashed workers
-retried, Ctrl-C keeps the delivered episodes; bad --backend/--address refused before any work."""
+"""The sweeps' executors. The process pool: fork only on Linux, the same records spawned. The
+Ray backend: the same episode records as the process pool, crashed workers retried, Ctrl-C
+keeps the delivered episodes; bad --backend/--address refused before any work."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import pytest
 
 from biped_gym._optional import MissingExtraError
 from biped_gym.errors import ConfigError
-from biped_gym.tools import outputs
+from biped_gym.tools import outputs, parallel
 from biped_gym.tools.cli import main
 from biped_gym.tools.commands import run_evaluate
 from biped_gym.tools.parallel import check_backend, parallel_map
@@ -47,6 +48,23 @@ def _records(out):
 def _eval(short, out, **kw):
     return run_evaluate([short], episodes=4, out=out, workers=2, plots=False, progress=False,
                         **kw)  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("platform", "method"),
+    [("linux", "fork"), ("darwin", "spawn"), ("win32", "spawn"), ("freebsd14", "spawn")],
+)
+def test_the_pool_forks_only_on_linux(platform, method):
+    assert parallel.start_method(platform) == method
+
+
+def test_spawned_workers_give_the_forked_workers_records(tmp_path, short, monkeypatch):
+    # macOS's pool (spawn: each worker imports the package afresh) against Linux's (fork)
+    _eval(short, tmp_path / "fork")
+    monkeypatch.setattr(parallel, "start_method", lambda platform=None: "spawn")
+    _eval(short, tmp_path / "spawn")
+    assert len(_records(tmp_path / "fork")) == 4
+    assert _records(tmp_path / "spawn") == _records(tmp_path / "fork")
 
 
 def test_ray_gives_the_process_pools_records_and_keeps_them_on_ctrl_c(

@@ -353,7 +353,6 @@ class SteppingPlanner(GaitPlanner):
             return plan
         sw = int(sides[j])
         st = 1 - sw
-        xi_plan = b["com_pos"][k, :2] + b["com_vel"][k, :2] / om
         t_lo, t_td = float(times[j, 0]), float(times[j, 1])
         p_st = self._foothold_before(j, st)
         # the CoP held to the touch-down: the planned ZMP in flight; before the lift-off the
@@ -391,8 +390,9 @@ class SteppingPlanner(GaitPlanner):
         # the swing leg's share); a recovery from standing's plan was laid just now, not
         # followed: there d + e = xi - p0, the measured DCM's own pendulum
         if walk:
-            k_td = plan.index(t_td)
-            xi_plan = p0 + (b["com_pos"][k_td, :2] + b["com_vel"][k_td, :2] / om - p0) / tau_nom
+            xi_plan = p0 + (self._plan_dcm(plan.index(t_td)) - p0) / tau_nom
+        else:
+            xi_plan = self._plan_dcm(k)
         sol = self._solve(j, t, p_st, p0, xi_plan, e, rem_nom, tau_nom, c_td, cop_box, w_cap,
                           need)  # fmt: skip
         if sol.ok:
@@ -490,6 +490,11 @@ class SteppingPlanner(GaitPlanner):
         travel = float(np.hypot(*(goal - a.foot_pos[k, sw, :2])))
         t_sw = math.sqrt(SWING_PEAK_ACC_FACTOR * travel / budget) / (w1 - w0)
         return self._earliest_liftoff(j, t) + t_sw - t
+
+    def _plan_dcm(self, i: int) -> np.ndarray:
+        """The plan's DCM at sample ``i`` (2,) [m]."""
+        b = self._buf
+        return b["com_pos"][i, :2] + b["com_vel"][i, :2] / self._omega
 
     def _sigma(self, j: int) -> float:
         """``exp(-omega T2)`` of the step after ``j`` (0 when ``j`` is the last)."""

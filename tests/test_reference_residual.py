@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import io
+
 import numpy as np
 import pytest
 
@@ -200,6 +202,60 @@ def test_exact_mcnemar_and_pairing():
     p = paired_success(base, other)
     assert (p["pairs"], p["both"], p["only_base"], p["only_other"], p["neither"]) == (4, 1, 1, 2, 0)
     assert p["mcnemar_p"] == pytest.approx(1.0)
+
+
+def test_each_agent_is_paired_with_the_base_it_was_trained_on(tmp_path, monkeypatch):
+    import json
+
+    import biped_gym.tools.evaluate as ev
+    from biped_gym.tools.commands import agent_base_spec, run_head_to_head
+
+    stepping = {"footstep_adjustment": True}
+    assert agent_base_spec({"base_policy": None}) == "wbc"
+    assert agent_base_spec({"base_policy": "wbc"}) == "wbc"
+    assert json.loads(agent_base_spec({"base_policy": stepping})) == stepping
+    for name, base in (("step_agent", stepping), ("wbc_agent", "wbc"), ("pure", None)):
+        (tmp_path / f"{name}.zip").write_bytes(b"")
+        (tmp_path / f"{name}.residual.json").write_text(json.dumps(
+            {"residual_scale": 1.0, "base_policy": base, "residual": "references",
+             "eval_scenario": "flat_walk"}))  # fmt: skip
+    ok = {"survived": True, "distance_m": 1.0, "planned_distance_m": 1.0}
+    bad = {"survived": False, "distance_m": 0.1, "planned_distance_m": 1.0}
+    succeeds = {  # seeds 0..3 per policy spec: the stepping base walks where WBC does not
+        "wbc": [0, 0, 0, 1],
+        agent_base_spec({"base_policy": stepping}): [1, 1, 1, 1],
+        str(tmp_path / "step_agent.zip"): [1, 1, 0, 0],
+        str(tmp_path / "wbc_agent.zip"): [0, 1, 0, 1],
+        str(tmp_path / "pure.zip"): [0, 0, 0, 0],
+    }
+    seen = []
+
+    def fake_head_to_head(policies, scenarios, episodes, seed, **kw):
+        from biped_gym.tools.head_to_head import policy_labels, summarize
+
+        seen.extend(policies)
+        per = {}
+        for spec, lab in zip(policies, policy_labels(policies), strict=True):
+            rows = [{**(ok if w else bad), "seed": i, "scenario": "flat_walk", "policy": lab}
+                    for i, w in enumerate(succeeds[spec])]  # fmt: skip
+            per[lab] = {**summarize(rows), "rows": rows}
+        return {"flat_walk": per}
+
+    monkeypatch.setattr(ev, "head_to_head", fake_head_to_head)
+    agents = [tmp_path / "step_agent.zip", tmp_path / "wbc_agent.zip", tmp_path / "pure.zip"]
+    rep = run_head_to_head(agents, [], episodes=4, out=tmp_path / "rep", progress=False,
+                           stream=io.StringIO())  # fmt: skip
+    assert seen[:2] == ["wbc", agent_base_spec({"base_policy": stepping})]
+    paired = json.loads((tmp_path / "rep" / "head_to_head.json").read_text())["paired"]
+    per = paired["flat_walk"]
+    step_base = agent_base_spec({"base_policy": stepping})
+    by_base = {lab: (p["base"], p["only_base"], p["only_other"]) for lab, p in per.items()}
+    assert by_base[step_base] == ("WBC alone", 0, 3)
+    agent_lab, wbc_lab = "residual (references)", "residual (references) (wbc_agent)"
+    assert by_base[agent_lab] == (step_base, 2, 0)  # against its own base, not WBC alone
+    assert by_base[wbc_lab] == ("WBC alone", 0, 1)
+    assert by_base["pure RL"] == ("WBC alone", 1, 0)
+    assert f"{agent_lab} vs {step_base}" in rep["table"]
 
 
 def test_committed_reference_agent_loads_and_reproduces_the_wrapper():

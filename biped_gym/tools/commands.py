@@ -9,7 +9,7 @@ import json
 import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -240,6 +240,18 @@ def is_agent_zip(spec: Any) -> bool:
     return residual_meta_path(spec).is_file()
 
 
+def agent_base_spec(meta: Mapping[str, Any] | None) -> str:
+    """The policy spec of the base an agent was trained on (its sidecar's ``base_policy``):
+    ``"wbc"``, a ``WBCPolicy`` config as JSON text, or ``"wbc"`` for pure RL (no base: it
+    is compared with WBC alone)."""
+    base = (meta or {}).get("base_policy")
+    if base is None:
+        return "wbc"
+    if isinstance(base, Mapping):
+        return json.dumps(dict(base), sort_keys=True)
+    return str(base)
+
+
 def run_head_to_head(
     agents: Sequence[str | os.PathLike],
     scenarios: Sequence[Any] = (),
@@ -255,7 +267,10 @@ def run_head_to_head(
     backend: str = "process",
     address: str | None = None,
 ) -> dict[str, Any]:
-    """WBC alone vs trained agents (residual / pure RL) on the same scenarios and seeds.
+    """Trained agents (residual / pure RL) against their bases on the same scenarios and
+    seeds: WBC alone, the base each agent was trained on (its sidecar's ``base_policy``) and
+    the agents; each agent is paired by seed with its base (pure RL with WBC alone), each
+    other base with WBC alone.
 
     Prints and writes (``<out>/head_to_head.md`` / ``.json``, per-episode
     ``results.json``/``.csv``) one line per scenario and policy: success rate
@@ -310,7 +325,11 @@ def run_head_to_head(
 
     for s in scen:
         load_scenario(s)
-    policies = ["wbc", *[os.fspath(a) for a in agents]]
+    # each agent is paired with the base it was trained on (its sidecar's), pure RL with
+    # WBC alone; a base other than WBC alone runs too, paired with WBC alone
+    base_of = {os.fspath(a): agent_base_spec(read_agent_meta(a)) for a in agents}
+    bases = list(dict.fromkeys(["wbc", *base_of.values()]))
+    policies = [*bases, *base_of]
     run = {"policies": policies, "scenarios": [scenario_label(s) for s in scen],
            "episodes": episodes, "seed": seed}  # fmt: skip
     kept = check_resume(outp, run, resume)
@@ -333,8 +352,12 @@ def run_head_to_head(
             raise
     from biped_gym.tools.head_to_head import format_paired, paired_success
 
+    from biped_gym.tools.head_to_head import policy_labels
+
+    lab_of = dict(zip(policies, policy_labels(policies), strict=True))
+    pair_with = {lab_of[p]: lab_of[base_of.get(p, "wbc")] for p in policies[1:]}
     table = format_head_to_head(res)
-    paired = format_paired(res)
+    paired = format_paired(res, pair_with)
     if paired:
         table = f"{table}\n\nPaired by seed (success):\n\n{paired}"
     wall = time.perf_counter() - t0
@@ -351,9 +374,10 @@ def run_head_to_head(
         "episodes": episodes,
         "wall_s": wall,
         "summary": summary,
-        "paired_vs_first": {
-            sl: {lab: paired_success(per[next(iter(per))]["rows"], s["rows"])
-                 for lab, s in list(per.items())[1:]}
+        "paired": {  # each policy against its base (pair_with), paired by seed
+            sl: {lab: {"base": pair_with[lab],
+                       **paired_success(per[pair_with[lab]]["rows"], s["rows"])}
+                 for lab, s in per.items() if lab in pair_with}
             for sl, per in res.items()
         },  # fmt: skip
     }
@@ -561,6 +585,7 @@ def run_robustness(
 
 
 __all__ = [
+    "agent_base_spec",
     "is_agent_zip",
     "run_bench",
     "run_evaluate",

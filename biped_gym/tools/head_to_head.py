@@ -184,15 +184,19 @@ def paired_success(
     }
 
 
-def format_paired(res: Mapping[str, Mapping[str, Mapping[str, Any]]]) -> str:
-    """Each policy against the first one of its scenario (WBC alone), paired by seed."""
+def format_paired(
+    res: Mapping[str, Mapping[str, Mapping[str, Any]]],
+    pair_with: Mapping[str, str] | None = None,
+) -> str:
+    """Each policy against its base, paired by seed: ``pair_with[label]`` (a label of the
+    same scenario), by default the scenario's first policy (WBC alone)."""
     lines = []
     for sl, per in res.items():
         labs = list(per)
         if len(labs) < 2:
             continue
-        base = labs[0]
         for lab in labs[1:]:
+            base = (pair_with or {}).get(lab, labs[0])
             p = paired_success(per[base]["rows"], per[lab]["rows"])
             lines.append(
                 f"{sl}: {lab} vs {base}, {p['pairs']} pairs: both {p['both']}, only {base} "

@@ -178,3 +178,24 @@ def test_one_policy_from_spec_helper():
     assert cached_policy({"mpc_R": 1e-4}) is cached_policy({"mpc_R": 1e-4})
     obj = make_policy("zero")
     assert cached_policy(obj) is obj
+
+
+def test_success_counts_the_feet_travel_the_plan_counts():
+    """An unpushed 0.125 m walk (``randomized`` seed 29) that stands on its planned footholds
+    succeeds: its soles' midpoint travels the plan's distance, while its CoM travels 4.7 cm
+    less (the reset pose has the CoM ahead of the ankles, the plan ends with it over them),
+    which is 38 % short of the plan."""
+    from biped_gym.controllers import WBCPolicy
+    from biped_gym.tools.rollout import episode_success, walked_distance
+
+    (row,) = evaluate(WBCPolicy(), "randomized", episodes=1, seed=29)
+    planned = row["planned_distance_m"]
+    assert 0.1 < planned < 0.15 and row["survived"]
+    assert abs(row["feet_distance_m"] - planned) < 0.01
+    assert row["distance_m"] < 0.9 * planned - 0.02  # the CoM's travel: short of 90 %
+    assert walked_distance(row) == row["feet_distance_m"] and episode_success(row)
+    # a record without the feet's travel (written before it) is scored on the CoM's
+    old = {k: v for k, v in row.items() if k != "feet_distance_m"}
+    assert walked_distance(old) == row["distance_m"] and not episode_success(old)
+    moved = {**row, "feet_distance_m": 0.85 * planned}
+    assert not episode_success(moved) and episode_success(moved, planned=0.0)

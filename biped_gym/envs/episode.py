@@ -190,6 +190,7 @@ class EpisodeRecorder:
         self._pushes = pushes
         self._scenario = scenario
         self._com_x0 = float(d.subtree_com[self._waist][0])
+        self._feet_x0 = float(d.site_xpos[self._sole_idx, 0].mean())
         _K.init_metrics(self._k_mt, self._k_slip_body)
         self._return = 0.0
         par = self._k_par
@@ -336,6 +337,7 @@ class EpisodeRecorder:
         t = sim_step * self.sim_timestep
         com_x = float(d.subtree_com[self._waist][0])
         dist = com_x - self._com_x0
+        feet = float(d.site_xpos[self._sole_idx, 0].mean()) - self._feet_x0
         pushes = self._pushes.records(self.sim_timestep, mass)
 
         def fin(x: float) -> float:
@@ -352,6 +354,7 @@ class EpisodeRecorder:
             "sim_time_s": t,
             "steps": sim_step // self.frame_skip,
             "distance_m": dist,
+            "feet_distance_m": feet,
             "mean_speed_mps": dist / t if t > 0 else 0.0,
             "peak_speed_mps": fin(mt["peak_speed_mps"]),
             "peak_speed_raw_mps": fin(mt["peak_speed_raw_mps"]),

@@ -26,6 +26,7 @@ def _scenario_rows(
 ) -> list[tuple[Any, Any]]:
     """Generic table rows for scenarios that no selected experiment fully covers."""
     from biped_gym.tools.experiments import Experiment, Outcome, default_experiments
+    from biped_gym.tools.rollout import episode_success, walked_distance
 
     claims: dict[str, str] = {}
     for e in default_experiments():
@@ -38,12 +39,9 @@ def _scenario_rows(
         if label in covered:
             continue
         surv = sum(bool(r.get("survived")) for r in rs)
-        dist = [float(r.get("distance_m", float("nan"))) for r in rs]
+        dist = [walked_distance(r) for r in rs]
         planned = float(rs[0].get("planned_distance_m", 0.0) or 0.0)
-        walks = [
-            bool(r.get("survived")) and (planned <= 0 or d >= 0.9 * planned)
-            for r, d in zip(rs, dist, strict=True)
-        ]
+        walks = [episode_success(r, planned) for r in rs]
         tilt = max(float(r.get("max_tilt_rad", float("nan"))) for r in rs)
         measured = (
             f"{surv}/{len(rs)} survived; distance "

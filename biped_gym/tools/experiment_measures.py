@@ -19,14 +19,20 @@ from typing import Any
 import numpy as np
 
 from biped_gym.envs.scenario import INITIAL_STAND_S
-from biped_gym.tools.rollout import scenario_label
+from biped_gym.tools.rollout import (
+    SUCCESS_DISTANCE_FRACTION,
+    episode_success,
+    scenario_label,
+    walked_distance,
+)
 
 Rows = Mapping[str, Sequence[Mapping[str, Any]]]
 #: A measure: ``measure(rows_by_scenario) -> Outcome``.
 Measure = Callable[[Rows], "Outcome"]
 
-#: Fraction of the planned walking distance an episode must cover to count as "walks".
-WALK_FRACTION: float = 0.9
+#: Fraction of the planned walking distance an episode must cover to count as "walks"
+#: (the success criterion's, :func:`~biped_gym.tools.rollout.episode_success`).
+WALK_FRACTION: float = SUCCESS_DISTANCE_FRACTION
 
 
 #: Time after the end of a push [s] still counted as "around the push" (paper: normal at 2 s).
@@ -67,9 +73,7 @@ def _survived(row: Mapping[str, Any]) -> bool:
 
 def _walks(row: Mapping[str, Any]) -> bool:
     """Survived and covered >= :data:`WALK_FRACTION` of the planned distance."""
-    planned = float(row.get("planned_distance_m", 0.0) or 0.0)
-    dist = float(row.get("distance_m", 0.0) or 0.0)
-    return _survived(row) and (planned <= 0 or dist >= WALK_FRACTION * planned)
+    return episode_success(row)
 
 
 def _enough(n_ok: int, n: int) -> bool:
@@ -217,7 +221,7 @@ def _measure_fig3(_rows: Rows) -> Outcome:
 
 def _measure_flat(rows: Rows) -> Outcome:
     rs = _rows(rows, "flat_walk")
-    dists = [float(r.get("distance_m", math.nan)) for r in rs]
+    dists = [walked_distance(r) for r in rs]
     nqps = [r.get("n_qp_failures") for r in rs]
     oks = [
         _survived(r) and abs(d - 2.0) <= 0.1 and (q is None or q == 0)
@@ -273,8 +277,8 @@ def _make_push_measure(scenario: str) -> Callable[[Rows], Outcome]:
             n = min(len(a), len(b))
             if n:
                 dev = float(np.max(np.linalg.norm(a[:n] - b[:n], axis=-1)))
-        dist = float(r.get("distance_m", math.nan))
-        ok = _survived(r) and dist >= 0.9 * float(r.get("planned_distance_m", 2.0))
+        dist = walked_distance(r)
+        ok = episode_success(r, float(r.get("planned_distance_m", 2.0)))
         txt = (
             f"{_status(r)}, {dist:.2f} m; posture err roll {roll:.3f} / pitch {pitch:.3f} rad; "
             f"CoM err {err[0]:.3f}/{err[1]:.3f}/{err[2]:.3f} m; "
@@ -345,7 +349,7 @@ def _measure_friction(rows: Rows) -> Outcome:
 def _make_walk_measure(scenario: str) -> Callable[[Rows], Outcome]:
     def measure(rows: Rows) -> Outcome:
         rs = _rows(rows, scenario)
-        dists = [float(r.get("distance_m", math.nan)) for r in rs]
+        dists = [walked_distance(r) for r in rs]
         planned = float(rs[0].get("planned_distance_m", math.nan))
         oks = [_walks(r) for r in rs]
         falls = [r for r in rs if not _survived(r)]

@@ -84,7 +84,7 @@ from biped_gym.tools.push_map_report import (
     format_push_map_table,
     write_push_map,
 )
-from biped_gym.tools.rollout import episode_success, evaluate
+from biped_gym.tools.rollout import episode_success, evaluate, walked_distance
 
 #: Default push directions [deg]: 0 = forward (+x), 90 = left (+y).
 DIRECTIONS_DEG: tuple[float, ...] = (0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0)
@@ -621,6 +621,7 @@ def _episode(
         "fall_reason": row.get("fall_reason"),
         "sim_time_s": float(row.get("sim_time_s", math.nan)),
         "distance_m": float(row.get("distance_m", math.nan)),
+        "feet_distance_m": walked_distance(row),
         "robot_mass_kg": float(row.get("robot_mass_kg", math.nan)),
         "wall_s": float(row.get("wall_s", math.nan)),
     }

@@ -47,7 +47,13 @@ from biped_gym.tools.parallel import check_backend, parallel_map
 from biped_gym.tools.policy_spec import cached_policy, policy_spec_label
 from biped_gym.tools.provenance import code_version
 from biped_gym.tools.results import jsonable, table_lines
-from biped_gym.tools.rollout import episode_success, make_env, run_episode, scenario_label
+from biped_gym.tools.rollout import (
+    episode_success,
+    make_env,
+    run_episode,
+    scenario_label,
+    walked_distance,
+)
 
 #: A fall this long [s] after a push onset is flagged ``after_push``.
 PUSH_ATTRIBUTION_S: float = 1.0
@@ -126,7 +132,9 @@ def run_one(policy: Any, scenario: Any, seed: int) -> dict[str, Any]:
 
     Returns:
         A record: ``seed``, ``success``, ``cause``, ``fall_reason``, ``fall_detail``,
-        ``after_push``, ``sim_time_s``, ``distance_m``, ``planned_distance_m``,
+        ``after_push``, ``sim_time_s``, ``distance_m`` (the CoM's travel),
+        ``feet_distance_m`` (the soles', :func:`~biped_gym.tools.rollout.walked_distance`),
+        ``planned_distance_m``,
         ``wall_s`` and ``drawn`` (:func:`drawn_scenario`).
     """
     pol = cached_policy(policy)
@@ -153,6 +161,7 @@ def run_one(policy: Any, scenario: Any, seed: int) -> dict[str, Any]:
         "after_push": after_push,
         "sim_time_s": t_end,
         "distance_m": float(row.get("distance_m", math.nan)),
+        "feet_distance_m": walked_distance(row),
         "planned_distance_m": float(row.get("planned_distance_m", math.nan)),
         "max_tilt_rad": float(row.get("max_tilt_rad", math.nan)),
         "wall_s": float(row.get("wall_s", math.nan)),

@@ -301,12 +301,24 @@ def evaluate(
 SUCCESS_DISTANCE_FRACTION: float = 0.9
 
 
-def episode_success(row: Mapping[str, Any]) -> bool:
-    """Success of one episode: no fall, and >= 90 % of the planned distance walked."""
-    planned = float(row.get("planned_distance_m", 0.0) or 0.0)
-    dist = float(row.get("distance_m", math.nan))
+def walked_distance(row: Mapping[str, Any]) -> float:
+    """The distance an episode walked, as its plan counts it [m]: the soles' midpoint's
+    travel along x (``feet_distance_m``; the planned distance is the footholds' travel, and
+    the CoM ends a walk elsewhere over the feet than it starts: the reset pose has it
+    4.7 cm ahead of the ankles, the plan ends with it over them), or the CoM's travel
+    (``distance_m``) in records written before that metric."""
+    d = row.get("feet_distance_m")
+    return float(d if d is not None else row.get("distance_m", math.nan))
+
+
+def episode_success(row: Mapping[str, Any], planned: float | None = None) -> bool:
+    """Success of one episode: no fall, and >= 90 % of the planned distance walked
+    (:func:`walked_distance`); ``planned``: the planned distance [m] (default: the row's
+    ``planned_distance_m``; 0 or less: no walk, survival alone)."""
+    if planned is None:
+        planned = float(row.get("planned_distance_m", 0.0) or 0.0)
     return bool(row.get("survived")) and (
-        planned <= 0.0 or dist >= SUCCESS_DISTANCE_FRACTION * planned
+        planned <= 0.0 or walked_distance(row) >= SUCCESS_DISTANCE_FRACTION * planned
     )
 
 
@@ -315,6 +327,7 @@ __all__ = [
     "TRACE_KEYS",
     "episode_success",
     "evaluate",
+    "walked_distance",
     "make_env",
     "run_episode",
     "scenario_label",

@@ -315,6 +315,42 @@ def test_one_push_per_direction_is_walked_with_stepping(direction_deg, impulse_n
         assert (steps[i, 1] - steps[i - 1, 1]) * (1 if sides[i] == 1 else -1) > 0
 
 
+def test_the_relaxed_base_tasks_roll_gains_are_scheduled_and_only_with_stepping():
+    # footstep.relaxed_roll_gains: the base task a push relaxes to keeps them at slow gaits,
+    # blends to Table 2's over qp.base_gain_schedule_mps, and is Table 2's without stepping
+    # or with the key None (the default).
+    from biped_gym.controllers.config import ControllerConfig
+    from biped_gym.controllers.controller import WBCController
+
+    table2 = ControllerConfig().qp.gains
+    key = {"footstep": {"relaxed_roll_gains": (50.0, 14.1)}}
+    on = WBCController(ControllerConfig(footstep_adjustment=True, **key))
+    slow, mid, fast = (on._relaxed_gains(v) for v in (0.4, 0.9, 1.67))
+    assert (slow.kp_base.tolist(), slow.kd_base.tolist()) == ([50.0, 50.0, 50.0], [14.1, 5.5, 5.5])
+    assert mid.kp_base[0] == pytest.approx(30.0) and mid.kd_base[0] == pytest.approx(8.65)
+    assert fast.kp_base.tolist() == table2.kp_base.tolist()
+    assert fast.kd_base.tolist() == table2.kd_base.tolist()
+    assert slow.w_base == table2.w_base
+    for cfg in (ControllerConfig(**key), ControllerConfig(footstep_adjustment=True)):
+        ctrl = WBCController(cfg)
+        assert ctrl._relaxed_gains(0.4) is ctrl._gains
+
+
+@pytest.mark.slow
+def test_a_side_push_is_walked_with_the_torso_stiff_in_roll():
+    # 12.5 N·s to the left at the start of step 2's swing: with Table 2's roll gains in the
+    # relaxed base task (kp 10 [1/s^2], the default) the torso rolls with the push and the
+    # walk falls; with footstep.relaxed_roll_gains (50, 14.1) the steps recover it.
+    from biped_gym.tools.push_map import cell_scenario
+
+    scen = cell_scenario(90.0, 12.5, 0.0)
+    stiff = {"footstep_adjustment": True, "footstep.relaxed_roll_gains": [50.0, 14.1]}
+    m, diag, _ = _episode(scen, stiff)
+    assert m["survived"] and m["distance_m"] >= 1.8 and diag["n_step_adjustments"] >= 1
+    m0, _, _ = _episode(scen, {"footstep_adjustment": True})
+    assert not m0["survived"]
+
+
 @pytest.mark.slow
 def test_a_walks_steps_answer_a_share_of_the_error():
     # 12.5 N·s to the left at a quarter of step 2's swing: answering the whole error

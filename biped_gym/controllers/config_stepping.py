@@ -61,6 +61,12 @@ class FootstepConfig(Section):
     #: a re-plan is written when the solution moves a foothold or touch-down this much
     replan_tol: Pair = (0.01, 0.01)  #: ([m], [s]), each > 0
     return_per_step_m: float = 0.05  #: later footholds return to the plan by this per step
+    #: the roll gains (kp [1/s^2], kd [1/s]) the base task yields to under a push at slow
+    #: gaits, blended to ``qp.gains``'s over ``qp.base_gain_schedule_mps`` as the stiff task
+    #: is, each >= 0: with Table 2's (10, 3.2) the torso rolls with a side push, which a step
+    #: answers here; None (default): ``qp.gains``'s. (50, 14.1) walks 5 N·s more sideways
+    #: and loses 2 of 10 seeds of the paper's push and of the standing forward push
+    relaxed_roll_gains: Pair | None = None
 
     def validate(self) -> None:
         k = self._k
@@ -81,3 +87,5 @@ class FootstepConfig(Section):
         if min(float(x) for x in self.replan_tol) <= 0.0:
             raise config_error(k("replan_tol"), "(m, s), each in (0, 1]", self.replan_tol)
         check_num(self.return_per_step_m, k("return_per_step_m"), 0.0, 1.0)
+        if self.relaxed_roll_gains is not None:
+            check_array(self.relaxed_roll_gains, k("relaxed_roll_gains"), 2)

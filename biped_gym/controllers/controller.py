@@ -36,7 +36,7 @@ import numpy as np
 from biped_gym import robot
 from biped_gym._jit import bind
 from biped_gym.controllers.adaptations import AnkleSettle, BaseRelax, UnevenCop, scheduled_gains
-from biped_gym.controllers.config import STIFF_SLOW_BASE, ControllerConfig
+from biped_gym.controllers.config import STIFF_SLOW_BASE, ControllerConfig, WbcGains
 from biped_gym.controllers.diagnostics import (
     DIAG_ROWS,
     NOW_K,
@@ -187,6 +187,19 @@ class WBCController:
         """Summed wall time [s] of each stage since the episode began (keys TIMING_KEYS)."""
         return {k: float(v) for k, v in zip(TIMING_KEYS, self._timing_sum, strict=True)}
 
+    def _relaxed_gains(self, speed: float) -> WbcGains:
+        """The base task :class:`BaseRelax` yields to under a push: ``qp.gains``'s; with
+        stepping on, its roll gains ``footstep.relaxed_roll_gains`` at slow gaits, scheduled
+        to ``qp.gains``'s as the stiff task is (a step answers a side push, so the torso
+        need not roll with it)."""
+        g, rg = self._gains, self.cfg.footstep.relaxed_roll_gains
+        if not self.cfg.footstep_adjustment or rg is None:
+            return g
+        kp, kd = g.kp_base.copy(), g.kd_base.copy()
+        kp[0], kd[0] = (float(x) for x in rg)
+        q = self.cfg.qp
+        return scheduled_gains(g, (g.w_base, kp, kd), q.base_gain_schedule_mps, speed)
+
     # ------------------------------------------------------------------ reset
     def reset(self, obs: Mapping[str, np.ndarray]) -> None:
         """Start a new episode from its first observation (every stage's ``reset``)."""
@@ -200,7 +213,7 @@ class WBCController:
             self._gains, q.slow_base_gains, q.base_gain_schedule_mps, speed
         )
         self.qp.refresh()
-        self.base_relax.reset(self._gains)
+        self.base_relax.reset(self._relaxed_gains(speed))
         self.uneven_cop.reset(speed)
         plan = self.planner.reset(obs["command"], est, self.dyn)
         self.reference.reset(plan, self.planner.contact_ramp, est, obs["joint_pos"][10:12])

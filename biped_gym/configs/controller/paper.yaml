@@ -118,3 +118,4 @@ footstep:
   w_cop: 0.1
   replan_tol: [0.01, 0.01]
   return_per_step_m: 0.05
+  relaxed_roll_gains: null

@@ -3,7 +3,8 @@ how far the re-planned DCM starts from the measured one.
 
 Per re-plan: time, step, du1, du2, the CoP offset dp, the time left to the touch-down, the
 capture residual, and the re-planned plan's DCM at that sample minus the filtered measured
-DCM the QP solved for (0 where the new footholds capture the measured DCM exactly).
+DCM the QP solved for, each from its stance foot (the plan's foothold, the measured sole: the
+error the planner answers; 0 where the new footholds capture the measured DCM exactly).
 Usage::
 
     python scripts/replan_trace.py --direction 0 --impulse 22.5 --phase 0.5
@@ -38,9 +39,11 @@ def main() -> None:
     def replan(self, k, t, j, sol):  # the planner's own re-plan, then a record of it
         SteppingPlanner._replan(self, k, t, j, sol)
         b, om = self._buf, self._omega
-        xi_new = b["com_pos"][k, :2] + b["com_vel"][k, :2] / om
+        st = 1 - int(self.plan.footstep_side[j])
+        xi_new = b["com_pos"][k, :2] + b["com_vel"][k, :2] / om - b["foot_pos"][k, st, :2]
+        xi_meas = self._xi_f - pol.controllers[0].dyn.sole_pos[st, :2]
         rows.append((t, j, *sol.du1, *sol.du2, *sol.dp, sol.remaining_s, *sol.residual,
-                     *(xi_new - self._xi_f)))  # fmt: skip
+                     *(xi_new - xi_meas)))  # fmt: skip
 
     obs, _ = env.reset(seed=a.seed)
     term = trunc = False

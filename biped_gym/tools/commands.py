@@ -348,9 +348,7 @@ def run_head_to_head(
             print(f"interrupted: {n_done[0]} finished episodes kept in {log.path}; "
                   "run again with --resume to finish the rest", file=stream)  # fmt: skip
             raise
-    from biped_gym.tools.head_to_head import format_paired, paired_success
-
-    from biped_gym.tools.head_to_head import policy_labels
+    from biped_gym.tools.head_to_head import format_paired, paired_success, policy_labels
 
     lab_of = dict(zip(policies, policy_labels(policies), strict=True))
     pair_with = {lab_of[p]: lab_of[base_of.get(p, "wbc")] for p in policies[1:]}

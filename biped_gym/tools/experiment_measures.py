@@ -71,11 +71,6 @@ def _survived(row: Mapping[str, Any]) -> bool:
     return bool(row.get("survived", False))
 
 
-def _walks(row: Mapping[str, Any]) -> bool:
-    """Survived and covered >= :data:`WALK_FRACTION` of the planned distance."""
-    return episode_success(row)
-
-
 def _enough(n_ok: int, n: int) -> bool:
     """At least :data:`SEED_FRACTION` of ``n`` seeds succeeded."""
     return n > 0 and n_ok >= math.ceil(SEED_FRACTION * n - 1e-9)
@@ -333,7 +328,7 @@ FRICTION_SCENARIOS: tuple[tuple[str, float], ...] = (
 def _measure_friction(rows: Rows) -> Outcome:
     walks: dict[float, list[bool]] = {}
     for name, mu in FRICTION_SCENARIOS:
-        walks[mu] = [_walks(r) for r in _rows(rows, name)]
+        walks[mu] = [episode_success(r) for r in _rows(rows, name)]
     ok_mus = [mu for mu, w in walks.items() if _enough(sum(w), len(w))]
     lowest = min(ok_mus) if ok_mus else None
     per = ", ".join(f"{mu:g}: {sum(w)}/{len(w)}" for mu, w in walks.items())
@@ -351,7 +346,7 @@ def _make_walk_measure(scenario: str) -> Callable[[Rows], Outcome]:
         rs = _rows(rows, scenario)
         dists = [walked_distance(r) for r in rs]
         planned = float(rs[0].get("planned_distance_m", math.nan))
-        oks = [_walks(r) for r in rs]
+        oks = [episode_success(r) for r in rs]
         falls = [r for r in rs if not _survived(r)]
         fall_txt = ""
         if falls:

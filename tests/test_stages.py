@@ -72,3 +72,36 @@ def test_no_kernel_has_the_leaky_argument_count():
     }
     assert len(counts) == 17, counts
     assert not {n: c for n, c in counts.items() if c == LEAKY_ARG_COUNT}
+
+
+def test_follow_feet_moves_the_zmp_by_the_force_weighted_landing_offsets():
+    from biped_gym.controllers.zmp_stage import follow_feet
+
+    plan_feet = np.array([[0.2, -0.08, 0.0], [0.0, 0.08, 0.0]])
+    soles = plan_feet + np.array([[-0.10, -0.02, 0.0], [0.02, 0.0, 0.0]])
+    out = np.zeros((3, 2))
+    zr, lo, hi = np.array([0.15, -0.04]), np.array([0.1, -0.12]), np.array([0.3, 0.0])
+    follow_feet(zr, lo, hi, np.array([300.0, 100.0]), plan_feet, soles, out)
+    o = 0.75 * (soles[0, :2] - plan_feet[0, :2]) + 0.25 * (soles[1, :2] - plan_feet[1, :2])
+    np.testing.assert_allclose(out, [zr + o, lo + o, hi + o], atol=1e-15)
+    follow_feet(zr, lo, hi, np.array([0.0, 400.0]), plan_feet, soles, out)  # left stance
+    np.testing.assert_allclose(out[0], zr + [0.02, 0.0], atol=1e-15)
+
+
+def test_the_stepping_controllers_cop_reference_stays_on_a_foot_landed_off_its_foothold():
+    """With stepping on, the desired CoP on each sole is where the plan has the ZMP relative
+    to that foot, wherever the feet stand; the paper's controller takes the plan's world
+    ZMP, so the same offset of the soles moves its desired CoP on them."""
+    cops = {}
+    for stepping in (False, True):
+        ctrl = _first_ticks(WBCPolicy({"footstep_adjustment": stepping}), 5)
+        k, est = ctrl.n_ticks - 1, ctrl.est
+        args = (k, ctrl.plan, est, ctrl.uneven_cop.cop_box, ctrl.diag["mpc_dx"])
+        ctrl.zmp.step(*args)
+        before = ctrl.ref.cop.copy()
+        est.sole_pos[:, 0] -= 0.03  # both soles 3 cm behind their footholds
+        ctrl.zmp.step(*args)
+        est.sole_pos[:, 0] += 0.03
+        cops[stepping] = (before, ctrl.ref.cop.copy())
+    np.testing.assert_allclose(cops[True][1], cops[True][0], atol=1e-12)
+    np.testing.assert_allclose(cops[False][1][:, 0], cops[False][0][:, 0] + 0.03, atol=1e-12)

@@ -264,8 +264,22 @@ def _episode(scenario, config):
 def test_stepping_is_off_by_default_and_quiet_on_an_undisturbed_walk():
     m, diag, _ = _episode("flat_walk", {"footstep_adjustment": True})
     assert m["survived"] and abs(m["distance_m"] - 2.0) <= 0.1
-    assert diag["n_step_adjustments"] == 0
+    assert diag["n_step_adjustments"] == 0 and diag["n_walk_extensions"] == 0
     assert WBCPolicy().config.footstep_adjustment is False
+
+
+@pytest.mark.slow
+def test_a_walk_pushed_short_adds_a_stride_and_finishes_its_distance():
+    # 22.5 N·s back-right at mid-swing of step 2: the capture steps and the swing foot's
+    # landing relative to the lagging CoM leave the walk's last foothold 0.5 m short of its
+    # 2 m; one stride more (two steps of the gait) before the closing step finishes it.
+    from biped_gym.tools.push_map import cell_scenario
+    from biped_gym.tools.rollout import walked_distance
+
+    m, diag, ctrl = _episode(cell_scenario(225.0, 22.5, 0.5), {"footstep_adjustment": True})
+    assert m["survived"] and diag["n_walk_extensions"] == 1
+    assert len(ctrl.plan.footsteps) == 13  # the walk's 10 steps, the stride, the closing step
+    assert "feet_distance_m" in m and walked_distance(m) >= 1.8
 
 
 @pytest.mark.slow

@@ -106,7 +106,7 @@ class WBCController:
         self.uneven_cop = UnevenCop(
             ad.uneven_cop, self.qp, cfg.dt, cfg.touchdown.force_n, qp.base_gain_schedule_mps
         )
-        self.zmp = ZmpStage(cfg.mpc, cfg.dt, self.ref)
+        self.zmp = ZmpStage(cfg.mpc, cfg.dt, self.ref, follow_feet=cfg.footstep_adjustment)
         self.action = np.zeros(robot.N_JOINTS, dtype=np.float32)
         self.n_ticks = 0
         self.n_qp_failures = 0
@@ -166,6 +166,11 @@ class WBCController:
     def n_stand_recoveries(self) -> int:
         """Recoveries from standing (a step and a closing step added) this episode."""
         return self.planner.n_stand_recoveries
+
+    @property
+    def n_walk_extensions(self) -> int:
+        """Strides added to a disturbed walk to finish its distance this episode."""
+        return self.planner.n_walk_extensions
 
     @property
     def step_adjustments(self) -> list[tuple[float, int, float, float]]:

@@ -51,6 +51,7 @@ class GaitPlanner:
         self.window = (0.1, 0.9)  # the horizontal swing window in use
         self.n_step_adjustments = 0
         self.n_stand_recoveries = 0  # steps a stepping planner added to recover from standing
+        self.n_walk_extensions = 0  # strides a stepping planner added to finish the distance
         #: (t [s], step index, dx [m], dy [m]) of each re-plan this episode.
         self.step_adjustments: list[tuple[float, int, float, float]] = []
 
@@ -133,6 +134,7 @@ class GaitPlanner:
         self.contact_ramp = contact_ramps(plan.contact, gait.contact_ramp_s, cfg.dt)
         self.n_step_adjustments = 0
         self.n_stand_recoveries = 0
+        self.n_walk_extensions = 0
         self.step_adjustments = []
         return plan
 

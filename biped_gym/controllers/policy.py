@@ -208,6 +208,7 @@ class WBCPolicy:
             "n_mpc_failures": c.n_mpc_failures,
             "n_step_adjustments": c.n_step_adjustments,
             "n_stand_recoveries": c.n_stand_recoveries,
+            "n_walk_extensions": c.n_walk_extensions,
             "n_base_relax": c.n_base_relax,
             "n_uneven": c.n_uneven,
             "step_adjustments": list(c.step_adjustments),

@@ -3,7 +3,8 @@
 :class:`ZmpStage` compares the measured ZMP with the plan's, both through the F/T sensor
 lag, lets :class:`~biped_gym.controllers.zmp_mpc.ZmpMpc` turn the error into CoM offsets,
 adds them to the QP's CoM reference, and sets the desired CoP of each sole from the
-plan's ZMP.
+plan's ZMP. With ``follow_feet`` (the stepping controller) the plan's ZMP and support box
+are first moved with the feet where they landed (:func:`follow_feet`).
 """
 
 from __future__ import annotations
@@ -36,6 +37,32 @@ def zmp_error(
         zmp_ref_lag[a] += alpha * (zmp_ref[a] - zmp_ref_lag[a])
         err[a] = zmp_meas[a] - zmp_ref_lag[a]
     return math.isfinite(zmp_meas[0]) and math.isfinite(zmp_meas[1])
+
+
+@njit(cache=True, nogil=True)
+def follow_feet(
+    zmp_ref: np.ndarray,  # (2,) planned ZMP [m]
+    lo: np.ndarray,  # (2,) planned support box [m]
+    hi: np.ndarray,
+    force_z: np.ndarray,  # (2,) the plan's reference normal forces (right, left) [N]
+    foot_plan: np.ndarray,  # (2, 3) the plan's feet [m]
+    sole_pos: np.ndarray,  # (2, 3) the estimated soles [m]
+    out: np.ndarray,  # out (3, 2): the moved ZMP, lo, hi
+) -> None:
+    """The plan's ZMP and support box moved with the feet: by each foot's landing offset
+    (estimated sole less planned foot) weighted by its share of the reference normal force
+    (the ZMP is the force-weighted mean of the soles' CoPs). The QP's stance tasks hold the
+    CoM relative to the soles, and the swing foot lands relative to the CoM, so a foot
+    off its planned foothold moves the whole support; a world-frame ZMP would put the CoP
+    reference that far off on the sole (a stepping plan's footholds are where the planner
+    would have the feet, not where they are)."""
+    f = force_z[0] + force_z[1]
+    w = 0.5 if f <= 0.0 else force_z[0] / f
+    for a in range(2):
+        o = w * (sole_pos[0, a] - foot_plan[0, a]) + (1.0 - w) * (sole_pos[1, a] - foot_plan[1, a])
+        out[0, a] = zmp_ref[a] + o
+        out[1, a] = lo[a] + o
+        out[2, a] = hi[a] + o
 
 
 class ComOffsets(NamedTuple):
@@ -88,11 +115,17 @@ class ZmpStage:
     Reads: plan sample ``k`` (ZMP reference, support box), the measured ZMP, the sole
     poses, the desired-CoP box. Writes: ``ref.com_*`` (x, y offsets added), ``ref.cop``,
     the logged offset row, ``n_failures``. Config ``mpc``; with ``mpc.enabled`` false only
-    the CoP is set.
+    the CoP is set. ``follow_feet``: the plan's ZMP and support box move with the feet where
+    they landed (:func:`follow_feet`; the stepping controller's).
     """
 
-    def __init__(self, cfg: MpcConfig, dt: float, ref: WbcReference) -> None:
+    def __init__(
+        self, cfg: MpcConfig, dt: float, ref: WbcReference, follow_feet: bool = False
+    ) -> None:
         self.cfg, self.dt, self.ref = cfg, dt, ref
+        self.follow_feet = follow_feet
+        self._moved = np.zeros((3, 2))  # follow_feet's ZMP, lo, hi
+        self._follow: Callable[..., None] | None = None
         self.mpc: ZmpMpc | None = None
         self._zmp_ref_lag = np.zeros(2)
         self._zmp_err = np.zeros(2)
@@ -128,10 +161,19 @@ class ZmpStage:
         self, k: int, plan: WalkPlan, est: StateEstimator, cop_box: np.ndarray, dx_log: np.ndarray
     ) -> np.ndarray:
         """One tick on plan sample ``k``; row ``k`` of ``dx_log`` (n, 2) gets the CoM offset.
-        Returns the plan's ZMP reference (2,) [m]."""
+        Returns the ZMP reference (2,) [m] (the plan's, moved with the feet with
+        ``follow_feet``)."""
         ref = self.ref
         # measured (lagged) ZMP against the reference passed through the same lag
-        zr = plan.zmp_ref[k]
+        zr, lo, hi = plan.zmp_ref[k], plan.support_lo[k], plan.support_hi[k]
+        if self.follow_feet:
+            mv = self._moved
+            if self._follow is None:
+                row = np.zeros((2, 2))[:, 0]  # a plan row's layout ("A")
+                self._follow = bind(follow_feet, row, row, row, row, np.zeros((2, 6))[:, ::2],
+                                    est.sole_pos, mv)  # fmt: skip
+            self._follow(zr, lo, hi, plan.force_ref_z[k], plan.foot_pos[k], est.sole_pos, mv)
+            zr, lo, hi = mv[0], mv[1], mv[2]
         err = self._zmp_err
         if self._zmp_error is None:
             # a plan's row may be strided (a planner's own table): bound to any layout ("A")
@@ -144,7 +186,7 @@ class ZmpStage:
             )
         finite = self._zmp_error(zr, self._zmp_ref_lag, self._lag_alpha, est.zmp, err)
         if self.mpc is not None and finite:
-            dx, dv, da = self.mpc.step(err, zr, plan.support_lo[k], plan.support_hi[k])
+            dx, dv, da = self.mpc.step(err, zr, lo, hi)
             if self.mpc.last_status != "ok":
                 self.n_failures += 1
             o = self._offs

@@ -201,6 +201,7 @@ def run_episode(
             "n_mpc_failures",
             "n_step_adjustments",
             "n_stand_recoveries",
+            "n_walk_extensions",
             "n_base_relax",
             "n_uneven",
             "n_sensor_stale_ticks",

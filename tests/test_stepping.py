@@ -352,12 +352,13 @@ def test_the_relaxed_base_tasks_roll_gains_are_scheduled_and_only_with_stepping(
 
 @pytest.mark.slow
 def test_a_side_push_is_walked_with_the_torso_stiff_in_roll():
-    # 12.5 N·s to the left at the start of step 2's swing: with Table 2's roll gains in the
+    # 17.5 N·s to the left at a quarter of step 2's swing: with Table 2's roll gains in the
     # relaxed base task (kp 10 [1/s^2], the default) the torso rolls with the push and the
-    # walk falls; with footstep.relaxed_roll_gains (50, 14.1) the steps recover it.
+    # walk falls; with footstep.relaxed_roll_gains (50, 14.1) the steps recover it (ninth
+    # version: it walks up to 22.5 N·s there).
     from biped_gym.tools.push_map import cell_scenario
 
-    scen = cell_scenario(90.0, 12.5, 0.0)
+    scen = cell_scenario(90.0, 17.5, 0.25)
     stiff = {"footstep_adjustment": True, "footstep.relaxed_roll_gains": [50.0, 14.1]}
     m, diag, _ = _episode(scen, stiff)
     assert m["survived"] and m["distance_m"] >= 1.8 and diag["n_step_adjustments"] >= 1
@@ -367,13 +368,13 @@ def test_a_side_push_is_walked_with_the_torso_stiff_in_roll():
 
 @pytest.mark.slow
 def test_a_walks_steps_answer_a_share_of_the_error():
-    # 12.5 N·s to the left at a quarter of step 2's swing: answering the whole error
-    # (error_share 1), the capture steps overshoot what the ankle and hip strategies leave,
-    # and the walk falls; at the default share (0.7) it is walked (15 N·s there too, eighth
-    # version; on the 352-push grid share 1 walks 223 and falls in 89, 0.7 247 and 70).
+    # 20 N·s to the left at mid-swing of step 2: answering the whole error (error_share 1),
+    # the capture steps overshoot what the ankle and hip strategies leave, and the walk
+    # falls; at the default share (0.7) it is walked (22.5 N·s there too, ninth version; on the
+    # 88 side cells share 1 walks 50 and falls in 35, 0.7 54 and 33).
     from biped_gym.tools.push_map import cell_scenario
 
-    scen = cell_scenario(90.0, 12.5, 0.25)
+    scen = cell_scenario(90.0, 20.0, 0.5)
     m, diag, _ = _episode(scen, {"footstep_adjustment": True})
     assert m["survived"] and m["distance_m"] >= 1.8 and diag["n_step_adjustments"] >= 1
     m_all, _, _ = _episode(scen, {"footstep_adjustment": True, "footstep.error_share": 1.0})

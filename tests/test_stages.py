@@ -70,7 +70,7 @@ def test_no_kernel_has_the_leaky_argument_count():
         for name, obj in vars(mod).items()
         if hasattr(obj, "py_func") and obj.py_func.__module__ == mod.__name__
     }
-    assert len(counts) == 17, counts
+    assert len(counts) == 18, counts
     assert not {n: c for n, c in counts.items() if c == LEAKY_ARG_COUNT}
 
 

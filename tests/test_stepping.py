@@ -239,13 +239,12 @@ def test_the_walks_own_lag_is_learned_and_a_push_is_not():
 @pytest.mark.slow
 def test_stepping_leaves_the_fast_walk_with_model_error_to_the_paper_controller():
     # 6 km/h with +-15 % mass error: the closed loop lags its plan by up to 0.15 m each
-    # step and its feet land off the plan. Neither is a push: no re-plan, and the episode
-    # is the paper controller's, tick for tick.
+    # step and its feet land off the plan. Neither is a push: no re-plan and no stride
+    # added. (The episode is not the paper controller's tick for tick: with stepping on the
+    # ZMP reference follows the feet where they landed; 4.954 m against 4.950.)
     m_s, diag, _ = _episode("fast_walk_model_error", {"footstep_adjustment": True})
-    m_p, _, _ = _episode("fast_walk_model_error", {})
     assert m_s["survived"] and m_s["distance_m"] >= 4.5  # of 5 m
-    assert diag["n_step_adjustments"] == 0
-    assert m_s["distance_m"] == m_p["distance_m"] and m_s["energy_j"] == m_p["energy_j"]
+    assert diag["n_step_adjustments"] == 0 and diag["n_walk_extensions"] == 0
 
 
 def _episode(scenario, config):

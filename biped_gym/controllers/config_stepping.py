@@ -64,8 +64,9 @@ class FootstepConfig(Section):
     #: the roll gains (kp [1/s^2], kd [1/s]) the base task yields to under a push at slow
     #: gaits, blended to ``qp.gains``'s over ``qp.base_gain_schedule_mps`` as the stiff task
     #: is, each >= 0: with Table 2's (10, 3.2) the torso rolls with a side push, which a step
-    #: answers here; None (default): ``qp.gains``'s. (50, 14.1) walks 5 N·s more sideways
-    #: and loses 2 of 10 seeds of the paper's push and of the standing forward push
+    #: answers here; None (default): ``qp.gains``'s. (50, 14.1) walks 68 of the 88 side
+    #: cells of the push grid against 54, and the paper's push on 9 of 10 seeds (10) and the
+    #: standing forward push on 6 (9)
     relaxed_roll_gains: Pair | None = None
 
     def validate(self) -> None:

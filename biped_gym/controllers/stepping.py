@@ -28,8 +28,14 @@ experiments. :class:`SteppingPlanner` plans the walk like
    the new footholds move the plan's DCM toward the measured one (by the QP's capture
    condition), which is what the QP solved for.
 
+When the walk's last step before its closing step lands more than half a stride short of
+its foothold (re-plans shorten steps, and the swing foot lands relative to the lagging CoM),
+a stride is inserted before the closing step, so a walk pushed short finishes its distance.
+
 The plan object stays the same: its tables are views of buffers written in place from
-the current sample on, so the stages bound to them need no rebinding.
+the current sample on, so the stages bound to them need no rebinding (a plan that grows, for
+a recovery from standing or an added stride, is a new object, which the reference stage
+follows).
 """
 
 from __future__ import annotations

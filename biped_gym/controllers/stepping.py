@@ -317,13 +317,16 @@ class SteppingPlanner(GaitPlanner):
         self._orig_steps = nominal.footsteps.copy()
         self._n_walk = len(nominal.footsteps)  # the walk's own steps (recoveries come after)
         self.n_walk_extensions = 0
-        # the walk's last foothold before its closing step, and its stride: what "finishing
-        # the distance" is measured against (_extend_walk)
+        # the walk's last foothold before its closing step and its stride (None: too short a
+        # walk, or in place): what finishing the distance is measured against (_walk_short)
         nw = self._n_walk
-        self._goal = nominal.footsteps[nw - 2].copy() if nw >= 5 else None
-        self._stride = nominal.footsteps[nw - 2] - nominal.footsteps[nw - 4] if nw >= 5 else None
-        if self._stride is not None and float(np.hypot(*self._stride)) < 1e-6:
-            self._stride = None  # stepping in place: no distance to finish
+        self._goal, self._stride = np.zeros(2), np.zeros(2)
+        if nw >= 5:
+            self._goal = nominal.footsteps[nw - 2].copy()
+            self._stride = nominal.footsteps[nw - 2] - nominal.footsteps[nw - 4]
+        length = float(np.hypot(*self._stride))
+        self._along = self._stride / length if length > 1e-6 else None  # unit, along the walk
+        self._half_stride = 0.5 * length
         self._max_extensions = (nw - 1) // 2  # at most as many strides as the walk has
         self._feet0 = nominal.foot_pos[0, :, :2].copy()
         b = self._buf
@@ -350,7 +353,7 @@ class SteppingPlanner(GaitPlanner):
         # the paper's controller recovers without a step, from the push map) less what the
         # last re-plan of this step knew it could not capture are left to it: j = -1. The
         # walk's own error is learned while undisturbed: from a stride after a re-plan on.
-        if (self._stride is not None and self.n_walk_extensions < self._max_extensions
+        if (self._along is not None and self.n_walk_extensions < self._max_extensions
                 and self._walk_short(t, dyn)):  # fmt: skip
             k = self._extend_walk(k, t)
             plan, b = self.plan, self._buf
@@ -561,44 +564,42 @@ class SteppingPlanner(GaitPlanner):
         """Between the touch-down of the walk's last step before its closing step and the
         closing step's lift-off: whether the foot that landed stands more than half a
         stride short of the walk's last foothold, along the walk (re-plans shorten steps
-        and the swing foot lands relative to the CoM, so a disturbed walk ends short)."""
+        and the swing foot lands relative to the CoM, so a disturbed walk ends short).
+
+        Stands in for re-planning the walk's step count from the measured feet: the
+        shortfall rounded to whole strides, one stride at a time."""
         nw = self._n_walk
         times = self._buf["step_times"]
         if not (times[nw - 2, 1] <= t < times[nw - 1, 0]):
             return False
-        assert self._goal is not None and self._stride is not None
-        foot = int(self.plan.footstep_side[nw - 2])  # type: ignore[union-attr]
-        u = self._stride / float(np.hypot(*self._stride))
-        short = float(np.dot(self._goal - dyn.sole_pos[foot, :2], u))
-        return short > 0.5 * float(np.hypot(*self._stride))
+        assert self._along is not None and self.plan is not None
+        foot = int(self.plan.footstep_side[nw - 2])
+        short = float(np.dot(self._goal - dyn.sole_pos[foot, :2], self._along))
+        return short > self._half_stride
 
     def _extend_walk(self, k: int, t: float) -> int:
         """One stride (two steps of the gait) inserted before the closing step, from where the
         plan's feet stand, the closing step and the final stand after it: a walk pushed
         short finishes its distance. Returns the plan sample of ``t``."""
         plan, b = self.plan, self._buf
-        assert plan is not None and self._stride is not None
+        assert plan is not None
         nw, stride = self._n_walk, self._stride
         assert len(b["footsteps"]) == nw  # before the closing step: no recovery steps yet
         period = plan.params.step_period_s
         steps, times, sides = b["footsteps"], b["step_times"], plan.footstep_side
-        orig = self._orig_steps
-        # the stride's two steps, each a stride ahead of its foot's last foothold, at the
-        # closing step's times; the closing step a stride later, beside the second
-        new_steps = np.array([steps[nw - 3] + stride, steps[nw - 2] + stride])
-        closing = new_steps[1] + (steps[nw - 1] - steps[nw - 2])
-        new_times = np.array([times[nw - 1], times[nw - 1] + period, times[nw - 1] + 2 * period])
-        new_sides = np.array([sides[nw - 1], sides[nw - 2], sides[nw - 1]], dtype=sides.dtype)
-        new_orig = np.array([orig[nw - 3], orig[nw - 2], orig[nw - 1]]) + stride
-        self._grow(plan.n + int(round(2 * period / plan.dt)), np.zeros((2, 2)),
-                   new_sides[:2], np.zeros((2, 3)))  # fmt: skip
+        # the stride's two steps, each a stride ahead of its foot's last foothold; the first
+        # takes the closing step's place and times, the second and the closing step (beside
+        # it) are appended a step and two steps later
+        first, second = steps[nw - 3] + stride, steps[nw - 2] + stride
+        closing = second + (steps[nw - 1] - steps[nw - 2])
+        t0 = times[nw - 1]
+        new_orig = self._orig_steps[nw - 3 : nw] + stride
+        self._grow(plan.n + int(round(2 * period / plan.dt)), np.array([second, closing]),
+                   sides[[nw - 2, nw - 1]], np.array([t0 + period, t0 + 2 * period]))  # fmt: skip
         plan, b = self.plan, self._buf
         assert plan is not None
-        b["footsteps"][nw - 1 :] = np.array([*new_steps, closing])
-        b["step_times"][nw - 1 :] = new_times
-        side = np.concatenate([plan.footstep_side[: nw - 1], new_sides])
-        self.plan = plan = dataclasses.replace(plan, footstep_side=side)
-        self._orig_steps = np.concatenate([orig[: nw - 1], new_orig])
+        b["footsteps"][nw - 1] = first
+        self._orig_steps[nw - 1 :] = new_orig
         self._n_walk = nw + 2
         self.n_walk_extensions += 1
         k = plan.index(t)

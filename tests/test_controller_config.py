@@ -89,6 +89,7 @@ def test_unknown_keys_are_named_with_the_allowed_ones(config, key):
         ({"touchdown": {"late_wait_s": -1.0}}, "touchdown.late_wait_s", "[0.0, inf)"),
         ({"estimator": {"contact_force_hi": 10.0}}, "estimator.contact_force_hi", "10.0"),
         ({"footstep": {"reach_x_m": [0.3]}}, "footstep.reach_x_m", "(a, b)"),
+        ({"footstep": {"obstacle_lift": "yes"}}, "footstep.obstacle_lift", "true or false"),
         ({"adaptations": {"arm_swing": {"gain": "big"}}}, "adaptations.arm_swing.gain", "big"),
         ({"adaptations": {"uneven_cop": {"calm_only": 1}}}, "adaptations.uneven_cop.calm_only",
          "true or false"),  # fmt: skip

@@ -264,6 +264,7 @@ def test_stepping_is_off_by_default_and_quiet_on_an_undisturbed_walk():
     m, diag, _ = _episode("flat_walk", {"footstep_adjustment": True})
     assert m["survived"] and abs(m["distance_m"] - 2.0) <= 0.1
     assert diag["n_step_adjustments"] == 0 and diag["n_walk_extensions"] == 0
+    assert diag["n_obstacle_lifts"] == 0
     assert WBCPolicy().config.footstep_adjustment is False
 
 
@@ -279,6 +280,29 @@ def test_a_walk_pushed_short_adds_a_stride_and_finishes_its_distance():
     assert m["survived"] and diag["n_walk_extensions"] == 1
     assert len(ctrl.plan.footsteps) == 13  # the walk's 10 steps, the stride, the closing step
     assert "feet_distance_m" in m and walked_distance(m) >= 1.8
+
+
+@pytest.mark.slow
+def test_a_swing_foot_that_meets_a_riser_is_lifted_over_it():
+    # Stairs the plan does not know, their risers where the footholds fall: the left toe
+    # stands 1 cm short of the second riser, meets its face 0.09 s after the lift-off and,
+    # with the swing going on as planned, pivots on its edge (the walk falls). Lifted by the
+    # swing height from where it met the riser, it steps over; ideal sensors (the paper's
+    # F/T lags 50 ms).
+    scen = {
+        "name": "trip", "command": {"speed_kmh": 1.3955, "step_period_s": 0.4628,
+                                    "double_support_ratio": 0.0242, "n_steps": 9},
+        "terrain": {"kind": "stairs", "step_height_m": 0.0416, "tread_m": 0.303, "n_up": 3,
+                    "n_down": 1, "start_x_m": 0.5759},
+        "friction": 0.96, "sensors": "ideal",
+    }  # fmt: skip
+    from biped_gym.tools.rollout import walked_distance
+
+    m, diag, _ = _episode(scen, {"footstep_adjustment": True})
+    assert m["survived"] and diag["n_obstacle_lifts"] == 1
+    assert walked_distance(m) >= 0.9 * 9 * 1.3955 / 3.6 * 0.4628
+    m, diag, _ = _episode(scen, {"footstep_adjustment": True, "footstep.obstacle_lift": False})
+    assert not m["survived"] and diag["n_obstacle_lifts"] == 0
 
 
 @pytest.mark.slow

@@ -9,6 +9,7 @@ from typing import ClassVar
 from biped_gym.controllers.config_base import (
     Pair,
     Section,
+    check_bool,
     check_array,
     check_num,
     check_pair,
@@ -68,6 +69,12 @@ class FootstepConfig(Section):
     #: cells of the push grid against 54, and the paper's push on 9 of 10 seeds (10) and the
     #: standing forward push on 6 (9)
     relaxed_roll_gains: Pair | None = None
+    #: a swing foot that meets an obstacle while it rises (its F/T reads a loaded sole's
+    #: force, ``touchdown.force_n``, above the least since its lift-off, ``uneven_cop.step_m``
+    #: or more above the ground it left, before ``touchdown.early_swing_frac``) is lifted by
+    #: the gait's swing height from where it is and held there before it moves on (a riser
+    #: the plan does not know); False: the swing goes on as planned
+    obstacle_lift: bool = True
 
     def validate(self) -> None:
         k = self._k
@@ -88,5 +95,6 @@ class FootstepConfig(Section):
         if min(float(x) for x in self.replan_tol) <= 0.0:
             raise config_error(k("replan_tol"), "(m, s), each in (0, 1]", self.replan_tol)
         check_num(self.return_per_step_m, k("return_per_step_m"), 0.0, 1.0)
+        check_bool(self.obstacle_lift, k("obstacle_lift"))
         if self.relaxed_roll_gains is not None:
             check_array(self.relaxed_roll_gains, k("relaxed_roll_gains"), 2)

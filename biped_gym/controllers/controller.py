@@ -173,6 +173,11 @@ class WBCController:
         return self.planner.n_walk_extensions
 
     @property
+    def n_obstacle_lifts(self) -> int:
+        """Swings lifted over an obstacle the swing foot met this episode."""
+        return self.planner.n_obstacle_lifts
+
+    @property
     def step_adjustments(self) -> list[tuple[float, int, float, float]]:
         """(t [s], step index, dx [m], dy [m]) of each footstep adjustment this episode."""
         return self.planner.step_adjustments

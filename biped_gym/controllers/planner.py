@@ -52,6 +52,7 @@ class GaitPlanner:
         self.n_step_adjustments = 0
         self.n_stand_recoveries = 0  # steps a stepping planner added to recover from standing
         self.n_walk_extensions = 0  # strides a stepping planner added to finish the distance
+        self.n_obstacle_lifts = 0  # swings a stepping planner lifted over an obstacle met
         #: (t [s], step index, dx [m], dy [m]) of each re-plan this episode.
         self.step_adjustments: list[tuple[float, int, float, float]] = []
 
@@ -135,6 +136,7 @@ class GaitPlanner:
         self.n_step_adjustments = 0
         self.n_stand_recoveries = 0
         self.n_walk_extensions = 0
+        self.n_obstacle_lifts = 0
         self.step_adjustments = []
         return plan
 

@@ -209,6 +209,7 @@ class WBCPolicy:
             "n_step_adjustments": c.n_step_adjustments,
             "n_stand_recoveries": c.n_stand_recoveries,
             "n_walk_extensions": c.n_walk_extensions,
+            "n_obstacle_lifts": c.n_obstacle_lifts,
             "n_base_relax": c.n_base_relax,
             "n_uneven": c.n_uneven,
             "step_adjustments": list(c.step_adjustments),

@@ -317,6 +317,17 @@ class SteppingPlanner(GaitPlanner):
         self._orig_steps = nominal.footsteps.copy()
         self._n_walk = len(nominal.footsteps)  # the walk's own steps (recoveries come after)
         self.n_walk_extensions = 0
+        # a swing foot loaded before the touch-down rules accept a landing has met an
+        # obstacle (touchdown.force_n, early_swing_frac): its swing is lifted over it once
+        self._est = est
+        td = self.cfg.touchdown
+        self._obstacle_f, self._obstacle_s = td.force_n, td.early_swing_frac
+        self._air_foot = -1  # the foot of the swing under way
+        self._air_z = 0.0  # its sole's height at the lift-off [m]
+        self._f_min = 0.0  # the least force its F/T has read since [N]
+        # above the ground it left by what counts as uneven ground, not the same ground
+        self._obstacle_dz = self.cfg.adaptations.uneven_cop.step_m
+        self._lifted, self._lift_apex = -1, 0.0  # the step whose swing was lifted, its apex
         # the walk's last foothold before its closing step and its stride (None: too short a
         # walk, or in place): what finishing the distance is measured against (_walk_short)
         nw = self._n_walk
@@ -359,6 +370,11 @@ class SteppingPlanner(GaitPlanner):
             plan, b = self.plan, self._buf
             assert plan is not None
             times, steps, sides = b["step_times"], b["footsteps"], plan.footstep_side
+        s_k = self._arr.swing_s[k]
+        if 0.0 <= s_k < self._obstacle_s and self.fs.obstacle_lift:
+            self._check_obstacle(k, t, dyn)
+        else:
+            self._air_foot = -1
         e = self._e
         j = step_check(k, t, dyn.com, dyn.com_vel, dyn.sole_pos, self._check_par, True,
                        self._xi_f, times, sides, b["com_pos"], b["com_vel"], b["foot_pos"],
@@ -765,6 +781,8 @@ class SteppingPlanner(GaitPlanner):
                 if times[i, 0] <= t:  # in flight
                     swing = (state[0][s_i], state[1][s_i], state[2][s_i], s_k)
                     self._retarget(k, i_a, i_l, s_i, swing, steps[i], dt)
+                    if i == self._lifted:  # over its obstacle still
+                        self._lift_height(k, i_l, s_i, self._lift_apex)
                 else:
                     write_swing(a, params, s_i, i_a, max(i_l, i_a + 1), cur[s_i], steps[i], dt,
                                 foot_until)  # fmt: skip
@@ -785,13 +803,22 @@ class SteppingPlanner(GaitPlanner):
         off = np.array([params.zmp_offset_x_m, 0.0])
         weight = plan.total_mass_kg * plan.g
         b["force_ref_z"][k:] = reference_forces(zmp, fp, a.support[k:], off, weight)
+        self._com_from(k)
+
+    def _com_from(self, k: int) -> None:
+        """The CoM reference from sample ``k`` on: the bounded LIPM solution of the ZMP
+        reference (less the swing legs' share) from the plan's own CoM at ``k``."""
+        plan, b, a = self.plan, self._buf, self._arr
+        assert plan is not None
+        n, dt = plan.n, plan.dt
+        zmp = b["zmp_ref"][k:]
         pos, vel, acc = (np.empty((n - k, 2)) for _ in range(3))
         c0 = b["com_pos"][k, :2].copy()
         lipm_com(np.ascontiguousarray(zmp), c0, self._omega, dt, pos, vel, acc)
-        m_sw = params.swing_zmp_mass_kg
+        m_sw = plan.params.swing_zmp_mass_kg
         if m_sw > 0.0:  # the swing legs' share of the ZMP, as plan_walk's second pass
             ratio = m_sw / (plan.total_mass_kg * plan.g)
-            shift = swing_zmp_shift(a.foot_pos[k:], a.foot_acc[k:], con, pos, acc,
+            shift = swing_zmp_shift(a.foot_pos[k:], a.foot_acc[k:], a.contact[k:], pos, acc,
                                     plan.com_height_m, ratio)  # fmt: skip
             lipm_com(np.ascontiguousarray(zmp - shift), c0, self._omega, dt, pos, vel, acc)
         b["com_pos"][k:, :2] = pos
@@ -842,6 +869,82 @@ class SteppingPlanner(GaitPlanner):
         a.swing_s[k:i_l] = s[:-1]
         a.foot_pos[i_l:, sw, :2] = goal
         a.foot_pos[i_l:, sw, 2] = 0.0
+
+    # ------------------------------------------------------------------ obstacles
+    def _check_obstacle(self, k: int, t: float, dyn: RobotDynamics) -> None:
+        """Sample ``k`` is in a swing before the touch-down rules accept a landing: if the
+        swing foot's F/T reads a loaded sole's force more than the least it read since the
+        lift-off, while the foot is to rise and above the ground it left, it has met an obstacle (a riser, unknown to the plan) and its swing is
+        lifted over it, once per step."""
+        a = self._arr
+        sw = 0 if not a.contact[k, 0] else 1
+        w = self._est.wrench[sw]
+        f2 = float(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+        f = math.sqrt(f2)
+        if self._air_foot != sw:  # this swing's first sample: the height it lifts off from
+            self._air_foot, self._air_z, self._f_min = sw, float(dyn.sole_pos[sw, 2]), f
+        if f < self._f_min:  # the least it has read since (a lagging F/T's decay included)
+            self._f_min = f
+        if not f - self._f_min > self._obstacle_f:  # NaN: no
+            return
+        if dyn.sole_pos[sw, 2] - self._air_z < self._obstacle_dz:  # the ground it left
+            return
+        if a.foot_vel[k, sw, 2] <= 0.0:  # descending: a landing, the reference stage's
+            return
+        times = self._buf["step_times"]
+        j, n = 0, len(times)
+        while j < n and times[j, 1] <= t:
+            j += 1
+        if j == n or times[j, 0] > t or j == self._lifted:
+            return
+        assert self.plan is not None
+        if int(self.plan.footstep_side[j]) != sw:
+            return
+        i_l = self.plan.index(float(times[j, 1]))
+        if i_l - k < 6:
+            return
+        # up from where the foot is, by the gait's own clearance, before it moves on
+        apex = float(a.foot_pos[k, sw, 2]) + self.plan.params.swing_height_m
+        xy0 = dyn.sole_pos[sw, :2].copy()
+        self._lift_height(k, i_l, sw, apex)
+        i_r, i_d = k + (i_l - k) // 3, k + (2 * (i_l - k)) // 3
+        dt, goal = self.plan.dt, self._buf["footsteps"][j]
+        tt = np.arange(i_l - k + 1) * dt
+        t_r, dur = (i_r - k) * dt, (i_d - i_r) * dt
+        moving = (tt > t_r) & (tt < t_r + dur)
+        u = np.clip(tt - t_r, 0.0, dur)
+        for ax in range(2):  # held where it is while it rises, then rest to rest to the foothold
+            c = _quintic(float(xy0[ax]), 0.0, 0.0, float(goal[ax]), dur)
+            a.foot_pos[k : i_l + 1, sw, ax] = np.polyval(c, u)
+            a.foot_vel[k : i_l + 1, sw, ax] = np.where(moving, np.polyval(np.polyder(c), u), 0.0)
+            a.foot_acc[k : i_l + 1, sw, ax] = np.where(moving, np.polyval(np.polyder(c, 2), u), 0.0)
+        self._lifted, self._lift_apex = j, apex
+        self.n_obstacle_lifts += 1
+        self._com_from(k)
+
+    def _lift_height(self, k: int, i_l: int, sw: int, apex: float) -> None:
+        """Foot ``sw``'s height from sample ``k`` to its touch-down at ``i_l``: from its
+        reference at ``k`` up to ``apex`` [m] over the first third, held, and down to the
+        ground over the last third (quintics), so it moves on above what it met."""
+        a, dt = self._arr, self.plan.dt  # type: ignore[union-attr]
+        i_r, i_d = k + (i_l - k) // 3, k + (2 * (i_l - k)) // 3
+        tt = np.arange(i_l - k + 1) * dt
+        t_r, t_d, t_l = (i_r - k) * dt, (i_d - k) * dt, (i_l - k) * dt
+        z0, v0, a0 = (float(x[k, sw, 2]) for x in (a.foot_pos, a.foot_vel, a.foot_acc))
+        up = _quintic(z0, v0, a0, apex, max(t_r, dt))
+        down = _quintic(apex, 0.0, 0.0, 0.0, max(t_l - t_d, dt))
+        rising, falling = tt < t_r, tt >= t_d
+        u_up, u_dn = np.minimum(tt, t_r), np.maximum(tt - t_d, 0.0)
+        sl = slice(k, i_l + 1)
+        a.foot_pos[sl, sw, 2] = np.where(
+            rising, np.polyval(up, u_up), np.where(falling, np.polyval(down, u_dn), apex)
+        )
+        for d, x in ((1, a.foot_vel), (2, a.foot_acc)):
+            x[sl, sw, 2] = np.where(
+                rising,
+                np.polyval(np.polyder(up, d), u_up),
+                np.where(falling, np.polyval(np.polyder(down, d), u_dn), 0.0),
+            )
 
 
 def _quintic(p0: float, v0: float, a0: float, p1: float, dur: float) -> np.ndarray:

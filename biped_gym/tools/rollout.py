@@ -202,6 +202,7 @@ def run_episode(
             "n_step_adjustments",
             "n_stand_recoveries",
             "n_walk_extensions",
+            "n_obstacle_lifts",
             "n_base_relax",
             "n_uneven",
             "n_sensor_stale_ticks",

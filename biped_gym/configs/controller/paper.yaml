@@ -119,3 +119,4 @@ footstep:
   replan_tol: [0.01, 0.01]
   return_per_step_m: 0.05
   relaxed_roll_gains: null
+  obstacle_lift: true

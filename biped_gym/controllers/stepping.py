@@ -877,10 +877,9 @@ class SteppingPlanner(GaitPlanner):
         lift-off, while the foot is to rise and above the ground it left, it has met an obstacle (a riser, unknown to the plan) and its swing is
         lifted over it, once per step."""
         a = self._arr
-        sw = 0 if not a.contact[k, 0] else 1
-        w = self._est.wrench[sw]
-        f2 = float(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
-        f = math.sqrt(f2)
+        sw = 1 if a.contact[k, 0] else 0
+        fx, fy, fz = self._est.wrench[sw, :3].tolist()  # Python floats: cheaper arithmetic
+        f = math.sqrt(fx * fx + fy * fy + fz * fz)
         if self._air_foot != sw:  # this swing's first sample: the height it lifts off from
             self._air_foot, self._air_z, self._f_min = sw, float(dyn.sole_pos[sw, 2]), f
         if f < self._f_min:  # the least it has read since (a lagging F/T's decay included)

@@ -488,3 +488,56 @@ def test_a_replan_keeps_the_references_continuous():
     assert info["episode_metrics"]["survived"]
     assert len(jumps) >= 1
     assert max(jumps) == 0.0 and max(moved) == 0.0
+
+
+@pytest.mark.slow
+def test_a_lifted_swing_starts_from_its_reference_and_lands_on_its_foothold():
+    # The riser walk of test_a_swing_foot_that_meets_a_riser_is_lifted_over_it: the swing
+    # re-planned over the riser continues from the reference the QP was tracking (position
+    # and velocity), rises by the swing height, and still lands at its foothold and time.
+    from biped_gym.controllers.stepping import SteppingPlanner
+
+    scen = {
+        "name": "trip", "command": {"speed_kmh": 1.3955, "step_period_s": 0.4628,
+                                    "double_support_ratio": 0.0242, "n_steps": 9},
+        "terrain": {"kind": "stairs", "step_height_m": 0.0416, "tread_m": 0.303, "n_up": 3,
+                    "n_down": 1, "start_x_m": 0.5759},
+        "friction": 0.96, "sensors": "ideal",
+    }  # fmt: skip
+    env = gym.make("BipedWBC-v0", scenario=scen)
+    policy = WBCPolicy({"footstep_adjustment": True})
+    seen = []
+
+    def check(self, k, t, dyn):
+        a = self._arr
+        before = a.foot_pos[k].copy(), a.foot_vel[k].copy()
+        n = self.n_obstacle_lifts
+        SteppingPlanner._check_obstacle(self, k, t, dyn)
+        if self.n_obstacle_lifts > n:
+            j = self._lifted
+            sw = int(self.plan.footstep_side[j])
+            i_l = self.plan.index(float(self._buf["step_times"][j, 1]))
+            z = a.foot_pos[k : i_l + 1, sw, 2]
+            seen.append((
+                float(abs(a.foot_pos[k, sw, 2] - before[0][sw, 2])),
+                float(abs(a.foot_vel[k, sw, 2] - before[1][sw, 2])),
+                float(z.max() - before[0][sw, 2]),
+                float(np.abs(a.foot_pos[i_l, sw, :2] - self._buf["footsteps"][j]).max()),
+                float(abs(z[-1])),
+            ))  # fmt: skip
+
+    obs, _ = env.reset(seed=0)
+    done = False
+    while not done:
+        act, _ = policy.predict(obs)
+        planner = policy.controllers[0].planner
+        if "_check_obstacle" not in vars(planner):  # the first tick built the controller
+            planner._check_obstacle = check.__get__(planner)
+        obs, _, term, trunc, _ = env.step(act)
+        done = term or trunc
+    assert len(seen) == 1
+    dz0, dvz0, rise, miss_xy, z_end = seen[0]
+    assert dz0 < 1e-12 and dvz0 < 1e-9  # continuous in height and vertical speed
+    h = policy.controllers[0].cfg.gait.swing_height_m
+    assert abs(rise - h) < 1e-9  # up by the swing height from where it met the riser
+    assert miss_xy < 1e-12 and z_end < 1e-12  # down on its foothold at its touch-down

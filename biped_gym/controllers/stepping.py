@@ -31,6 +31,9 @@ experiments. :class:`SteppingPlanner` plans the walk like
 When the walk's last step before its closing step lands more than half a stride short of
 its foothold (re-plans shorten steps, and the swing foot lands relative to the lagging CoM),
 a stride is inserted before the closing step, so a walk pushed short finishes its distance.
+A rising swing foot whose F/T reads a load above the ground it left has met an obstacle the
+plan does not know (a riser): the rest of its swing is re-planned up by the swing height from
+where it is, then to its foothold (``obstacle_lift``).
 
 The plan object stays the same: its tables are views of buffers written in place from
 the current sample on, so the stages bound to them need no rebinding (a plan that grows, for
@@ -874,8 +877,9 @@ class SteppingPlanner(GaitPlanner):
     def _check_obstacle(self, k: int, t: float, dyn: RobotDynamics) -> None:
         """Sample ``k`` is in a swing before the touch-down rules accept a landing: if the
         swing foot's F/T reads a loaded sole's force more than the least it read since the
-        lift-off, while the foot is to rise and above the ground it left, it has met an obstacle (a riser, unknown to the plan) and its swing is
-        lifted over it, once per step."""
+        lift-off, while the foot is to rise and above the ground it left, it has met an
+        obstacle (a riser, unknown to the plan) and its swing is lifted over it, once per
+        step. Stands in for re-planning the swing from the terrain the foot has felt."""
         a = self._arr
         sw = 1 if a.contact[k, 0] else 0
         fx, fy, fz = self._est.wrench[sw, :3].tolist()  # Python floats: cheaper arithmetic

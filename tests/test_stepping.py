@@ -25,6 +25,17 @@ OMEGA = math.sqrt(9.81 / 0.55)
 FREE = (np.full(2, -1.0), np.full(2, 1.0))
 
 
+#: Stairs the plan does not know, their risers where the footholds fall (ideal sensors: the
+#: paper's F/T lags 50 ms): the left toe stands 1 cm short of the second riser.
+_RISER_WALK = {
+    "name": "trip", "command": {"speed_kmh": 1.3955, "step_period_s": 0.4628,
+                                "double_support_ratio": 0.0242, "n_steps": 9},
+    "terrain": {"kind": "stairs", "step_height_m": 0.0416, "tread_m": 0.303, "n_up": 3,
+                "n_down": 1, "start_x_m": 0.5759},
+    "friction": 0.96, "sensors": "ideal",
+}  # fmt: skip
+
+
 def _qp(w_time: float = 1e-6) -> StepQp:
     return StepQp(w_step=1.0, w_next=1.0, w_time=w_time, w_capture=1e4, w_cop=0.1)
 
@@ -284,18 +295,10 @@ def test_a_walk_pushed_short_adds_a_stride_and_finishes_its_distance():
 
 @pytest.mark.slow
 def test_a_swing_foot_that_meets_a_riser_is_lifted_over_it():
-    # Stairs the plan does not know, their risers where the footholds fall: the left toe
-    # stands 1 cm short of the second riser, meets its face 0.09 s after the lift-off and,
-    # with the swing going on as planned, pivots on its edge (the walk falls). Lifted by the
-    # swing height from where it met the riser, it steps over; ideal sensors (the paper's
-    # F/T lags 50 ms).
-    scen = {
-        "name": "trip", "command": {"speed_kmh": 1.3955, "step_period_s": 0.4628,
-                                    "double_support_ratio": 0.0242, "n_steps": 9},
-        "terrain": {"kind": "stairs", "step_height_m": 0.0416, "tread_m": 0.303, "n_up": 3,
-                    "n_down": 1, "start_x_m": 0.5759},
-        "friction": 0.96, "sensors": "ideal",
-    }  # fmt: skip
+    # The left toe meets the second riser's face 0.09 s after its lift-off and, with the
+    # swing going on as planned, pivots on its edge (the walk falls). Lifted by the swing
+    # height from where it met the riser, it steps over.
+    scen = _RISER_WALK
     from biped_gym.tools.rollout import walked_distance
 
     m, diag, _ = _episode(scen, {"footstep_adjustment": True})
@@ -492,18 +495,11 @@ def test_a_replan_keeps_the_references_continuous():
 
 @pytest.mark.slow
 def test_a_lifted_swing_starts_from_its_reference_and_lands_on_its_foothold():
-    # The riser walk of test_a_swing_foot_that_meets_a_riser_is_lifted_over_it: the swing
-    # re-planned over the riser continues from the reference the QP was tracking (position
+    # The swing re-planned over the riser continues from the reference the QP was tracking (position
     # and velocity), rises by the swing height, and still lands at its foothold and time.
     from biped_gym.controllers.stepping import SteppingPlanner
 
-    scen = {
-        "name": "trip", "command": {"speed_kmh": 1.3955, "step_period_s": 0.4628,
-                                    "double_support_ratio": 0.0242, "n_steps": 9},
-        "terrain": {"kind": "stairs", "step_height_m": 0.0416, "tread_m": 0.303, "n_up": 3,
-                    "n_down": 1, "start_x_m": 0.5759},
-        "friction": 0.96, "sensors": "ideal",
-    }  # fmt: skip
+    scen = _RISER_WALK
     env = gym.make("BipedWBC-v0", scenario=scen)
     policy = WBCPolicy({"footstep_adjustment": True})
     seen = []

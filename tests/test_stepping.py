@@ -522,6 +522,19 @@ def test_a_lifted_swing_starts_from_its_reference_and_lands_on_its_foothold():
                 float(abs(z[-1])),
             ))  # fmt: skip
 
+    replanned = []
+
+    def replan(self, k, t, j, sol):  # a later re-plan of the lifted step keeps its height
+        lifted = self._lifted
+        times = self._buf["step_times"]
+        flying = lifted >= 0 and times[lifted, 0] <= t < times[lifted, 1]
+        sw = int(self.plan.footstep_side[lifted]) if flying else 0
+        before = self._arr.foot_pos[k, sw, 2], self._arr.foot_vel[k, sw, 2]
+        SteppingPlanner._replan(self, k, t, j, sol)
+        if flying:
+            replanned.append(max(abs(self._arr.foot_pos[k, sw, 2] - before[0]),
+                                 abs(self._arr.foot_vel[k, sw, 2] - before[1])))  # fmt: skip
+
     obs, _ = env.reset(seed=0)
     done = False
     while not done:
@@ -529,9 +542,11 @@ def test_a_lifted_swing_starts_from_its_reference_and_lands_on_its_foothold():
         planner = policy.controllers[0].planner
         if "_check_obstacle" not in vars(planner):  # the first tick built the controller
             planner._check_obstacle = check.__get__(planner)
+            planner._replan = replan.__get__(planner)
         obs, _, term, trunc, _ = env.step(act)
         done = term or trunc
     assert len(seen) == 1
+    assert len(replanned) >= 1 and max(replanned) < 1e-9
     dz0, dvz0, rise, miss_xy, z_end = seen[0]
     assert dz0 < 1e-12 and dvz0 < 1e-9  # continuous in height and vertical speed
     h = policy.controllers[0].cfg.gait.swing_height_m

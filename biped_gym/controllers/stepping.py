@@ -331,6 +331,7 @@ class SteppingPlanner(GaitPlanner):
         # above the ground it left by what counts as uneven ground, not the same ground
         self._obstacle_dz = self.cfg.adaptations.uneven_cop.step_m
         self._lifted, self._lift_apex = -1, 0.0  # the step whose swing was lifted, its apex
+        self._lift_times = (0.0, 0.0)  # when its rise ends and its descent starts [s]
         # the walk's last foothold before its closing step and its stride (None: too short a
         # walk, or in place): what finishing the distance is measured against (_walk_short)
         nw = self._n_walk
@@ -784,8 +785,9 @@ class SteppingPlanner(GaitPlanner):
                 if times[i, 0] <= t:  # in flight
                     swing = (state[0][s_i], state[1][s_i], state[2][s_i], s_k)
                     self._retarget(k, i_a, i_l, s_i, swing, steps[i], dt)
-                    if i == self._lifted:  # over its obstacle still
-                        self._lift_height(k, i_l, s_i, self._lift_apex)
+                    if i == self._lifted:  # over its obstacle still, on the lift's times
+                        z0, vz0, az0 = (float(x[s_i][2]) for x in state)
+                        self._lift_height(k, i_l, s_i, self._lift_apex, z0, vz0, az0)
                 else:
                     write_swing(a, params, s_i, i_a, max(i_l, i_a + 1), cur[s_i], steps[i], dt,
                                 foot_until)  # fmt: skip
@@ -907,11 +909,14 @@ class SteppingPlanner(GaitPlanner):
         if i_l - k < 6:
             return
         # up from where the foot is, by the gait's own clearance, before it moves on
-        apex = float(a.foot_pos[k, sw, 2]) + self.plan.params.swing_height_m
+        z = (float(x[k, sw, 2]) for x in (a.foot_pos, a.foot_vel, a.foot_acc))
+        z0, vz0, az0 = z
+        apex = z0 + self.plan.params.swing_height_m
         xy0 = dyn.sole_pos[sw, :2].copy()
-        self._lift_height(k, i_l, sw, apex)
         i_r, i_d = k + (i_l - k) // 3, k + (2 * (i_l - k)) // 3
         dt, goal = self.plan.dt, self._buf["footsteps"][j]
+        self._lift_times = (t + (i_r - k) * dt, t + (i_d - k) * dt)
+        self._lift_height(k, i_l, sw, apex, z0, vz0, az0)
         tt = np.arange(i_l - k + 1) * dt
         t_r, dur = (i_r - k) * dt, (i_d - i_r) * dt
         moving = (tt > t_r) & (tt < t_r + dur)
@@ -925,20 +930,34 @@ class SteppingPlanner(GaitPlanner):
         self.n_obstacle_lifts += 1
         self._com_from(k)
 
-    def _lift_height(self, k: int, i_l: int, sw: int, apex: float) -> None:
-        """Foot ``sw``'s height from sample ``k`` to its touch-down at ``i_l``: from its
-        reference at ``k`` up to ``apex`` [m] over the first third, held, and down to the
-        ground over the last third (quintics), so it moves on above what it met."""
-        a, dt = self._arr, self.plan.dt  # type: ignore[union-attr]
-        i_r, i_d = k + (i_l - k) // 3, k + (2 * (i_l - k)) // 3
+    def _lift_height(
+        self, k: int, i_l: int, sw: int, apex: float, z0: float, v0: float, a0: float
+    ) -> None:
+        """Foot ``sw``'s height from sample ``k`` to its touch-down at ``i_l``, from its
+        reference at ``k`` (``z0`` [m], ``v0``, ``a0``): up to ``apex`` [m], held, and down
+        to the ground (quintics), so it moves on above what it met; once descending, down
+        from where it is. The rise ends and the descent starts at ``_lift_times`` (the
+        first and last thirds of what was left of the swing when the foot met the
+        obstacle); a touch-down re-planned sooner shortens the hold, then the descent."""
+        plan = self.plan
+        assert plan is not None
+        a, dt = self._arr, plan.dt
+        up_t, down_t = self._lift_times
+        i_r = min(max(plan.index(up_t), k), i_l)
+        i_d = max(min(max(plan.index(down_t), i_r), k + (2 * (i_l - k)) // 3), i_r)
         tt = np.arange(i_l - k + 1) * dt
         t_r, t_d, t_l = (i_r - k) * dt, (i_d - k) * dt, (i_l - k) * dt
-        z0, v0, a0 = (float(x[k, sw, 2]) for x in (a.foot_pos, a.foot_vel, a.foot_acc))
+        sl = slice(k, i_l + 1)
+        if v0 < 0.0:  # descending: down from where it is to the touch-down
+            c = _quintic(z0, v0, a0, 0.0, max(t_l, dt))
+            u = np.minimum(tt, t_l)
+            for d, x in ((0, a.foot_pos), (1, a.foot_vel), (2, a.foot_acc)):
+                x[sl, sw, 2] = np.polyval(np.polyder(c, d) if d else c, u)
+            return
         up = _quintic(z0, v0, a0, apex, max(t_r, dt))
         down = _quintic(apex, 0.0, 0.0, 0.0, max(t_l - t_d, dt))
         rising, falling = tt < t_r, tt >= t_d
         u_up, u_dn = np.minimum(tt, t_r), np.maximum(tt - t_d, 0.0)
-        sl = slice(k, i_l + 1)
         a.foot_pos[sl, sw, 2] = np.where(
             rising, np.polyval(up, u_up), np.where(falling, np.polyval(down, u_dn), apex)
         )

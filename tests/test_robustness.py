@@ -165,6 +165,11 @@ def test_tiny_sweep_matches_the_env_and_is_deterministic():
     assert row["friction"] == pytest.approx(r["drawn"]["friction"])
     assert [p["force_n"] for p in row["pushes"]] == [p["force_n"] for p in r["drawn"]["pushes"]]
     assert row["survived"] == (r["cause"] not in ("tilt", "base_height", "non_foot_contact"))
+    # the controller's counters, as the episode row has them
+    from biped_gym.tools.rollout import CONTROLLER_COUNTERS
+
+    assert set(r["counters"]) == set(CONTROLLER_COUNTERS)
+    assert r["counters"] == {k: row[k] for k in CONTROLLER_COUNTERS}
 
 
 def test_cli_robustness(tmp_path, capsys, monkeypatch):

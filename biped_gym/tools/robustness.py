@@ -48,6 +48,7 @@ from biped_gym.tools.policy_spec import cached_policy, policy_spec_label
 from biped_gym.tools.provenance import code_version
 from biped_gym.tools.results import jsonable, table_lines
 from biped_gym.tools.rollout import (
+    CONTROLLER_COUNTERS,
     episode_success,
     make_env,
     run_episode,
@@ -134,8 +135,9 @@ def run_one(policy: Any, scenario: Any, seed: int) -> dict[str, Any]:
         A record: ``seed``, ``success``, ``cause``, ``fall_reason``, ``fall_detail``,
         ``after_push``, ``sim_time_s``, ``distance_m`` (the CoM's travel),
         ``feet_distance_m`` (the soles', :func:`~biped_gym.tools.rollout.walked_distance`),
-        ``planned_distance_m``,
-        ``wall_s`` and ``drawn`` (:func:`drawn_scenario`).
+        ``planned_distance_m``, ``max_tilt_rad``, ``wall_s``, ``counters`` (the controller's
+        episode counters, :data:`~biped_gym.tools.rollout.CONTROLLER_COUNTERS`, those it
+        reports) and ``drawn`` (:func:`drawn_scenario`).
     """
     pol = cached_policy(policy)
     env = make_env(scenario)
@@ -165,6 +167,7 @@ def run_one(policy: Any, scenario: Any, seed: int) -> dict[str, Any]:
         "planned_distance_m": float(row.get("planned_distance_m", math.nan)),
         "max_tilt_rad": float(row.get("max_tilt_rad", math.nan)),
         "wall_s": float(row.get("wall_s", math.nan)),
+        "counters": {k: int(row[k]) for k in CONTROLLER_COUNTERS if k in row},
         "drawn": drawn,
     }
 

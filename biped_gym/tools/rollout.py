@@ -32,6 +32,21 @@ TRACE_KEYS: dict[str, str] = {
 }
 
 
+#: The controller's per-episode counters an episode record copies from its diagnostics.
+CONTROLLER_COUNTERS: tuple[str, ...] = (
+    "n_qp_failures",
+    "n_mpc_failures",
+    "n_step_adjustments",
+    "n_stand_recoveries",
+    "n_walk_extensions",
+    "n_obstacle_lifts",
+    "n_base_relax",
+    "n_uneven",
+    "n_sensor_stale_ticks",
+    "n_step_errors",
+)
+
+
 def scenario_label(scenario: Any) -> str:
     """A short printable name of a scenario (name, file stem or ``"custom"``)."""
     if scenario is None:
@@ -196,19 +211,7 @@ def run_episode(
         row["planned_distance_m"] = float(cmd.n_steps * cmd.step_length_m)
     diag = _copy_diagnostics(policy)
     if diag is not None:
-        counters = (
-            "n_qp_failures",
-            "n_mpc_failures",
-            "n_step_adjustments",
-            "n_stand_recoveries",
-            "n_walk_extensions",
-            "n_obstacle_lifts",
-            "n_base_relax",
-            "n_uneven",
-            "n_sensor_stale_ticks",
-            "n_step_errors",
-        )
-        for k in (*counters, "n_ticks"):
+        for k in (*CONTROLLER_COUNTERS, "n_ticks"):
             if k in diag:
                 row[k] = int(diag[k])
         for k in ("n_sensor_faults", "n_sensor_frozen"):  # rejected / frozen readings per group

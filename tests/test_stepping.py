@@ -258,6 +258,21 @@ def test_stepping_leaves_the_fast_walk_with_model_error_to_the_paper_controller(
     assert diag["n_step_adjustments"] == 0 and diag["n_walk_extensions"] == 0
 
 
+def _run_patched(env, policy, **methods):
+    """One episode (seed 0) with the stepping planner's ``methods`` replaced by these
+    functions (bound once the first tick has built the controller); the last ``info``."""
+    obs, _ = env.reset(seed=0)
+    while True:
+        act, _ = policy.predict(obs)
+        planner = policy.controllers[0].planner
+        for name, fn in methods.items():
+            if name not in vars(planner):
+                setattr(planner, name, fn.__get__(planner))
+        obs, _, term, trunc, info = env.step(act)
+        if term or trunc:
+            return info
+
+
 def _episode(scenario, config):
     env = gym.make("BipedWBC-v0", scenario=scenario)
     policy = WBCPolicy(config)
@@ -446,15 +461,7 @@ def test_in_flight_replans_keep_the_cop_they_solved_for():
             held = self._buf["zmp_ref"][k:i_td]
             checked.append(float(np.abs(held - (p0 + sol.dp)).max()))
 
-    obs, _ = env.reset(seed=0)
-    done = False
-    while not done:
-        act, _ = policy.predict(obs)
-        planner = policy.controllers[0].planner
-        if "_replan" not in vars(planner):  # the first tick built the controller
-            planner._replan = replan.__get__(planner)
-        obs, _, term, trunc, _ = env.step(act)
-        done = term or trunc
+    _run_patched(env, policy, _replan=replan)
     assert len(checked) >= 3  # several in-flight re-plans, consecutive ones of one step too
     assert max(checked) < 1e-12
 
@@ -472,22 +479,14 @@ def test_a_replan_keeps_the_references_continuous():
     jumps, moved = [], []
 
     def replan(self, k, t, j, sol):
+        mpc = policy.controllers[0].mpc
         before = self._buf["com_pos"][k].copy()
         dx = mpc._dx.copy()
         SteppingPlanner._replan(self, k, t, j, sol)
         jumps.append(float(np.abs(self._buf["com_pos"][k] - before).max()))
         moved.append(float(np.abs(mpc._dx - dx).max()))
 
-    obs, _ = env.reset(seed=0)
-    done = False
-    while not done:
-        act, _ = policy.predict(obs)
-        ctrl = policy.controllers[0]
-        mpc = ctrl.mpc
-        if "_replan" not in vars(ctrl.planner):  # the first tick built the controller
-            ctrl.planner._replan = replan.__get__(ctrl.planner)
-        obs, _, term, trunc, info = env.step(act)
-        done = term or trunc
+    info = _run_patched(env, policy, _replan=replan)
     assert info["episode_metrics"]["survived"]
     assert len(jumps) >= 1
     assert max(jumps) == 0.0 and max(moved) == 0.0
@@ -495,8 +494,9 @@ def test_a_replan_keeps_the_references_continuous():
 
 @pytest.mark.slow
 def test_a_lifted_swing_starts_from_its_reference_and_lands_on_its_foothold():
-    # The swing re-planned over the riser continues from the reference the QP was tracking (position
-    # and velocity), rises by the swing height, and still lands at its foothold and time.
+    # The swing re-planned over the riser continues from the reference the QP was tracking
+    # (position and velocity), rises by the swing height, and still lands at its foothold
+    # and time.
     from biped_gym.controllers.stepping import SteppingPlanner
 
     scen = _RISER_WALK
@@ -535,16 +535,7 @@ def test_a_lifted_swing_starts_from_its_reference_and_lands_on_its_foothold():
             replanned.append(max(abs(self._arr.foot_pos[k, sw, 2] - before[0]),
                                  abs(self._arr.foot_vel[k, sw, 2] - before[1])))  # fmt: skip
 
-    obs, _ = env.reset(seed=0)
-    done = False
-    while not done:
-        act, _ = policy.predict(obs)
-        planner = policy.controllers[0].planner
-        if "_check_obstacle" not in vars(planner):  # the first tick built the controller
-            planner._check_obstacle = check.__get__(planner)
-            planner._replan = replan.__get__(planner)
-        obs, _, term, trunc, _ = env.step(act)
-        done = term or trunc
+    _run_patched(env, policy, _check_obstacle=check, _replan=replan)
     assert len(seen) == 1
     assert len(replanned) >= 1 and max(replanned) < 1e-9
     dz0, dvz0, rise, miss_xy, z_end = seen[0]

@@ -861,10 +861,9 @@ class SteppingPlanner(GaitPlanner):
         dur = (i_b - k) * dt
         for ax in range(2):
             c = _quintic(p0[ax], v0[ax], a0[ax], float(goal[ax]), dur)
-            tc = np.minimum(tt, dur)
-            a.foot_pos[idx, sw, ax] = np.polyval(c, tc)
-            a.foot_vel[idx, sw, ax] = np.where(tt < dur, np.polyval(np.polyder(c), tc), 0.0)
-            a.foot_acc[idx, sw, ax] = np.where(tt < dur, np.polyval(np.polyder(c, 2), tc), 0.0)
+            a.foot_pos[idx, sw, ax], a.foot_vel[idx, sw, ax], a.foot_acc[idx, sw, ax] = (
+                _quintic_samples(c, np.minimum(tt, dur), tt < dur)
+            )
         rate = (1.0 - s0) / max((i_l - k) * dt, dt)
         s = s0 + rate * tt
         z, dz, ddz = swing_height_profile(s, params.swing_height_m, params.swing_height_window)
@@ -909,8 +908,7 @@ class SteppingPlanner(GaitPlanner):
         if i_l - k < 6:
             return
         # up from where the foot is, by the gait's own clearance, before it moves on
-        z = (float(x[k, sw, 2]) for x in (a.foot_pos, a.foot_vel, a.foot_acc))
-        z0, vz0, az0 = z
+        z0, vz0, az0 = (float(x[k, sw, 2]) for x in (a.foot_pos, a.foot_vel, a.foot_acc))
         apex = z0 + self.plan.params.swing_height_m
         xy0 = dyn.sole_pos[sw, :2].copy()
         i_r, i_d = k + (i_l - k) // 3, k + (2 * (i_l - k)) // 3
@@ -921,11 +919,12 @@ class SteppingPlanner(GaitPlanner):
         t_r, dur = (i_r - k) * dt, (i_d - i_r) * dt
         moving = (tt > t_r) & (tt < t_r + dur)
         u = np.clip(tt - t_r, 0.0, dur)
+        sl = slice(k, i_l + 1)
         for ax in range(2):  # held where it is while it rises, then rest to rest to the foothold
             c = _quintic(float(xy0[ax]), 0.0, 0.0, float(goal[ax]), dur)
-            a.foot_pos[k : i_l + 1, sw, ax] = np.polyval(c, u)
-            a.foot_vel[k : i_l + 1, sw, ax] = np.where(moving, np.polyval(np.polyder(c), u), 0.0)
-            a.foot_acc[k : i_l + 1, sw, ax] = np.where(moving, np.polyval(np.polyder(c, 2), u), 0.0)
+            a.foot_pos[sl, sw, ax], a.foot_vel[sl, sw, ax], a.foot_acc[sl, sw, ax] = (
+                _quintic_samples(c, u, moving)
+            )
         self._lifted, self._lift_apex = j, apex
         self.n_obstacle_lifts += 1
         self._com_from(k)
@@ -943,16 +942,17 @@ class SteppingPlanner(GaitPlanner):
         assert plan is not None
         a, dt = self._arr, plan.dt
         up_t, down_t = self._lift_times
-        i_r = min(max(plan.index(up_t), k), i_l)
-        i_d = max(min(max(plan.index(down_t), i_r), k + (2 * (i_l - k)) // 3), i_r)
+        i_r = min(max(plan.index(up_t), k), i_l)  # the rise ends now at the soonest
+        # the descent starts at its time, but leaves it a third of what is left at least
+        i_d = max(min(plan.index(down_t), k + (2 * (i_l - k)) // 3), i_r)
         tt = np.arange(i_l - k + 1) * dt
         t_r, t_d, t_l = (i_r - k) * dt, (i_d - k) * dt, (i_l - k) * dt
         sl = slice(k, i_l + 1)
         if v0 < 0.0:  # descending: down from where it is to the touch-down
             c = _quintic(z0, v0, a0, 0.0, max(t_l, dt))
-            u = np.minimum(tt, t_l)
-            for d, x in ((0, a.foot_pos), (1, a.foot_vel), (2, a.foot_acc)):
-                x[sl, sw, 2] = np.polyval(np.polyder(c, d) if d else c, u)
+            a.foot_pos[sl, sw, 2], a.foot_vel[sl, sw, 2], a.foot_acc[sl, sw, 2] = (
+                _quintic_samples(c, np.minimum(tt, t_l), True)
+            )
             return
         up = _quintic(z0, v0, a0, apex, max(t_r, dt))
         down = _quintic(apex, 0.0, 0.0, 0.0, max(t_l - t_d, dt))
@@ -967,6 +967,15 @@ class SteppingPlanner(GaitPlanner):
                 np.polyval(np.polyder(up, d), u_up),
                 np.where(falling, np.polyval(np.polyder(down, d), u_dn), 0.0),
             )
+
+
+def _quintic_samples(
+    c: np.ndarray, u: np.ndarray, live: np.ndarray | bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Position, velocity and acceleration of the polynomial ``c`` (highest first) at times
+    ``u`` [s]; the rates are 0 where ``live`` is False (the foot at rest)."""
+    vel = np.where(live, np.polyval(np.polyder(c), u), 0.0)
+    return np.polyval(c, u), vel, np.where(live, np.polyval(np.polyder(c, 2), u), 0.0)
 
 
 def _quintic(p0: float, v0: float, a0: float, p1: float, dur: float) -> np.ndarray:

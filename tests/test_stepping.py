@@ -442,6 +442,27 @@ def test_swing_time_needed_keeps_the_quintic_within_the_budget():
 
 
 
+def test_a_fast_walks_own_swing_is_not_too_slow_to_land_on_time():
+    # The 6 km/h walk's swings move 1 m in 0.29 s, a peak of 70 m/s^2 over the gait's
+    # 60 m/s^2 budget: along its own plan, each swing must still reach its foothold by its
+    # touch-down, or every re-plan of the walk (a slip on low friction) delays the step.
+    env = gym.make("BipedWBC-v0", scenario="friction_0p7")
+    policy = WBCPolicy({"footstep_adjustment": True})
+    obs, _ = env.reset(seed=0)
+    policy.predict(obs)
+    planner = policy.controllers[0].planner
+    plan = planner.plan
+    times, steps = plan.step_times, plan.footsteps
+    late = []
+    for j in range(2, len(steps) - 2):  # the walk at full speed
+        for t in np.arange(times[j, 0] + 0.01, times[j, 1] - 0.1, 0.01):
+            k = plan.index(float(t))
+            need = planner._swing_remaining_s(k, j, float(t), steps[j])
+            late.append(need - (times[j, 1] - t))
+    assert len(late) > 50
+    assert max(late) < 2e-3
+
+
 @pytest.mark.slow
 def test_in_flight_replans_keep_the_cop_they_solved_for():
     # Each in-flight re-plan solves for a CoP offset dp from the CoP the plan holds at k

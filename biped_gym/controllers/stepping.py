@@ -245,33 +245,54 @@ def step_check(
 
 
 @njit(cache=True, nogil=True)
+def _quintic_peak_ratio(
+    p0: np.ndarray, v0: np.ndarray, a0: np.ndarray, goal: np.ndarray, budget: float, dur: float
+) -> float:
+    """The peak acceleration of the quintic of duration ``dur`` from ``(p0, v0, a0)`` to rest
+    on ``goal``, over ``budget`` (or the starting acceleration where that is larger), the
+    larger of both axes (33 samples each)."""
+    peak = 0.0
+    for ax in range(2):
+        d = goal[ax] - p0[ax] - v0[ax] * dur - 0.5 * a0[ax] * dur * dur
+        v = -v0[ax] - a0[ax] * dur
+        acc = -a0[ax]
+        c3 = (20.0 * d - 8.0 * v * dur + acc * dur * dur) / (2.0 * dur**3)
+        c4 = (-30.0 * d + 14.0 * v * dur - 2.0 * acc * dur * dur) / (2.0 * dur**4)
+        c5 = (12.0 * d - 6.0 * v * dur + acc * dur * dur) / (2.0 * dur**5)
+        lim = max(budget, abs(a0[ax]))
+        for i in range(33):
+            x = dur * i / 32.0
+            a = a0[ax] + 6.0 * c3 * x + 12.0 * c4 * x * x + 20.0 * c5 * x * x * x
+            peak = max(peak, abs(a) / lim)
+    return peak
+
+
+@njit(cache=True, nogil=True)
 def swing_time_needed(
-    p0: np.ndarray, v0: np.ndarray, a0: np.ndarray, goal: np.ndarray, budget: float
+    p0: np.ndarray, v0: np.ndarray, a0: np.ndarray, goal: np.ndarray, budget: float,
+    hint: float = 0.0,
 ) -> float:
     """The shortest duration [s] of the quintic from ``(p0, v0, a0)`` (2,) each to rest on
     ``goal`` (the re-targeted swing's horizontal part) whose peak acceleration stays within
     ``budget`` [m/s^2] on both axes, or within the starting acceleration where that is larger
-    (bisection on the duration, 1 ms to 2 s)."""
+    (bisection on the duration, 1 ms to 2 s). The peak is not monotonic in the duration for
+    a foot in fast flight: a duration ``hint`` known to be within budget (the swing's own)
+    bounds the search when the bisection over the whole range ends beyond it."""
     lo, hi = 1e-3, 2.0
     for _ in range(40):
         dur = 0.5 * (lo + hi)
-        peak = 0.0
-        for ax in range(2):
-            d = goal[ax] - p0[ax] - v0[ax] * dur - 0.5 * a0[ax] * dur * dur
-            v = -v0[ax] - a0[ax] * dur
-            acc = -a0[ax]
-            c3 = (20.0 * d - 8.0 * v * dur + acc * dur * dur) / (2.0 * dur**3)
-            c4 = (-30.0 * d + 14.0 * v * dur - 2.0 * acc * dur * dur) / (2.0 * dur**4)
-            c5 = (12.0 * d - 6.0 * v * dur + acc * dur * dur) / (2.0 * dur**5)
-            lim = max(budget, abs(a0[ax]))
-            for i in range(33):
-                x = dur * i / 32.0
-                a = a0[ax] + 6.0 * c3 * x + 12.0 * c4 * x * x + 20.0 * c5 * x * x * x
-                peak = max(peak, abs(a) / lim)
-        if peak > 1.0:
+        if _quintic_peak_ratio(p0, v0, a0, goal, budget, dur) > 1.0:
             lo = dur
         else:
             hi = dur
+    if 1e-3 < hint < hi and _quintic_peak_ratio(p0, v0, a0, goal, budget, hint) <= 1.0:
+        lo, hi = 1e-3, hint
+        for _ in range(40):
+            dur = 0.5 * (lo + hi)
+            if _quintic_peak_ratio(p0, v0, a0, goal, budget, dur) > 1.0:
+                lo = dur
+            else:
+                hi = dur
     return hi
 
 
@@ -349,6 +370,19 @@ class SteppingPlanner(GaitPlanner):
             b["foot_pos"], b["foot_vel"], b["foot_acc"], b["contact"], b["zmp_ref"],
             b["phase"], b["support"], b["swing_s"],
         )  # fmt: skip
+        # the horizontal acceleration re-targeted swings may use: the gait's budget, or the
+        # walk's own swings' peak where they need more (a fast walk's swings exceed the
+        # budget, so its own remaining swing must not read as too slow to land in time;
+        # 1 % over it, as swing_time_needed samples the peak at the limit it is held to)
+        w0, w1 = nominal.params.swing_xy_window
+        self._acc_budget = self.gait.swing_acc_budget_mps2
+        for j in range(nw):
+            travel = float(np.hypot(*(nominal.footsteps[j]
+                                       - self._foothold_before(j, int(nominal.footstep_side[j])))))
+            t_xy = (w1 - w0) * float(nominal.step_times[j, 1] - nominal.step_times[j, 0])
+            if t_xy > 0.0:
+                self._acc_budget = max(self._acc_budget,
+                                       1.01 * SWING_PEAK_ACC_FACTOR * travel / t_xy**2)
         self.n_capture_shortfalls = 0
         self.qp.n_failures = 0
         self.last_solution = None
@@ -518,18 +552,21 @@ class SteppingPlanner(GaitPlanner):
     def _swing_remaining_s(self, k: int, j: int, t: float, goal: np.ndarray) -> float:
         """The shortest time to step ``j``'s touch-down [s] in which its swing to ``goal``
         keeps within the gait's horizontal acceleration budget
-        (``gait.swing_acc_budget_mps2``, as planned swings do). In flight: the re-targeted
+        (``gait.swing_acc_budget_mps2``, as planned swings do, or the walk's own swings'
+        peak where that is more). In flight: the re-targeted
         quintic from the swing's reference at sample ``k``, whose horizontal part ends at
         ``swing_xy_window[1]`` of the swing; not lifted: a swing from the earliest lift-off
         moving inside ``swing_xy_window`` (the planner's rest-to-rest rule)."""
         assert self.plan is not None
         a, sw = self._arr, int(self.plan.footstep_side[j])
-        budget = self.gait.swing_acc_budget_mps2
+        budget = self._acc_budget
         t_a = float(self._buf["step_times"][j, 0])
         w0, w1 = self.plan.params.swing_xy_window
         if t >= t_a:
+            t_td = float(self._buf["step_times"][j, 1])
             dur = swing_time_needed(a.foot_pos[k, sw, :2], a.foot_vel[k, sw, :2],
-                                    a.foot_acc[k, sw, :2], goal, budget)  # fmt: skip
+                                    a.foot_acc[k, sw, :2], goal, budget,
+                                    t_a + (t_td - t_a) * w1 - t)  # fmt: skip
             return t_a + (t + dur - t_a) / w1 - t
         travel = float(np.hypot(*(goal - a.foot_pos[k, sw, :2])))
         t_sw = math.sqrt(SWING_PEAK_ACC_FACTOR * travel / budget) / (w1 - w0)

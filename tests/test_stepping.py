@@ -18,6 +18,7 @@ from biped_gym.controllers.stepping import (
     gait_error_update,
     lipm_com,
     step_check,
+    swing_reach_box,
     swing_time_needed,
 )
 
@@ -461,6 +462,32 @@ def test_a_fast_walks_own_swing_is_not_too_slow_to_land_on_time():
             late.append(need - (times[j, 1] - t))
     assert len(late) > 50
     assert max(late) < 2e-3
+
+
+def test_swing_reach_box_is_where_the_quintic_stays_within_the_budget():
+    # In flight, 0.15 s left: goals on the box's edges peak at the budget, goals 1 cm
+    # beyond exceed it; a foot at 3 m/s cannot come to rest anywhere within 0.05 s.
+    p0, v0, a0 = np.array([0.1, 0.0]), np.array([1.5, 0.2]), np.array([-20.0, 0.0])
+    lo, hi = np.zeros(2), np.zeros(2)
+    dur = 0.15
+    assert swing_reach_box(p0, v0, a0, 60.0, dur, lo, hi)
+    assert np.all(lo < hi)
+
+    def peak(goal: np.ndarray) -> float:
+        tt = np.linspace(0.0, dur, 4001)
+        return max(np.abs(np.polyval(np.polyder(_quintic(p0[ax], v0[ax], a0[ax], goal[ax], dur), 2),
+                                     tt)).max() for ax in range(2))  # fmt: skip
+
+    mid = 0.5 * (lo + hi)
+    for ax in range(2):
+        for edge, out in ((lo, -0.01), (hi, 0.01)):
+            g = mid.copy()
+            g[ax] = edge[ax]
+            assert peak(g) == pytest.approx(60.0, rel=0.01)
+            g[ax] += out
+            assert peak(g) > 60.0
+    z = np.zeros(2)
+    assert not swing_reach_box(z, np.array([3.0, 0.0]), z, 60.0, 0.05, lo, hi)
 
 
 @pytest.mark.slow

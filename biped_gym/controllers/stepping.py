@@ -245,6 +245,19 @@ def step_check(
 
 
 @njit(cache=True, nogil=True)
+def _rest_quintic(p0: float, v0: float, a0: float, goal: float, dur: float) -> tuple:
+    """``(c3, c4, c5)`` of the quintic ``p0 + v0 t + a0 t^2 / 2 + c3 t^3 + c4 t^4 + c5 t^5``
+    that comes to rest on ``goal`` at ``dur`` [s] (one axis)."""
+    d = goal - p0 - v0 * dur - 0.5 * a0 * dur * dur
+    v = -v0 - a0 * dur
+    acc = -a0
+    c3 = (20.0 * d - 8.0 * v * dur + acc * dur * dur) / (2.0 * dur**3)
+    c4 = (-30.0 * d + 14.0 * v * dur - 2.0 * acc * dur * dur) / (2.0 * dur**4)
+    c5 = (12.0 * d - 6.0 * v * dur + acc * dur * dur) / (2.0 * dur**5)
+    return c3, c4, c5
+
+
+@njit(cache=True, nogil=True)
 def _quintic_peak_ratio(
     p0: np.ndarray, v0: np.ndarray, a0: np.ndarray, goal: np.ndarray, budget: float, dur: float
 ) -> float:
@@ -253,12 +266,7 @@ def _quintic_peak_ratio(
     larger of both axes (33 samples each)."""
     peak = 0.0
     for ax in range(2):
-        d = goal[ax] - p0[ax] - v0[ax] * dur - 0.5 * a0[ax] * dur * dur
-        v = -v0[ax] - a0[ax] * dur
-        acc = -a0[ax]
-        c3 = (20.0 * d - 8.0 * v * dur + acc * dur * dur) / (2.0 * dur**3)
-        c4 = (-30.0 * d + 14.0 * v * dur - 2.0 * acc * dur * dur) / (2.0 * dur**4)
-        c5 = (12.0 * d - 6.0 * v * dur + acc * dur * dur) / (2.0 * dur**5)
+        c3, c4, c5 = _rest_quintic(p0[ax], v0[ax], a0[ax], goal[ax], dur)
         lim = max(budget, abs(a0[ax]))
         for i in range(33):
             x = dur * i / 32.0
@@ -296,6 +304,39 @@ def swing_time_needed(
     return hi
 
 
+@njit(cache=True, nogil=True)
+def swing_reach_box(
+    p0: np.ndarray, v0: np.ndarray, a0: np.ndarray, budget: float, dur: float,
+    lo: np.ndarray, hi: np.ndarray,
+) -> bool:
+    """Where the quintic of duration ``dur`` from ``(p0, v0, a0)`` (2,) each can come to rest
+    with its acceleration within ``budget`` [m/s^2] (or the starting acceleration where that
+    is larger), at the 33 samples of :func:`swing_time_needed`: per axis an interval, as the
+    acceleration is affine in the goal; written to ``lo``/``hi`` (2,). False where no goal
+    is (the swing's own motion exceeds the budget at a sample the goal does not move)."""
+    for ax in range(2):
+        lim = max(budget, abs(a0[ax]))
+        # the acceleration at goal 0 and its derivative in the goal, at each sample
+        c3, c4, c5 = _rest_quintic(p0[ax], v0[ax], a0[ax], 0.0, dur)
+        g_lo, g_hi = -np.inf, np.inf
+        for i in range(33):
+            s = i / 32.0
+            x = dur * s
+            a = a0[ax] + 6.0 * c3 * x + 12.0 * c4 * x * x + 20.0 * c5 * x * x * x
+            da = 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (dur * dur)
+            if abs(da) < 1e-9:
+                if abs(a) > lim:
+                    return False
+                continue
+            b0, b1 = (-lim - a) / da, (lim - a) / da
+            g_lo = max(g_lo, min(b0, b1))
+            g_hi = min(g_hi, max(b0, b1))
+        if g_lo > g_hi:
+            return False
+        lo[ax], hi[ax] = g_lo, g_hi
+    return True
+
+
 class SteppingPlanner(GaitPlanner):
     """Command -> walk plan, then footholds and touch-down times re-planned per tick.
 
@@ -315,6 +356,7 @@ class SteppingPlanner(GaitPlanner):
         self.last_solution: StepSolution | None = None
         self._buf: dict[str, np.ndarray] = {}
         self._orig_steps = np.zeros((0, 2))
+        self._reach_lo, self._reach_hi = np.zeros(2), np.zeros(2)  # _swing_reach's
 
     def reset(self, command: np.ndarray, est: StateEstimator, dyn: RobotDynamics) -> WalkPlan:
         nominal = super().reset(command, est, dyn)
@@ -476,8 +518,18 @@ class SteppingPlanner(GaitPlanner):
         if sol.ok:
             need = self._swing_remaining_s(k, j, t, steps[j] + sol.du1)
             if sol.remaining_s < need - 1e-3:
+                # the swing cannot reach that foothold by then: land later, or (in flight)
+                # land then where it can; the reach depends on the time, so the two convex
+                # halves of the problem are solved and the one that captures more is kept
+                # (not the cheaper: the walk's soft capture trades residual for foot motion)
+                reach = self._swing_reach(k, j, t, sol.remaining_s)
                 sol = self._solve(j, t, p_st, p0, xi_plan, e, rem_nom, tau_nom, c_td, cop_box,
                                   w_cap, need)  # fmt: skip
+                if reach is not None:
+                    near = self._solve(j, t, p_st, p0, xi_plan, e, rem_nom, tau_nom, c_td,
+                                       cop_box, w_cap, reach=reach)  # fmt: skip
+                    if near.ok and (not sol.ok or near.residual_m < sol.residual_m):
+                        sol = near
         self.last_solution = sol
         if not sol.ok:
             return plan
@@ -512,12 +564,14 @@ class SteppingPlanner(GaitPlanner):
         cop_box: tuple[np.ndarray, np.ndarray] | None,
         w_capture: float,
         min_rem_s: float = 0.0,
+        reach: tuple[np.ndarray, np.ndarray, float] | None = None,
     ) -> StepSolution:
         """The step QP for step ``j`` (its foothold and touch-down, the next foothold and
         the CoP offset held until then); ``c_td``: the CoM expected at the touch-down, which
         the foothold stays within the leg's reach of; ``cop_box``: the CoP offset's bounds
         (``None``: none); ``w_capture``: the capture residual's weight; ``min_rem_s``: a
-        floor on the time left to the touch-down."""
+        floor on the time left to the touch-down; ``reach``: ``(lo, hi, T)``, the footholds
+        the swing can reach [m] by the touch-down ``T`` from now [s], which is then fixed."""
         fs, b, om = self.fs, self._buf, self._omega
         assert self.plan is not None
         times, steps, sides = b["step_times"], b["footsteps"], self.plan.footstep_side
@@ -531,6 +585,8 @@ class SteppingPlanner(GaitPlanner):
             lo_s = self._earliest_liftoff(j, t) + fs.min_swing_s - t
         lo_s = max(lo_s, min_rem_s)
         hi_s = max(rem_nom, t_lo + fs.max_swing_s - t, lo_s)
+        if reach is not None:
+            lo_s = hi_s = reach[2]
         tau_b = capture_time_bounds(om, lo_s, hi_s)
         u1 = steps[j]
         lo, hi = self._box(sw)
@@ -538,6 +594,9 @@ class SteppingPlanner(GaitPlanner):
         lo = np.maximum(p_st + lo, c_td - r)
         hi = np.minimum(p_st + hi, c_td + r)
         lo = np.minimum(lo, hi)  # out of reach of both: the stance box's nearest edge
+        if reach is not None:  # and within the swing's reach, or its nearest edge
+            lo = np.minimum(np.maximum(lo, reach[0]), reach[1])
+            hi = np.maximum(np.minimum(hi, reach[1]), lo)
         du1_box = (lo - u1, hi - u1)
         sigma = self._sigma(j)
         if j + 1 < len(steps):
@@ -571,6 +630,28 @@ class SteppingPlanner(GaitPlanner):
         travel = float(np.hypot(*(goal - a.foot_pos[k, sw, :2])))
         t_sw = math.sqrt(SWING_PEAK_ACC_FACTOR * travel / budget) / (w1 - w0)
         return self._earliest_liftoff(j, t) + t_sw - t
+
+    def _swing_reach(
+        self, k: int, j: int, t: float, rem: float
+    ) -> tuple[np.ndarray, np.ndarray, float] | None:
+        """In flight: the footholds step ``j``'s re-targeted swing (from its reference at
+        sample ``k``) can reach within the acceleration budget by a touch-down ``rem`` from
+        now, and ``rem`` (:meth:`_solve`'s ``reach``); ``None`` before the lift-off, after
+        the swing's horizontal part, or where none is."""
+        assert self.plan is not None
+        t_a = float(self._buf["step_times"][j, 0])
+        if t < t_a:
+            return None
+        w1 = self.plan.params.swing_xy_window[1]
+        dur = t_a + (t + rem - t_a) * w1 - t  # the horizontal part's time left
+        if dur <= 1e-3:
+            return None
+        a, sw = self._arr, int(self.plan.footstep_side[j])
+        lo, hi = self._reach_lo, self._reach_hi
+        if not swing_reach_box(a.foot_pos[k, sw, :2], a.foot_vel[k, sw, :2],
+                               a.foot_acc[k, sw, :2], self._acc_budget, dur, lo, hi):  # fmt: skip
+            return None
+        return lo, hi, rem
 
     def _plan_dcm(self, i: int) -> np.ndarray:
         """The plan's DCM at sample ``i`` (2,) [m]."""

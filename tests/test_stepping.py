@@ -259,10 +259,39 @@ def test_stepping_leaves_the_fast_walk_with_model_error_to_the_paper_controller(
     assert diag["n_step_adjustments"] == 0 and diag["n_walk_extensions"] == 0
 
 
-def _run_patched(env, policy, **methods):
-    """One episode (seed 0) with the stepping planner's ``methods`` replaced by these
+@pytest.mark.slow
+def test_a_slipping_fast_walk_lands_on_time_where_its_swing_can_reach():
+    # 6 km/h on mu = 0.25 (seed 4): a lateral slip is re-planned late in a 0.3 s swing. Landing
+    # later (the swing's time floor alone) let the DCM run ahead and the walk fell after 20
+    # re-plans; the on-time solve within the swing's reach keeps it walking.
+    from biped_gym.controllers.stepping import SteppingPlanner
+
+    kept = []
+
+    def solve(self, *args, **kwargs):
+        sol = SteppingPlanner._solve(self, *args, **kwargs)
+        reach = kwargs.get("reach")
+        if reach is not None and sol.ok:
+            u = self._buf["footsteps"][args[0]] + sol.du1
+            kept.append((bool(np.all(u >= reach[0] - 1e-9) and np.all(u <= reach[1] + 1e-9)),
+                         abs(sol.remaining_s - reach[2]) < 1e-9))  # fmt: skip
+        return sol
+
+    env = gym.make("BipedWBC-v0", scenario="friction_0p25")
+    info = _run_patched(env, WBCPolicy({"footstep_adjustment": True}), _solve=solve, seed=4)
+    m = info["episode_metrics"]
+    assert m["survived"] and m["feet_distance_m"] >= 0.9 * 5.0
+    assert kept and all(inside and on_time for inside, on_time in kept)
+    late = _run_patched(gym.make("BipedWBC-v0", scenario="friction_0p25"),
+                        WBCPolicy({"footstep_adjustment": True}),
+                        _swing_reach=lambda self, k, j, t, rem: None, seed=4)  # fmt: skip
+    assert not late["episode_metrics"]["survived"]
+
+
+def _run_patched(env, policy, seed=0, **methods):
+    """One episode (``seed``) with the stepping planner's ``methods`` replaced by these
     functions (bound once the first tick has built the controller); the last ``info``."""
-    obs, _ = env.reset(seed=0)
+    obs, _ = env.reset(seed=seed)
     while True:
         act, _ = policy.predict(obs)
         planner = policy.controllers[0].planner

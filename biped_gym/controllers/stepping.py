@@ -594,7 +594,8 @@ class SteppingPlanner(GaitPlanner):
         lo = np.maximum(p_st + lo, c_td - r)
         hi = np.minimum(p_st + hi, c_td + r)
         lo = np.minimum(lo, hi)  # out of reach of both: the stance box's nearest edge
-        if reach is not None:  # and within the swing's reach, or its nearest edge
+        if reach is not None:  # and within the swing's reach, or its nearest edge: where the
+            # swing can land by then comes before the boxes' kinematic estimates
             lo = np.minimum(np.maximum(lo, reach[0]), reach[1])
             hi = np.maximum(np.minimum(hi, reach[1]), lo)
         du1_box = (lo - u1, hi - u1)

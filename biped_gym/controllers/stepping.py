@@ -258,6 +258,12 @@ def _rest_quintic(p0: float, v0: float, a0: float, goal: float, dur: float) -> t
 
 
 @njit(cache=True, nogil=True)
+def _quintic_acc(a0: float, c3: float, c4: float, c5: float, x: float) -> float:
+    """That quintic's acceleration at ``x`` [s] into it."""
+    return a0 + 6.0 * c3 * x + 12.0 * c4 * x * x + 20.0 * c5 * x * x * x
+
+
+@njit(cache=True, nogil=True)
 def _quintic_peak_ratio(
     p0: np.ndarray, v0: np.ndarray, a0: np.ndarray, goal: np.ndarray, budget: float, dur: float
 ) -> float:
@@ -269,10 +275,24 @@ def _quintic_peak_ratio(
         c3, c4, c5 = _rest_quintic(p0[ax], v0[ax], a0[ax], goal[ax], dur)
         lim = max(budget, abs(a0[ax]))
         for i in range(33):
-            x = dur * i / 32.0
-            a = a0[ax] + 6.0 * c3 * x + 12.0 * c4 * x * x + 20.0 * c5 * x * x * x
-            peak = max(peak, abs(a) / lim)
+            peak = max(peak, abs(_quintic_acc(a0[ax], c3, c4, c5, dur * i / 32.0)) / lim)
     return peak
+
+
+@njit(cache=True, nogil=True)
+def _shortest_within(
+    p0: np.ndarray, v0: np.ndarray, a0: np.ndarray, goal: np.ndarray, budget: float, hi: float
+) -> float:
+    """Bisection (40 halvings) on ``[1 ms, hi]`` for the shortest duration whose quintic
+    stays within ``budget`` (:func:`_quintic_peak_ratio`)."""
+    lo = 1e-3
+    for _ in range(40):
+        dur = 0.5 * (lo + hi)
+        if _quintic_peak_ratio(p0, v0, a0, goal, budget, dur) > 1.0:
+            lo = dur
+        else:
+            hi = dur
+    return hi
 
 
 @njit(cache=True, nogil=True)
@@ -286,21 +306,9 @@ def swing_time_needed(
     (bisection on the duration, 1 ms to 2 s). The peak is not monotonic in the duration for
     a foot in fast flight: a duration ``hint`` known to be within budget (the swing's own)
     bounds the search when the bisection over the whole range ends beyond it."""
-    lo, hi = 1e-3, 2.0
-    for _ in range(40):
-        dur = 0.5 * (lo + hi)
-        if _quintic_peak_ratio(p0, v0, a0, goal, budget, dur) > 1.0:
-            lo = dur
-        else:
-            hi = dur
+    hi = _shortest_within(p0, v0, a0, goal, budget, 2.0)
     if 1e-3 < hint < hi and _quintic_peak_ratio(p0, v0, a0, goal, budget, hint) <= 1.0:
-        lo, hi = 1e-3, hint
-        for _ in range(40):
-            dur = 0.5 * (lo + hi)
-            if _quintic_peak_ratio(p0, v0, a0, goal, budget, dur) > 1.0:
-                lo = dur
-            else:
-                hi = dur
+        hi = _shortest_within(p0, v0, a0, goal, budget, hint)
     return hi
 
 
@@ -321,8 +329,7 @@ def swing_reach_box(
         g_lo, g_hi = -np.inf, np.inf
         for i in range(33):
             s = i / 32.0
-            x = dur * s
-            a = a0[ax] + 6.0 * c3 * x + 12.0 * c4 * x * x + 20.0 * c5 * x * x * x
+            a = _quintic_acc(a0[ax], c3, c4, c5, dur * s)
             da = 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (dur * dur)
             if abs(da) < 1e-9:
                 if abs(a) > lim:

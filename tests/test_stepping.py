@@ -493,6 +493,34 @@ def test_a_fast_walks_own_swing_is_not_too_slow_to_land_on_time():
     assert max(late) < 2e-3
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize(("scenario", "impulse"), [("push_walk", None), ("cell", 40.0)])
+def test_a_replanned_swing_is_not_too_slow_for_its_own_foothold(scenario, impulse):
+    # In flight, the plan's swing already lands on its foothold at its touch-down: that
+    # foothold never needs more time. Re-targets end on the budget's edge and, sampled on the
+    # plan's ticks, peak a few percent over it; read against the budget alone the planned
+    # foothold of the 40 N·s forward push needed 49 ms more than the swing had.
+    from biped_gym.controllers.stepping import SteppingPlanner
+    from biped_gym.tools.push_map import cell_scenario
+
+    late = []
+
+    def remaining(self, k, j, t, goal):
+        need = SteppingPlanner._swing_remaining_s(self, k, j, t, goal)
+        times = self._buf["step_times"]
+        if times[j, 0] <= t and np.array_equal(goal, self._buf["footsteps"][j]):
+            late.append(need - (float(times[j, 1]) - t))
+        return need
+
+    scen = "push_walk" if impulse is None else cell_scenario(0.0, impulse, 0.0)
+    env = gym.make("BipedWBC-v0", scenario=scen)
+    info = _run_patched(env, WBCPolicy({"footstep_adjustment": True}),
+                        _swing_remaining_s=remaining)  # fmt: skip
+    assert info["episode_metrics"]["survived"]
+    assert len(late) >= 40  # in-flight re-plan checks
+    assert max(late) < 1e-3
+
+
 def test_swing_reach_box_is_where_the_quintic_stays_within_the_budget():
     # In flight, 0.15 s left: goals on the box's edges peak at the budget, goals 1 cm
     # beyond exceed it; a foot at 3 m/s cannot come to rest anywhere within 0.05 s.

@@ -432,6 +432,7 @@ class SteppingPlanner(GaitPlanner):
             if t_xy > 0.0:
                 self._acc_budget = max(self._acc_budget,
                                        1.01 * SWING_PEAK_ACC_FACTOR * travel / t_xy**2)
+        self._budget = self._acc_budget  # this tick's swing's (_swing_budget)
         self.n_capture_shortfalls = 0
         self.qp.n_failures = 0
         self.last_solution = None
@@ -499,6 +500,7 @@ class SteppingPlanner(GaitPlanner):
         c_td = dyn.com[:2] + dyn.com_vel[:2] * rem_nom  # the CoM near the touch-down
         # the swing must reach its foothold within the gait's acceleration budget: the time
         # that takes to the planned foothold bounds the solve, to the solved one a re-solve
+        self._budget = self._swing_budget(k, j, t)
         need = self._swing_remaining_s(k, j, t, steps[j])
         # a walk's step answers error_share of its error and may leave a capture residual
         # (w_capture): its ankle and hip strategies act on the same error (the MPC keeps its
@@ -616,17 +618,36 @@ class SteppingPlanner(GaitPlanner):
         return self.qp.solve(xi_plan - p0, e_step, tau_nom, tau_b, sigma, du1_box, rel2, om,
                              cop_box, self._closes_after(j), w_capture)  # fmt: skip
 
+    def _swing_budget(self, k: int, j: int, t: float) -> float:
+        """The horizontal acceleration [m/s^2] step ``j``'s swing may use from sample ``k``:
+        the walk's (``_acc_budget``) or, in flight, 1 % over the peak of what is left of its
+        own trajectory where that is more. Re-targets end on the budget's edge, and on the
+        plan's ticks the same trajectory then samples a few percent over it, so its own
+        foothold read as out of reach and the touch-down moved (40-50 ms) later."""
+        base = self._acc_budget
+        times = self._buf["step_times"]
+        t_a, t_td = float(times[j, 0]), float(times[j, 1])
+        assert self.plan is not None
+        dur = t_a + (t_td - t_a) * self.plan.params.swing_xy_window[1] - t
+        if t < t_a or dur <= 1e-3:
+            return base
+        a, sw = self._arr, int(self.plan.footstep_side[j])
+        ratio = _quintic_peak_ratio(a.foot_pos[k, sw, :2], a.foot_vel[k, sw, :2],
+                                    a.foot_acc[k, sw, :2], self._buf["footsteps"][j], base,
+                                    dur)  # fmt: skip
+        return max(base, 1.01 * ratio * base)
+
     def _swing_remaining_s(self, k: int, j: int, t: float, goal: np.ndarray) -> float:
         """The shortest time to step ``j``'s touch-down [s] in which its swing to ``goal``
-        keeps within the gait's horizontal acceleration budget
-        (``gait.swing_acc_budget_mps2``, as planned swings do, or the walk's own swings'
-        peak where that is more). In flight: the re-targeted
+        keeps within the swing's horizontal acceleration budget (:meth:`_swing_budget`:
+        ``gait.swing_acc_budget_mps2``, as planned swings do, or the walk's own swings'
+        peak where that is more, or in flight its own trajectory's). In flight: the re-targeted
         quintic from the swing's reference at sample ``k``, whose horizontal part ends at
         ``swing_xy_window[1]`` of the swing; not lifted: a swing from the earliest lift-off
         moving inside ``swing_xy_window`` (the planner's rest-to-rest rule)."""
         assert self.plan is not None
         a, sw = self._arr, int(self.plan.footstep_side[j])
-        budget = self._acc_budget
+        budget = self._budget
         t_a = float(self._buf["step_times"][j, 0])
         w0, w1 = self.plan.params.swing_xy_window
         if t >= t_a:
@@ -657,7 +678,7 @@ class SteppingPlanner(GaitPlanner):
         a, sw = self._arr, int(self.plan.footstep_side[j])
         lo, hi = self._reach_lo, self._reach_hi
         if not swing_reach_box(a.foot_pos[k, sw, :2], a.foot_vel[k, sw, :2],
-                               a.foot_acc[k, sw, :2], self._acc_budget, dur, lo, hi):  # fmt: skip
+                               a.foot_acc[k, sw, :2], self._budget, dur, lo, hi):  # fmt: skip
             return None
         return lo, hi, rem
 

@@ -61,7 +61,10 @@ class FootstepConfig(Section):
     w_cop: float = 0.1  #: cost of the CoP offset held to touch-down (ankle) [1/m^2], > 0
     #: a re-plan is written when the solution moves a foothold or touch-down this much
     replan_tol: Pair = (0.01, 0.01)  #: ([m], [s]), each > 0
-    return_per_step_m: float = 0.05  #: later footholds return to the plan by this per step
+    #: later footholds move back toward the walk's original ones by this per step [m],
+    #: [0, 1]; 0: they keep the re-planned offset (the walk goes on from where it was moved,
+    #: at its stride and direction, and added strides finish its distance)
+    return_per_step_m: float = 0.0
     #: the roll gains (kp [1/s^2], kd [1/s]) the base task yields to under a push at slow
     #: gaits, blended to ``qp.gains``'s over ``qp.base_gain_schedule_mps`` as the stiff task
     #: is, each >= 0: with Table 2's (10, 3.2) the torso rolls with a side push, which a step

@@ -20,7 +20,8 @@ experiments. :class:`SteppingPlanner` plans the walk like
 4. when the solution moves a foothold or the touch-down by more than ``replan_tol``,
    re-plans the rest of the walk for the measured DCM: the in-flight swing re-targets
    from its current reference (position, velocity, acceleration), the later steps keep
-   the gait and return to the planned footholds by ``return_per_step_m`` per step, the
+   the gait from where this one moved them (``return_per_step_m``: back toward the
+   walk's original footholds by that much per step; default 0), the
    ZMP reference follows the new footholds and times and the CoP offset, and the CoM
    reference is the bounded LIPM solution of the new ZMP reference from the plan's own
    CoM at this sample. The references stay continuous in position and the MPC keeps its
@@ -866,7 +867,8 @@ class SteppingPlanner(GaitPlanner):
         times, steps, sides = b["step_times"], b["footsteps"], plan.footstep_side
         n_st = len(steps)
         tick = plan.index
-        # footholds: this step and the next as solved, later ones back toward the plan
+        # footholds: this step and the next as solved, later ones from the one before (its
+        # offset kept, less return_per_step_m toward the original plan)
         steps[j] += sol.du1
         if j + 1 < n_st:
             steps[j + 1] += sol.du2 + sol.du1 if self._closes_after(j) else sol.du2

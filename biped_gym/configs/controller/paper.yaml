@@ -117,6 +117,6 @@ footstep:
   w_capture_stand: 1000.0
   w_cop: 0.1
   replan_tol: [0.01, 0.01]
-  return_per_step_m: 0.05
+  return_per_step_m: 0.0
   relaxed_roll_gains: null
   obstacle_lift: true

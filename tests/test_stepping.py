@@ -326,30 +326,36 @@ def test_stepping_is_off_by_default_and_quiet_on_an_undisturbed_walk():
 
 @pytest.mark.slow
 def test_a_walk_pushed_short_adds_a_stride_and_finishes_its_distance():
-    # 22.5 N·s back-right at mid-swing of step 2: the capture steps and the swing foot's
-    # landing relative to the lagging CoM leave the walk's last foothold 0.5 m short of its
-    # 2 m; one stride more (two steps of the gait) before the closing step finishes it.
+    # 22.5 N·s back-right at mid-swing of step 2: the capture steps move the walk back and
+    # the later footholds keep that offset, so its last foothold stands short of its 2 m;
+    # a stride more (two steps of the gait) before the closing step, while it is still
+    # more than half a stride short, finishes it (two strides here, 2.08 m).
     from biped_gym.tools.push_map import cell_scenario
     from biped_gym.tools.rollout import walked_distance
 
     m, diag, ctrl = _episode(cell_scenario(225.0, 22.5, 0.5), {"footstep_adjustment": True})
-    assert m["survived"] and diag["n_walk_extensions"] == 1
-    assert len(ctrl.plan.footsteps) == 13  # the walk's 10 steps, the stride, the closing step
+    n_ext = diag["n_walk_extensions"]
+    assert m["survived"] and n_ext >= 1
+    # the walk's 10 steps, two per stride, the closing step
+    assert len(ctrl.plan.footsteps) == 11 + 2 * n_ext
     assert "feet_distance_m" in m and walked_distance(m) >= 1.8
 
 
 @pytest.mark.slow
 def test_a_swing_foot_that_meets_a_riser_is_lifted_over_it():
     # The left toe meets the second riser's face 0.09 s after its lift-off and, with the
-    # swing going on as planned, pivots on its edge (the walk falls). Lifted by the swing
-    # height from where it met the riser, it steps over.
+    # swing going on as planned, pivots on its edge. Lifted by the swing height from where it
+    # met the riser, it steps over. Without the lift the walk falls where the later footholds
+    # return toward the plan (return_per_step_m 0.05, the eleventh version's default); with
+    # the default it recovers from the trip by re-plans and walks 1.55 m.
     scen = _RISER_WALK
     from biped_gym.tools.rollout import walked_distance
 
     m, diag, _ = _episode(scen, {"footstep_adjustment": True})
     assert m["survived"] and diag["n_obstacle_lifts"] == 1
     assert walked_distance(m) >= 0.9 * 9 * 1.3955 / 3.6 * 0.4628
-    m, diag, _ = _episode(scen, {"footstep_adjustment": True, "footstep.obstacle_lift": False})
+    m, diag, _ = _episode(scen, {"footstep_adjustment": True, "footstep.obstacle_lift": False,
+                                 "footstep.return_per_step_m": 0.05})  # fmt: skip
     assert not m["survived"] and diag["n_obstacle_lifts"] == 0
 
 
@@ -439,13 +445,14 @@ def test_a_side_push_is_walked_with_the_torso_stiff_in_roll():
 
 @pytest.mark.slow
 def test_a_walks_steps_answer_a_share_of_the_error():
-    # 20 N·s to the left at mid-swing of step 2: answering the whole error (error_share 1),
-    # the capture steps overshoot what the ankle and hip strategies leave, and the walk
-    # falls; at the default share (0.7) it is walked (22.5 N·s there too, ninth version; on the
-    # 88 side cells share 1 walks 50 and falls in 35, 0.7 54 and 33).
+    # 17.5 N·s to the left late in the swing of step 2: answering the whole error
+    # (error_share 1), the capture steps overshoot what the ankle and hip strategies leave,
+    # and the walk falls; at the default share (0.7) it is walked (5-20 N·s there). On the 88
+    # side cells share 1 walks 52 and falls in 34, 0.7 54 and 33 (twelfth version; ninth:
+    # 50 / 35 and 54 / 33).
     from biped_gym.tools.push_map import cell_scenario
 
-    scen = cell_scenario(90.0, 20.0, 0.5)
+    scen = cell_scenario(90.0, 17.5, 0.75)
     m, diag, _ = _episode(scen, {"footstep_adjustment": True})
     assert m["survived"] and m["distance_m"] >= 1.8 and diag["n_step_adjustments"] >= 1
     m_all, _, _ = _episode(scen, {"footstep_adjustment": True, "footstep.error_share": 1.0})

@@ -627,16 +627,22 @@ class SteppingPlanner(GaitPlanner):
         foothold read as out of reach and the touch-down moved (40-50 ms) later."""
         base = self._acc_budget
         times = self._buf["step_times"]
-        t_a, t_td = float(times[j, 0]), float(times[j, 1])
-        assert self.plan is not None
-        dur = t_a + (t_td - t_a) * self.plan.params.swing_xy_window[1] - t
-        if t < t_a or dur <= 1e-3:
+        dur = self._xy_time_left(j, t, float(times[j, 1]))
+        if t < float(times[j, 0]) or dur <= 1e-3:
             return base
+        assert self.plan is not None
         a, sw = self._arr, int(self.plan.footstep_side[j])
         ratio = _quintic_peak_ratio(a.foot_pos[k, sw, :2], a.foot_vel[k, sw, :2],
                                     a.foot_acc[k, sw, :2], self._buf["footsteps"][j], base,
                                     dur)  # fmt: skip
         return max(base, 1.01 * ratio * base)
+
+    def _xy_time_left(self, j: int, t: float, t_td: float) -> float:
+        """From ``t`` to the end of step ``j``'s horizontal swing part [s] for a touch-down at
+        ``t_td``: ``swing_xy_window[1]`` of its lift-off to touch-down."""
+        assert self.plan is not None
+        t_a = float(self._buf["step_times"][j, 0])
+        return t_a + (t_td - t_a) * self.plan.params.swing_xy_window[1] - t
 
     def _swing_remaining_s(self, k: int, j: int, t: float, goal: np.ndarray) -> float:
         """The shortest time to step ``j``'s touch-down [s] in which its swing to ``goal``
@@ -655,7 +661,7 @@ class SteppingPlanner(GaitPlanner):
             t_td = float(self._buf["step_times"][j, 1])
             dur = swing_time_needed(a.foot_pos[k, sw, :2], a.foot_vel[k, sw, :2],
                                     a.foot_acc[k, sw, :2], goal, budget,
-                                    t_a + (t_td - t_a) * w1 - t)  # fmt: skip
+                                    self._xy_time_left(j, t, t_td))  # fmt: skip
             return t_a + (t + dur - t_a) / w1 - t
         travel = float(np.hypot(*(goal - a.foot_pos[k, sw, :2])))
         t_sw = math.sqrt(SWING_PEAK_ACC_FACTOR * travel / budget) / (w1 - w0)
@@ -672,8 +678,7 @@ class SteppingPlanner(GaitPlanner):
         t_a = float(self._buf["step_times"][j, 0])
         if t < t_a:
             return None
-        w1 = self.plan.params.swing_xy_window[1]
-        dur = t_a + (t + rem - t_a) * w1 - t  # the horizontal part's time left
+        dur = self._xy_time_left(j, t, t + rem)  # the horizontal part's time left
         if dur <= 1e-3:
             return None
         a, sw = self._arr, int(self.plan.footstep_side[j])

@@ -622,9 +622,9 @@ class SteppingPlanner(GaitPlanner):
     def _swing_budget(self, k: int, j: int, t: float) -> float:
         """The horizontal acceleration [m/s^2] step ``j``'s swing may use from sample ``k``:
         the walk's (``_acc_budget``) or, in flight, 1 % over the peak of what is left of its
-        own trajectory where that is more. Re-targets end on the budget's edge, and on the
-        plan's ticks the same trajectory then samples a few percent over it, so its own
-        foothold read as out of reach and the touch-down moved (40-50 ms) later."""
+        own trajectory where that is more: the reset's rule for the walk's own swings, for a
+        swing as re-targeted (re-targets end on the budget's edge and sample a little over it
+        on the plan's ticks; its own foothold must not read as out of reach)."""
         base = self._acc_budget
         times = self._buf["step_times"]
         dur = self._xy_time_left(j, t, float(times[j, 1]))

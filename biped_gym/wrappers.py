@@ -35,6 +35,16 @@ gives ``WBCPolicy``'s actions bit for bit. Its agent observation
 step, the previous tick's base action (zeros at an episode start; with
 ``include_base_action``) and the applied offsets divided by ``residual_scale``.
 
+**Step residual** (``residual="steps"``, a base with ``footstep_adjustment``): the agent's
+action (3) moves the stepping planner's next touch-down from where the planner has it:
+its foothold (``step_dx``, ``step_dy`` [m]) and its time (``step_dt`` [s]), target
+``residual_scale * clip(a_RL, -1, 1)``, re-planned within the step QP's bounds
+(:meth:`~biped_gym.controllers.stepping.SteppingPlanner.set_step_target`); the next step
+is re-targeted again while the action holds. Its agent observation
+(:data:`STEP_OBS_FIELDS`, 76): as the reference residual's, the applied step offsets
+divided by ``residual_scale``, then the planner's DCM error, time to the touch-down and
+foothold less the CoM (:meth:`~biped_gym.controllers.policy.WBCPolicy.step_state`).
+
 **Agent observation** (:data:`AGENT_OBS_FIELDS`, float64): the env's observation
 at the first tick of the agent step (:data:`biped_gym.envs.observation.OBS_FIELDS`:
 IMU quaternion, gyro, accelerometer, base velocity estimate, joint positions and
@@ -84,8 +94,18 @@ AGENT_OBS_FIELDS: tuple[tuple[str, int], ...] = (*OBS_FIELDS, ("base_action", 12
 #: Number of actuated joints (length of a torque residual's action).
 N_ACT: int = 12
 
-#: ``residual`` modes: an added joint torque, or offsets on the controller's references.
-RESIDUAL_MODES: tuple[str, ...] = ("torques", "references")
+#: ``residual`` modes: an added joint torque, offsets on the controller's references, or on
+#: the stepping planner's next touch-down.
+RESIDUAL_MODES: tuple[str, ...] = ("torques", "references", "steps")
+#: The modes whose agent sets offsets on the base controller (its torques go unchanged).
+OFFSET_MODES: tuple[str, ...] = ("references", "steps")
+#: ``residual="steps"``: the next touch-down's foothold x, y [m] and time [s].
+STEP_FIELDS: tuple[str, ...] = ("step_dx", "step_dy", "step_dt")
+STEP_UNITS: tuple[str, ...] = ("m", "m", "s")
+#: Default range of each step offset (action 1 -> this offset), :data:`STEP_FIELDS` order.
+STEP_RANGES: tuple[float, ...] = (0.1, 0.1, 0.1)
+#: Largest range accepted per step offset.
+STEP_RANGE_MAX: tuple[float, ...] = (0.3, 0.3, 0.3)
 #: Default physical range of each reference offset (action 1 -> this offset), in
 #: :data:`~biped_gym.controllers.reference_offsets.REFERENCE_FIELDS` order: CoM x, y [m],
 #: torso pitch, roll [rad].
@@ -99,6 +119,16 @@ REFERENCE_OBS_FIELDS: tuple[tuple[str, int], ...] = (
     ("base_action", 12),
     ("reference_offsets", len(REFERENCE_FIELDS)),
 )
+#: Agent observation of ``residual="steps"``: the env's, the last tick's base action
+#: (``include_base_action``), the applied step offsets divided by their ranges, then the
+#: planner's state (``WBCPolicy.step_state``: DCM error x, y [m], time to the touch-down
+#: [s], its foothold less the CoM x, y [m]).
+STEP_OBS_FIELDS: tuple[tuple[str, int], ...] = (
+    *OBS_FIELDS,
+    ("base_action", 12),
+    ("step_offsets", len(STEP_FIELDS)),
+    ("step_state", 5),
+)
 
 
 def _check_mode(residual: Any) -> str:
@@ -109,28 +139,36 @@ def _check_mode(residual: Any) -> str:
     return str(residual)
 
 
-def _check_ref_scale(scale: Any) -> np.ndarray:
-    """``None`` -> :data:`REFERENCE_RANGES`; else 4 numbers in (0, REFERENCE_RANGE_MAX]."""
+def _offset_fields(mode: str) -> tuple[tuple[str, ...], tuple[str, ...], tuple, tuple]:
+    """An offset mode's fields, units, default ranges and largest ranges."""
+    if mode == "steps":
+        return STEP_FIELDS, STEP_UNITS, STEP_RANGES, STEP_RANGE_MAX
+    return REFERENCE_FIELDS, REFERENCE_UNITS, REFERENCE_RANGES, REFERENCE_RANGE_MAX
+
+
+def _check_ref_scale(scale: Any, mode: str = "references") -> np.ndarray:
+    """``None`` -> the mode's default ranges; else one number per field in (0, its max]."""
+    fields, units, ranges, range_max = _offset_fields(mode)
     if scale is None:
-        return np.array(REFERENCE_RANGES)
+        return np.array(ranges)
     allowed = (
-        f"null (defaults {list(REFERENCE_RANGES)}) or {len(REFERENCE_FIELDS)} numbers "
-        f"{[f'{f} [{u}]' for f, u in zip(REFERENCE_FIELDS, REFERENCE_UNITS, strict=True)]}, "
-        f"each in (0, {list(REFERENCE_RANGE_MAX)}]"
+        f"null (defaults {list(ranges)}) or {len(fields)} numbers "
+        f"{[f'{f} [{u}]' for f, u in zip(fields, units, strict=True)]}, "
+        f"each in (0, {list(range_max)}]"
     )
     try:
         arr = np.asarray(scale)
         ok = (
-            arr.shape == (len(REFERENCE_FIELDS),)
+            arr.shape == (len(fields),)
             and arr.dtype != bool
             and np.issubdtype(arr.dtype, np.number)
-            and bool(np.all((arr > 0.0) & (arr <= np.array(REFERENCE_RANGE_MAX))))
+            and bool(np.all((arr > 0.0) & (arr <= np.array(range_max))))
         )
     except (TypeError, ValueError):
         ok = False
     if not ok:
         raise ConfigError(
-            f"residual_scale: with residual='references' must be {allowed}, got {scale!r}",
+            f"residual_scale: with residual={mode!r} must be {allowed}, got {scale!r}",
             key="residual_scale",
         )
     return arr.astype(np.float64)
@@ -195,13 +233,48 @@ def _mark_success(info: dict[str, Any], env: Any) -> None:
         info["is_success"] = episode_success(row)
 
 
-def _check_reference_base(base_policy: Any) -> None:
+def _check_reference_base(base_policy: Any, mode: str = "references") -> None:
     if not callable(getattr(base_policy, "set_reference_offsets", None)):
         raise ConfigError(
-            "base_policy: residual='references' needs a base with reference offsets; "
+            f"base_policy: residual={mode!r} needs a base with reference offsets; "
             f"allowed: 'wbc' or a WBCPolicy config mapping, got {base_policy!r:.80}",
             key="base_policy",
         )
+    if mode == "steps" and not base_policy.config.footstep_adjustment:
+        raise ConfigError(
+            "base_policy: residual='steps' moves the stepping planner's footholds; allowed: "
+            "a WBCPolicy config mapping with footstep_adjustment true, e.g. "
+            "{'footstep_adjustment': True}",
+            key="base_policy",
+        )
+
+
+def _set_offsets(base: Any, mode: str, target: np.ndarray, index: int, tau_s: float) -> None:
+    """An offset mode's target on the base ``WBCPolicy``'s batch index ``index``."""
+    if mode == "steps":
+        base.set_step_offsets(target, index)
+    else:
+        base.set_reference_offsets(target, index, tau_s)
+
+
+def _applied_offsets(base: Any, mode: str, index: int) -> np.ndarray:
+    """The offsets the base applied at its last tick (SI units)."""
+    if mode == "steps":
+        return base.step_offsets(index)  # type: ignore[no-any-return]
+    return base.reference_offsets(index)  # type: ignore[no-any-return]
+
+
+def _offset_obs(base: Any, mode: str, index: int, scale: np.ndarray, fresh: bool) -> np.ndarray:
+    """The agent observation's offset part: the offsets the base applied at its last tick
+    over their ranges and, for ``"steps"``, the planner's state; zeros at an episode's
+    first tick (``fresh``: the base restarts there)."""
+    n = len(scale) + (5 if mode == "steps" else 0)
+    if fresh:
+        return np.zeros(n)
+    parts = [_applied_offsets(base, mode, index) / scale]
+    if mode == "steps":
+        parts.append(base.step_state(index))
+    return np.concatenate(parts)
 
 
 def _check_base_policy(base_policy: Any) -> Any:
@@ -366,9 +439,9 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self.base_policy_spec: Any = base_policy_spec(base_policy)
         self.decimation = _check_decimation(decimation)
         self.offset_tau_s = _check_tau(offset_tau_s)
-        if self.residual == "references":
-            _check_reference_base(self.base_policy)
-            self.residual_scale: float | np.ndarray = _check_ref_scale(residual_scale)
+        if self.residual in OFFSET_MODES:
+            _check_reference_base(self.base_policy, self.residual)
+            self.residual_scale: float | np.ndarray = _check_ref_scale(residual_scale, residual)
         else:
             if residual_scale is None:
                 residual_scale = default_residual_scale(self.base_policy)
@@ -386,8 +459,12 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 f"env: observation space must be a Box of shape ({OBS_DIM},), got {inner}",
                 key="env",
             )
-        n_ref = len(REFERENCE_FIELDS) if self.residual == "references" else 0
-        n_extra = (N_ACT if self.include_base_action else 0) + n_ref
+        self._n_offsets = (
+            len(_offset_fields(self.residual)[0]) if self.residual in OFFSET_MODES else 0
+        )
+        n_ref = self._n_offsets
+        n_obs_offsets = n_ref + (5 if self.residual == "steps" else 0)
+        n_extra = (N_ACT if self.include_base_action else 0) + n_obs_offsets
         if n_extra:
             low = np.concatenate([inner.low, -np.ones(n_extra)]).astype(np.float64)
             high = np.concatenate([inner.high, np.ones(n_extra)]).astype(np.float64)
@@ -396,8 +473,8 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
             self.observation_space = inner
         n_act = n_ref or N_ACT
         self.action_space = gym.spaces.Box(-1.0, 1.0, (n_act,), np.float32)
-        #: The reference offsets applied at the last tick run (SI units; zeros for torques).
-        self.reference_offsets = np.zeros(len(REFERENCE_FIELDS))
+        #: The offsets applied at the last tick run (SI units; zeros for torques).
+        self.reference_offsets = np.zeros(n_ref or len(REFERENCE_FIELDS))
         self._obs: np.ndarray | None = None
         self._base: np.ndarray | None = None
         self._start = True
@@ -446,11 +523,12 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     def _agent_obs(self) -> np.ndarray:
         assert self._obs is not None and self._base is not None
-        if self.residual == "references":  # the last tick's base action, the offsets applied
+        if self.residual in OFFSET_MODES:  # the last tick's base action, the offsets applied
             parts = [self._obs]
             if self.include_base_action:
                 parts.append(self.last_base_action.astype(np.float64))
-            parts.append(self.reference_offsets / self.residual_scale)
+            parts.append(_offset_obs(self.base_policy, self.residual, 0, self.residual_scale,
+                                     self._start))  # fmt: skip
             return np.concatenate(parts)
         if self.include_base_action:
             return np.concatenate([self._obs, self._base.astype(np.float64)])
@@ -467,10 +545,11 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._start = True
         self._state = None
         self.n_ticks = 0
-        if self.residual == "references":  # the base runs once the agent's offsets are set
-            self.base_policy.set_reference_offsets(np.zeros(len(REFERENCE_FIELDS)), 0)
+        if self.residual in OFFSET_MODES:  # the base runs once the agent's offsets are set
+            _set_offsets(self.base_policy, self.residual, np.zeros(self._n_offsets), 0,
+                         self.offset_tau_s)  # fmt: skip
             self.last_base_action = np.zeros(N_ACT, dtype=np.float32)
-            self.reference_offsets = np.zeros(len(REFERENCE_FIELDS))
+            self.reference_offsets = np.zeros(self._n_offsets)
             self._base = self.last_base_action
             return self._agent_obs(), info
         self._base = self._predict_base(self._obs)
@@ -489,7 +568,7 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if self._monitor is not None and not self._via_monitor:
             return self._through_monitor(self._monitor.step, action)  # type: ignore[no-any-return]
         a_rl = np.asarray(action, dtype=np.float32)
-        n_act = len(REFERENCE_FIELDS) if self.residual == "references" else N_ACT
+        n_act = self._n_offsets or N_ACT
         if a_rl.size != n_act:
             raise ConfigError(
                 f"action must have {n_act} elements, got shape {a_rl.shape}",
@@ -500,7 +579,7 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
             raise ConfigError("action must be finite", key="action")
         if self._obs is None or self._base is None:
             raise RuntimeError("call reset() before step() (and after an episode ended)")
-        if self.residual == "references":
+        if self.residual in OFFSET_MODES:
             return self._step_references(a_rl)
         res = self.residual_scale * np.clip(a_rl, -1.0, 1.0)
         total_reward = 0.0
@@ -543,11 +622,12 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def _step_references(
         self, a_rl: np.ndarray
     ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        """``residual="references"``: the offsets' target for this agent step, then the base
-        (with its offsets) drives every tick; its action goes to the env unchanged."""
+        """``residual="references"`` / ``"steps"``: the offsets' target for this agent step,
+        then the base (with its offsets) drives every tick; its action goes to the env
+        unchanged."""
         assert self._obs is not None
         target = self.residual_scale * np.clip(a_rl.astype(np.float64), -1.0, 1.0)
-        self.base_policy.set_reference_offsets(target, 0, self.offset_tau_s)
+        _set_offsets(self.base_policy, self.residual, target, 0, self.offset_tau_s)
         total_reward = 0.0
         terminated = truncated = False
         info: dict[str, Any] = {}
@@ -560,7 +640,7 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
             self._obs = np.asarray(obs, dtype=np.float64)
             if terminated or truncated:
                 break
-        self.reference_offsets = self.base_policy.reference_offsets(0)
+        self.reference_offsets = _applied_offsets(self.base_policy, self.residual, 0)
         info = self._step_info(info, k, a_rl)
         info["reference_offsets"] = self.reference_offsets.copy()
         self._base = self.last_base_action
@@ -646,15 +726,17 @@ class ResidualPolicy:
         #: The base as given (see :func:`base_policy_spec`), for an agent's sidecar.
         self.base_policy_spec: Any = base_policy_spec(base_policy)
         self.offset_tau_s = _check_tau(offset_tau_s)
-        if self.residual == "references":
-            _check_reference_base(self.base_policy)
-            self.residual_scale: float | np.ndarray = _check_ref_scale(residual_scale)
+        if self.residual in OFFSET_MODES:
+            _check_reference_base(self.base_policy, self.residual)
+            self.residual_scale: float | np.ndarray = _check_ref_scale(residual_scale, residual)
         else:
             self.residual_scale = _check_scale(residual_scale)
         self.decimation = _check_decimation(decimation)
         self.include_base_action = bool(include_base_action) and self.base_policy is not None
         self.obs_normalizer = obs_normalizer
-        self._n_act = len(REFERENCE_FIELDS) if self.residual == "references" else N_ACT
+        self._n_act = (
+            len(_offset_fields(self.residual)[0]) if self.residual in OFFSET_MODES else N_ACT
+        )
         self._ticks = np.zeros(0, dtype=np.int64)
         self._held = np.zeros((0, self._n_act), dtype=np.float32)
         self._last_base = np.zeros((0, N_ACT), dtype=np.float32)
@@ -682,7 +764,7 @@ class ResidualPolicy:
             self._last_base = np.zeros((n, N_ACT), dtype=np.float32)
             starts = np.ones(n, dtype=bool)
         self._ticks[starts] = 0
-        if self.residual == "references":
+        if self.residual in OFFSET_MODES:
             return self._predict_references(batch, state, starts, deterministic, single)
         if self.base_policy is None:
             base = np.zeros((n, N_ACT), dtype=np.float32)
@@ -708,18 +790,16 @@ class ResidualPolicy:
         observation, the last tick's base action and the offsets applied, as
         :class:`ResidualWBC` builds them) become the base's target; the base acts."""
         n = batch.shape[0]
-        n_ref = len(REFERENCE_FIELDS)
+        n_ref, mode, base = self._n_act, self.residual, self.base_policy
         self._last_base[starts] = 0.0
         due = self._ticks % self.decimation == 0
         if due.any():
-            offs = np.zeros((n, n_ref))
-            for i in range(n):
-                if not starts[i]:
-                    offs[i] = self.base_policy.reference_offsets(i)
+            rows = [_offset_obs(base, mode, i, self.residual_scale, bool(starts[i]))
+                    for i in range(n)]  # fmt: skip
             parts = [batch]
             if self.include_base_action:
                 parts.append(self._last_base.astype(np.float64))
-            parts.append(offs / self.residual_scale)
+            parts.append(np.stack(rows))
             a_obs = np.concatenate(parts, axis=1)
             if self.obs_normalizer is not None:
                 a_obs = self.obs_normalizer.normalize_obs(a_obs)
@@ -728,7 +808,7 @@ class ResidualPolicy:
             self._held[due] = res[due]
             for j in np.flatnonzero(due):
                 target = self.residual_scale * self._held[j].astype(np.float64)
-                self.base_policy.set_reference_offsets(target, int(j), self.offset_tau_s)
+                _set_offsets(base, mode, target, int(j), self.offset_tau_s)
         b, _ = self.base_policy.predict(batch, None, starts, True)
         out = np.asarray(b, dtype=np.float32).reshape(n, N_ACT)
         self._last_base[:] = out
@@ -747,6 +827,9 @@ __all__ = [
     "REFERENCE_FIELDS",
     "REFERENCE_OBS_FIELDS",
     "REFERENCE_RANGES",
+    "STEP_FIELDS",
+    "STEP_OBS_FIELDS",
+    "STEP_RANGES",
     "RESIDUAL_MODES",
     "ResidualPolicy",
     "ResidualWBC",

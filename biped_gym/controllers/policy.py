@@ -14,7 +14,9 @@ import numpy as np
 from biped_gym.controllers.config import ControllerConfig, load_controller_config
 from biped_gym.controllers.controller import WBCController
 from biped_gym.controllers.sensor_guard import fault_counts, frozen_counts
+from biped_gym.controllers.stepping import SteppingPlanner
 from biped_gym.envs.observation import OBS_DIM, obs_slices, split_obs
+from biped_gym.errors import ConfigError
 
 _CLOCK_T = obs_slices()["clock"].start  #: index of the gait clock t [s] in the observation
 
@@ -80,6 +82,40 @@ class WBCPolicy:
     def reference_offsets(self, index: int = 0) -> np.ndarray:
         """The offsets applied at batch index ``index``'s last tick (a copy, SI units)."""
         return self._controller(index).offsets.value.copy()
+
+    def set_step_offsets(self, target: np.ndarray, index: int = 0) -> None:
+        """Offsets on batch index ``index``'s next touch-down, from the next tick on: its
+        foothold (``step_dx``, ``step_dy`` [m]) and time (``step_dt`` [s]) from where the
+        stepping planner has them (:meth:`SteppingPlanner.set_step_target
+        <biped_gym.controllers.stepping.SteppingPlanner.set_step_target>`). Needs
+        ``footstep_adjustment``; zeros leave the controller bit for bit unchanged. Kept
+        across an episode reset; not part of a pickle (as the reference offsets)."""
+        planner = self._controller(index).planner
+        if not isinstance(planner, SteppingPlanner) or not self.config.footstep_adjustment:
+            raise ConfigError(
+                "step offsets need the stepping planner: a config with footstep_adjustment "
+                "true",
+                key="footstep_adjustment",
+            )
+        planner.set_step_target(target)
+
+    def step_offsets(self, index: int = 0) -> np.ndarray:
+        """What of the step offsets batch index ``index``'s re-plans applied to its next
+        touch-down so far (dx, dy [m], dt [s]; a copy)."""
+        planner = self._controller(index).planner
+        if not isinstance(planner, SteppingPlanner):
+            return np.zeros(3)
+        return planner.step_applied.copy()
+
+    def step_state(self, index: int = 0) -> np.ndarray:
+        """The stepping planner's state at batch index ``index``'s last tick (5,): the DCM
+        error it answers (x, y) [m], the time to the next touch-down [s], that foothold less
+        the estimated CoM (x, y) [m] (:meth:`SteppingPlanner.agent_state
+        <biped_gym.controllers.stepping.SteppingPlanner.agent_state>`; zeros without one)."""
+        planner = self._controller(index).planner
+        if not isinstance(planner, SteppingPlanner):
+            return np.zeros(5)
+        return planner.agent_state()
 
     def reset(self) -> None:
         """Forget every index's controller state (they restart at the next observation)."""

@@ -365,6 +365,15 @@ class SteppingPlanner(GaitPlanner):
         self._buf: dict[str, np.ndarray] = {}
         self._orig_steps = np.zeros((0, 2))
         self._reach_lo, self._reach_hi = np.zeros(2), np.zeros(2)  # _swing_reach's
+        # offsets set from outside (residual RL, set_step_target): the next touch-down's
+        # foothold (dx, dy) [m] and time (dt) [s], and what of them its re-plans applied
+        self.step_target = np.zeros(3)
+        self.step_applied = np.zeros(3)
+        self._step_j = -1  # the step they apply to
+        self._step_dirty = False  # a new target since it was last applied
+        self.n_offset_replans = 0
+        self._t = 0.0  # the last tick's time [s]
+        self._dyn: RobotDynamics | None = None  # the estimated state's (agent_state)
 
     def reset(self, command: np.ndarray, est: StateEstimator, dyn: RobotDynamics) -> WalkPlan:
         nominal = super().reset(command, est, dyn)
@@ -437,7 +446,93 @@ class SteppingPlanner(GaitPlanner):
         self.n_capture_shortfalls = 0
         self.qp.n_failures = 0
         self.last_solution = None
+        self.step_applied[:] = 0.0
+        self._step_j = -1
+        self._step_dirty = bool(self.step_target.any())
+        self.n_offset_replans = 0
+        self._t = 0.0
+        self._dyn = dyn
         return self.plan
+
+    # ------------------------------------------------------- offsets from outside
+    def set_step_target(self, target: np.ndarray) -> None:
+        """The next touch-down's foothold offset (dx, dy) [m] and time change (dt) [s] from
+        where the planner has them, applied from the next tick on (and again to each later
+        step while it is held). Zeros leave the planner bit for bit as it was. Kept across
+        a reset (set it before the first tick)."""
+        arr = np.asarray(target, dtype=np.float64).reshape(-1)
+        if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+            raise ValueError(f"step offsets: 3 finite numbers (dx, dy [m], dt [s]), got {target!r}")
+        if arr.any() or self.step_target.any():
+            self._step_dirty = True
+        self.step_target[:] = arr
+
+    def agent_state(self) -> np.ndarray:
+        """What the planner knows at the last tick, for an agent's observation (5,): the
+        DCM error it answers (x, y) [m], the time to the next touch-down [s], and that
+        touch-down's foothold less the estimated CoM (x, y) [m]."""
+        out = np.zeros(5)
+        out[:2] = self._e
+        if self.plan is None or self._dyn is None:
+            return out
+        times, steps = self._buf["step_times"], self._buf["footsteps"]
+        j = int(np.searchsorted(times[:, 1], self._t, side="right"))
+        if j < len(steps):
+            out[2] = float(times[j, 1]) - self._t
+            out[3:] = steps[j] - self._dyn.com[:2]
+        return out
+
+    def _offset_step(self, k: int, t: float) -> None:
+        """Move the next touch-down (not the closing step) by what of ``step_target`` its
+        re-plans have not applied yet, within the step QP's bounds: the stance box and, in
+        flight, where the swing can reach by then; the time within the swing's bounds and
+        no shorter than the swing to the moved foothold needs. Re-planned as the step QP's
+        solutions are (:meth:`_replan`)."""
+        fs, b = self.fs, self._buf
+        assert self.plan is not None
+        times, steps, sides = b["step_times"], b["footsteps"], self.plan.footstep_side
+        j = int(np.searchsorted(times[:, 1], t, side="right"))
+        if j != self._step_j:  # a new step: nothing of the target applied to it yet
+            self._step_j = j
+            self.step_applied[:] = 0.0
+        self._step_dirty = False
+        if j >= len(steps) - 1:
+            return
+        d = self.step_target - self.step_applied
+        tol_m, tol_s = (float(x) for x in fs.replan_tol)
+        if max(abs(d[0]), abs(d[1])) < tol_m and abs(d[2]) < tol_s:
+            return
+        sw = int(sides[j])
+        t_lo, t_td = float(times[j, 0]), float(times[j, 1])
+        rem_nom = t_td - t
+        flight = t >= t_lo
+        if flight:
+            if rem_nom <= fs.min_remaining_s:
+                return
+            lo_s = max(fs.min_remaining_s, t_lo + fs.min_swing_s - t)
+        else:
+            lo_s = self._earliest_liftoff(j, t) + fs.min_swing_s - t
+        hi_s = max(rem_nom, t_lo + fs.max_swing_s - t, lo_s)
+        rem = min(max(rem_nom + d[2], lo_s), hi_s)
+        p_st = self._foothold_before(j, 1 - sw)
+        lo, hi = self._box(sw)
+        goal = np.minimum(np.maximum(steps[j] + d[:2], p_st + lo), p_st + hi)
+        self._budget = self._swing_budget(k, j, t)
+        if flight:
+            reach = self._swing_reach(k, j, t, rem)
+            goal = steps[j].copy() if reach is None else np.minimum(np.maximum(goal, reach[0]), reach[1])
+        else:
+            rem = max(rem, min(self._swing_remaining_s(k, j, t, goal), hi_s))
+        du = goal - steps[j]
+        if max(abs(float(du[0])), abs(float(du[1]))) < tol_m and abs(rem - rem_nom) < tol_s:
+            return
+        z = np.zeros(2)
+        self._replan(k, t, j, StepSolution(du, z, z.copy(), rem, z.copy(), 0.0, True))
+        self.step_applied[:2] += du
+        self.step_applied[2] += rem - rem_nom
+        self.n_offset_replans += 1
+        # the walk as moved is not the walk's own: learn its error again a stride later
+        self._learn_from = t + 2.0 * self.plan.params.step_period_s
 
     # ------------------------------------------------------------------ tick
     def step(self, k: int, t: float, dyn: RobotDynamics, mpc: ZmpMpc | None) -> WalkPlan:
@@ -459,6 +554,10 @@ class SteppingPlanner(GaitPlanner):
             plan, b = self.plan, self._buf
             assert plan is not None
             times, steps, sides = b["step_times"], b["footsteps"], plan.footstep_side
+        self._t = t
+        sj = self._step_j
+        if self._step_dirty or (0 <= sj < len(times) and t >= times[sj, 1]):
+            self._offset_step(k, t)  # offsets from outside (set_step_target)
         s_k = self._arr.swing_s[k]
         if 0.0 <= s_k < self._obstacle_s and self.fs.obstacle_lift:
             self._check_obstacle(k, t, dyn)

@@ -375,7 +375,8 @@ def agent_kind(spec: Any) -> str:
                 return "agent"
             if meta.get("base_policy") is None:
                 return "pure RL"
-            return "residual (references)" if meta.get("residual") == "references" else "residual"
+            kind = meta.get("residual")
+            return f"residual ({kind})" if kind in ("references", "steps") else "residual"
     return policy_label(spec)
 
 

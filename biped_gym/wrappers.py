@@ -264,11 +264,12 @@ def _applied_offsets(base: Any, mode: str, index: int) -> np.ndarray:
     return base.reference_offsets(index)  # type: ignore[no-any-return]
 
 
-def _offset_obs(base: Any, mode: str, index: int, scale: np.ndarray, fresh: bool) -> np.ndarray:
+def _offset_obs(base: Any, mode: str, index: int, scale: Any, fresh: bool) -> np.ndarray:
     """The agent observation's offset part: the offsets the base applied at its last tick
     over their ranges and, for ``"steps"``, the planner's state; zeros at an episode's
     first tick (``fresh``: the base restarts there)."""
-    n = len(scale) + (5 if mode == "steps" else 0)
+    scale = np.asarray(scale)
+    n = scale.size + (5 if mode == "steps" else 0)
     if fresh:
         return np.zeros(n)
     parts = [_applied_offsets(base, mode, index) / scale]

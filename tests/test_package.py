@@ -27,9 +27,11 @@ def test_configs_are_package_data():
         "ppo_pure",
         "ppo_residual",
         "ppo_residual_ref",
+        "ppo_residual_step",
         "sac_residual",
         "sac_residual_ref",
         "sac_residual_ref_step",
+        "sac_residual_step",
     ]
     # no second copy beside the package (the old checkout layout)
     assert not list((PKG.parent / "configs").glob("**/*.yaml"))

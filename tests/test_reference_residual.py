@@ -160,7 +160,7 @@ def test_same_seed_same_trajectory_and_policy_reproduces_wrapper():
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"residual": "joints"}, r"residual.*\['torques', 'references'\]"),
+        ({"residual": "joints"}, r"residual.*\['torques', 'references', 'steps'\]"),
         ({"residual": "references", "base_policy": None}, "base_policy.*'wbc'"),
         ({"residual": "references", "base_policy": ZeroPolicy()}, "base_policy.*'wbc'"),
         ({"residual": "references", "residual_scale": 0.2}, "residual_scale.*com_dx"),

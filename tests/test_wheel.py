@@ -146,8 +146,8 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path):
     assert info["version"] == biped_gym.__version__
     assert info["scenarios"] == sorted(p.stem for p in (PKG / "configs/scenarios").glob("*.yaml"))
     assert info["rl_configs"] == [
-        "ppo_pure", "ppo_residual", "ppo_residual_ref", "sac_residual", "sac_residual_ref",
-        "sac_residual_ref_step",
+        "ppo_pure", "ppo_residual", "ppo_residual_ref", "ppo_residual_step", "sac_residual",
+        "sac_residual_ref", "sac_residual_ref_step", "sac_residual_step",
     ]
     assert info["experiments"] == 11  # configs/experiments.yaml is package data
     assert info["scene_keys"] == 1 and info["evaluate_is_module"]

@@ -21,7 +21,9 @@ Where later work plugs in: a different planner stage (footholds, step timing) is
 as ``WBCController(config, planner=...)``; offsets on the references (CoM, feet, arms,
 torso ``ref.base_rot``) belong right after :meth:`ReferenceStage.step`, before the ZMP
 stage adds the MPC's CoM offsets: :class:`~.reference_offsets.ReferenceOffsets` (``offsets``,
-CoM x/y and torso pitch/roll, set by ``WBCPolicy.set_reference_offsets``) plugs in there.
+CoM x/y and torso pitch/roll, set by ``WBCPolicy.set_reference_offsets``) plugs in there;
+the next touch-down's foothold and time offsets go to the stepping planner itself
+(``WBCPolicy.set_step_offsets``).
 """
 
 from __future__ import annotations

@@ -36,6 +36,10 @@ A rising swing foot whose F/T reads a load above the ground it left has met an o
 plan does not know (a riser): the rest of its swing is re-planned up by the swing height from
 where it is, then to its foothold (``obstacle_lift``).
 
+From outside (residual RL, :meth:`SteppingPlanner.set_step_target`), the next touch-down may
+be moved by a foothold and time offset from where the planner has it; it is re-planned as a
+step QP solution is, within the same bounds.
+
 The plan object stays the same: its tables are views of buffers written in place from
 the current sample on, so the stages bound to them need no rebinding (a plan that grows, for
 a recovery from standing or an added stride, is a new object, which the reference stage

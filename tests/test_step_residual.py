@@ -8,7 +8,13 @@ import pytest
 from biped_gym.controllers.policy import WBCPolicy
 from biped_gym.errors import ConfigError
 from biped_gym.tools.evaluate import make_env
-from biped_gym.wrappers import STEP_FIELDS, STEP_OBS_FIELDS, STEP_RANGES, ResidualPolicy, ResidualWBC
+from biped_gym.wrappers import (
+    STEP_FIELDS,
+    STEP_OBS_FIELDS,
+    STEP_RANGES,
+    ResidualPolicy,
+    ResidualWBC,
+)
 
 STEPPING = {"footstep_adjustment": True}
 WALK = {"duration_s": 0.6, "command": {"n_steps": 4, "speed_kmh": 1.44}}

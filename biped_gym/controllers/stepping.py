@@ -507,16 +507,11 @@ class SteppingPlanner(GaitPlanner):
         if max(abs(d[0]), abs(d[1])) < tol_m and abs(d[2]) < tol_s:
             return
         sw = int(sides[j])
-        t_lo, t_td = float(times[j, 0]), float(times[j, 1])
-        rem_nom = t_td - t
-        flight = t >= t_lo
-        if flight:
-            if rem_nom <= fs.min_remaining_s:
-                return
-            lo_s = max(fs.min_remaining_s, t_lo + fs.min_swing_s - t)
-        else:
-            lo_s = self._earliest_liftoff(j, t) + fs.min_swing_s - t
-        hi_s = max(rem_nom, t_lo + fs.max_swing_s - t, lo_s)
+        rem_nom = float(times[j, 1]) - t
+        flight = t >= float(times[j, 0])
+        if flight and rem_nom <= fs.min_remaining_s:
+            return
+        lo_s, hi_s = self._time_bounds(j, t, rem_nom)
         rem = min(max(rem_nom + d[2], lo_s), hi_s)
         p_st = self._foothold_before(j, 1 - sw)
         lo, hi = self._box(sw)
@@ -524,7 +519,10 @@ class SteppingPlanner(GaitPlanner):
         self._budget = self._swing_budget(k, j, t)
         if flight:
             reach = self._swing_reach(k, j, t, rem)
-            goal = steps[j].copy() if reach is None else np.minimum(np.maximum(goal, reach[0]), reach[1])
+            if reach is None:  # past the swing's horizontal part: only the time moves
+                goal = steps[j].copy()
+            else:
+                goal = np.minimum(np.maximum(goal, reach[0]), reach[1])
         else:
             rem = max(rem, min(self._swing_remaining_s(k, j, t, goal), hi_s))
         du = goal - steps[j]
@@ -689,15 +687,7 @@ class SteppingPlanner(GaitPlanner):
         assert self.plan is not None
         times, steps, sides = b["step_times"], b["footsteps"], self.plan.footstep_side
         sw = int(sides[j])
-        t_lo = float(times[j, 0])
-        # a swing in flight lasts at least min_swing_s; one not lifted may lift off as soon
-        # as the other foot has landed and taken the load (earliest_liftoff)
-        if t >= t_lo:
-            lo_s = max(fs.min_remaining_s, t_lo + fs.min_swing_s - t)
-        else:
-            lo_s = self._earliest_liftoff(j, t) + fs.min_swing_s - t
-        lo_s = max(lo_s, min_rem_s)
-        hi_s = max(rem_nom, t_lo + fs.max_swing_s - t, lo_s)
+        lo_s, hi_s = self._time_bounds(j, t, rem_nom, min_rem_s)
         if reach is not None:
             lo_s = hi_s = reach[2]
         tau_b = capture_time_bounds(om, lo_s, hi_s)
@@ -721,6 +711,23 @@ class SteppingPlanner(GaitPlanner):
             rel2 = None
         return self.qp.solve(xi_plan - p0, e_step, tau_nom, tau_b, sigma, du1_box, rel2, om,
                              cop_box, self._closes_after(j), w_capture)  # fmt: skip
+
+    def _time_bounds(
+        self, j: int, t: float, rem_nom: float, min_rem_s: float = 0.0
+    ) -> tuple[float, float]:
+        """The least and most time [s] from ``t`` to step ``j``'s touch-down (planned
+        ``rem_nom`` from now): a swing in flight lasts at least ``min_swing_s`` and lands
+        no sooner than ``min_remaining_s``; one not lifted may lift off as soon as the other
+        foot has landed and taken the load (``_earliest_liftoff``); at most ``max_swing_s``
+        (or the plan's, if longer); at least ``min_rem_s``."""
+        fs = self.fs
+        t_lo = float(self._buf["step_times"][j, 0])
+        if t >= t_lo:
+            lo_s = max(fs.min_remaining_s, t_lo + fs.min_swing_s - t)
+        else:
+            lo_s = self._earliest_liftoff(j, t) + fs.min_swing_s - t
+        lo_s = max(lo_s, min_rem_s)
+        return lo_s, max(rem_nom, t_lo + fs.max_swing_s - t, lo_s)
 
     def _swing_budget(self, k: int, j: int, t: float) -> float:
         """The horizontal acceleration [m/s^2] step ``j``'s swing may use from sample ``k``:

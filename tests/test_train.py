@@ -57,7 +57,9 @@ def tiny_config(algo: str, base="wbc", **extra):
     return {"BipedWBC-v0": cfg}
 
 
-@pytest.mark.parametrize("name", ["ppo_residual", "sac_residual", "ppo_pure"])
+@pytest.mark.parametrize(
+    "name", ["ppo_residual", "sac_residual", "ppo_pure", "sac_residual_step", "ppo_residual_step"]
+)
 def test_shipped_configs_load(name):
     cfg = load_rl_config(name)
     assert cfg["algo"] in ("ppo", "sac") and cfg["n_timesteps"] >= 1
@@ -233,5 +235,21 @@ def test_reference_residual_train_and_load(tmp_path):
     assert meta["residual_scale"] == [0.04, 0.04, 0.15, 0.15] and meta["offset_tau_s"] == 0.02
     pol = make_policy(str(out))
     assert isinstance(pol, ResidualPolicy) and pol.residual == "references"
+    a, b = _rollout(pol), _rollout(make_policy(str(out)))
+    assert a["n_steps"] == 200 and a["return"] == b["return"]
+
+
+@pytest.mark.slow
+def test_step_residual_train_and_load(tmp_path):
+    cfg = tiny_config("sac", wrapper_kwargs={"residual": "steps", "decimation": 10,
+                                             "base_policy": {"footstep_adjustment": True}})  # fmt: skip
+    out = train(cfg, out=tmp_path / "step.zip", seed=0, progress=False, tensorboard=False)
+    meta = read_agent_meta(out)
+    assert meta["residual"] == "steps" and meta["agent_obs_dim"] == 76
+    assert meta["base_policy"] == {"footstep_adjustment": True}
+    assert meta["residual_scale"] == [0.1, 0.1, 0.1]
+    pol = make_policy(str(out))
+    assert isinstance(pol, ResidualPolicy) and pol.residual == "steps"
+    assert pol.base_policy.config.footstep_adjustment
     a, b = _rollout(pol), _rollout(make_policy(str(out)))
     assert a["n_steps"] == 200 and a["return"] == b["return"]

@@ -6,6 +6,10 @@ push in step 2 at the given phase, seed 0). Usage::
 
     python scripts/push_cells.py --policy '{"footstep_adjustment": true}'
     python scripts/push_cells.py --policy wbc --directions 0 180 --impulses 10 20 30
+    python scripts/push_cells.py --policy '{"footstep_adjustment": true}' --duration-s 9.9
+
+``--duration-s`` lets the episode run longer than the walk's own 6.9 s (a walk a push sets
+back takes more steps to finish its distance).
 """
 
 from __future__ import annotations
@@ -21,9 +25,12 @@ from biped_gym.tools.push_map import _episode, cell_scenario
 IMPULSES = [5.0 + 2.5 * i for i in range(11)]  # 5 ... 30 N·s
 
 
-def _cell(job: tuple[Any, float, float, float]) -> dict[str, Any]:
-    policy, direction, impulse, phase = job
-    return _episode(policy, cell_scenario(direction, impulse, phase), 0, "walk")
+def _cell(job: tuple[Any, float, float, float, float | None]) -> dict[str, Any]:
+    policy, direction, impulse, phase, duration = job
+    scenario = cell_scenario(direction, impulse, phase)
+    if duration is not None:
+        scenario["duration_s"] = duration
+    return _episode(policy, scenario, 0, "walk")
 
 
 def main() -> None:
@@ -33,9 +40,12 @@ def main() -> None:
     ap.add_argument("--phases", type=float, nargs="+", default=[0.0, 0.5])
     ap.add_argument("--impulses", type=float, nargs="+", default=IMPULSES, help="[N·s]")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--duration-s", type=float, default=None,
+                    help="episode length [s] (default: the walk's own)")  # fmt: skip
     a = ap.parse_args()
     policy = parse_policy_spec(a.policy)
-    jobs = [(policy, d, j, ph) for d in a.directions for ph in a.phases for j in a.impulses]
+    jobs = [(policy, d, j, ph, a.duration_s) for d in a.directions for ph in a.phases
+            for j in a.impulses]  # fmt: skip
     res = parallel_map(_cell, jobs, workers=a.workers)
     n = len(a.impulses)
     print("impulses [N·s]:", " ".join(f"{j:g}" for j in a.impulses))

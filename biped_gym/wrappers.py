@@ -84,6 +84,7 @@ from biped_gym.controllers.reference_offsets import (
     REFERENCE_FIELDS,
     REFERENCE_UNITS,
 )
+from biped_gym.controllers.stepping import AGENT_STATE_DIM
 from biped_gym.envs.observation import OBS_DIM, OBS_FIELDS
 from biped_gym.errors import ConfigError, PolicySpecError
 from biped_gym.policies import WBC_NAME, check_control_period, wbc_policy_from_spec
@@ -127,7 +128,7 @@ STEP_OBS_FIELDS: tuple[tuple[str, int], ...] = (
     *OBS_FIELDS,
     ("base_action", 12),
     ("step_offsets", len(STEP_FIELDS)),
-    ("step_state", 5),
+    ("step_state", AGENT_STATE_DIM),
 )
 
 
@@ -144,6 +145,16 @@ def _offset_fields(mode: str) -> tuple[tuple[str, ...], tuple[str, ...], tuple, 
     if mode == "steps":
         return STEP_FIELDS, STEP_UNITS, STEP_RANGES, STEP_RANGE_MAX
     return REFERENCE_FIELDS, REFERENCE_UNITS, REFERENCE_RANGES, REFERENCE_RANGE_MAX
+
+
+def _n_offsets(mode: str) -> int:
+    """The agent's action size in an offset mode (0: not one)."""
+    return len(_offset_fields(mode)[0]) if mode in OFFSET_MODES else 0
+
+
+def _offset_obs_size(mode: str) -> int:
+    """The size of :func:`_offset_obs`: the offsets and, for ``"steps"``, the planner state."""
+    return _n_offsets(mode) + (AGENT_STATE_DIM if mode == "steps" else 0)
 
 
 def _check_ref_scale(scale: Any, mode: str = "references") -> np.ndarray:
@@ -268,10 +279,8 @@ def _offset_obs(base: Any, mode: str, index: int, scale: Any, fresh: bool) -> np
     """The agent observation's offset part: the offsets the base applied at its last tick
     over their ranges and, for ``"steps"``, the planner's state; zeros at an episode's
     first tick (``fresh``: the base restarts there)."""
-    scale = np.asarray(scale)
-    n = scale.size + (5 if mode == "steps" else 0)
     if fresh:
-        return np.zeros(n)
+        return np.zeros(_offset_obs_size(mode))
     parts = [_applied_offsets(base, mode, index) / scale]
     if mode == "steps":
         parts.append(base.step_state(index))
@@ -460,12 +469,8 @@ class ResidualWBC(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 f"env: observation space must be a Box of shape ({OBS_DIM},), got {inner}",
                 key="env",
             )
-        self._n_offsets = (
-            len(_offset_fields(self.residual)[0]) if self.residual in OFFSET_MODES else 0
-        )
-        n_ref = self._n_offsets
-        n_obs_offsets = n_ref + (5 if self.residual == "steps" else 0)
-        n_extra = (N_ACT if self.include_base_action else 0) + n_obs_offsets
+        self._n_offsets = n_ref = _n_offsets(self.residual)
+        n_extra = (N_ACT if self.include_base_action else 0) + _offset_obs_size(self.residual)
         if n_extra:
             low = np.concatenate([inner.low, -np.ones(n_extra)]).astype(np.float64)
             high = np.concatenate([inner.high, np.ones(n_extra)]).astype(np.float64)
@@ -735,9 +740,7 @@ class ResidualPolicy:
         self.decimation = _check_decimation(decimation)
         self.include_base_action = bool(include_base_action) and self.base_policy is not None
         self.obs_normalizer = obs_normalizer
-        self._n_act = (
-            len(_offset_fields(self.residual)[0]) if self.residual in OFFSET_MODES else N_ACT
-        )
+        self._n_act = _n_offsets(self.residual) or N_ACT
         self._ticks = np.zeros(0, dtype=np.int64)
         self._held = np.zeros((0, self._n_act), dtype=np.float32)
         self._last_base = np.zeros((0, N_ACT), dtype=np.float32)

@@ -16,25 +16,11 @@ from biped_gym.wrappers import (
     ResidualWBC,
 )
 
+from residual_agents import LinearAgent, ZeroAgent, policy_rollout, wrapper_rollout
+
 STEPPING = {"footstep_adjustment": True}
 WALK = {"duration_s": 0.6, "command": {"n_steps": 4, "speed_kmh": 1.44}}
 N_STEP = len(STEP_FIELDS)
-
-
-class LinearAgent:
-    """A deterministic stand-in for a trained agent: tanh(W @ obs), 3 outputs."""
-
-    def __init__(self, dim: int, seed: int = 0, gain: float = 0.3) -> None:
-        self.w = np.random.default_rng(seed).normal(0.0, gain, (N_STEP, dim))
-
-    def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        o = np.asarray(observation, dtype=np.float64)
-        return np.tanh(o.reshape(-1, o.shape[-1]) @ self.w.T).astype(np.float32), state
-
-
-class Zero3:
-    def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        return np.zeros((np.asarray(observation).shape[0], N_STEP), np.float32), state
 
 
 def _run(scenario, seed, target=None, n=None):
@@ -99,7 +85,7 @@ def test_zero_action_is_bit_identical_to_the_stepping_controller():
     np.testing.assert_array_equal(np.array(spy_actions), base_acts)
     np.testing.assert_array_equal(info["reference_offsets"], 0.0)
     env.close()
-    pol = ResidualPolicy(Zero3(), base_policy=STEPPING, residual="steps", decimation=20,
+    pol = ResidualPolicy(ZeroAgent(N_STEP), base_policy=STEPPING, residual="steps", decimation=20,
                          include_base_action=True, residual_scale=None)  # fmt: skip
     bare = make_env(WALK)
     obs, _ = bare.reset(seed=2)
@@ -190,35 +176,18 @@ def test_step_offsets_need_the_stepping_planner_and_three_numbers():
 
 
 def test_same_seed_same_trajectory_and_policy_reproduces_wrapper():
-    agent = LinearAgent(76)
+    agent = LinearAgent(76, N_STEP)
     trajs, ticks = [], []
     for _ in range(2):
         env = ResidualWBC(make_env(WALK), residual="steps", base_policy=STEPPING, decimation=20)
-        obs, _ = env.reset(seed=3)
-        traj, n, done = [obs], 0, False
-        while not done:
-            act, _ = agent.predict(obs[None])
-            obs, _, term, trunc, info = env.step(act[0])
-            traj.append(obs)
-            n += info["n_ticks"]
-            done = term or trunc
-        trajs.append(np.array(traj))
+        traj, n = wrapper_rollout(env, agent, 3)
+        trajs.append(traj)
         ticks.append(n)
-        env.close()
     np.testing.assert_array_equal(trajs[0], trajs[1])
     assert ticks[0] == ticks[1] == 600
     assert np.abs(trajs[0][:, 68:71]).max() > 0.1  # the agent did move the steps
     pol = ResidualPolicy(agent, base_policy=STEPPING, residual="steps", residual_scale=None,
                          decimation=20, include_base_action=True)  # fmt: skip
-    bare = make_env(WALK)
-    obs, _ = bare.reset(seed=3)
-    first, n, done = True, 0, False
-    while not done:
-        act, _ = pol.predict(obs[None], None, episode_start=np.array([first]))
-        first = False
-        obs, _, term, trunc, _ = bare.step(act[0])
-        n += 1
-        done = term or trunc
-    bare.close()
+    obs, n = policy_rollout(pol, WALK, 3)
     assert n == ticks[0]
     np.testing.assert_array_equal(obs, trajs[0][-1][:56])

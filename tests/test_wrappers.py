@@ -10,6 +10,8 @@ from biped_gym.controllers.policy import WBCPolicy
 from biped_gym.tools.evaluate import ZeroPolicy, make_env
 from biped_gym.wrappers import AGENT_OBS_FIELDS, ResidualPolicy, ResidualWBC, ResidualWBCWrapper
 
+from residual_agents import LinearAgent, policy_rollout, wrapper_rollout
+
 SHORT = {"duration_s": 0.2, "command": {"n_steps": 0, "speed_kmh": 0.0}}
 
 
@@ -58,17 +60,6 @@ class Ramp:
         out = np.full((np.asarray(observation).shape[0], 12), self.n / 100.0, np.float32)
         self.n += 1
         return out, state
-
-
-class LinearAgent:
-    """A deterministic stand-in for a trained agent: tanh(W @ obs)."""
-
-    def __init__(self, dim: int, seed: int = 0) -> None:
-        self.w = np.random.default_rng(seed).normal(0.0, 0.05, (12, dim))
-
-    def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        o = np.asarray(observation, dtype=np.float64)
-        return np.tanh(o.reshape(-1, o.shape[-1]) @ self.w.T).astype(np.float32), state
 
 
 def test_action_is_clipped_sum_and_spaces_unchanged():
@@ -280,39 +271,20 @@ def test_passes_gymnasium_and_sb3_env_checkers():
 def test_same_seed_same_trajectory_and_policy_reproduces_wrapper():
     """WBC base: same seed + actions -> same trajectory; ResidualPolicy on the bare env
     (agent every `decimation` ticks, action held) reproduces the wrapper exactly."""
-    agent = LinearAgent(68)
+    agent = LinearAgent(68, 12, gain=0.05)
     finals, ticks = [], []
     for _ in range(2):
         env = ResidualWBC(make_env(WALK), decimation=10, residual_scale=0.3)
-        obs, _ = env.reset(seed=3)
-        traj = [obs]
-        done, n_ticks = False, 0
-        while not done:
-            act, _ = agent.predict(obs[None])
-            obs, _, term, trunc, info = env.step(act[0])
-            traj.append(obs)
-            n_ticks += info["n_ticks"]
-            done = term or trunc
-        finals.append(np.array(traj))
+        traj, n_ticks = wrapper_rollout(env, agent, 3)
+        finals.append(traj)
         ticks.append(n_ticks)
-        env.close()
     np.testing.assert_array_equal(finals[0], finals[1])
     assert ticks[0] == ticks[1] > 200
     assert np.all(np.isfinite(finals[0]))
     pol = ResidualPolicy(
         agent, base_policy=WBCPolicy(), residual_scale=0.3, decimation=10, include_base_action=True
     )
-    bare = make_env(WALK)
-    obs, _ = bare.reset(seed=3)
-    first, n = True, 0
-    done = False
-    while not done:
-        act, _ = pol.predict(obs[None], None, episode_start=np.array([first]))
-        first = False
-        obs, _, term, trunc, _ = bare.step(act[0])
-        n += 1
-        done = term or trunc
-    bare.close()
+    obs, n = policy_rollout(pol, WALK, 3)
     assert n == ticks[0]  # the same episode, to the tick (it may end in a fall: 235 of 250)
     np.testing.assert_allclose(obs, finals[0][-1][:56], rtol=0, atol=1e-12)
 

@@ -14,7 +14,7 @@ import numpy as np
 from biped_gym.controllers.config import ControllerConfig, load_controller_config
 from biped_gym.controllers.controller import WBCController
 from biped_gym.controllers.sensor_guard import fault_counts, frozen_counts
-from biped_gym.controllers.stepping import SteppingPlanner
+from biped_gym.controllers.stepping import AGENT_STATE_DIM, SteppingPlanner
 from biped_gym.envs.observation import OBS_DIM, obs_slices, split_obs
 from biped_gym.errors import ConfigError
 
@@ -114,7 +114,7 @@ class WBCPolicy:
         <biped_gym.controllers.stepping.SteppingPlanner.agent_state>`; zeros without one)."""
         planner = self._controller(index).planner
         if not isinstance(planner, SteppingPlanner):
-            return np.zeros(5)
+            return np.zeros(AGENT_STATE_DIM)
         return planner.agent_state()
 
     def reset(self) -> None:

@@ -72,7 +72,11 @@ from biped_gym.controllers.walk_planner import (
 from biped_gym.controllers.zmp_mpc import ZmpMpc
 from biped_gym.robot import SOLE_X_MAX, SOLE_X_MIN, SOLE_Y_HALF
 
-__all__ = ["SteppingPlanner", "lipm_com"]
+__all__ = ["AGENT_STATE_DIM", "SteppingPlanner", "lipm_com"]
+
+#: Length of :meth:`SteppingPlanner.agent_state` (DCM error x, y; time to the touch-down;
+#: its foothold less the CoM x, y).
+AGENT_STATE_DIM = 5
 
 #: The plan tables a re-plan writes (writable buffers behind the plan's read-only views).
 _WRITTEN = (
@@ -475,16 +479,20 @@ class SteppingPlanner(GaitPlanner):
         """What the planner knows at the last tick, for an agent's observation (5,): the
         DCM error it answers (x, y) [m], the time to the next touch-down [s], and that
         touch-down's foothold less the estimated CoM (x, y) [m]."""
-        out = np.zeros(5)
+        out = np.zeros(AGENT_STATE_DIM)
         out[:2] = self._e
         if self.plan is None or self._dyn is None:
             return out
         times, steps = self._buf["step_times"], self._buf["footsteps"]
-        j = int(np.searchsorted(times[:, 1], self._t, side="right"))
+        j = self._next_touchdown(self._t)
         if j < len(steps):
             out[2] = float(times[j, 1]) - self._t
             out[3:] = steps[j] - self._dyn.com[:2]
         return out
+
+    def _next_touchdown(self, t: float) -> int:
+        """The first step whose touch-down is after ``t`` (the number of steps: none)."""
+        return int(np.searchsorted(self._buf["step_times"][:, 1], t, side="right"))
 
     def _offset_step(self, k: int, t: float) -> None:
         """Move the next touch-down (not the closing step) by what of ``step_target`` its
@@ -495,7 +503,7 @@ class SteppingPlanner(GaitPlanner):
         fs, b = self.fs, self._buf
         assert self.plan is not None
         times, steps, sides = b["step_times"], b["footsteps"], self.plan.footstep_side
-        j = int(np.searchsorted(times[:, 1], t, side="right"))
+        j = self._next_touchdown(t)
         if j != self._step_j:  # a new step: nothing of the target applied to it yet
             self._step_j = j
             self.step_applied[:] = 0.0

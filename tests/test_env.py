@@ -24,8 +24,8 @@ ALLOWED_CHECK_ENV_WARNINGS = (
 
 STEP_INFO_KEYS = {
     "zmp", "cop_right", "cop_left", "foot_wrench_right", "foot_wrench_left", "base_rpy",
-    "com", "push_force", "sim_time", "reward_tracking", "reward_alive", "reward_ctrl",
-    "reward_tilt",
+    "com", "push_force", "sim_time", "reward_tracking", "reward_alive", "reward_progress",
+    "reward_ctrl", "reward_tilt",
 }  # fmt: skip
 METRIC_KEYS = {
     "survived", "distance_m", "mean_speed_mps", "peak_speed_mps", "max_tilt_rad",
@@ -225,7 +225,7 @@ def test_info_and_reward_terms(hold_pd):
         obs, r, term, trunc, info = env.step(hold())
         assert STEP_INFO_KEYS <= set(info)
         terms = [v for k, v in info.items() if k.startswith("reward_")]
-        assert len(terms) == 4 and r == pytest.approx(sum(terms), abs=1e-12)
+        assert len(terms) == 5 and r == pytest.approx(sum(terms), abs=1e-12)
         assert info["zmp"].shape == (2,) and info["base_rpy"].shape == (3,)
         pushed += bool(np.any(info["push_force"]))
         if term or trunc:

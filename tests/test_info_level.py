@@ -14,6 +14,7 @@ LIGHT_KEYS = {
     "command_speed_mps",
     "reward_tracking",
     "reward_alive",
+    "reward_progress",
     "reward_ctrl",
     "reward_tilt",
 }

@@ -65,6 +65,7 @@ _KW_RANGES: dict[str, tuple[float, float, bool]] = {
     "forward_reward_weight": (-math.inf, math.inf, False),
     "tracking_sigma_mps": (0.0, math.inf, True),
     "healthy_reward": (-math.inf, math.inf, False),
+    "progress_reward_weight": (-math.inf, math.inf, False),
     "ctrl_cost_weight": (0.0, math.inf, False),
     "tilt_cost_weight": (0.0, math.inf, False),
     "min_base_height_m": (0.0, math.inf, False),
@@ -141,6 +142,11 @@ class BipedWBCEnv(gym.Env):
     * ``tracking``: ``forward_reward_weight * exp(-((v - v_cmd(t)) / tracking_sigma_mps)^2)``,
       ``v`` the true forward CoM speed, ``v_cmd`` the commanded speed while stepping, else 0;
     * ``alive``: ``healthy_reward`` unless the robot fell on this step;
+    * ``progress``: ``progress_reward_weight`` times this step's growth of
+      ``min(x - x_0, s(t))``, the CoM's travel along x capped at the commanded walk's
+      (``s(t)``, the integral of ``v_cmd``): over an episode it sums to the weight times the
+      distance walked, up to the commanded distance; running ahead of the command earns
+      nothing, catching up after a push earns what was lost (default weight 0: off);
     * ``ctrl``: ``-ctrl_cost_weight * mean(a^2)``;
     * ``tilt``: ``-tilt_cost_weight * (roll^2 + pitch^2)`` of the base.
 
@@ -176,6 +182,7 @@ class BipedWBCEnv(gym.Env):
     | ``forward_reward_weight`` | ``1.0`` | weight of the speed-tracking term |
     | ``tracking_sigma_mps`` | ``0.25`` | width of the speed-tracking kernel [m/s] |
     | ``healthy_reward`` | ``1.0`` | alive bonus per step |
+    | ``progress_reward_weight`` | ``0.0`` | reward per metre walked, up to the commanded walk [1/m] |
     | ``ctrl_cost_weight`` | ``0.1`` | weight of the mean squared normalized torque |
     | ``tilt_cost_weight`` | ``1.0`` | weight of roll^2 + pitch^2 [1/rad^2] |
     | ``min_base_height_m`` | ``0.45`` | fall if the base is lower above the terrain [m] |
@@ -218,6 +225,7 @@ class BipedWBCEnv(gym.Env):
     forward_reward_weight = _Part[float]("_ep")
     tracking_sigma_mps = _Part[float]("_ep")
     healthy_reward = _Part[float]("_ep")
+    progress_reward_weight = _Part[float]("_ep")
     ctrl_cost_weight = _Part[float]("_ep")
     tilt_cost_weight = _Part[float]("_ep")
     min_base_height_m = _Part[float]("_ep")
@@ -239,6 +247,7 @@ class BipedWBCEnv(gym.Env):
         forward_reward_weight: float = 1.0,
         tracking_sigma_mps: float = 0.25,
         healthy_reward: float = 1.0,
+        progress_reward_weight: float = 0.0,
         ctrl_cost_weight: float = 0.1,
         tilt_cost_weight: float = 1.0,
         min_base_height_m: float = 0.45,
@@ -291,6 +300,7 @@ class BipedWBCEnv(gym.Env):
             forward_reward_weight=float(forward_reward_weight),
             tracking_sigma_mps=float(tracking_sigma_mps),
             healthy_reward=float(healthy_reward),
+            progress_reward_weight=float(progress_reward_weight),
             ctrl_cost_weight=float(ctrl_cost_weight),
             tilt_cost_weight=float(tilt_cost_weight),
             min_base_height_m=float(min_base_height_m),

@@ -81,6 +81,7 @@ class EpisodeRecorder:
         tracking_sigma_mps: float,
         healthy_reward: float,
         ctrl_cost_weight: float,
+        progress_reward_weight: float = 0.0,
         tilt_cost_weight: float,
         min_base_height_m: float,
         max_tilt_rad: float,
@@ -94,6 +95,7 @@ class EpisodeRecorder:
         self.forward_reward_weight = forward_reward_weight
         self.tracking_sigma_mps = tracking_sigma_mps
         self.healthy_reward = healthy_reward
+        self.progress_reward_weight = progress_reward_weight
         self.ctrl_cost_weight = ctrl_cost_weight
         self.tilt_cost_weight = tilt_cost_weight
         self.min_base_height_m = min_base_height_m
@@ -190,6 +192,8 @@ class EpisodeRecorder:
         self._pushes = pushes
         self._scenario = scenario
         self._com_x0 = float(d.subtree_com[self._waist][0])
+        self._walked_s = 0.0  # the commanded travel so far, and min(CoM travel, it)
+        self._progress = 0.0
         self._feet_x0 = float(d.site_xpos[self._sole_idx, 0].mean())
         _K.init_metrics(self._k_mt, self._k_slip_body)
         self._return = 0.0
@@ -271,11 +275,17 @@ class EpisodeRecorder:
         r_ctrl = float(out[_K.O_R_CTRL])
         r_tilt = -self.tilt_cost_weight * float(roll**2 + pitch**2)
         r_alive = self.healthy_reward if fall is None else 0.0
-        reward = r_track + r_alive + r_ctrl + r_tilt
+        r_prog = 0.0
+        if not reset:  # the CoM's travel capped at the command's, its growth this step
+            self._walked_s += v_cmd * self.dt
+            prog = min(float(self._com[0]) - self._com_x0, self._walked_s)
+            r_prog = self.progress_reward_weight * (prog - self._progress)
+            self._progress = prog
+        reward = r_track + r_alive + r_prog + r_ctrl + r_tilt
         if not reset:
             self._return += reward
         if not (full or self.record_trace):
-            return _light_info(t, v_cmd, r_track, r_alive, r_ctrl, r_tilt), reward
+            return _light_info(t, v_cmd, r_track, r_alive, r_prog, r_ctrl, r_tilt), reward
         o = out.copy()
         com = self._com.copy()
         com_vel = self._com_vel.copy()
@@ -304,11 +314,12 @@ class EpisodeRecorder:
                 "command_speed_mps": v_cmd,
                 "reward_tracking": r_track,
                 "reward_alive": r_alive,
+                "reward_progress": r_prog,
                 "reward_ctrl": r_ctrl,
                 "reward_tilt": r_tilt,
             }
         else:
-            info = _light_info(t, v_cmd, r_track, r_alive, r_ctrl, r_tilt)
+            info = _light_info(t, v_cmd, r_track, r_alive, r_prog, r_ctrl, r_tilt)
         if self.record_trace:
             tr = self.trace
             tr["time"].append(t)
@@ -400,7 +411,8 @@ class EpisodeRecorder:
 
 
 def _light_info(
-    t: float, v_cmd: float, r_track: float, r_alive: float, r_ctrl: float, r_tilt: float
+    t: float, v_cmd: float, r_track: float, r_alive: float, r_prog: float, r_ctrl: float,
+    r_tilt: float,
 ) -> dict[str, Any]:
     """The per-step info of ``info_level="light"``: the time, the command and the reward terms."""
     return {
@@ -408,6 +420,7 @@ def _light_info(
         "command_speed_mps": v_cmd,
         "reward_tracking": r_track,
         "reward_alive": r_alive,
+        "reward_progress": r_prog,
         "reward_ctrl": r_ctrl,
         "reward_tilt": r_tilt,
     }

@@ -90,6 +90,8 @@ def test_unknown_keys_are_named_with_the_allowed_ones(config, key):
         ({"estimator": {"contact_force_hi": 10.0}}, "estimator.contact_force_hi", "10.0"),
         ({"footstep": {"reach_x_m": [0.3]}}, "footstep.reach_x_m", "(a, b)"),
         ({"footstep": {"obstacle_lift": "yes"}}, "footstep.obstacle_lift", "true or false"),
+        ({"footstep": {"offsets_when_disturbed": 1}}, "footstep.offsets_when_disturbed",
+         "true or false"),  # fmt: skip
         ({"adaptations": {"arm_swing": {"gain": "big"}}}, "adaptations.arm_swing.gain", "big"),
         ({"adaptations": {"uneven_cop": {"calm_only": 1}}}, "adaptations.uneven_cop.calm_only",
          "true or false"),  # fmt: skip

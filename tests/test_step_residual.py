@@ -23,11 +23,11 @@ WALK = {"duration_s": 0.6, "command": {"n_steps": 4, "speed_kmh": 1.44}}
 N_STEP = len(STEP_FIELDS)
 
 
-def _run(scenario, seed, target=None, n=None):
-    """The stepping controller on ``scenario`` with step offsets ``target`` held from the
-    first tick: (actions, last info, the controller)."""
+def _run(scenario, seed, target=None, n=None, config=STEPPING):
+    """The stepping controller (``config``) on ``scenario`` with step offsets ``target``
+    held from the first tick: (actions, last info, the controller)."""
     env = make_env(scenario)
-    pol = WBCPolicy(STEPPING)
+    pol = WBCPolicy(config)
     if target is not None:
         pol.set_step_offsets(np.array(target))
     obs, _ = env.reset(seed=seed)
@@ -127,6 +127,32 @@ def test_a_held_time_offset_lands_each_step_later():
     assert t1[0] - t0[0] == pytest.approx(0.04, abs=1e-9)
     assert later.min() >= 0.04 - 1e-3 and later.max() <= 0.06
     assert c1.planner.n_offset_replans == 10
+
+
+@pytest.mark.slow
+def test_offsets_when_disturbed_act_only_after_the_planner_answers_a_disturbance():
+    gated = {"footstep_adjustment": True, "footstep": {"offsets_when_disturbed": True}}
+    # the flat walk is not disturbed: a held offset changes nothing, bit for bit
+    a0, _, c0 = _run("flat_walk", 0)
+    a1, _, c1 = _run("flat_walk", 0, [0.05, 0.0, 0.0], config=gated)
+    assert c0.planner.n_step_adjustments == 0
+    np.testing.assert_array_equal(a0, a1)
+    assert c1.planner.n_offset_replans == 0
+    # pushed (35 N·s forward): the same up to the planner's first re-plan, moved after it
+    push = {
+        "name": "push_fwd", "command": {"speed_kmh": 1.44, "step_period_s": 0.5,
+                                        "double_support_ratio": 0.05, "n_steps": 10},
+        "push": [{"t_s": 1.4, "duration_s": 0.1, "force_n": [350.0, 0.0, 0.0], "body": "waist"}],
+    }  # fmt: skip
+    b0, _, d0 = _run(push, 0)
+    b1, _, d1 = _run(push, 0, [0.05, 0.0, 0.0], config=gated)
+    t_first = d0.planner.step_adjustments[0][0]
+    assert 1.4 < t_first < 1.6
+    assert d1.planner.step_adjustments[0][0] == t_first
+    # the offset is applied from the tick after that re-plan on
+    differ = np.flatnonzero(np.any(b0 != b1, axis=1))
+    assert differ[0] == int(round(t_first / 0.001)) + 1
+    assert d1.planner.n_offset_replans >= 1
 
 
 def test_offsets_stay_within_the_step_bounds():

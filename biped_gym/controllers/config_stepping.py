@@ -78,6 +78,11 @@ class FootstepConfig(Section):
     #: the gait's swing height from where it is and held there before it moves on (a riser
     #: the plan does not know); False: the swing goes on as planned
     obstacle_lift: bool = True
+    #: step offsets from outside (residual RL, ``set_step_target``) act only on a walk
+    #: this planner has answered a disturbance on (a step QP re-plan or a recovery from
+    #: standing) within the last two step periods, its own window for a disturbed walk (the
+    #: walk's error is learned again after it); False (default): they always act
+    offsets_when_disturbed: bool = False
 
     def validate(self) -> None:
         k = self._k
@@ -99,5 +104,6 @@ class FootstepConfig(Section):
             raise config_error(k("replan_tol"), "(m, s), each in (0, 1]", self.replan_tol)
         check_num(self.return_per_step_m, k("return_per_step_m"), 0.0, 1.0)
         check_bool(self.obstacle_lift, k("obstacle_lift"))
+        check_bool(self.offsets_when_disturbed, k("offsets_when_disturbed"))
         if self.relaxed_roll_gains is not None:
             check_array(self.relaxed_roll_gains, k("relaxed_roll_gains"), 2)

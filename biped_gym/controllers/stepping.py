@@ -38,7 +38,8 @@ where it is, then to its foothold (``obstacle_lift``).
 
 From outside (residual RL, :meth:`SteppingPlanner.set_step_target`), the next touch-down may
 be moved by a foothold and time offset from where the planner has it; it is re-planned as a
-step QP solution is, within the same bounds.
+step QP solution is, within the same bounds (with ``offsets_when_disturbed``, only within two
+step periods of the planner's own answer to a disturbance).
 
 The plan object stays the same: its tables are views of buffers written in place from
 the current sample on, so the stages bound to them need no rebinding (a plan that grows, for
@@ -380,6 +381,10 @@ class SteppingPlanner(GaitPlanner):
         self._step_j = -1  # the step they apply to
         self._step_dirty = False  # a new target since it was last applied
         self.n_offset_replans = 0
+        # footstep.offsets_when_disturbed: the offsets act until then [s] (a disturbance
+        # answered), and whether they act now
+        self._disturbed_until = 0.0
+        self._offsets_open = True
         self._t = 0.0  # the last tick's time [s]
         self._dyn: RobotDynamics | None = None  # the estimated state's (agent_state)
 
@@ -458,6 +463,8 @@ class SteppingPlanner(GaitPlanner):
         self._step_j = -1
         self._step_dirty = bool(self.step_target.any())
         self.n_offset_replans = 0
+        self._disturbed_until = 0.0
+        self._offsets_open = not self.fs.offsets_when_disturbed
         self._t = 0.0
         self._dyn = dyn
         return self.plan
@@ -510,7 +517,7 @@ class SteppingPlanner(GaitPlanner):
         self._step_dirty = False
         if j >= len(steps) - 1:
             return
-        d = self.step_target - self.step_applied
+        d = (self.step_target if self._offsets_open else 0.0) - self.step_applied
         tol_m, tol_s = (float(x) for x in fs.replan_tol)
         if max(abs(d[0]), abs(d[1])) < tol_m and abs(d[2]) < tol_s:
             return
@@ -565,6 +572,9 @@ class SteppingPlanner(GaitPlanner):
             assert plan is not None
             times, steps, sides = b["step_times"], b["footsteps"], plan.footstep_side
         self._t = t
+        if fs.offsets_when_disturbed and (t < self._disturbed_until) != self._offsets_open:
+            self._offsets_open = not self._offsets_open  # the offsets start or stop acting
+            self._step_dirty |= bool(self.step_target.any() or self.step_applied.any())
         sj = self._step_j
         if self._step_dirty or (0 <= sj < len(times) and t >= times[sj, 1]):
             self._offset_step(k, t)  # offsets from outside (set_step_target)
@@ -661,6 +671,7 @@ class SteppingPlanner(GaitPlanner):
         self._replan(k, t, j, sol)
         # a disturbed walk is not the walk's own: learn again a stride after the last re-plan
         self._learn_from = t + 2.0 * plan.params.step_period_s
+        self._disturbed_until = self._learn_from
         self._e_res_step = j
         self._e_res = sol.residual / (share * math.exp(om * sol.remaining_s))
         self.n_step_adjustments += 1
@@ -934,6 +945,7 @@ class SteppingPlanner(GaitPlanner):
         self._stand_step, self._stand_liftoff = j, t_lo
         self.gait_error[:] = 0.0  # the walk's own lag is not a recovery's
         self._learn_from = t + 2.0 * period
+        self._disturbed_until = self._learn_from
         # the CoP moves to the stance foot by the lift-off (cubic, as the walk's transfers)
         i_a = plan.index(t_lo)
         goal = cur[st] + np.array([params.zmp_offset_x_m, 0.0])

@@ -120,3 +120,4 @@ footstep:
   return_per_step_m: 0.0
   relaxed_roll_gains: null
   obstacle_lift: true
+  offsets_when_disturbed: false

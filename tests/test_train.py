@@ -241,15 +241,18 @@ def test_reference_residual_train_and_load(tmp_path):
 
 @pytest.mark.slow
 def test_step_residual_train_and_load(tmp_path):
+    # the shipped step configs' base: offsets only where the planner answers a disturbance
+    base = {"footstep_adjustment": True, "footstep": {"offsets_when_disturbed": True}}
     cfg = tiny_config("sac", wrapper_kwargs={"residual": "steps", "decimation": 10,
-                                             "base_policy": {"footstep_adjustment": True}})  # fmt: skip
+                                             "base_policy": base})  # fmt: skip
     out = train(cfg, out=tmp_path / "step.zip", seed=0, progress=False, tensorboard=False)
     meta = read_agent_meta(out)
     assert meta["residual"] == "steps" and meta["agent_obs_dim"] == 76
-    assert meta["base_policy"] == {"footstep_adjustment": True}
+    assert meta["base_policy"] == base
     assert meta["residual_scale"] == [0.1, 0.1, 0.1]
     pol = make_policy(str(out))
     assert isinstance(pol, ResidualPolicy) and pol.residual == "steps"
     assert pol.base_policy.config.footstep_adjustment
+    assert pol.base_policy.config.footstep.offsets_when_disturbed
     a, b = _rollout(pol), _rollout(make_policy(str(out)))
     assert a["n_steps"] == 200 and a["return"] == b["return"]

@@ -10,11 +10,16 @@ BipedWBC-v0:
   n_timesteps: 400000          # agent steps (25 Hz)
   n_envs: 2
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, gamma: 0.98}
-  env_kwargs: {scenario: push_train_strong}
+  # the reward pays the distance walked up to the commanded walk's (what success counts),
+  # not the speed; a stiffer tilt cost
+  env_kwargs: {scenario: push_train_strong, forward_reward_weight: 0.0,
+               progress_reward_weight: 2500.0, tilt_cost_weight: 5.0}
   env_wrapper:
     - biped_gym.wrappers.ResidualWBC:
         residual: steps
-        base_policy: {footstep_adjustment: true}
+        # the offsets act only within two step periods of the planner's own answer to a
+        # disturbance: an undisturbed walk is the stepping controller's
+        base_policy: {footstep_adjustment: true, footstep: {offsets_when_disturbed: true}}
         decimation: 40           # 25 Hz agent
         residual_scale: [0.1, 0.1, 0.1]   # step_dx, step_dy [m], step_dt [s]
         include_base_action: true
